@@ -1,0 +1,98 @@
+import json
+from itertools import combinations
+
+import numpy as np
+import pytest
+from conftest import random_layout
+
+import thrustalloc as ta
+from thrustalloc.cli import main
+from thrustalloc.diagnostics import iter_subsets, subset_cdop, subset_rank
+
+# Table 2 of Yue & Duan 2011: (size, CDOP) as printed.
+PAPER_TABLE2 = [(7, 2.7857), (7, 2.8071), (8, 2.9866), (8, 3.0067), (9, 3.1749), (9, 3.1937)]
+
+
+def test_the_six_cdop_values_of_table2_are_found(paper16):
+    groups = ta.cdop_groups(paper16, [7, 8, 9])
+    found = {(g.size, round(g.cdop, 4)) for g in groups}
+    for size, value in PAPER_TABLE2:
+        assert (size, value) in found
+
+
+def test_groups_partition_exactly_the_full_rank_subsets(paper16):
+    for size in (6, 7, 8):
+        brute_full_rank = [
+            c
+            for c in combinations(range(16), size)
+            if np.linalg.matrix_rank(paper16.D[:, list(c)]) == 6
+        ]
+        groups = ta.cdop_groups(paper16, [size])
+        assert sum(g.subsets for g in groups) == len(brute_full_rank)
+        brute_values = sorted(ta.cdop(paper16, list(c)) for c in brute_full_rank)
+        assert min(brute_values) == pytest.approx(groups[0].cdop, rel=1e-12)
+        assert max(brute_values) == pytest.approx(groups[-1].cdop, rel=1e-12)
+
+
+def test_vectorised_rank_matches_matrix_rank_on_random_layouts():
+    rng = np.random.default_rng(7)
+    cfg = random_layout(rng, 9)
+    # make some subsets rank-deficient: duplicate a thruster's column
+    cfg = ta.ThrusterConfig(
+        names=cfg.names,
+        positions=np.vstack([cfg.positions[:8], cfg.positions[:1]]),
+        directions=np.vstack([cfg.directions[:8], cfg.directions[:1]]),
+        f_max=1.0,
+    )
+    for size in (5, 6, 7):
+        subsets = next(iter_subsets(cfg.n, size))
+        ranks = subset_rank(cfg, subsets)
+        expected = [np.linalg.matrix_rank(cfg.D[:, s]) for s in subsets]
+        np.testing.assert_array_equal(ranks, expected)
+        np.testing.assert_allclose(
+            subset_cdop(cfg, subsets), [np.linalg.norm(cfg.D[:, s]) for s in subsets], rtol=1e-13
+        )
+
+
+def test_no_subset_below_six_thrusters_has_full_rank(paper16):
+    assert ta.cdop_groups(paper16, range(1, 6)) == []
+
+
+def test_smallest_cdop_subset_is_minimal_full_rank_and_deterministic(paper16):
+    best = ta.smallest_cdop_subset(paper16, 7)
+    assert np.linalg.matrix_rank(paper16.D[:, best]) == 6
+    assert ta.cdop(paper16, best) == pytest.approx(ta.cdop_groups(paper16, [7])[0].cdop)
+    # lexicographically first among ties
+    ties = [
+        c
+        for c in combinations(range(16), 7)
+        if np.linalg.matrix_rank(paper16.D[:, list(c)]) == 6
+        and abs(ta.cdop(paper16, list(c)) - ta.cdop(paper16, best)) < 1e-12
+    ]
+    assert tuple(best.tolist()) == ties[0]
+    np.testing.assert_array_equal(ta.smallest_cdop_subset(paper16, 7), best)
+
+
+def test_cli_cdop_json_and_csv(capsys):
+    assert main(["cdop", "--sizes", "7-8", "--format", "json"]) == 0
+    records = json.loads(capsys.readouterr().out)
+    assert {tuple(sorted(r)) for r in records} == {("cdop", "size", "subsets")}
+    assert {r["size"] for r in records} == {7, 8}
+    assert main(["cdop", "paper16", "--sizes", "7", "--format", "csv"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0] == "size,cdop,subsets"
+    assert sum(int(line.split(",")[2]) for line in lines[1:]) == sum(
+        g.subsets for g in ta.cdop_groups(ta.load_config("paper16"), [7])
+    )
+
+
+@pytest.mark.parametrize("sizes", ["0-3", "7-17", "x", ""])
+def test_cli_bad_sizes_exit_2(capsys, sizes):
+    assert main(["cdop", "--sizes", sizes]) == 2
+    assert "--sizes" in capsys.readouterr().err
+
+
+def test_cli_unknown_format_exit_2(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["cdop", "--format", "xml"])
+    assert info.value.code == 2

@@ -1,0 +1,7 @@
+"""``python -m thrustalloc`` runs the command line."""
+
+import sys
+
+from thrustalloc.cli import main
+
+sys.exit(main())

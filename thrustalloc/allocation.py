@@ -1,0 +1,187 @@
+"""The result of one allocation: :class:`Allocation` and its :class:`Status`."""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from thrustalloc.config import ThrusterConfig
+from thrustalloc.diagnostics import cdop
+from thrustalloc.errors import AllocationError
+
+__all__ = [
+    "ACTIVE_RTOL",
+    "LIMIT_RTOL",
+    "Allocation",
+    "Status",
+    "limit_violations",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: A thruster is *active* when ``|F_i| > ACTIVE_RTOL * f_max_i``.
+ACTIVE_RTOL = 1e-6
+
+#: A thrust is within limits when ``f_min - LIMIT_RTOL*f_max <= F <= f_max + LIMIT_RTOL*f_max``.
+LIMIT_RTOL = 1e-9
+
+
+class Status(str, enum.Enum):
+    """What an allocation is worth.
+
+    OPTIMAL
+        Within limits and the demand is met (to solver tolerance).
+    SATURATED
+        The demand is outside what the thrusters can make; the thrusts are within
+        limits and give the best attainable wrench the allocator defines.
+    OUT_OF_LIMITS
+        The method commanded a thrust below ``f_min`` or above ``f_max``: not an answer
+        real thrusters can execute (the pseudo-inverse does this).
+    FAILED
+        The allocator or its solver produced no usable answer.
+    """
+
+    OPTIMAL = "optimal"
+    SATURATED = "saturated"
+    OUT_OF_LIMITS = "out_of_limits"
+    FAILED = "failed"
+
+    def __str__(self) -> str:
+        return self.value
+
+
+def limit_violations(config: ThrusterConfig, thrusts: FloatArray) -> str:
+    """Describe every thrust outside its limits, or return ``""`` when all are within.
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        Supplies the names and limits.
+    thrusts : ndarray, shape (n,)
+        Commanded thrusts, N.
+    """
+    slack = LIMIT_RTOL * config.f_max
+    low = thrusts < config.f_min - slack
+    high = thrusts > config.f_max + slack
+    if not (low.any() or high.any()):
+        return ""
+    parts = []
+    for i in np.flatnonzero(low | high):
+        if low[i]:
+            parts.append(f"{config.names[i]} = {thrusts[i]:.6g} N < f_min {config.f_min[i]:g} N")
+        else:
+            parts.append(f"{config.names[i]} = {thrusts[i]:.6g} N > f_max {config.f_max[i]:g} N")
+    return "thrust outside limits: " + "; ".join(parts)
+
+
+def _readonly(a: Any) -> FloatArray:
+    arr = np.array(a, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Allocation:
+    """Thrusts for one demanded wrench, with what they achieve and how they were found.
+
+    Attributes
+    ----------
+    thrusts : ndarray, shape (n,)
+        Commanded thrust of each thruster of ``config``, N (read-only).
+    requested : ndarray, shape (6,)
+        The demanded wrench ``[Tx, Ty, Tz, Fx, Fy, Fz]``.
+    status : Status
+        See :class:`Status`. Only ``OPTIMAL`` and ``SATURATED`` are executable answers.
+    allocator : str
+        Registered name of the allocator that produced it.
+    config : ThrusterConfig
+        The layout the thrusts refer to.
+    options : Mapping
+        The allocator's options (read-only).
+    backend : str
+        Solver backend used, or ``""`` for closed-form allocators.
+    solve_time : float
+        Wall-clock seconds of the whole ``allocate()`` call.
+    iterations : int
+        Solver iterations, -1 when not applicable.
+    message : str
+        Why the status is what it is (empty for a plain optimum).
+    """
+
+    thrusts: FloatArray
+    requested: FloatArray
+    status: Status
+    allocator: str
+    config: ThrusterConfig = field(repr=False)
+    options: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+    backend: str = ""
+    solve_time: float = float("nan")
+    iterations: int = -1
+    message: str = ""
+
+    def __post_init__(self) -> None:
+        if self.thrusts.flags.writeable:
+            object.__setattr__(self, "thrusts", _readonly(self.thrusts))
+        if self.requested.flags.writeable:
+            object.__setattr__(self, "requested", _readonly(self.requested))
+
+    @cached_property
+    def achieved(self) -> FloatArray:
+        """Wrench the thrusts produce, ``D @ thrusts``."""
+        return _readonly(self.config.D @ self.thrusts)
+
+    @cached_property
+    def residual(self) -> FloatArray:
+        """``achieved - requested``, shape (6,)."""
+        return _readonly(self.achieved - self.requested)
+
+    @property
+    def residual_torque(self) -> float:
+        """Norm of the torque residual, N·m."""
+        return float(np.linalg.norm(self.residual[:3]))
+
+    @property
+    def residual_force(self) -> float:
+        """Norm of the force residual, N."""
+        return float(np.linalg.norm(self.residual[3:]))
+
+    @cached_property
+    def active(self) -> tuple[int, ...]:
+        """Indices (0-based, config order) of thrusters with ``|F_i| > ACTIVE_RTOL*f_max_i``."""
+        return tuple(
+            np.flatnonzero(np.abs(self.thrusts) > ACTIVE_RTOL * self.config.f_max).tolist()
+        )
+
+    @cached_property
+    def cdop(self) -> float:
+        """CDOP of the active thrusters (:func:`thrustalloc.cdop`)."""
+        return cdop(self.config, np.array(self.active, dtype=np.intp))
+
+    @property
+    def fuel(self) -> float:
+        """Sum of thrusts, N (proportional to propellant flow at equal specific impulse)."""
+        return float(self.thrusts.sum())
+
+    @property
+    def valid(self) -> bool:
+        """True when the thrusts are an executable answer (optimal or saturated)."""
+        return self.status in (Status.OPTIMAL, Status.SATURATED)
+
+    def raise_for_status(self) -> Allocation:
+        """Return ``self`` if optimal; raise :class:`AllocationError` otherwise."""
+        if self.status is not Status.OPTIMAL:
+            raise AllocationError(f"{self.allocator}: {self.status.value}: {self.message}")
+        return self
+
+    def __repr__(self) -> str:
+        return (
+            f"Allocation({self.allocator}, {self.status.value}, fuel={self.fuel:.6g} N, "
+            f"|residual|={np.linalg.norm(self.residual):.3g}, active={len(self.active)})"
+        )

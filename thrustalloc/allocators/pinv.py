@@ -1,0 +1,97 @@
+"""The paper's allocator: the Moore-Penrose pseudo-inverse (Yue & Duan 2011)."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from thrustalloc.allocation import Status, limit_violations
+from thrustalloc.allocators.base import Allocator, register
+from thrustalloc.config import ThrusterConfig
+from thrustalloc.diagnostics import RANK_RTOL, smallest_cdop_subset
+from thrustalloc.errors import OptionError
+
+__all__ = ["PinvAllocator"]
+
+
+@register
+class PinvAllocator(Allocator):
+    r"""Minimum-norm thrusts from the pseudo-inverse of ``D_S``.
+
+    .. math:: F_S = D_S^{+} C, \qquad F_i = 0 \text{ for } i \notin S
+
+    The pseudo-inverse ignores the thrust limits: it commands negative thrust and thrust
+    above ``f_max`` whenever the minimum-norm solution has them. Nothing is clipped;
+    such an answer has status ``out_of_limits`` and a message naming each thrust that
+    breaks a limit.
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The layout.
+    subset : sequence of str or int, optional
+        Thrusters taking part (names or indices). Default: all.
+    subset_size : int, optional
+        Instead of ``subset``: use the full-rank subset of this many thrusters with the
+        smallest CDOP (the paper uses 7); ties go to the lexicographically first set of
+        indices.
+    """
+
+    name = "pinv"
+
+    def __init__(
+        self,
+        config: ThrusterConfig,
+        *,
+        subset: Sequence[str | int] | None = None,
+        subset_size: int | None = None,
+    ) -> None:
+        super().__init__(config)
+        if subset is not None and subset_size is not None:
+            raise OptionError("pinv: give subset or subset_size, not both")
+        self.subset = None if subset is None else tuple(subset)
+        self.subset_size = subset_size
+        if subset_size is not None:
+            idx = smallest_cdop_subset(config, int(subset_size))
+        elif subset is not None:
+            idx = config.index(subset)
+        else:
+            idx = np.arange(config.n)
+        self.indices: NDArray[np.intp] = np.sort(idx)
+        D_S = config.D[:, self.indices]
+        sv = np.linalg.svd(D_S, compute_uv=False)
+        self.rank = int(np.count_nonzero(sv > RANK_RTOL * np.linalg.norm(config.D, 2)))
+        if self.rank < 6:
+            warnings.warn(
+                f"pinv: the {len(self.indices)} thrusters used give D rank {self.rank} < 6; "
+                "demands outside its range are not reproduced",
+                stacklevel=2,
+            )
+        # full-length map wrench -> thrusts, zero rows for unused thrusters
+        self._map = np.zeros((config.n, 6))
+        self._map[self.indices] = np.linalg.pinv(D_S)
+        self._resid_tol = 1e-9 * float(np.linalg.norm(config.D, 2) * config.f_max.max())
+
+    def _allocate(
+        self, wrench: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], Status, int, str]:
+        thrusts = self._map @ wrench
+        message = limit_violations(self.config, thrusts)
+        if message:
+            return thrusts, Status.OUT_OF_LIMITS, -1, message
+        if self.rank < 6:
+            err = float(np.linalg.norm(self.config.D @ thrusts - wrench))
+            if err > self._resid_tol:
+                return (
+                    thrusts,
+                    Status.FAILED,
+                    -1,
+                    (
+                        f"D of the thrusters used has rank {self.rank} < 6: "
+                        f"wrench error {err:.3g} (least-squares answer)"
+                    ),
+                )
+        return thrusts, Status.OPTIMAL, -1, ""

@@ -1,0 +1,292 @@
+"""The thruster layout shared by every allocator: :class:`ThrusterConfig`.
+
+Conventions (Yue & Duan 2011, section 1): the body frame has its origin at the centre
+of mass; thruster ``i`` sits at ``d_i`` (m) and pushes along the unit vector ``e_i``
+with thrust ``F_i`` (N). Its torque column is ``a_i = (d_i - com) x e_i`` and its force
+column ``e_i``. ``A = [a_1 ... a_n]``, ``B = [e_1 ... e_n]`` and ``D = [A; B]`` maps
+thrusts to the wrench ``C = [Tx, Ty, Tz, Fx, Fy, Fz]`` (N·m, N).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from thrustalloc.errors import ConfigError, DemandError
+
+__all__ = ["UNIT_TOL", "WRENCH_LABELS", "ThrusterConfig"]
+
+FloatArray = NDArray[np.float64]
+
+#: Allowed deviation of a direction's norm from 1.
+UNIT_TOL = 1e-6
+
+#: Names of the wrench components, in the order every array uses.
+WRENCH_LABELS = ("Tx", "Ty", "Tz", "Fx", "Fy", "Fz")
+
+
+def _readonly(a: ArrayLike, shape: tuple[int, ...], what: str) -> FloatArray:
+    try:
+        arr = np.array(a, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{what}: expected numbers, found {a!r}") from exc
+    if arr.shape != shape:
+        raise ConfigError(f"{what}: expected shape {shape}, found {arr.shape}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _label(names: Sequence[str], i: int) -> str:
+    return f"thruster {names[i]!r} (#{i + 1})"
+
+
+@dataclass(frozen=True, eq=False)
+class ThrusterConfig:
+    """An immutable thruster layout.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Unique, non-empty thruster names.
+    positions : array_like, shape (n, 3)
+        Thruster positions in the body frame, m.
+    directions : array_like, shape (n, 3)
+        Unit thrust directions (the direction the thruster pushes the spacecraft).
+    f_max : array_like, shape (n,) or float
+        Maximum thrust of each thruster, N.
+    f_min : array_like, shape (n,) or float, default 0
+        Minimum thrust when firing, N (thrusters only push: ``0 <= f_min < f_max``).
+    com : array_like, shape (3,), default origin
+        Centre of mass in the body frame, m. Torque arms are measured from it.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the thruster and the field that is wrong.
+
+    Notes
+    -----
+    All arrays are copied and made read-only. Derived matrices ``A``, ``B`` and ``D``
+    are computed once and cached.
+    """
+
+    names: tuple[str, ...]
+    positions: FloatArray
+    directions: FloatArray
+    f_max: FloatArray
+    f_min: FloatArray = field(default=0.0)  # type: ignore[assignment]
+    com: FloatArray = field(default=(0.0, 0.0, 0.0))  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        names = tuple(self.names) if not isinstance(self.names, str) else (self.names,)
+        n = len(names)
+        if n == 0:
+            raise ConfigError("thrusters: the list is empty; give at least one thruster")
+        seen: dict[str, int] = {}
+        for i, name in enumerate(names):
+            if not isinstance(name, str) or not name.strip():
+                raise ConfigError(f"thruster #{i + 1}: name is empty; give each a unique name")
+            if name in seen:
+                raise ConfigError(
+                    f"thruster #{i + 1}: name {name!r} duplicates thruster #{seen[name] + 1}; "
+                    "names must be unique"
+                )
+            seen[name] = i
+        object.__setattr__(self, "names", names)
+        pos = _readonly(self.positions, (n, 3), "positions")
+        dirs = _readonly(self.directions, (n, 3), "directions")
+        f_max = _readonly(np.broadcast_to(np.asarray(self.f_max, float), (n,)), (n,), "f_max")
+        f_min = _readonly(np.broadcast_to(np.asarray(self.f_min, float), (n,)), (n,), "f_min")
+        com = _readonly(self.com, (3,), "com")
+        if not np.all(np.isfinite(com)):
+            raise ConfigError(f"com: must be finite, found {com.tolist()}")
+        for i in range(n):
+            who = _label(names, i)
+            for fname, value in (
+                ("position", pos[i]),
+                ("direction", dirs[i]),
+                ("f_max", f_max[i]),
+                ("f_min", f_min[i]),
+            ):
+                if not np.all(np.isfinite(value)):
+                    raise ConfigError(f"{who}: {fname} must be finite, found {value.tolist()}")
+            norm = float(np.linalg.norm(dirs[i]))
+            if abs(norm - 1.0) > UNIT_TOL:
+                raise ConfigError(
+                    f"{who}: direction has norm {norm:.6g}, expected a unit vector "
+                    f"(divide it by its norm)"
+                )
+            if f_min[i] < 0:
+                raise ConfigError(
+                    f"{who}: f_min is {f_min[i]:g} N; thrusters only push, use f_min >= 0"
+                )
+            if not f_max[i] > f_min[i]:
+                raise ConfigError(
+                    f"{who}: f_max ({f_max[i]:g} N) must be greater than f_min ({f_min[i]:g} N)"
+                )
+        object.__setattr__(self, "positions", pos)
+        object.__setattr__(self, "directions", dirs)
+        object.__setattr__(self, "f_max", f_max)
+        object.__setattr__(self, "f_min", f_min)
+        object.__setattr__(self, "com", com)
+
+    # ------------------------------------------------------------------ builders
+    @classmethod
+    def from_matrices(
+        cls,
+        A: ArrayLike,
+        B: ArrayLike,
+        *,
+        f_max: ArrayLike,
+        f_min: ArrayLike = 0.0,
+        names: Sequence[str] | None = None,
+    ) -> ThrusterConfig:
+        """Build a layout from its torque and force matrices alone.
+
+        The paper gives only ``A`` and ``B``. Positions are derived as
+        ``d_i = e_i x a_i``, the point on the thrust line closest to the centre of mass,
+        which reproduces ``a_i = d_i x e_i`` exactly when ``a_i`` is perpendicular to
+        ``e_i`` (true of any real thruster's torque column).
+
+        Parameters
+        ----------
+        A, B : array_like, shape (3, n)
+            Torque (N·m per N) and unit force columns.
+        f_max, f_min : array_like or float
+            Thrust limits, N.
+        names : sequence of str, optional
+            Defaults to ``T1 ... Tn``.
+
+        Raises
+        ------
+        ConfigError
+            If shapes differ, a column of ``B`` is not a unit vector, or a torque column
+            has a component along its thrust direction (no position can produce it).
+        """
+        A_arr = np.asarray(A, dtype=float)
+        B_arr = np.asarray(B, dtype=float)
+        if A_arr.ndim != 2 or A_arr.shape[0] != 3 or A_arr.shape != B_arr.shape:
+            raise ConfigError(
+                f"A and B: expected two (3, n) matrices, found {A_arr.shape} and {B_arr.shape}"
+            )
+        n = A_arr.shape[1]
+        names = tuple(names) if names is not None else tuple(f"T{i + 1}" for i in range(n))
+        dirs = B_arr.T
+        along = np.einsum("ij,ij->i", A_arr.T, dirs)
+        bad = np.flatnonzero(np.abs(along) > 1e-9 * max(1.0, float(np.abs(A_arr).max())))
+        if bad.size:
+            i = int(bad[0])
+            raise ConfigError(
+                f"thruster {names[i]!r} (#{i + 1}): torque column has a component "
+                f"{along[i]:g} along its direction; no position produces it"
+            )
+        positions = np.cross(dirs, A_arr.T)
+        return cls(names=names, positions=positions, directions=dirs, f_max=f_max, f_min=f_min)
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def n(self) -> int:
+        """Number of thrusters."""
+        return len(self.names)
+
+    @cached_property
+    def A(self) -> FloatArray:
+        """Torque matrix, shape (3, n): column i is ``(d_i - com) x e_i``."""
+        a = np.cross(self.positions - self.com, self.directions).T + 0.0  # no -0.0
+        a.setflags(write=False)
+        return a
+
+    @cached_property
+    def B(self) -> FloatArray:
+        """Force matrix, shape (3, n): column i is ``e_i``."""
+        b = self.directions.T + 0.0
+        b.setflags(write=False)
+        return b
+
+    @cached_property
+    def D(self) -> FloatArray:
+        """Allocation matrix ``[A; B]``, shape (6, n): wrench = ``D @ thrusts``."""
+        d = np.vstack([self.A, self.B])
+        d.setflags(write=False)
+        return d
+
+    # ------------------------------------------------------------------ operations
+    def index(self, thrusters: Iterable[str | int] | str | int) -> NDArray[np.intp]:
+        """Indices (0-based, config order) of thrusters given by name or index.
+
+        Raises
+        ------
+        ConfigError
+            For an unknown name, an index out of range, or a repeated thruster.
+        """
+        if isinstance(thrusters, (str, int, np.integer)):
+            thrusters = [thrusters]
+        out: list[int] = []
+        lookup = {name: i for i, name in enumerate(self.names)}
+        for t in thrusters:
+            if isinstance(t, (int, np.integer)) and not isinstance(t, bool):
+                if not 0 <= int(t) < self.n:
+                    raise ConfigError(f"thruster index {t}: out of range 0..{self.n - 1}")
+                i = int(t)
+            elif isinstance(t, str) and t in lookup:
+                i = lookup[t]
+            else:
+                raise ConfigError(
+                    f"thruster {t!r}: unknown; valid names are {', '.join(self.names)}"
+                )
+            if i in out:
+                raise ConfigError(f"thruster {self.names[i]!r}: given twice")
+            out.append(i)
+        return np.array(out, dtype=np.intp)
+
+    def subset(self, thrusters: Iterable[str | int]) -> ThrusterConfig:
+        """A new layout with only the given thrusters, in the order given."""
+        idx = self.index(thrusters)
+        if idx.size == 0:
+            raise ConfigError("subset: no thrusters given")
+        return ThrusterConfig(
+            names=tuple(self.names[i] for i in idx),
+            positions=self.positions[idx],
+            directions=self.directions[idx],
+            f_max=self.f_max[idx],
+            f_min=self.f_min[idx],
+            com=self.com,
+        )
+
+    def without(self, failed: Iterable[str | int] | str | int) -> ThrusterConfig:
+        """A new layout with the given (failed) thrusters removed."""
+        drop = set(self.index(failed).tolist())
+        return self.subset([i for i in range(self.n) if i not in drop])
+
+    def with_com(self, com: ArrayLike) -> ThrusterConfig:
+        """The same thrusters about a moved centre of mass."""
+        return ThrusterConfig(
+            names=self.names,
+            positions=self.positions,
+            directions=self.directions,
+            f_max=self.f_max,
+            f_min=self.f_min,
+            com=com,
+        )
+
+    def check_wrench(self, wrench: ArrayLike) -> FloatArray:
+        """Return ``wrench`` as a float vector of shape (6,), or raise ``DemandError``."""
+        w = np.asarray(wrench, dtype=float)
+        if w.shape != (6,):
+            raise DemandError(
+                f"wrench: expected shape (6,) ordered {', '.join(WRENCH_LABELS)}, "
+                f"found shape {w.shape}"
+            )
+        if not np.isfinite(w).all():
+            raise DemandError(f"wrench: must be finite, found {w.tolist()}")
+        return w
+
+    def __repr__(self) -> str:
+        return (
+            f"ThrusterConfig(n={self.n}, names={list(self.names)!r}, "
+            f"f_max=[{self.f_max.min():g}..{self.f_max.max():g}] N, com={self.com.tolist()})"
+        )
