@@ -81,13 +81,19 @@ def limit_violations(config: ThrusterConfig, thrusts: FloatArray) -> str:
     return "thrust outside limits: " + "; ".join(parts)
 
 
+_NO_OPTIONS: Mapping[str, Any] = MappingProxyType({})
+
+
 def _readonly(a: Any) -> FloatArray:
-    arr = np.array(a, dtype=float)
-    arr.setflags(write=False)
-    return arr
+    """``a`` itself when it is already a float array (made read-only), else a copy."""
+    if type(a) is not np.ndarray or a.dtype != np.float64:
+        a = np.array(a, dtype=float)
+    if a.flags.writeable:
+        a.setflags(write=False)
+    return a
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class Allocation:
     """Thrusts for one demanded wrench, with what they achieve and how they were found.
 
@@ -96,7 +102,7 @@ class Allocation:
     thrusts : ndarray, shape (n,)
         Commanded thrust of each thruster of ``config``, N (read-only).
     requested : ndarray, shape (6,)
-        The demanded wrench ``[Tx, Ty, Tz, Fx, Fy, Fz]``.
+        The demanded wrench ``[Tx, Ty, Tz, Fx, Fy, Fz]`` (read-only).
     status : Status
         See :class:`Status`. Only ``OPTIMAL`` and ``SATURATED`` are executable answers.
     allocator : str
@@ -113,6 +119,12 @@ class Allocation:
         Solver iterations, -1 when not applicable.
     message : str
         Why the status is what it is (empty for a plain optimum).
+
+    Notes
+    -----
+    ``achieved``, ``residual``, ``active`` and ``cdop`` are computed on first access,
+    so the control-loop hot path pays only for what it reads. The arrays given are
+    taken over (made read-only), not copied.
     """
 
     thrusts: FloatArray
@@ -126,11 +138,35 @@ class Allocation:
     iterations: int = -1
     message: str = ""
 
-    def __post_init__(self) -> None:
-        if self.thrusts.flags.writeable:
-            object.__setattr__(self, "thrusts", _readonly(self.thrusts))
-        if self.requested.flags.writeable:
-            object.__setattr__(self, "requested", _readonly(self.requested))
+    def __init__(
+        self,
+        thrusts: FloatArray,
+        requested: FloatArray,
+        status: Status,
+        allocator: str,
+        config: ThrusterConfig,
+        options: Mapping[str, Any] = _NO_OPTIONS,
+        backend: str = "",
+        solve_time: float = float("nan"),
+        iterations: int = -1,
+        message: str = "",
+    ) -> None:
+        # Written straight into the instance dict: the frozen __setattr__ costs
+        # microseconds per field on the hot path.
+        thrusts = _readonly(thrusts)
+        requested = _readonly(requested)
+        self.__dict__.update(
+            thrusts=thrusts,
+            requested=requested,
+            status=status,
+            allocator=allocator,
+            config=config,
+            options=options,
+            backend=backend,
+            solve_time=solve_time,
+            iterations=iterations,
+            message=message,
+        )
 
     @cached_property
     def achieved(self) -> FloatArray:

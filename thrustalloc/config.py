@@ -275,7 +275,7 @@ class ThrusterConfig:
 
     def check_wrench(self, wrench: ArrayLike) -> FloatArray:
         """Return ``wrench`` as a float vector of shape (6,), or raise ``DemandError``."""
-        w = np.asarray(wrench, dtype=float)
+        w = np.array(wrench, dtype=float)  # a private copy: results keep it read-only
         if w.shape != (6,):
             raise DemandError(
                 f"wrench: expected shape (6,) ordered {', '.join(WRENCH_LABELS)}, "

@@ -1,5 +1,10 @@
-"""Allocators: one module each, one registry (:func:`allocator`)."""
+"""Allocators: one module each, one registry (:func:`allocator`).
 
+Registration order (the order :func:`available_allocators` lists): ``pinv`` (the
+paper's), ``lp``, ``qp``, ``nullspace``.
+"""
+
+# isort: skip_file
 from thrustalloc.allocators.base import (
     Allocator,
     allocator,
@@ -8,10 +13,16 @@ from thrustalloc.allocators.base import (
     register,
 )
 from thrustalloc.allocators.pinv import PinvAllocator
+from thrustalloc.allocators.lp import LpAllocator
+from thrustalloc.allocators.qp import QpAllocator
+from thrustalloc.allocators.nullspace import NullspaceAllocator
 
 __all__ = [
     "Allocator",
+    "LpAllocator",
+    "NullspaceAllocator",
     "PinvAllocator",
+    "QpAllocator",
     "allocator",
     "available_allocators",
     "get_allocator_class",

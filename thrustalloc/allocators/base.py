@@ -12,7 +12,7 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from thrustalloc.allocation import Allocation, Status
+from thrustalloc.allocation import LIMIT_RTOL, Allocation, Status, limit_violations
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import DemandError, OptionError
 
@@ -42,6 +42,9 @@ class Allocator(ABC):
             )
         self.config = config
         self._options: Mapping[str, Any] | None = None
+        slack = LIMIT_RTOL * config.f_max
+        self._lo = config.f_min - slack
+        self._hi = config.f_max + slack
 
     @classmethod
     def option_names(cls) -> tuple[str, ...]:
@@ -61,6 +64,12 @@ class Allocator(ABC):
     @property
     def backend(self) -> str:
         """Solver backend in use, ``""`` for closed-form allocators."""
+        return ""
+
+    def _limit_message(self, thrusts: NDArray[np.float64]) -> str:
+        """``""`` when every thrust is within limits, else a message naming each breach."""
+        if (thrusts < self._lo).any() or (thrusts > self._hi).any():
+            return limit_violations(self.config, thrusts)
         return ""
 
     @abstractmethod

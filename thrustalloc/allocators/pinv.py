@@ -8,10 +8,10 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from thrustalloc.allocation import Status, limit_violations
+from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import Allocator, register
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.diagnostics import RANK_RTOL, smallest_cdop_subset
+from thrustalloc.diagnostics import RANK_RTOL, positive_span, smallest_cdop_subset
 from thrustalloc.errors import OptionError
 
 __all__ = ["PinvAllocator"]
@@ -56,6 +56,14 @@ class PinvAllocator(Allocator):
         self.subset_size = subset_size
         if subset_size is not None:
             idx = smallest_cdop_subset(config, int(subset_size))
+            if not positive_span(config, idx):
+                names = ", ".join(config.names[i] for i in np.sort(idx))
+                warnings.warn(
+                    f"pinv: the chosen {len(idx)} thrusters ({names}) do not positively span "
+                    "R^6: push-only thrusters cannot make every wrench near zero",
+                    UserWarning,
+                    stacklevel=2,
+                )
         elif subset is not None:
             idx = config.index(subset)
         else:
@@ -79,7 +87,7 @@ class PinvAllocator(Allocator):
         self, wrench: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], Status, int, str]:
         thrusts = self._map @ wrench
-        message = limit_violations(self.config, thrusts)
+        message = self._limit_message(thrusts)
         if message:
             return thrusts, Status.OUT_OF_LIMITS, -1, message
         if self.rank < 6:

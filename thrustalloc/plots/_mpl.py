@@ -25,7 +25,8 @@ def require_matplotlib() -> ModuleType:
         import matplotlib
     except ImportError:
         raise PlotUnavailable(
-            'plotting needs matplotlib: pip install "thrustalloc[plot]" (or pip install matplotlib)'
+            "plotting needs matplotlib: "
+            'pip install "thrustalloc[plot]" (or pip install matplotlib)'
         ) from None
     if matplotlib.get_backend().lower() not in ("agg",) and not _interactive():
         matplotlib.use("Agg")

@@ -1,0 +1,94 @@
+"""Push-only pseudo-inverse: the minimum-norm solution moved along a positive null vector."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from thrustalloc.allocation import Status
+from thrustalloc.allocators.base import Allocator, register
+from thrustalloc.config import ThrusterConfig
+from thrustalloc.solvers import LP, SolverStatus, get_backend
+
+__all__ = ["NullspaceAllocator", "positive_null_vector"]
+
+
+def positive_null_vector(
+    D: NDArray[np.float64], backend: str = "highs"
+) -> NDArray[np.float64] | None:
+    """A vector ``v`` with ``D v = 0`` and every ``v_i >= 1``, or None if none exists.
+
+    Found by the LP ``min sum(v) s.t. D v = 0, v >= 1`` (any feasible point would do;
+    the least-sum one keeps the components balanced). Such a vector exists exactly
+    when the columns of ``D`` are positively dependent with every column taking part.
+    """
+    n = D.shape[1]
+    sol = (
+        get_backend(backend)
+        .prepare(LP(np.ones(n), A_eq=D, b_eq=np.zeros(D.shape[0]), lb=np.ones(n)))
+        .solve()
+    )
+    if sol.status is not SolverStatus.OPTIMAL:
+        return None
+    v = sol.x
+    scale = float(np.abs(D).max()) * float(np.abs(v).max())
+    if np.abs(D @ v).max() > 1e-9 * max(scale, 1.0) or v.min() <= 0:
+        return None
+    return v / v.max()
+
+
+@register
+class NullspaceAllocator(Allocator):
+    r"""The classic push-only pseudo-inverse.
+
+    .. math::
+
+        F = D^{+} C + \alpha v, \qquad D v = 0,\ v > 0,
+        \qquad \alpha = \max_i \frac{f_{min,i} - (D^{+} C)_i}{v_i}
+
+    The minimum-norm solution is moved along a strictly positive null-space vector
+    ``v`` just far enough that every thrust reaches ``f_min``; the wrench is unchanged
+    because ``D v = 0``. ``v`` is found once, by an LP (Basilisk's
+    forceTorqueThrForceMapping assumes ``v = 1``, i.e. ``D 1 = 0``, and changes the
+    wrench silently when that does not hold). Thrusts above ``f_max`` after the shift
+    are reported as ``out_of_limits``; when no such ``v`` exists (the thrusters do not
+    positively span the wrench space) every call returns ``failed`` and says so.
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The layout.
+    """
+
+    name = "nullspace"
+
+    def __init__(self, config: ThrusterConfig) -> None:
+        super().__init__(config)
+        D = config.D
+        self._pinv = np.linalg.pinv(D)
+        self.null_vector = positive_null_vector(D)
+        self._full_rank = int(np.linalg.matrix_rank(D)) == 6
+        self._f_min = np.array(config.f_min)
+
+    def _allocate(
+        self, wrench: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], Status, int, str]:
+        f0 = self._pinv @ wrench
+        v = self.null_vector
+        if v is None or not self._full_rank:
+            why = (
+                "D has rank < 6"
+                if not self._full_rank
+                else "no strictly positive null-space vector"
+            )
+            return (
+                f0,
+                Status.FAILED,
+                -1,
+                (f"{why}: the thrusters cannot make every wrench with push-only thrust"),
+            )
+        thrusts = f0 + np.max((self._f_min - f0) / v) * v
+        message = self._limit_message(thrusts)
+        if message:
+            return thrusts, Status.OUT_OF_LIMITS, -1, message
+        return thrusts, Status.OPTIMAL, -1, ""
