@@ -23,8 +23,9 @@ def test_pinv_reproduces_the_demand_on_full_rank_subsets(paper16, table1):
 
 
 def test_pinv_reports_out_of_limits_on_every_paper_demand_and_never_clips(paper16, table1):
-    for kwargs in ({}, {"subset_size": 7}):
-        alloc = ta.allocator("pinv", paper16, **kwargs)
+    with pytest.warns(UserWarning, match="positively span"):
+        best7 = ta.allocator("pinv", paper16, subset_size=7)
+    for alloc in (ta.allocator("pinv", paper16), best7):
         for _, w in table1:
             result = alloc.allocate(w)
             assert result.status is ta.Status.OUT_OF_LIMITS
@@ -48,7 +49,8 @@ def test_pinv_over_limit_is_named():
 
 
 def test_pinv_subset_size_picks_the_smallest_cdop_subset(paper16):
-    alloc = ta.allocator("pinv", paper16, subset_size=7)
+    with pytest.warns(UserWarning, match="do not positively span"):
+        alloc = ta.allocator("pinv", paper16, subset_size=7)
     np.testing.assert_array_equal(alloc.indices, ta.smallest_cdop_subset(paper16, 7))
     result = alloc.allocate([0.003, 0.004, 0.005, 0.01, 0.02, 0.03])
     assert result.cdop == pytest.approx(ta.cdop(paper16, result.active))

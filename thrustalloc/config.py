@@ -9,6 +9,7 @@ thrusts to the wrench ``C = [Tx, Ty, Tz, Fx, Fy, Fz]`` (N·m, N).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -281,7 +282,9 @@ class ThrusterConfig:
                 f"wrench: expected shape (6,) ordered {', '.join(WRENCH_LABELS)}, "
                 f"found shape {w.shape}"
             )
-        if not np.isfinite(w).all():
+        # w @ w is NaN/inf for any NaN/inf entry (a cheap test on the hot path); the
+        # exact test then rules out a mere overflow of huge finite values
+        if not math.isfinite(w @ w) and not np.isfinite(w).all():
             raise DemandError(f"wrench: must be finite, found {w.tolist()}")
         return w
 

@@ -68,7 +68,7 @@ class Allocator(ABC):
 
     def _limit_message(self, thrusts: NDArray[np.float64]) -> str:
         """``""`` when every thrust is within limits, else a message naming each breach."""
-        if (thrusts < self._lo).any() or (thrusts > self._hi).any():
+        if np.count_nonzero(thrusts < self._lo) or np.count_nonzero(thrusts > self._hi):
             return limit_violations(self.config, thrusts)
         return ""
 

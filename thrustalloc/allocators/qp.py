@@ -115,7 +115,8 @@ class QpAllocator(SolvedAllocator):
         self._G = -2.0 * (M.T * wv) / f_ref
         self._q0 = -2.0 * self.eps * wu2 * (f_pref / self._f_max)
         self._Wv = wv
-        self._tol = self.residual_tol * f_ref
+        self._tol2 = (self.residual_tol * f_ref) ** 2
+        self._D = np.array(config.D)
         self._qp = self._prepare(QP(P, self._q0, lb=config.f_min / self._f_max, ub=np.ones(n)))
 
     def _allocate(
@@ -133,8 +134,11 @@ class QpAllocator(SolvedAllocator):
         message = self._limit_message(thrusts)
         if message:
             return thrusts, Status.OUT_OF_LIMITS, sol.iterations, message
-        err = float(np.linalg.norm(self._Wv * (self.config.D @ thrusts - wrench)))
-        if err > self._tol:
+        r = self._D @ thrusts - wrench
+        r *= self._Wv
+        err2 = r @ r
+        if err2 > self._tol2:
+            err = float(np.sqrt(err2))
             return (
                 thrusts,
                 Status.SATURATED,
