@@ -11,7 +11,6 @@ Targets: the default backend of each allocator at <= 15 us median per call and
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 import warnings
 

@@ -1,5 +1,157 @@
-"""Neutral LP/QP problems and solver backends (installed as ``thrustalloc.solvers``)."""
+"""Neutral solver layer: LP/QP problems and the backends that solve them.
 
-from thrustalloc.solvers.problems import LP, QP, Solution, SolverStatus
+Nothing here knows about thrusters.  ``import thrustalloc.solvers`` imports no solver
+package: every backend declares the modules it needs (:attr:`Backend.requires`),
+availability is probed with :func:`importlib.util.find_spec`, and the solver package
+itself is imported when a problem is prepared.
 
-__all__ = ["LP", "QP", "Solution", "SolverStatus"]
+Backend order
+-------------
+:func:`all_backends` and :func:`available_backends` list backends in this fixed order,
+fastest exact ones first:
+
+1. ``daqp`` (dual active set, LP and QP),
+2. ``highs`` (highspy: dual simplex for LPs, active-set QP),
+3. ``clarabel`` (interior point, LP and QP),
+4. ``osqp`` (ADMM, LP and QP, approximate),
+5. ``qpsolvers:<solver>`` for ``quadprog, daqp, clarabel, highs, osqp, proxqp, piqp,
+   cvxopt, ecos, scs`` (QP only),
+6. ``cvxpy:<SOLVER>`` for ``CLARABEL, HIGHS, DAQP, OSQP, SCIPY, ECOS, SCS``.
+
+Examples
+--------
+>>> from thrustalloc.solvers import LP, get_backend
+>>> prepared = get_backend("daqp").prepare(LP([1.0, 2.0], A_eq=[[1.0, 1.0]], b_eq=[1.0],
+...                                           lb=[0.0, 0.0], ub=[1.0, 1.0]))
+>>> prepared.solve(b_eq=[0.5]).x
+array([0.5, 0. ])
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from thrustalloc.errors import BackendNotFound
+
+from . import clarabel_, cvxpy_, daqp_, highs_, osqp_, qpsolvers_
+from .base import Backend, Prepared
+from .problems import LP, QP, Solution, SolverStatus
+
+__all__ = [
+    "LP",
+    "QP",
+    "Backend",
+    "Prepared",
+    "Solution",
+    "SolverStatus",
+    "all_backends",
+    "available_backends",
+    "get_backend",
+    "solve",
+]
+
+_REGISTRY: dict[str, Backend] = {}
+_AVAILABLE: list[Backend] | None = None
+
+
+def _registry() -> dict[str, Backend]:
+    if not _REGISTRY:
+        for b in (
+            daqp_.DaqpBackend(),
+            highs_.HighsBackend(),
+            clarabel_.ClarabelBackend(),
+            osqp_.OsqpBackend(),
+            *qpsolvers_.backends(),
+            *cvxpy_.backends(),
+        ):
+            _REGISTRY[b.name] = b
+    return _REGISTRY
+
+
+def all_backends() -> list[Backend]:
+    """Return every known backend, installed or not, in the documented order.
+
+    Returns
+    -------
+    list of Backend
+        See the module docstring for the order.
+    """
+    return list(_registry().values())
+
+
+def available_backends(kind: str | None = None) -> list[str]:
+    """Return the names of the installed backends, in the documented order.
+
+    Probing uses ``find_spec`` only (no solver is imported) and is done once, then
+    cached for the life of the process.
+
+    Parameters
+    ----------
+    kind : {"lp", "qp"}, optional
+        Keep only backends solving this problem kind.
+
+    Returns
+    -------
+    list of str
+        Backend names, for :func:`get_backend`.
+    """
+    global _AVAILABLE
+    if kind is not None and kind not in ("lp", "qp"):
+        raise ValueError(f"kind must be 'lp', 'qp' or None, not {kind!r}")
+    if _AVAILABLE is None:
+        _AVAILABLE = [b for b in _registry().values() if b.available()]
+    return [b.name for b in _AVAILABLE if kind is None or kind in b.kinds]
+
+
+def get_backend(name: str) -> Backend:
+    """Return the backend called ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A name from :func:`all_backends` (``"daqp"``, ``"cvxpy:CLARABEL"``, ...).
+
+    Returns
+    -------
+    Backend
+        The backend, known to be installed.
+
+    Raises
+    ------
+    BackendNotFound
+        Unknown name (the message lists the valid ones), or a known backend that is
+        not installed (the message gives the pip command that installs it).
+    """
+    reg = _registry()
+    backend = reg.get(name)
+    if backend is None and name.startswith("cvxpy:") and name[6:] and name[6:] == name[6:].upper():
+        backend = cvxpy_.installed_solver(name[6:])
+    if backend is None:
+        raise BackendNotFound(
+            f"unknown solver backend {name!r}; known backends: {', '.join(reg)}"
+        )
+    if not backend.available():
+        raise BackendNotFound(
+            f"solver backend {name!r} is not installed; install it with: {backend.install}"
+        )
+    return backend
+
+
+def solve(problem: LP | QP, backend: str, **settings: Any) -> Solution:
+    """Prepare and solve a problem once.
+
+    Parameters
+    ----------
+    problem : LP or QP
+        The problem.
+    backend : str
+        Backend name.
+    **settings
+        Backend settings overriding its defaults.
+
+    Returns
+    -------
+    Solution
+        The solution.
+    """
+    return get_backend(backend).prepare(problem, **settings).solve()

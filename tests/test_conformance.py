@@ -16,6 +16,7 @@ from scipy.optimize import linprog
 import thrustalloc as ta
 from thrustalloc.allocators import get_allocator_class
 from thrustalloc.allocators._solved import characteristic_length, wrench_weights
+from thrustalloc.allocators.lp import ERROR_ATOL, ERROR_RTOL
 from thrustalloc.solvers import all_backends, get_backend
 
 N_RANDOM = 60  # per layout; 4 layouts -> 240 random demands, plus the paper's five
@@ -80,7 +81,7 @@ def reference(layout: str) -> dict[str, np.ndarray]:
             continue
         assert res.status == 2  # infeasible
         near = linprog(c_err, A_eq=A_err, b_eq=C, bounds=bounds_err, method="highs")
-        bound = near.fun * (1 + 1e-9) + 1e-15
+        bound = near.fun * (1 + ERROR_RTOL) + ERROR_ATOL * cfg.f_max.max()
         at = linprog(np.concatenate([np.ones(n), np.zeros(12)]), A_ub=c_err[None], b_ub=[bound],
                      A_eq=A_err, b_eq=C, bounds=bounds_err, method="highs")
         assert at.status == 0

@@ -21,8 +21,10 @@ from thrustalloc.solvers import LP, SolverStatus
 
 __all__ = ["LpAllocator"]
 
-#: Relative slack on the minimum wrench error when fuel is minimised at that error.
-ERROR_SLACK = 1e-9
+#: Slack on the minimum wrench error when fuel is then minimised at that error:
+#: ``e <= e* (1 + ERROR_RTOL) + ERROR_ATOL * f_ref`` (solver tolerances are ~1e-9 too).
+ERROR_RTOL = 1e-9
+ERROR_ATOL = 1e-9
 
 
 @register
@@ -38,7 +40,9 @@ class LpAllocator(SolvedAllocator):
     nearest attainable wrench, minimising the weighted L1 error
     :math:`e^* = \min \lVert W_v (D F - C) \rVert_1` with torque rows divided by
     ``length`` so N·m and N compare, then the least fuel with error at most
-    :math:`e^* (1 + 10^{-9})`; the status is ``saturated``.
+    :math:`e^* (1 + 10^{-9}) + 10^{-9} f_{ref}` (``f_ref = max f_max``); the status is
+    ``saturated``. The problems are solved in thrusts scaled by ``f_max`` and wrench rows
+    divided by ``f_ref``, so solver tolerances are relative to the thrust level.
 
     The LP optimum is often not unique (many thruster sets cost the same fuel):
     compare fuel, limits and residual across backends, not the thrusts.
@@ -72,24 +76,31 @@ class LpAllocator(SolvedAllocator):
     ) -> None:
         super().__init__(config, backend, solver_settings)
         n = config.n
-        self.weights = None if weights is None else tuple(as_weights(weights, n, "weights"))
-        self.length = length
         w = as_weights(weights, n, "weights")
+        self.weights = None if weights is None else tuple(w)
+        self.length = length
         wv = wrench_weights(characteristic_length(config) if length is None else length)
-        D = config.D
+        # Solved in scaled units: u = F / f_max in [f_min/f_max, 1], wrench rows weighted
+        # by Wv and divided by f_ref, so every tolerance is relative to the thrust level.
+        f_ref = float(config.f_max.max())
+        self._f_max = np.array(config.f_max)
+        self._row_scale = wv / f_ref
+        M = self._row_scale[:, None] * config.D * self._f_max
+        cost = w * self._f_max / f_ref
+        lb_u, ub_u = config.f_min / self._f_max, np.ones(n)
         zero6 = np.zeros(6)
         # phase 0: least fuel, exact wrench
-        self._exact = self._prepare(LP(w, A_eq=D, b_eq=zero6, lb=config.f_min, ub=config.f_max))
-        # phase 1: least weighted L1 error; variables [F, s+, s-], D F - s+ + s- = C
-        A_err = np.hstack([D, -np.eye(6), np.eye(6)])
-        lb = np.concatenate([config.f_min, np.zeros(12)])
-        ub = np.concatenate([config.f_max, np.full(12, np.inf)])
-        err_cost = np.concatenate([np.zeros(n), wv, wv])
+        self._exact = self._prepare(LP(cost, A_eq=M, b_eq=zero6, lb=lb_u, ub=ub_u))
+        # phase 1: least L1 error; variables [u, s+, s-] with M u - s+ + s- = Wv C / f_ref
+        A_err = np.hstack([M, -np.eye(6), np.eye(6)])
+        lb = np.concatenate([lb_u, np.zeros(12)])
+        ub = np.concatenate([ub_u, np.full(12, np.inf)])
+        err_cost = np.concatenate([np.zeros(n), np.ones(12)])
         self._nearest = self._prepare(LP(err_cost, A_eq=A_err, b_eq=zero6, lb=lb, ub=ub))
         # phase 2: least fuel with error <= e*
         self._fuel_at_error = self._prepare(
             LP(
-                np.concatenate([w, np.zeros(12)]),
+                np.concatenate([cost, np.zeros(12)]),
                 A_eq=A_err,
                 b_eq=zero6,
                 A_ub=err_cost[None, :],
@@ -99,38 +110,46 @@ class LpAllocator(SolvedAllocator):
             )
         )
         self._n = n
+        self._f_ref = f_ref
 
     def _allocate(
         self, wrench: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], Status, int, str]:
-        sol = self._exact.solve(b_eq=wrench)
+        sol = self._exact.solve(b_eq=self._row_scale * wrench)
         if sol.status is SolverStatus.OPTIMAL:
-            message = self._limit_message(sol.x)
+            thrusts = sol.x * self._f_max
+            message = self._limit_message(thrusts)
             status = Status.OUT_OF_LIMITS if message else Status.OPTIMAL
-            return sol.x, status, sol.iterations, message
+            return thrusts, status, sol.iterations, message
         if sol.status is not SolverStatus.INFEASIBLE:
-            return sol.x, Status.FAILED, sol.iterations, f"{sol.backend}: {sol.raw_status}"
+            return (
+                sol.x * self._f_max,
+                Status.FAILED,
+                sol.iterations,
+                f"{sol.backend}: {sol.raw_status}",
+            )
         return self._saturated(wrench, sol.iterations)
 
     def _saturated(
         self, wrench: NDArray[np.float64], iterations: int
     ) -> tuple[NDArray[np.float64], Status, int, str]:
-        near = self._nearest.solve(b_eq=wrench)
+        b = self._row_scale * wrench
+        near = self._nearest.solve(b_eq=b)
         iterations += max(near.iterations, 0)
         if near.status is not SolverStatus.OPTIMAL:
             return (
-                near.x[: self._n],
+                near.x[: self._n] * self._f_max,
                 Status.FAILED,
                 iterations,
                 (f"{near.backend}: nearest attainable wrench: {near.raw_status}"),
             )
         e_star = near.objective
-        bound = e_star * (1 + ERROR_SLACK) + 1e-15
-        sol = self._fuel_at_error.solve(b_eq=wrench, b_ub=np.array([bound]))
+        bound = e_star * (1 + ERROR_RTOL) + ERROR_ATOL
+        sol = self._fuel_at_error.solve(b_eq=b, b_ub=np.array([bound]))
         iterations += max(sol.iterations, 0)
         if sol.status is not SolverStatus.OPTIMAL:  # fall back on the nearest-wrench answer
             sol = near
-        thrusts = sol.x[: self._n]
+        thrusts = sol.x[: self._n] * self._f_max
         message = self._limit_message(thrusts)
         if message:
             return thrusts, Status.OUT_OF_LIMITS, iterations, message
@@ -138,5 +157,6 @@ class LpAllocator(SolvedAllocator):
             thrusts,
             Status.SATURATED,
             iterations,
-            (f"demand outside the attainable set: weighted L1 wrench error {e_star:.6g} N"),
+            "demand outside the attainable set: weighted L1 wrench error "
+            f"{e_star * self._f_ref:.6g} N",
         )

@@ -1,0 +1,353 @@
+"""Backend protocol shared by every solver wrapper.
+
+A :class:`Backend` describes one solver (what it solves, which modules it needs, how
+to install it) and turns a neutral :class:`~thrustalloc.solvers.problems.LP` or
+:class:`~thrustalloc.solvers.problems.QP` into a :class:`Prepared` problem.  A
+:class:`Prepared` problem is set up once per problem *structure* (matrices and sizes)
+and then solved many times with new vectors: that is the hot path of a control loop.
+
+Rules every backend follows:
+
+* nothing is imported at module import time; :attr:`Backend.requires` lists the modules
+  the backend needs, :meth:`Backend.available` probes them with
+  :func:`importlib.util.find_spec`, and the real import happens in
+  :meth:`Backend.prepare`;
+* the backend's own statuses are mapped to :class:`SolverStatus` (anything unknown
+  becomes ``FAILED``, the backend's wording is kept in ``Solution.raw_status``);
+* any exception raised by the backend is re-raised as
+  :class:`~thrustalloc.errors.BackendError` naming the backend.
+"""
+
+from __future__ import annotations
+
+import abc
+import importlib.util
+from collections.abc import Mapping
+from time import perf_counter
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from thrustalloc.errors import BackendError, BackendNotFound, ThrustAllocError
+
+from .problems import LP, QP, FloatArray, Solution, SolverStatus
+
+__all__ = ["Backend", "Prepared", "module_available"]
+
+_OPTIMAL = SolverStatus.OPTIMAL
+_FAILED = SolverStatus.FAILED
+
+_module_cache: dict[str, bool] = {}
+
+
+def module_available(name: str) -> bool:
+    """Tell whether a module can be imported, without importing it.
+
+    Parameters
+    ----------
+    name : str
+        Top-level module name (``"daqp"``, ``"highspy"``, ...).
+
+    Returns
+    -------
+    bool
+        Result of :func:`importlib.util.find_spec`, cached per name.
+    """
+    found = _module_cache.get(name)
+    if found is None:
+        try:
+            found = importlib.util.find_spec(name) is not None
+        except (ImportError, ValueError):
+            found = False
+        _module_cache[name] = found
+    return found
+
+
+class Prepared(abc.ABC):
+    """A problem set up once for one backend and solved many times.
+
+    Subclasses implement :meth:`_solve`; this class keeps the current vectors in
+    private, writable buffers, times the backend call, maps errors and builds the
+    :class:`Solution`.
+
+    Attributes
+    ----------
+    problem : LP or QP
+        The problem this was prepared for (never modified).
+    backend : str
+        Name of the backend.
+    kind : str
+        ``"lp"`` or ``"qp"``.
+    cost : ndarray
+        Current linear cost (``c`` of an LP, ``q`` of a QP).
+    b_eq, b_ub : ndarray or None
+        Current right-hand sides (``None`` when the problem has no such rows).
+    lb, ub : ndarray
+        Current variable bounds.
+
+    Notes
+    -----
+    The matrices (``P``, ``A_eq``, ``A_ub``) never change after preparation.  The
+    vectors given to :meth:`solve` are copied into the buffers above (their shape is
+    checked by the copy; values are not validated, to keep the hot path short).  The
+    returned ``x`` is the backend's own, never clipped or projected: a bound violation
+    of a backend shows in ``x`` and is for the caller to judge.
+    """
+
+    # bit flags telling ``_solve`` which vectors changed since the last call
+    COST: ClassVar[int] = 1
+    B_EQ: ClassVar[int] = 2
+    B_UB: ClassVar[int] = 4
+    LB: ClassVar[int] = 8
+    UB: ClassVar[int] = 16
+    ALL: ClassVar[int] = 31
+
+    def __init__(self, backend: str, problem: LP | QP) -> None:
+        self.problem = problem
+        self.backend = backend
+        self.kind = "lp" if isinstance(problem, LP) else "qp"
+        self.n = problem.n
+        self.cost: FloatArray = np.array(problem.c if self.kind == "lp" else problem.q)
+        self.b_eq: FloatArray | None = None if problem.b_eq is None else np.array(problem.b_eq)
+        self.b_ub: FloatArray | None = None if problem.b_ub is None else np.array(problem.b_ub)
+        self.lb: FloatArray = np.array(problem.lb)
+        self.ub: FloatArray = np.array(problem.ub)
+        self._P: FloatArray | None = problem.P if isinstance(problem, QP) else None
+        self._halfP: FloatArray | None = None if self._P is None else 0.5 * self._P
+        self._nan = np.full(problem.n, np.nan)
+        self._nan.setflags(write=False)
+
+    # -- hot path -------------------------------------------------------------------------
+    def solve(
+        self,
+        *,
+        c: ArrayLike | None = None,
+        q: ArrayLike | None = None,
+        b_eq: ArrayLike | None = None,
+        b_ub: ArrayLike | None = None,
+        lb: ArrayLike | None = None,
+        ub: ArrayLike | None = None,
+    ) -> Solution:
+        """Update the given vectors and solve.
+
+        Parameters
+        ----------
+        c : array_like, optional
+            New LP cost (LP only).
+        q : array_like, optional
+            New QP linear cost (QP only).
+        b_eq, b_ub : array_like, optional
+            New right-hand sides.
+        lb, ub : array_like, optional
+            New variable bounds.
+
+        Returns
+        -------
+        Solution
+            ``x`` is NaN-filled unless the backend produced one; ``objective`` is
+            computed from ``x`` with the problem's own formula.
+
+        Raises
+        ------
+        ValueError
+            A vector has the wrong shape or does not exist in this problem kind.
+        BackendError
+            The backend raised an error of its own.
+        """
+        flags = 0
+        if c is not None or q is not None:
+            if (c if self.kind == "lp" else q) is None or (c is not None and q is not None):
+                raise ValueError(
+                    f"a {self.kind.upper()} takes {'c' if self.kind == 'lp' else 'q'} as cost"
+                )
+            np.copyto(self.cost, c if q is None else q, casting="unsafe")
+            flags = 1
+        if b_eq is not None:
+            if self.b_eq is None:
+                raise ValueError("the problem has no equality rows")
+            np.copyto(self.b_eq, b_eq, casting="unsafe")
+            flags |= 2
+        if b_ub is not None:
+            if self.b_ub is None:
+                raise ValueError("the problem has no inequality rows")
+            np.copyto(self.b_ub, b_ub, casting="unsafe")
+            flags |= 4
+        if lb is not None:
+            np.copyto(self.lb, lb, casting="unsafe")
+            flags |= 8
+        if ub is not None:
+            np.copyto(self.ub, ub, casting="unsafe")
+            flags |= 16
+        t0 = perf_counter()
+        try:
+            x, status, iterations, raw = self._solve(flags)
+        except ThrustAllocError:
+            raise
+        except Exception as exc:
+            raise BackendError(f"{self.backend}: {type(exc).__name__}: {exc}") from exc
+        elapsed = perf_counter() - t0
+        if x is None:
+            return Solution(self._nan, status, np.nan, iterations, elapsed, self.backend, raw)
+        if self._halfP is None:
+            obj = float(self.cost @ x)
+        else:
+            obj = float(x @ (self._halfP @ x + self.cost))
+        return Solution(x, status, obj, iterations, elapsed, self.backend, raw)
+
+    @abc.abstractmethod
+    def _solve(self, changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:
+        """Push the changed vectors to the backend and solve.
+
+        Parameters
+        ----------
+        changed : int
+            Bit set of :attr:`COST`, :attr:`B_EQ`, :attr:`B_UB`, :attr:`LB`, :attr:`UB`:
+            the buffers that changed since the previous call.
+
+        Returns
+        -------
+        x : ndarray or None
+            Primal solution (a fresh array the caller may keep), or ``None``.
+        status : SolverStatus
+            Mapped status.
+        iterations : int
+            Backend iterations, or -1.
+        raw : str
+            Backend's own status.
+        """
+
+    # -- helpers for subclasses -----------------------------------------------------------
+    def _check_structure(self, finite_lb: np.ndarray, finite_ub: np.ndarray) -> None:
+        """Refuse bound updates that change which bounds are finite.
+
+        Backends that only build rows for the bounds finite at preparation call this
+        after a bound update.
+        """
+        if not (
+            np.array_equal(np.isfinite(self.lb), finite_lb)
+            and np.array_equal(np.isfinite(self.ub), finite_ub)
+        ):
+            raise ValueError(
+                f"{self.backend}: a bound changed between finite and infinite; "
+                "prepare the problem again"
+            )
+
+    def __repr__(self) -> str:
+        return f"<Prepared {self.kind.upper()} n={self.n} backend={self.backend!r}>"
+
+
+class Backend(abc.ABC):
+    """One solver the project can use.
+
+    Attributes
+    ----------
+    name : str
+        Name used by :func:`~thrustalloc.solvers.get_backend`.
+    kinds : frozenset of str
+        Problem kinds it solves, a subset of ``{"lp", "qp"}``.
+    requires : tuple of str
+        Modules it imports at preparation (probed with ``find_spec``).
+    approximate : bool
+        True when its answers, at the settings used, do not meet the tight
+        tolerances the project checks (LP objective to 1e-8 relative, QP
+        minimiser to 1e-6 in ``x``); see the subclass docstring for why.
+    install : str
+        The pip command that installs what it needs.
+    defaults : dict
+        Settings passed to the backend unless overridden in :meth:`prepare`.
+    """
+
+    name: str = ""
+    kinds: frozenset[str] = frozenset()
+    requires: tuple[str, ...] = ()
+    approximate: bool = False
+    install: str = ""
+    defaults: Mapping[str, Any] = {}
+
+    def available(self) -> bool:
+        """Tell whether every required module is installed (without importing it).
+
+        Returns
+        -------
+        bool
+            True when :func:`importlib.util.find_spec` finds every module.
+        """
+        return all(module_available(m) for m in self.requires)
+
+    def prepare(self, problem: LP | QP, **settings: Any) -> Prepared:
+        """Set the problem up once for repeated solves.
+
+        Parameters
+        ----------
+        problem : LP or QP
+            The problem; its matrices are fixed from now on.
+        **settings
+            Backend settings overriding :attr:`defaults`.
+
+        Returns
+        -------
+        Prepared
+            Call its ``solve`` method, with updated vectors if needed.
+
+        Raises
+        ------
+        BackendNotFound
+            The backend is not installed.
+        ValueError
+            The backend does not solve this problem kind.
+        BackendError
+            The backend refused the problem or the settings.
+        """
+        if isinstance(problem, LP):
+            kind = "lp"
+        elif isinstance(problem, QP):
+            kind = "qp"
+        else:
+            raise TypeError(f"expected an LP or a QP, found {type(problem).__name__}")
+        if kind not in self.kinds:
+            raise ValueError(f"backend {self.name!r} does not solve {kind.upper()}s")
+        if not self.available():
+            raise BackendNotFound(
+                f"backend {self.name!r} is not installed; install it with: {self.install}"
+            )
+        opts = {**self.defaults, **settings}
+        try:
+            return self._prepare(problem, opts)
+        except ThrustAllocError:
+            raise
+        except ImportError as exc:
+            raise BackendNotFound(
+                f"backend {self.name!r} cannot be imported ({exc}); "
+                f"install it with: {self.install}"
+            ) from exc
+        except Exception as exc:
+            raise BackendError(f"{self.name}: {type(exc).__name__}: {exc}") from exc
+
+    @abc.abstractmethod
+    def _prepare(self, problem: LP | QP, settings: dict[str, Any]) -> Prepared:
+        """Import the backend and build the :class:`Prepared` problem."""
+
+    def __repr__(self) -> str:
+        kinds = ",".join(sorted(self.kinds))
+        return f"<Backend {self.name!r} kinds={kinds} approximate={self.approximate}>"
+
+
+def stack_rows(problem: LP | QP) -> tuple[FloatArray, int, int]:
+    """Stack ``A_eq`` over ``A_ub`` as one dense matrix.
+
+    Parameters
+    ----------
+    problem : LP or QP
+        The problem.
+
+    Returns
+    -------
+    A : ndarray, shape (m_eq + m_ub, n)
+        Equality rows first.
+    m_eq, m_ub : int
+        Row counts.
+    """
+    blocks = [a for a in (problem.A_eq, problem.A_ub) if a is not None]
+    A = np.vstack(blocks) if blocks else np.zeros((0, problem.n))
+    return np.ascontiguousarray(A, dtype=float), problem.m_eq, problem.m_ub

@@ -1,0 +1,187 @@
+"""HiGHS backend through ``highspy`` directly (LP by dual simplex, QP by active set).
+
+The model is passed once (``Highs.passModel``, plus ``passHessian`` for a QP); each
+solve changes only the costs and row/column bounds that were updated and calls
+``Highs.run`` again, which restarts from the previous optimal basis.  Equality rows
+are rows with equal lower and upper bounds, inequality rows have ``-inf`` as lower
+bound.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import sys
+from collections.abc import Iterator
+from typing import Any, ClassVar
+
+import numpy as np
+
+from thrustalloc.errors import BackendError
+
+from .base import Backend, Prepared, stack_rows
+from .problems import LP, QP, FloatArray, SolverStatus
+
+__all__ = ["HighsBackend"]
+
+
+@contextlib.contextmanager
+def _stdout_to_devnull() -> Iterator[None]:
+    """Send what C code writes to file descriptor 1 to /dev/null meanwhile.
+
+    ``highspy.Highs()`` prints a copyright banner from C++ before any option can be
+    set; a library must not write to its caller's standard output.
+    """
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "wb") as devnull:
+            os.dup2(devnull.fileno(), 1)
+        yield
+    finally:
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None).fflush(None)
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+class _HighsPrepared(Prepared):
+    def __init__(self, backend: str, problem: LP | QP, settings: dict[str, Any]) -> None:
+        import highspy
+
+        super().__init__(backend, problem)
+        n = problem.n
+        A, m_eq, m_ub = stack_rows(problem)
+        self._m_eq, self._m = m_eq, m_eq + m_ub
+        with _stdout_to_devnull():
+            h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        for k, v in settings.items():
+            if h.setOptionValue(k, v) != highspy.HighsStatus.kOk:
+                raise BackendError(f"{backend}: cannot set option {k!r} to {v!r}")
+        self._inf = highspy.kHighsInf
+        self._rl = np.empty(self._m)
+        self._ru = np.empty(self._m)
+        self._fill_rows()
+        lp = highspy.HighsLp()
+        lp.num_col_ = n
+        lp.num_row_ = self._m
+        lp.col_cost_ = self.cost
+        lp.col_lower_ = self._clip(self.lb)
+        lp.col_upper_ = self._clip(self.ub)
+        lp.row_lower_ = self._rl
+        lp.row_upper_ = self._ru
+        mat = lp.a_matrix_
+        mat.format_ = highspy.MatrixFormat.kColwise
+        nz = A != 0
+        mat.start_ = np.concatenate([[0], np.cumsum(nz.sum(axis=0))]).astype(np.int32)
+        mat.index_ = np.nonzero(nz.T)[1].astype(np.int32)
+        mat.value_ = A.T[nz.T]
+        mat.num_col_ = n
+        mat.num_row_ = self._m
+        lp.a_matrix_ = mat
+        if h.passModel(lp) == highspy.HighsStatus.kError:
+            raise BackendError(f"{backend}: passModel failed")
+        if isinstance(problem, QP):
+            L = np.tril(problem.P)
+            nzh = L != 0
+            hess = highspy.HighsHessian()
+            hess.dim_ = n
+            hess.format_ = highspy.HessianFormat.kTriangular
+            hess.start_ = np.concatenate([[0], np.cumsum(nzh.sum(axis=0))]).astype(np.int32)
+            hess.index_ = np.nonzero(nzh.T)[1].astype(np.int32)
+            hess.value_ = L.T[nzh.T]
+            if h.passHessian(hess) == highspy.HighsStatus.kError:
+                raise BackendError(f"{backend}: passHessian failed")
+        self._h = h
+        self._cols = np.arange(n, dtype=np.int32)
+        self._rows = np.arange(self._m, dtype=np.int32)
+        ms = highspy.HighsModelStatus
+        self._optimal = ms.kOptimal
+        self._status = {
+            ms.kOptimal: SolverStatus.OPTIMAL,
+            ms.kInfeasible: SolverStatus.INFEASIBLE,
+            ms.kUnbounded: SolverStatus.UNBOUNDED,
+        }
+        self._ambiguous = ms.kUnboundedOrInfeasible
+        self._bounded = bool(np.all(np.isfinite(self.lb)) and np.all(np.isfinite(self.ub)))
+        self._error = highspy.HighsStatus.kError
+
+    def _clip(self, v: FloatArray) -> FloatArray:
+        return np.clip(v, -self._inf, self._inf)
+
+    def _fill_rows(self) -> None:
+        m_eq = self._m_eq
+        if self.b_eq is not None:
+            self._rl[:m_eq] = self.b_eq
+            self._ru[:m_eq] = self.b_eq
+        if self.b_ub is not None:
+            self._rl[m_eq:] = -self._inf
+            self._ru[m_eq:] = self.b_ub
+
+    def _solve(self, changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:
+        h = self._h
+        if changed & 1:
+            h.changeColsCost(self.n, self._cols, self.cost)
+        if changed & 6:
+            self._fill_rows()
+            h.changeRowsBounds(self._m, self._rows, self._rl, self._ru)
+        if changed & 24:
+            h.changeColsBounds(self.n, self._cols, self._clip(self.lb), self._clip(self.ub))
+            self._bounded = bool(np.all(np.isfinite(self.lb)) and np.all(np.isfinite(self.ub)))
+        if h.run() == self._error:
+            raise BackendError(f"{self.backend}: Highs.run returned an error")
+        ms = h.getModelStatus()
+        if ms not in self._status and ms != self._ambiguous:
+            # the QP solver can cycle when hot-started (seen with highspy 1.16 on
+            # ill-conditioned Hessians): retry once from scratch
+            h.clearSolver()
+            if h.run() == self._error:
+                raise BackendError(f"{self.backend}: Highs.run returned an error")
+            ms = h.getModelStatus()
+        raw = h.modelStatusToString(ms)
+        status = self._status.get(ms)
+        if status is None:
+            # an LP whose variables are all bounded cannot be unbounded
+            status = (
+                SolverStatus.INFEASIBLE
+                if ms == self._ambiguous and self._bounded
+                else SolverStatus.FAILED
+            )
+        info = h.getInfo()
+        iters = int(info.simplex_iteration_count) + max(int(info.qp_iteration_count), 0)
+        if status is not SolverStatus.OPTIMAL:
+            return None, status, iters, raw
+        return np.array(h.getSolution().col_value), status, iters, raw
+
+
+class HighsBackend(Backend):
+    """HiGHS via highspy: dual simplex for LPs, primal active set for QPs.
+
+    Exact for LPs: dual simplex ends on a basis, so LP objectives match any other
+    exact solver to round-off.  QPs: on well-conditioned problems the minimiser agrees
+    to 1e-6, but on ill-conditioned ones (``P = D'D + 1e-6 I``, ``D`` of rank 6) the
+    QP solver stops with ``x`` up to ~0.14 away from the unique minimiser while the
+    objective agrees (measured); use ``daqp`` for those.  Defaults
+    tighten primal and dual feasibility tolerances to 1e-9 and switch presolve off
+    so that statuses are definite (no ``Primal infeasible or unbounded``) and hot
+    starts reuse the basis of the previous solve.  The QP solver of highspy 1.16 was
+    seen to cycle forever on about 1 in 1000 hot-started ill-conditioned QPs, so
+    ``qp_iteration_limit`` is capped and a solve that hits it is retried once cold.
+    """
+
+    name = "highs"
+    kinds = frozenset({"lp", "qp"})
+    requires = ("highspy",)
+    approximate = False
+    install = "pip install highspy"
+    defaults: ClassVar[dict[str, Any]] = {
+        "presolve": "off",
+        "primal_feasibility_tolerance": 1e-9,
+        "dual_feasibility_tolerance": 1e-9,
+        "qp_iteration_limit": 5000,
+    }
+
+    def _prepare(self, problem: LP | QP, settings: dict[str, Any]) -> Prepared:
+        return _HighsPrepared(self.name, problem, settings)
