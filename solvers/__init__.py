@@ -10,6 +10,7 @@ Backend order
 :func:`all_backends` and :func:`available_backends` list backends in this fixed order,
 fastest exact ones first:
 
+0. ``explicit`` (precomputed optimal bases, LP only; exact, HiGHS as fallback),
 1. ``daqp`` (dual active set, LP and QP),
 2. ``highs`` (highspy: dual simplex for LPs, active-set QP),
 3. ``clarabel`` (interior point, LP and QP),
@@ -33,7 +34,7 @@ from typing import Any
 
 from thrustalloc.errors import BackendNotFound
 
-from . import clarabel_, cvxpy_, daqp_, highs_, osqp_, qpsolvers_
+from . import clarabel_, cvxpy_, daqp_, explicit_, highs_, osqp_, qpsolvers_
 from .base import Backend, Prepared
 from .problems import LP, QP, Solution, SolverStatus
 
@@ -57,6 +58,7 @@ _AVAILABLE: list[Backend] | None = None
 def _registry() -> dict[str, Backend]:
     if not _REGISTRY:
         for b in (
+            explicit_.ExplicitBackend(),
             daqp_.DaqpBackend(),
             highs_.HighsBackend(),
             clarabel_.ClarabelBackend(),

@@ -248,10 +248,12 @@ class Backend(abc.ABC):
         Problem kinds it solves, a subset of ``{"lp", "qp"}``.
     requires : tuple of str
         Modules it imports at preparation (probed with ``find_spec``).
-    approximate : bool
-        True when its answers, at the settings used, do not meet the tight
-        tolerances the project checks (LP objective to 1e-8 relative, QP
-        minimiser to 1e-6 in ``x``); see the subclass docstring for why.
+    approximate : frozenset of str
+        Problem kinds for which its answers, at the settings used, do not meet the
+        tight tolerances the project checks (LP objective to 1e-8 relative; QP
+        minimiser to 1e-6 in ``x``, also on ill-conditioned problems such as
+        ``P = D'D + 1e-6 I`` with ``D`` of rank 6); see the subclass docstring for
+        why. Empty for an exact backend.
     install : str
         The pip command that installs what it needs.
     defaults : dict
@@ -261,9 +263,13 @@ class Backend(abc.ABC):
     name: str = ""
     kinds: frozenset[str] = frozenset()
     requires: tuple[str, ...] = ()
-    approximate: bool = False
+    approximate: frozenset[str] = frozenset()
     install: str = ""
     defaults: Mapping[str, Any] = {}
+
+    def is_approximate(self, kind: str) -> bool:
+        """Tell whether answers to problems of ``kind`` (``"lp"``/``"qp"``) are approximate."""
+        return kind in self.approximate
 
     def available(self) -> bool:
         """Tell whether every required module is installed (without importing it).
@@ -330,7 +336,7 @@ class Backend(abc.ABC):
 
     def __repr__(self) -> str:
         kinds = ",".join(sorted(self.kinds))
-        return f"<Backend {self.name!r} kinds={kinds} approximate={self.approximate}>"
+        return f"<Backend {self.name!r} kinds={kinds} approximate={sorted(self.approximate)}>"
 
 
 def stack_rows(problem: LP | QP) -> tuple[FloatArray, int, int]:

@@ -120,12 +120,19 @@ class ClarabelBackend(Backend):
     the optimal face, so on degenerate problems with non-unique minimisers it returns
     a different (equally optimal) ``x`` than a vertex method, and on ill-conditioned
     QPs ``x`` is only determined to about ``sqrt(tol / lambda_min(P))``.
+
+    Labelled approximate for both kinds. QPs: ``x`` off by up to 6e-3 of the bound range
+    on ``P = D'D + 1e-6 I`` (rank 6). LPs: objectives agree to 1e-10 on a single LP,
+    but a lexicographic pair (least fuel subject to an error bound found by a first LP)
+    inherits the first LP's error times the bound's multiplier: up to 2e-7 relative,
+    measured on the ``lp`` allocator's saturated demands; tighter tolerances (1e-12)
+    made it worse (the solver stops short of them).
     """
 
     name = "clarabel"
     kinds = frozenset({"lp", "qp"})
     requires = ("clarabel", "scipy")
-    approximate = False
+    approximate = frozenset({"lp", "qp"})
     install = "pip install clarabel"
     defaults: ClassVar[dict[str, Any]] = {
         "verbose": False,

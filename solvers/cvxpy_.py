@@ -29,7 +29,9 @@ _SOLVERS: dict[str, tuple[str, str, frozenset[str], bool, dict[str, Any]]] = {
     ),
     "HIGHS": (
         "highspy", "highspy", _LPQP, False,
-        {"primal_feasibility_tolerance": 1e-9, "dual_feasibility_tolerance": 1e-9},
+        # the caps stop the rare endless cycling of HiGHS' QP solver (see highs_.py)
+        {"primal_feasibility_tolerance": 1e-9, "dual_feasibility_tolerance": 1e-9,
+         "qp_iteration_limit": 5000, "time_limit": 10.0},
     ),
     "DAQP": ("daqp", "daqp", _LPQP, False, {"primal_tol": 1e-9}),
     "OSQP": (
@@ -144,7 +146,19 @@ class CvxpyBackend(Backend):
         self.name = f"cvxpy:{solver}"
         self.kinds = kinds
         self.requires = ("cvxpy", module)
-        self.approximate = approximate
+        if approximate:
+            self.approximate = kinds
+        elif solver in ("CLARABEL", "ECOS"):
+            # interior point: see clarabel_.ClarabelBackend for both kinds
+            self.approximate = kinds
+        elif solver == "HIGHS":
+            # ill-conditioned QPs: x far from the minimiser (see highs_.HighsBackend)
+            self.approximate = kinds & frozenset({"qp"})
+        elif solver == "DAQP":
+            # proximal-point LPs: see daqp_.DaqpBackend
+            self.approximate = kinds & frozenset({"lp"})
+        else:
+            self.approximate = frozenset()
         self.install = f"pip install cvxpy {pip_name}" if pip_name != "cvxpy" else (
             f"pip install cvxpy (and the {solver} solver)"
         )

@@ -114,12 +114,11 @@ class _DaqpPrepared(Prepared):
 
 
 class DaqpBackend(Backend):
-    """DAQP, exact dual active-set method (LP and QP).
+    """DAQP, dual active-set method (QP exact; LP approximate, see below).
 
-    Exact: an active-set method ends on a vertex of the optimal face, so the QP
-    minimiser is returned to round-off even when ``P`` is badly conditioned, and LPs
-    (zero Hessian with proximal-point iterations) agree with HiGHS to about 1e-10.
-    Defaults tighten ``primal_tol`` to 1e-9 so bounds and equalities hold to
+    An active-set method ends on a vertex of the optimal face, so the QP minimiser is
+    returned to round-off even when ``P`` is badly conditioned. LPs are solved with a
+    zero Hessian and proximal-point iterations. Defaults tighten ``primal_tol`` to 1e-9 so bounds and equalities hold to
     that level.
 
     DAQP's proximal-point LP iterations end with variables up to about 1e-9 of the
@@ -128,12 +127,16 @@ class DaqpBackend(Backend):
     tightened by ``lp_bound_margin`` (default 1e-9) times each bound's range, so the
     returned ``x`` lies within the problem's own bounds; the objective moves by the
     same relative order. Set ``lp_bound_margin=0`` to pass the bounds unchanged.
+    Labelled approximate for LPs: objectives agree with HiGHS to about 1e-8 relative
+    only (measured up to 3e-8 on random 16-variable LPs), short of the 1e-8 the project
+    asks of an exact backend; the ``explicit`` backend is the fast exact LP choice.
+    QPs are exact.
     """
 
     name = "daqp"
     kinds = frozenset({"lp", "qp"})
     requires = ("daqp",)
-    approximate = False
+    approximate = frozenset({"lp"})
     install = "pip install daqp"
     defaults: ClassVar[dict[str, Any]] = {"primal_tol": 1e-9, "iter_limit": 10000}
 

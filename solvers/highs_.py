@@ -174,13 +174,14 @@ class HighsBackend(Backend):
     name = "highs"
     kinds = frozenset({"lp", "qp"})
     requires = ("highspy",)
-    approximate = False
+    approximate = frozenset({"qp"})  # its QP solver stops with x off (see above)
     install = "pip install highspy"
     defaults: ClassVar[dict[str, Any]] = {
         "presolve": "off",
         "primal_feasibility_tolerance": 1e-9,
         "dual_feasibility_tolerance": 1e-9,
         "qp_iteration_limit": 5000,
+        "time_limit": 10.0,
     }
 
     def _prepare(self, problem: LP | QP, settings: dict[str, Any]) -> Prepared:

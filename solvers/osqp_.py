@@ -98,7 +98,7 @@ class OsqpBackend(Backend):
     name = "osqp"
     kinds = frozenset({"lp", "qp"})
     requires = ("osqp", "scipy")
-    approximate = True
+    approximate = frozenset({"lp", "qp"})
     install = "pip install osqp"
     defaults: ClassVar[dict[str, Any]] = {
         "verbose": False,

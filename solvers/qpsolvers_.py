@@ -22,9 +22,14 @@ from .problems import LP, QP, FloatArray, SolverStatus
 
 __all__ = ["QpsolversBackend", "backends"]
 
+# solvers that stop with x far from the minimiser of ill-conditioned QPs (measured on
+# P = D'D + 1e-6 I, rank(D) = 6: interior point x to sqrt(tol / lambda_min), HiGHS' QP
+# solver up to 0.2 of the bound range off) although their objective has converged
+_ILL_X = frozenset({"clarabel", "highs", "cvxopt", "ecos", "piqp"})
+
 # solver -> (module it needs, pip package, wants sparse matrices, uses initvals,
 #            approximate, default settings)
-_SOLVERS: dict[str, tuple[str, str, bool, bool, bool, dict[str, Any]]] = {
+_SOLVERS: dict[str, tuple[str, str, bool, bool, bool, dict[str, Any]]] = {  # noqa: RUF012
     "quadprog": ("quadprog", "quadprog", False, False, False, {}),
     "daqp": ("daqp", "daqp", False, True, False, {"primal_tol": 1e-9}),
     "clarabel": (
@@ -35,7 +40,7 @@ _SOLVERS: dict[str, tuple[str, str, bool, bool, bool, dict[str, Any]]] = {
         "highspy", "highspy", True, False, False,
         # the iteration cap stops the rare cycling of HiGHS' QP solver (see highs_.py)
         {"primal_feasibility_tolerance": 1e-9, "dual_feasibility_tolerance": 1e-9,
-         "qp_iteration_limit": 5000},
+         "qp_iteration_limit": 5000, "time_limit": 10.0},
     ),
     "osqp": (
         "osqp", "osqp", True, True, True,
@@ -122,7 +127,7 @@ class QpsolversBackend(Backend):
         self.name = f"qpsolvers:{solver}"
         self.kinds = frozenset({"qp"})
         self.requires = ("qpsolvers", module, "scipy") if sparse_mats else ("qpsolvers", module)
-        self.approximate = approximate
+        self.approximate = frozenset({"qp"}) if approximate or solver in _ILL_X else frozenset()
         self.install = f"pip install qpsolvers {pip_name}"
         self.defaults = dict(defaults)
         self._sparse = sparse_mats

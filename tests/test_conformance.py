@@ -102,8 +102,8 @@ def _cases() -> list[tuple[str, str | None]]:
     return cases
 
 
-def _approximate(backend: str | None) -> bool:
-    return backend is not None and get_backend(backend).approximate
+def _approximate(backend: str | None, kind: str) -> bool:
+    return backend is not None and get_backend(backend).is_approximate(kind)
 
 
 @functools.cache
@@ -139,22 +139,23 @@ def test_valid_answers_respect_limits_and_meet_feasible_demands(name, backend, l
             assert in_limits, (k, result.message)
         if result.status is ta.Status.OUT_OF_LIMITS:
             assert not in_limits and "outside limits" in result.message
-        if result.status is ta.Status.SATURATED:
+        if result.status is ta.Status.SATURATED and not _approximate(backend, "lp"):
             # saturated only when an independent LP confirms infeasibility
             assert not ref["feasible"][k], (k, result.message)
         if result.status is ta.Status.OPTIMAL and name in ("lp", "pinv", "nullspace"):
             scale = np.abs(cfg.D).max() * cfg.f_max.max()
             assert np.abs(result.residual).max() <= 1e-8 * scale, k
-        if name in ("lp", "qp") and ref["feasible"][k] and not _approximate(backend):
+        kind = "lp" if name == "lp" else "qp"
+        if name in ("lp", "qp") and ref["feasible"][k] and not _approximate(backend, kind):
             assert result.status is ta.Status.OPTIMAL, (k, result.status, result.message)
-        if name == "lp" and not ref["feasible"][k] and not _approximate(backend):
+        if name == "lp" and not ref["feasible"][k] and not _approximate(backend, "lp"):
             assert result.status is ta.Status.SATURATED, (k, result.message)
 
 
 @pytest.mark.parametrize("layout", LAYOUTS)
 @pytest.mark.parametrize("backend", ta.available_backends("lp"))
 def test_lp_fuel_matches_scipy_highs(backend, layout):
-    if _approximate(backend):
+    if _approximate(backend, "lp"):
         pytest.skip(f"{backend} is labelled approximate (see available_backends docs)")
     ref = reference(layout)
     got = np.array([r.fuel for r in results("lp", backend, layout)])
@@ -163,14 +164,20 @@ def test_lp_fuel_matches_scipy_highs(backend, layout):
 
 @pytest.mark.parametrize("layout", LAYOUTS)
 def test_lp_uses_no_more_fuel_than_any_other_valid_answer(layout):
-    lp = results("lp", None, layout)
-    ref = reference(layout)
+    """For the wrench another allocator's valid answer achieves, lp needs no more fuel."""
+    lp = ta.allocator("lp", layouts()[layout])
     for name, backend in CASES:
         if name == "lp":
             continue
         for k, other in enumerate(results(name, backend, layout)):
-            if ref["feasible"][k] and other.status is ta.Status.OPTIMAL:
-                assert lp[k].fuel <= other.fuel * (1 + 1e-8) + 1e-12, (name, backend, k)
+            if other.valid:
+                mine = lp.allocate(other.achieved)
+                # thrusts within LIMIT_RTOL of a bound may achieve a wrench a hair
+                # outside the attainable set: then lp saturates with a ~0 error
+                assert mine.valid, (name, backend, k, mine.message)
+                scale = np.abs(layouts()[layout].D).max() * layouts()[layout].f_max.max()
+                assert np.abs(mine.residual).max() <= 1e-7 * scale, (name, backend, k)
+                assert mine.fuel <= other.fuel * (1 + 1e-8) + 1e-12, (name, backend, k)
 
 
 @functools.cache
@@ -184,7 +191,7 @@ def qp_reference(layout: str) -> np.ndarray:
 def test_qp_thrusts_agree_across_backends(backend, layout):
     if "qpsolvers:quadprog" not in ta.available_backends("qp"):
         pytest.skip("quadprog (the independent QP reference) is not installed")
-    if _approximate(backend):
+    if _approximate(backend, "qp"):
         pytest.skip(f"{backend} is labelled approximate (see available_backends docs)")
     cfg = layouts()[layout]
     got = np.array([r.thrusts for r in results("qp", backend, layout)])

@@ -24,8 +24,8 @@ def _count(name: str, fast: int, slow: int) -> int:
     return slow if name.startswith(SLOW) or get_backend(name).approximate else fast
 
 
-def _approx(name: str) -> bool:
-    return get_backend(name).approximate
+def _approx(name: str, kind: str) -> bool:
+    return get_backend(name).is_approximate(kind)
 
 
 # -- random problems ------------------------------------------------------------------------
@@ -102,7 +102,7 @@ def check_feasible(problem, sol: Solution, eq_tol: float) -> None:
 @pytest.mark.parametrize("name", LP_BACKENDS)
 def test_lp_objective_matches_highs(name):
     rng = np.random.default_rng(1)
-    tol = 1e-4 if _approx(name) else 1e-8
+    tol = 1e-4 if _approx(name, "lp") else 1e-8
     count = _count(name, 40, 8)
     kinds = ("eq", "eq_ub", "box", "degenerate")
     failed = 0
@@ -116,14 +116,14 @@ def test_lp_objective_matches_highs(name):
         ref = lp_reference(lp)
         assert ref.status == 0
         sol = S.solve(lp, name)
-        if _approx(name) and sol.status is SolverStatus.FAILED:
+        if _approx(name, "lp") and sol.status is SolverStatus.FAILED:
             failed += 1  # first-order method out of iterations at tight tolerances
             continue
         assert sol.status is SolverStatus.OPTIMAL, (i, kind, sol.raw_status)
         assert sol.backend == name
         assert abs(sol.objective - ref.fun) <= tol * max(1.0, abs(ref.fun)), (i, kind)
         assert sol.objective == pytest.approx(float(lp.c @ sol.x), abs=1e-12)
-        check_feasible(lp, sol, 1e-4 if _approx(name) else 1e-7)
+        check_feasible(lp, sol, 1e-4 if _approx(name, "lp") else 1e-7)
         assert sol.solve_time > 0
     assert failed <= count // 2
 
@@ -138,7 +138,7 @@ def test_lp_infeasible_is_not_optimal(name):
     assert lp_reference(lp).status == 2
     sol = S.solve(lp, name)
     assert sol.status is not SolverStatus.OPTIMAL
-    if not name.startswith(SLOW) and not _approx(name):
+    if not name.startswith(SLOW) and not _approx(name, "lp"):
         assert sol.status is SolverStatus.INFEASIBLE
     assert np.all(np.isnan(sol.x)) and np.isnan(sol.objective)
 
@@ -151,7 +151,7 @@ def test_lp_prepared_updates_equal_fresh_solves(name):
     assert prepared.problem is lp
     first = prepared.solve()
     assert first.objective == pytest.approx(S.solve(lp, name).objective, rel=1e-9, abs=1e-9)
-    tol = 1e-4 if _approx(name) else 1e-8
+    tol = 1e-4 if _approx(name, "lp") else 1e-8
     for i in range(_count(name, 30, 5)):
         x0 = rng.uniform(0, 1, 16) * lp.ub
         kw = {"b_eq": lp.A_eq @ x0}
@@ -163,7 +163,7 @@ def test_lp_prepared_updates_equal_fresh_solves(name):
             bad = prepared.solve(b_eq=lp.A_eq @ x0 + 100.0)
             assert bad.status is not SolverStatus.OPTIMAL
         sol = prepared.solve(**kw)
-        if _approx(name) and sol.status is SolverStatus.FAILED:
+        if _approx(name, "lp") and sol.status is SolverStatus.FAILED:
             continue
         fresh_lp = LP(
             kw.get("c", prepared.cost), A_eq=lp.A_eq, b_eq=kw["b_eq"], lb=lp.lb,
@@ -183,7 +183,7 @@ def test_lp_prepared_updates_equal_fresh_solves(name):
 @pytest.mark.parametrize("name", QP_BACKENDS)
 def test_qp_minimiser_matches_quadprog(name):
     rng = np.random.default_rng(4)
-    tol = 1e-3 if _approx(name) else 1e-6
+    tol = 1e-3 if _approx(name, "qp") else 1e-6
     for i in range(_count(name, 30, 6)):
         qp = random_qp(rng, n=int(rng.integers(10, 41)), m_eq=6 if i % 2 else 0)
         ref = qp_reference(qp)
@@ -192,15 +192,7 @@ def test_qp_minimiser_matches_quadprog(name):
         assert np.max(np.abs(sol.x - ref)) <= tol, i
         x = sol.x
         assert sol.objective == pytest.approx(0.5 * x @ qp.P @ x + qp.q @ x, abs=1e-12)
-        check_feasible(qp, sol, 1e-4 if _approx(name) else 1e-7)
-
-
-# backends that do NOT return the unique minimiser to 1e-6 on ill-conditioned QPs
-# (measured: interior point, ADMM and HiGHS' QP solver stop where the objective has
-# converged, x off by 1e-3 (scs) to 0.14 (highs) on P = D'D + 1e-6 I, rank(D) = 6)
-ILL_X_LOOSE = {"clarabel", "osqp", "highs", "qpsolvers:clarabel", "qpsolvers:osqp",
-               "qpsolvers:scs", "qpsolvers:highs", "cvxpy:CLARABEL", "cvxpy:OSQP",
-               "cvxpy:SCS", "cvxpy:ECOS", "cvxpy:HIGHS"}
+        check_feasible(qp, sol, 1e-4 if _approx(name, "qp") else 1e-7)
 
 
 @pytest.mark.parametrize("name", QP_BACKENDS)
@@ -212,9 +204,10 @@ def test_qp_ill_conditioned(name):
         sol = S.solve(qp, name)
         assert sol.status is SolverStatus.OPTIMAL, (i, sol.raw_status)
         f_ref = 0.5 * ref @ qp.P @ ref + qp.q @ ref
-        f_tol = 1e-3 if _approx(name) else 1e-7
+        f_tol = 1e-3 if get_backend(name).approximate >= {"lp", "qp"} else 1e-7
         assert sol.objective <= f_ref + f_tol * max(1.0, abs(f_ref)), i
-        if name not in ILL_X_LOOSE:
+        # backends labelled approximate for QPs are so because of this very test
+        if not _approx(name, "qp"):
             assert np.max(np.abs(sol.x - ref)) <= 1e-6, i
 
 
@@ -223,7 +216,7 @@ def test_qp_prepared_updates_equal_fresh_solves(name):
     rng = np.random.default_rng(6)
     qp = random_qp(rng, n=16, m_eq=3)
     prepared = get_backend(name).prepare(qp)
-    tol = 1e-3 if _approx(name) else 1e-6
+    tol = 1e-3 if _approx(name, "qp") else 1e-6
     for i in range(_count(name, 20, 4)):
         q = rng.standard_normal(16)
         kw = {"q": q}

@@ -57,13 +57,14 @@ class LpAllocator(SolvedAllocator):
         Characteristic length, m, dividing torque errors (default: the layout's RMS
         torque arm, :func:`characteristic_length`).
     backend : str, optional
-        Solver backend (default ``"highs"``); see ``thrustalloc.available_backends()``.
+        Solver backend (default ``"explicit"``: exact, precomputed optimal bases with
+        HiGHS as fallback); see ``thrustalloc.available_backends()``.
     solver_settings : mapping, optional
         Passed to the backend's ``prepare``.
     """
 
     name = "lp"
-    default_backend = "highs"
+    default_backend = "explicit"
 
     def __init__(
         self,
