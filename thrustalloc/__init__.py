@@ -7,8 +7,17 @@ and read the :class:`Allocation`: thrusts, status, residual, active set and its 
 
 from thrustalloc.allocation import ACTIVE_RTOL, LIMIT_RTOL, Allocation, Status
 from thrustalloc.allocators import Allocator, allocator, available_allocators
+from thrustalloc.analysis import check_layout, com_sweep, failure_tolerance, inscribed_ball
+from thrustalloc.compare import CompareRecord, Comparison, compare
 from thrustalloc.config import WRENCH_LABELS, ThrusterConfig
-from thrustalloc.diagnostics import cdop, cdop_groups, pinv_amplification, smallest_cdop_subset
+from thrustalloc.diagnostics import (
+    cdop,
+    cdop_groups,
+    pinv_amplification,
+    positive_span,
+    smallest_cdop_controllable_subset,
+    smallest_cdop_subset,
+)
 from thrustalloc.errors import (
     AllocationError,
     BackendError,
@@ -18,7 +27,10 @@ from thrustalloc.errors import (
     OptionError,
     ThrustAllocError,
 )
+from thrustalloc.failures import FailedAllocator, FailedLayout, apply_failures, failed_allocator
 from thrustalloc.files import Demands, load_config, load_demands, save_config, save_demands
+from thrustalloc.montecarlo import monte_carlo, subset_study
+from thrustalloc.solvers import available_backends
 
 __version__ = "0.1.0"
 
@@ -31,22 +43,38 @@ __all__ = [
     "Allocator",
     "BackendError",
     "BackendNotFound",
+    "CompareRecord",
+    "Comparison",
     "ConfigError",
     "DemandError",
     "Demands",
+    "FailedAllocator",
+    "FailedLayout",
     "OptionError",
     "Status",
     "ThrustAllocError",
     "ThrusterConfig",
     "__version__",
     "allocator",
+    "apply_failures",
     "available_allocators",
+    "available_backends",
     "cdop",
     "cdop_groups",
+    "check_layout",
+    "com_sweep",
+    "compare",
+    "failed_allocator",
+    "failure_tolerance",
+    "inscribed_ball",
     "load_config",
     "load_demands",
+    "monte_carlo",
     "pinv_amplification",
+    "positive_span",
     "save_config",
     "save_demands",
+    "smallest_cdop_controllable_subset",
     "smallest_cdop_subset",
+    "subset_study",
 ]

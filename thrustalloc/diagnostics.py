@@ -198,3 +198,282 @@ def smallest_cdop_subset(config: ThrusterConfig, size: int, *, rank: int = 6) ->
     if best is None:
         raise ConfigError(f"no subset of {size} thrusters has rank {rank}")
     return best[1].copy()
+
+
+# --------------------------------------------------------------------------- positive span
+#: ``|u . h_j| <= SIDE_RTOL * max_j ||h_j||`` puts column j on a hyperplane with unit normal u.
+SIDE_RTOL = 1e-9
+
+#: Largest number of 5-column hyperplanes the exact positive-span test tabulates; larger
+#: layouts are tested with one linear programme per subset instead.
+MAX_HYPERPLANES = 2_000_000
+
+
+@dataclass(frozen=True, eq=False)
+class HyperplaneTable:
+    """Every hyperplane through 0 spanned by 5 columns of D, and which side each column is on.
+
+    Attributes
+    ----------
+    masks : ndarray of int64, shape (m,)
+        Bit mask (bit i = thruster i) of the 5 columns spanning each hyperplane, sorted.
+    normals : ndarray, shape (m, 6)
+        Unit normal of each hyperplane.
+    positive, negative : ndarray of int64, shape (m,)
+        Bit masks of the columns strictly on the normal's side and on the opposite side.
+    spanning : ndarray of bool, shape (m,)
+        True when the 5 columns have rank 5 (the hyperplane is defined by them).
+    """
+
+    masks: NDArray[np.int64]
+    normals: NDArray[np.float64]
+    positive: NDArray[np.int64]
+    negative: NDArray[np.int64]
+    spanning: NDArray[np.bool_]
+
+
+def hyperplane_table(config: ThrusterConfig) -> HyperplaneTable:
+    """Tabulate the hyperplanes spanned by every 5 columns of D (one batched SVD).
+
+    Raises
+    ------
+    ConfigError
+        If the layout has more than 62 thrusters or more than ``MAX_HYPERPLANES``
+        5-subsets (use :func:`positive_span_lp` then).
+    """
+    n = config.n
+    if n > 62 or comb(n, 5) > MAX_HYPERPLANES:
+        raise ConfigError(
+            f"{n} thrusters: {comb(n, 5)} hyperplanes are too many to tabulate; "
+            "use positive_span_lp"
+        )
+    D = config.D
+    if n < 5:
+        empty = np.zeros(0, dtype=np.int64)
+        return HyperplaneTable(empty, np.zeros((0, 6)), empty, empty, np.zeros(0, dtype=bool))
+    five = np.array(list(combinations(range(n), 5)), dtype=np.intp)
+    u, sv, _ = np.linalg.svd(np.moveaxis(D[:, five], 1, 0), full_matrices=True)
+    spanning = sv[:, 4] > RANK_RTOL * np.linalg.norm(D, 2)
+    normals = u[:, :, 5]
+    side = normals @ D  # (m, n)
+    tol = SIDE_RTOL * float(np.sqrt(column_norms_sq(config).max()))
+    bits = np.left_shift(np.int64(1), np.arange(n, dtype=np.int64))
+    positive = (side > tol).astype(np.int64) @ bits
+    negative = (side < -tol).astype(np.int64) @ bits
+    masks = bits[five].sum(axis=1)
+    order = np.argsort(masks)
+    return HyperplaneTable(
+        masks[order], normals[order], positive[order], negative[order], spanning[order]
+    )
+
+
+def subset_positive_span(
+    config: ThrusterConfig,
+    subsets: NDArray[np.intp],
+    *,
+    table: HyperplaneTable | None = None,
+) -> NDArray[np.bool_]:
+    r"""Whether the columns of each subset positively span :math:`\mathbb{R}^6`.
+
+    Push-only thrusters give every wrench near zero iff their columns' conic hull is
+    :math:`\mathbb{R}^6` (Servidia & Pena 2005); rank 6 is necessary, not sufficient.
+
+    The test is exact and needs no optimisation. For columns of rank 6 the cone they
+    generate is not :math:`\mathbb{R}^6` iff its dual cone
+    :math:`\{u : u^T h_j \ge 0\ \forall j\}` is not ``{0}``; that cone is pointed, so it
+    then has an extreme ray, orthogonal to 5 linearly independent columns of the
+    subset. Hence a rank-6 subset positively spans iff no hyperplane spanned by 5 of its
+    columns has all its columns on one closed side. The hyperplanes of all 5-subsets of
+    the layout are tabulated once (:func:`hyperplane_table`); each subset is then a few
+    bit-mask operations per 5-subset it contains.
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The layout.
+    subsets : ndarray of int, shape (k, size)
+        One subset per row (thruster indices).
+    table : HyperplaneTable, optional
+        Reuse a table from :func:`hyperplane_table` across calls.
+
+    Returns
+    -------
+    ndarray of bool, shape (k,)
+    """
+    subsets = np.asarray(subsets, dtype=np.intp)
+    if subsets.ndim != 2:
+        raise ConfigError(f"subsets: expected shape (k, size), found {subsets.shape}")
+    k, size = subsets.shape
+    out = np.zeros(k, dtype=bool)
+    if size < 7 or k == 0:  # R^6 needs at least 7 vectors to span positively
+        return out
+    if table is None:
+        table = _table_or_none(config)
+    if table is None:
+        return np.array([positive_span_lp(config, s) for s in subsets], dtype=bool)
+    full = subset_rank(config, subsets) == 6
+    bits = np.left_shift(np.int64(1), np.arange(config.n, dtype=np.int64))
+    local = np.array(list(combinations(range(size), 5)), dtype=np.intp)  # (c, 5)
+    step = max(1, 2_000_000 // len(local))
+    for start in range(0, k, step):
+        s = subsets[start : start + step]
+        smask = bits[s].sum(axis=1)  # (b,)
+        fmask = bits[s[:, local]].sum(axis=2)  # (b, c)
+        j = np.searchsorted(table.masks, fmask)
+        pos, neg = table.positive[j], table.negative[j]
+        one_side = ((smask[:, None] & pos) == 0) | ((smask[:, None] & neg) == 0)
+        blocked = (table.spanning[j] & one_side).any(axis=1)
+        out[start : start + step] = ~blocked
+    return out & full
+
+
+def positive_span_lp(config: ThrusterConfig, active: Iterable[int | str] | None = None) -> bool:
+    """Positive-span test by linear programming: rank 6 and ``D_S x = 0`` with ``x >= 1``.
+
+    An independent check of :func:`subset_positive_span` (a strictly positive vector in
+    the null space exists iff the columns' conic hull is the range of ``D_S``). Solved
+    with the HiGHS backend of :mod:`thrustalloc.solvers`.
+    """
+    from thrustalloc.solvers import LP, SolverStatus, get_backend
+
+    idx = np.arange(config.n) if active is None else np.asarray(config.index(active))
+    D = config.D[:, idx]
+    if idx.size < 7:
+        return False
+    sv = np.linalg.svd(D, compute_uv=False)
+    if np.count_nonzero(sv > RANK_RTOL * np.linalg.norm(config.D, 2)) < 6:
+        return False
+    lp = LP(np.ones(idx.size), A_eq=D, b_eq=np.zeros(6), lb=np.ones(idx.size))
+    return get_backend("highs").prepare(lp).solve().status is SolverStatus.OPTIMAL
+
+
+def positive_span(config: ThrusterConfig, active: Iterable[int | str] | None = None) -> bool:
+    """Whether the given thrusters' columns positively span R^6 (6-DOF push-only control).
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The layout.
+    active : iterable of int or str, optional
+        The thrusters (indices or names). Default: all of them.
+
+    See Also
+    --------
+    subset_positive_span : the exact test used, vectorised over subsets.
+    """
+    idx = np.arange(config.n) if active is None else np.asarray(config.index(active))
+    return bool(subset_positive_span(config, idx[None, :])[0])
+
+
+def _table_or_none(config: ThrusterConfig) -> HyperplaneTable | None:
+    if config.n > 62 or comb(config.n, 5) > MAX_HYPERPLANES:
+        return None
+    return hyperplane_table(config)
+
+
+@dataclass(frozen=True, eq=False)
+class ControllabilityTable:
+    """Rank, CDOP and positive span of many subsets (one row each).
+
+    Attributes
+    ----------
+    masks : ndarray of int64, shape (k,)
+        Bit mask of each subset (bit i = thruster i).
+    size, rank : ndarray of int, shape (k,)
+    cdop : ndarray, shape (k,)
+    positive_span : ndarray of bool, shape (k,)
+    """
+
+    masks: NDArray[np.int64]
+    size: NDArray[np.intp]
+    rank: NDArray[np.intp]
+    cdop: NDArray[np.float64]
+    positive_span: NDArray[np.bool_]
+
+    def members(self, row: int) -> NDArray[np.intp]:
+        """Thruster indices of subset ``row``."""
+        m = int(self.masks[row])
+        return np.array([i for i in range(m.bit_length()) if m >> i & 1], dtype=np.intp)
+
+
+def controllability_table(
+    config: ThrusterConfig, sizes: Iterable[int] | None = None
+) -> ControllabilityTable:
+    """Rank, CDOP and positive span of every subset of the given sizes (default: all).
+
+    Subsets are listed by size, then lexicographically.
+    """
+    sizes = range(1, config.n + 1) if sizes is None else sorted(set(sizes))
+    table = _table_or_none(config)
+    bits = np.left_shift(np.int64(1), np.arange(config.n, dtype=np.int64))
+    masks, size_col, ranks, cdops, spans = [], [], [], [], []
+    for size in sizes:
+        for s in iter_subsets(config.n, size):
+            masks.append(bits[s].sum(axis=1))
+            size_col.append(np.full(len(s), size, dtype=np.intp))
+            ranks.append(subset_rank(config, s))
+            cdops.append(subset_cdop(config, s))
+            spans.append(subset_positive_span(config, s, table=table))
+    if not masks:
+        raise ConfigError("controllability_table: no subset sizes given")
+    return ControllabilityTable(
+        masks=np.concatenate(masks),
+        size=np.concatenate(size_col),
+        rank=np.concatenate(ranks),
+        cdop=np.concatenate(cdops),
+        positive_span=np.concatenate(spans),
+    )
+
+
+def controllable_cdop_groups(config: ThrusterConfig, sizes: Iterable[int]) -> list[CdopGroup]:
+    """Like :func:`cdop_groups`, counting only subsets that positively span R^6."""
+    table = _table_or_none(config)
+    out: list[CdopGroup] = []
+    for size in sorted(set(sizes)):
+        kept = [
+            subset_cdop(config, s)[subset_positive_span(config, s, table=table)]
+            for s in iter_subsets(config.n, size)
+        ]
+        out.extend(_group(np.concatenate(kept), size))
+    return out
+
+
+def smallest_cdop_controllable_subset(config: ThrusterConfig, size: int) -> NDArray[np.intp]:
+    """The positively spanning subset of ``size`` thrusters with the smallest CDOP.
+
+    Ties (equal CDOP within ``CDOP_GROUP_RTOL``) go to the lexicographically first set.
+
+    Raises
+    ------
+    ConfigError
+        If no subset of that size positively spans R^6 (none of fewer than 7 can).
+    """
+    table = _table_or_none(config)
+    best: tuple[float, NDArray[np.intp]] | None = None
+    for s in iter_subsets(config.n, size):
+        ok = subset_positive_span(config, s, table=table)
+        if not ok.any():
+            continue
+        values = subset_cdop(config, s)[ok]
+        i = int(np.flatnonzero(values <= values.min() * (1 + CDOP_GROUP_RTOL))[0])
+        if best is None or values[i] < best[0] * (1 - CDOP_GROUP_RTOL):
+            best = (float(values[i]), s[ok][i])
+    if best is None:
+        raise ConfigError(
+            f"no subset of {size} thrusters positively spans R^6 (push-only 6-DOF control)"
+        )
+    return best[1].copy()
+
+
+__all__ += [
+    "SIDE_RTOL",
+    "ControllabilityTable",
+    "HyperplaneTable",
+    "controllability_table",
+    "controllable_cdop_groups",
+    "hyperplane_table",
+    "positive_span",
+    "positive_span_lp",
+    "smallest_cdop_controllable_subset",
+    "subset_positive_span",
+]

@@ -6,7 +6,7 @@ import argparse
 from dataclasses import asdict
 
 from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json, to_table
-from thrustalloc.diagnostics import cdop_groups
+from thrustalloc.diagnostics import cdop_groups, controllable_cdop_groups
 from thrustalloc.errors import OptionError
 from thrustalloc.files import load_config
 
@@ -54,6 +54,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         help="built-in layout name or layout file (default: paper16)",
     )
     p.add_argument("--sizes", default="7-9", help="subset sizes, e.g. 7-9 or 7,8 (default: 7-9)")
+    p.add_argument(
+        "--controllable",
+        action="store_true",
+        help="count only subsets that positively span R^6 (6-DOF control with push-only "
+        "thrusters), not merely rank 6",
+    )
     p.add_argument("--format", choices=FORMATS, default="table", help="output format")
     p.add_argument("--output", help="write to this file instead of standard output")
     p.set_defaults(run=run)
@@ -63,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``thrustalloc cdop``."""
     config = load_config(args.config)
     sizes = parse_sizes(args.sizes, config.n)
-    rows = [asdict(g) for g in cdop_groups(config, sizes)]
+    groups = controllable_cdop_groups if args.controllable else cdop_groups
+    rows = [asdict(g) for g in groups(config, sizes)]
     if args.format == "json":
         text = to_json(rows)
     elif args.format == "csv":

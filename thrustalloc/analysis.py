@@ -1,0 +1,509 @@
+r"""What a thruster layout can do: controllability, failures and the attainable wrench set.
+
+The questions of a design review, answered from ``D`` and the thrust limits alone:
+
+* does the layout control all six degrees of freedom with push-only thrusters
+  (:func:`~thrustalloc.diagnostics.positive_span`), and which single and double
+  thruster failures keep that (:func:`failure_tolerance`);
+* how large a torque and force it can make along each body axis
+  (:func:`axis_extremes`: the support function of the attainable set, and the largest
+  *pure* wrench along the axis, found by linear programming);
+* how large a wrench it can make in *every* direction (:func:`inscribed_ball`);
+* how all of that changes as the centre of mass moves (:func:`com_sweep`).
+
+The attainable set is the zonotope :math:`Z = \\{D F : f_{min} \\le F \\le f_{max}\\}`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from itertools import combinations
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from thrustalloc.config import WRENCH_LABELS, ThrusterConfig
+from thrustalloc.diagnostics import (
+    RANK_RTOL,
+    cdop,
+    hyperplane_table,
+    pinv_amplification,
+    positive_span,
+    subset_positive_span,
+)
+from thrustalloc.errors import OptionError
+
+__all__ = [
+    "AXES",
+    "BALL_RTOL",
+    "AxisExtremes",
+    "CheckReport",
+    "ComSweepPoint",
+    "FailureTolerance",
+    "InscribedBall",
+    "axis_extremes",
+    "characteristic_length",
+    "check_layout",
+    "com_sweep",
+    "failure_tolerance",
+    "inscribed_ball",
+    "support_function",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: The 12 signed body axes of the wrench space, in the order reports list them.
+AXES = tuple(f"{s}{label}" for label in WRENCH_LABELS for s in "+-")
+
+_UNITS = ("N·m",) * 3 + ("N",) * 3
+
+#: Inscribed-ball radii below this fraction of the widest slab of the zonotope are zero.
+BALL_RTOL = 1e-12
+
+
+# --------------------------------------------------------------------------- helpers
+def characteristic_length(config: ThrusterConfig) -> float:
+    r"""RMS torque arm of the layout, m: :math:`L = \sqrt{\tfrac1n \sum_i \lVert a_i \rVert^2}`.
+
+    The default length that turns torques into forces (``T / L``) when a torque and a
+    force are compared in one norm (:func:`inscribed_ball`). With it, a typical
+    thruster's torque and force columns weigh alike. Falls back to 1 m when every
+    thrust line passes through the centre of mass.
+    """
+    arm = float(np.sqrt(np.mean(np.einsum("ij,ij->j", config.A, config.A))))
+    return arm if arm > 0 else 1.0
+
+
+def _check_length(length: float | None, config: ThrusterConfig) -> float:
+    if length is None:
+        return characteristic_length(config)
+    value = float(length)
+    if not np.isfinite(value) or value <= 0:
+        raise OptionError(f"length: must be a positive number of metres, found {length!r}")
+    return value
+
+
+def support_function(config: ThrusterConfig, directions: ArrayLike) -> FloatArray:
+    r"""Support function of the attainable wrench set along each direction.
+
+    .. math::
+
+        h_Z(u) = \max_{f_{min} \le F \le f_{max}} u^T D F
+               = \sum_i \max(u^T h_i f_{min,i},\ u^T h_i f_{max,i})
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The layout.
+    directions : array_like, shape (6,) or (k, 6)
+        Directions ``u`` in wrench space (not normalised here).
+
+    Returns
+    -------
+    ndarray, shape () or (k,)
+        ``h_Z(u)``, in the units of ``u^T C`` (N·m and N per unit of ``u``).
+    """
+    u = np.asarray(directions, dtype=float)
+    if u.shape[-1:] != (6,) or u.ndim > 2:
+        raise OptionError(f"directions: expected shape (6,) or (k, 6), found {u.shape}")
+    proj = u @ config.D  # (..., n)
+    return np.maximum(proj * config.f_min, proj * config.f_max).sum(axis=-1)
+
+
+# --------------------------------------------------------------------------- axes
+@dataclass(frozen=True)
+class AxisExtremes:
+    r"""The largest wrench component along one signed body axis.
+
+    Attributes
+    ----------
+    axis : str
+        ``"+Tx"`` ... ``"-Fz"``.
+    unit : str
+        ``"N·m"`` or ``"N"``.
+    support : float
+        Largest value of that component over all attainable wrenches, the other five
+        components free (the support function :math:`h_Z(\\pm e_k)`).
+    pure : float or None
+        Largest value of that component with the other five components exactly zero
+        (a linear programme). ``None`` when no attainable wrench has the other five
+        components zero (possible only with ``f_min > 0``).
+    """
+
+    axis: str
+    unit: str
+    support: float
+    pure: float | None
+
+
+def axis_extremes(config: ThrusterConfig) -> list[AxisExtremes]:
+    """Support-function and pure-wrench extremes along the 12 signed body axes.
+
+    The pure extremes solve, for each axis ``k`` and sign ``s``,
+    ``max t  s.t.  D F = s t e_k,  f_min <= F <= f_max`` with the HiGHS backend of
+    :mod:`thrustalloc.solvers` (one prepared LP, 12 solves).
+
+    Returns
+    -------
+    list of AxisExtremes
+        In the order of :data:`AXES`.
+    """
+    from thrustalloc.solvers import LP, SolverStatus, get_backend
+
+    n = config.n
+    eye = np.eye(6)
+    support = support_function(config, np.concatenate([eye, -eye]))
+    # variables [F (n), w (6)] with D F - w = 0; free w_k, the other w_j fixed at 0
+    a_eq = np.hstack([config.D, -eye])
+    lb = np.concatenate([config.f_min, np.zeros(6)])
+    ub = np.concatenate([config.f_max, np.zeros(6)])
+    prepared = get_backend("highs").prepare(
+        LP(np.zeros(n + 6), A_eq=a_eq, b_eq=np.zeros(6), lb=lb, ub=ub)
+    )
+    out = []
+    for k in range(6):
+        for sign in (1.0, -1.0):
+            c = np.zeros(n + 6)
+            c[n + k] = -sign  # maximise sign * w_k
+            lo, hi = lb.copy(), ub.copy()
+            lo[n + k], hi[n + k] = -np.inf, np.inf
+            sol = prepared.solve(c=c, lb=lo, ub=hi)
+            pure = -sol.objective if sol.status is SolverStatus.OPTIMAL else None
+            j = k if sign > 0 else 6 + k
+            out.append(
+                AxisExtremes(
+                    axis=f"{'+' if sign > 0 else '-'}{WRENCH_LABELS[k]}",
+                    unit=_UNITS[k],
+                    support=float(support[j]),
+                    pure=None if pure is None else float(pure),
+                )
+            )
+    return out
+
+
+# --------------------------------------------------------------------------- ball
+@dataclass(frozen=True)
+class InscribedBall:
+    r"""The largest wrench ball inside the attainable set.
+
+    Wrenches are compared in the scaled norm :math:`\lVert [T/L;\ F] \rVert` (N).
+    Every wrench with :math:`\lVert T/L \rVert^2 + \lVert F \rVert^2 \le r^2` is
+    attainable within the thrust limits.
+
+    Attributes
+    ----------
+    radius : float
+        ``r`` about the zero wrench, N (0 when zero is on the boundary or outside: the
+        layout does not positively span, is rank deficient, or ``f_min > 0`` keeps zero
+        out of reach; radii below ``BALL_RTOL`` times the widest slab count as 0).
+    radius_about_centre : float
+        The same about the zonotope's centre ``D (f_min + f_max) / 2``, N: the
+        symmetric reach around the mid-thrust wrench.
+    length : float
+        ``L``, m.
+    torque_radius : float
+        ``r L``: every pure torque up to this norm is attainable, N·m.
+    normal : list of float
+        Unit normal (scaled coordinates ``[T/L, F]``) of the facet closest to zero.
+    facets : int
+        Number of facet-normal pairs examined (5-subsets of thrusters of rank 5).
+    """
+
+    radius: float
+    radius_about_centre: float
+    length: float
+    torque_radius: float
+    normal: list[float] = field(default_factory=list)
+    facets: int = 0
+
+
+def _facet_normals(config: ThrusterConfig, length: float) -> FloatArray:
+    """Unit facet normals of the scaled zonotope (one per facet pair), shape (m, 6)."""
+    table = hyperplane_table(config)
+    # a normal u of span(h_F) becomes W^-1 u for span(W h_F), W = diag(1/L,1/L,1/L,1,1,1)
+    u = table.normals[table.spanning] * np.array([length] * 3 + [1.0] * 3)
+    return u / np.linalg.norm(u, axis=1, keepdims=True)
+
+
+def _rank(config: ThrusterConfig) -> int:
+    sv = np.linalg.svd(config.D, compute_uv=False)
+    return int(np.count_nonzero(sv > RANK_RTOL * sv[0]))
+
+
+def inscribed_ball(config: ThrusterConfig, *, length: float | None = None) -> InscribedBall:
+    r"""Largest ball of scaled wrenches ``[T/L, F]`` inside the attainable set.
+
+    The attainable set is a zonotope; its facets are parallel to hyperplanes spanned by
+    5 linearly independent columns of ``D``, so it is the intersection of the slabs
+    :math:`-h_Z(-n) \le n^T x \le h_Z(n)` over those normals. The ball of radius ``r``
+    about a point ``p`` is inside iff
+    :math:`r \le \min_n \min(h_Z(n) - n^T p,\ h_Z(-n) + n^T p)`. All C(n, 5) normals come
+    from one batched SVD (4368 for 16 thrusters).
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The layout.
+    length : float, optional
+        ``L``, m. Default: :func:`characteristic_length` (the RMS torque arm).
+
+    Returns
+    -------
+    InscribedBall
+    """
+    L = _check_length(length, config)
+    if _rank(config) < 6 or config.n < 6:
+        return InscribedBall(0.0, 0.0, L, 0.0, [], 0)
+    normals = _facet_normals(config, L)
+    unscaled = normals * np.array([1 / L] * 3 + [1.0] * 3)  # n^T [T/L; F] = (W n)^T C
+    up = support_function(config, unscaled)
+    down = support_function(config, -unscaled)
+    depth = np.minimum(up, down)
+    i = int(np.argmin(depth))
+    normal = normals[i] if up[i] <= down[i] else -normals[i]
+    half = 0.5 * (up + down)  # slab half-width: distance from the centre to each facet
+    # round-off: depths within BALL_RTOL of the widest slab are zero (origin on a facet)
+    r = float(depth[i]) if depth[i] > BALL_RTOL * float(np.max(up + down)) else 0.0
+    return InscribedBall(
+        radius=r,
+        radius_about_centre=float(half.min()),
+        length=L,
+        torque_radius=r * L,
+        normal=[float(x) for x in normal],
+        facets=len(normals),
+    )
+
+
+# --------------------------------------------------------------------------- failures
+@dataclass(frozen=True)
+class FailureTolerance:
+    """Which thruster failures keep 6-DOF push-only control (positive span).
+
+    Attributes
+    ----------
+    single_tolerated, single_not_tolerated : list of str
+        Thrusters whose loss alone keeps / breaks positive span.
+    double_tolerated, double_not_tolerated : list of (str, str)
+        Pairs of thrusters, likewise.
+    """
+
+    single_tolerated: list[str]
+    single_not_tolerated: list[str]
+    double_tolerated: list[tuple[str, str]]
+    double_not_tolerated: list[tuple[str, str]]
+
+
+def _survivors(n: int, failed: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    lost = np.array(list(combinations(range(n), failed)), dtype=np.intp).reshape(-1, failed)
+    keep = np.ones((len(lost), n), dtype=bool)
+    keep[np.arange(len(lost))[:, None], lost] = False
+    return lost, np.nonzero(keep)[1].reshape(len(lost), n - failed)
+
+
+def failure_tolerance(config: ThrusterConfig) -> FailureTolerance:
+    """Test positive span after every single and every double thruster failure."""
+    names = config.names
+    result: dict[int, tuple[list[Any], list[Any]]] = {}
+    for failed in (1, 2):
+        if config.n - failed < 1:
+            result[failed] = ([], [])
+            continue
+        lost, keep = _survivors(config.n, failed)
+        ok = subset_positive_span(config, keep)
+        label = [
+            names[int(row[0])] if failed == 1 else tuple(names[int(i)] for i in row)
+            for row in lost
+        ]
+        result[failed] = (
+            [lab for lab, o in zip(label, ok) if o],
+            [lab for lab, o in zip(label, ok) if not o],
+        )
+    return FailureTolerance(*result[1], *result[2])
+
+
+# --------------------------------------------------------------------------- report
+@dataclass(frozen=True)
+class CheckReport:
+    """Everything ``thrustalloc check`` reports about one layout (see the README)."""
+
+    names: list[str]
+    rank: int
+    positive_span: bool
+    cdop: float
+    pinv_frobenius: float
+    failures: FailureTolerance
+    axes: list[AxisExtremes]
+    ball: InscribedBall
+    single_failure_ball_radius: dict[str, float]
+    com_sweep: list[ComSweepPoint] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary with the keys documented in the README."""
+        out: dict[str, Any] = {
+            "thrusters": self.names,
+            "rank": self.rank,
+            "positive_span": self.positive_span,
+            "cdop": self.cdop,
+            "pinv_frobenius": self.pinv_frobenius,
+            "single_failures_tolerated": self.failures.single_tolerated,
+            "single_failures_not_tolerated": self.failures.single_not_tolerated,
+            "double_failures_tolerated": [list(p) for p in self.failures.double_tolerated],
+            "double_failures_not_tolerated": [list(p) for p in self.failures.double_not_tolerated],
+            "axis_extremes": [
+                {"axis": a.axis, "unit": a.unit, "support": a.support, "pure": a.pure}
+                for a in self.axes
+            ],
+            "inscribed_ball": {
+                "radius": self.ball.radius,
+                "radius_about_centre": self.ball.radius_about_centre,
+                "length": self.ball.length,
+                "torque_radius": self.ball.torque_radius,
+                "normal": self.ball.normal,
+                "centre": "origin",
+            },
+            "single_failure_ball_radius": self.single_failure_ball_radius,
+        }
+        if self.com_sweep is not None:
+            out["com_sweep"] = [p.to_dict() for p in self.com_sweep]
+        return out
+
+
+def check_layout(
+    config: ThrusterConfig,
+    *,
+    length: float | None = None,
+    com_axis: str | None = None,
+    com_offsets: ArrayLike | None = None,
+) -> CheckReport:
+    """Controllability, failure tolerance, attainable set and error amplification.
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The layout.
+    length : float, optional
+        ``L`` for the inscribed ball, m (default: RMS torque arm).
+    com_axis : {"x", "y", "z"}, optional
+        Also sweep the centre of mass along this axis (:func:`com_sweep`).
+    com_offsets : array_like, optional
+        Offsets of the sweep, m (default ``linspace(-0.1, 0.1, 11)``).
+    """
+    L = _check_length(length, config)
+    ft = failure_tolerance(config)
+    single_ball = {
+        config.names[i]: inscribed_ball(config.without([i]), length=L).radius
+        for i in range(config.n)
+        if config.n > 1
+    }
+    sweep = None
+    if com_axis is not None:
+        offsets = np.linspace(-0.1, 0.1, 11) if com_offsets is None else com_offsets
+        sweep = com_sweep(config, com_axis, offsets, length=L)
+    return CheckReport(
+        names=list(config.names),
+        rank=_rank(config),
+        positive_span=positive_span(config),
+        cdop=cdop(config),
+        pinv_frobenius=pinv_amplification(config),
+        failures=ft,
+        axes=axis_extremes(config),
+        ball=inscribed_ball(config, length=L),
+        single_failure_ball_radius=single_ball,
+        com_sweep=sweep,
+    )
+
+
+# --------------------------------------------------------------------------- com sweep
+@dataclass(frozen=True)
+class ComSweepPoint:
+    """The layout's measures with the centre of mass moved by ``offset`` along an axis.
+
+    ``support`` lists :func:`support_function` along the 12 signed axes (order of
+    :data:`AXES`); ``ball_radius`` is :attr:`InscribedBall.radius` with the sweep's
+    fixed ``L``.
+    """
+
+    axis: str
+    offset: float
+    com: list[float]
+    rank: int
+    positive_span: bool
+    cdop: float
+    ball_radius: float
+    support: list[float]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary."""
+        return {
+            "axis": self.axis,
+            "offset": self.offset,
+            "com": self.com,
+            "rank": self.rank,
+            "positive_span": self.positive_span,
+            "cdop": self.cdop,
+            "ball_radius": self.ball_radius,
+            "support": dict(zip(AXES, self.support)),
+        }
+
+
+def com_sweep(
+    config: ThrusterConfig,
+    axis: str | int,
+    offsets: Iterable[float] | ArrayLike,
+    *,
+    length: float | None = None,
+) -> list[ComSweepPoint]:
+    """Feasibility, CDOP and attainable set as the centre of mass moves along one axis.
+
+    Rank and positive span cannot change: about a new centre ``c`` the torque is
+    ``T - c x F``, an invertible linear map of the wrench, so the attainable set moves by
+    that map. They are reported as a check. CDOP, the inscribed ball (in the fixed
+    scaled norm) and the torque extremes do change.
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The layout (its ``com`` is the reference point).
+    axis : {"x", "y", "z"} or {0, 1, 2}
+        Body axis along which the centre of mass moves.
+    offsets : array_like
+        Displacements from ``config.com``, m.
+    length : float, optional
+        ``L`` of the inscribed ball, m, held fixed over the sweep (default: the RMS
+        torque arm of the unmoved layout), so radii are comparable.
+    """
+    k = _axis_index(axis)
+    L = _check_length(length, config)
+    offs = np.asarray(offsets, dtype=float).ravel()
+    if offs.size == 0 or not np.all(np.isfinite(offs)):
+        raise OptionError(f"com offsets: expected finite numbers, found {offs.tolist()}")
+    eye = np.eye(6)
+    dirs = np.stack([s * eye[j] for j in range(6) for s in (1.0, -1.0)])
+    out = []
+    for off in offs:
+        com = np.array(config.com, dtype=float)
+        com[k] += off
+        moved = config.with_com(com)
+        out.append(
+            ComSweepPoint(
+                axis="xyz"[k],
+                offset=float(off),
+                com=com.tolist(),
+                rank=_rank(moved),
+                positive_span=positive_span(moved),
+                cdop=cdop(moved),
+                ball_radius=inscribed_ball(moved, length=L).radius,
+                support=support_function(moved, dirs).tolist(),
+            )
+        )
+    return out
+
+
+def _axis_index(axis: str | int) -> int:
+    if isinstance(axis, str) and axis.lower() in ("x", "y", "z"):
+        return "xyz".index(axis.lower())
+    if isinstance(axis, (int, np.integer)) and not isinstance(axis, bool) and 0 <= axis < 3:
+        return int(axis)
+    raise OptionError(f"axis {axis!r}: expected x, y or z")

@@ -1,0 +1,185 @@
+"""``thrustalloc montecarlo``: allocation error under random execution error (paper, section 3)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from thrustalloc.allocators import available_allocators
+from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json, to_table
+from thrustalloc.cli.cdop import parse_sizes
+from thrustalloc.cli.check import parse_number
+from thrustalloc.errors import OptionError
+from thrustalloc.files import load_config, load_demands
+from thrustalloc.montecarlo import ERROR_MODELS, monte_carlo, subset_study
+
+__all__ = ["add_parser", "run"]
+
+_ALLOCATOR_COLUMNS = [
+    ("allocator", "allocator", None),
+    ("demand", "demand", None),
+    ("status", "status", None),
+    ("active", "active", None),
+    ("cdop", "CDOP", ".4f"),
+    ("rms_error", "RMS |E|", ".5g"),
+    ("predicted_rms", "predicted", ".5g"),
+    ("rms_se", "std err", ".2g"),
+]
+
+_SUBSET_COLUMNS = [
+    ("size", "thrusters", None),
+    ("cdop", "CDOP", ".4f"),
+    ("subsets", "subsets", None),
+    ("controllable", "pos. span", None),
+    ("sampled", "sampled", None),
+    ("demand", "demand", None),
+    ("rms_error", "RMS |E|", ".5g"),
+    ("predicted_rms", "predicted", ".5g"),
+    ("rms_se", "std err", ".2g"),
+]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Register the ``montecarlo`` subcommand."""
+    p = sub.add_parser(
+        "montecarlo",
+        help="RMS allocation error under random thrust errors, against CDOP (Figure 1)",
+        description=(
+            "Allocate each demand with each allocator, add random thrust execution errors "
+            "and report the RMS wrench error beside its analytic value and the CDOP of "
+            "the thrusters taking part. With --subsets: the pseudo-inverse over thruster "
+            "subsets grouped by CDOP (the paper's Table 2)."
+        ),
+    )
+    p.add_argument(
+        "config", nargs="?", default="paper16", help="built-in layout name or layout file"
+    )
+    p.add_argument("--demands", default="paper-table1", help="demand file or built-in name")
+    p.add_argument(
+        "--allocators",
+        help="comma-separated allocator names (default: all registered)",
+    )
+    p.add_argument("--error", choices=ERROR_MODELS, default="additive", help="error model")
+    p.add_argument(
+        "--sigma",
+        help="additive error std, N (default 0.001), or proportional error std, relative "
+        "(default 0.01)",
+    )
+    p.add_argument("--angle", help="direction error angle, degrees (default 0.5)")
+    p.add_argument("--samples", default="10000", help="samples per run (default 10000)")
+    p.add_argument("--seed", default="0", help="random seed (default 0)")
+    p.add_argument(
+        "--subsets",
+        metavar="SIZES",
+        help="Table 2 study: pinv over rank-6 subsets of these sizes, e.g. 7-9",
+    )
+    p.add_argument(
+        "--per-group", default="20", help="subsets simulated per CDOP group (default 20)"
+    )
+    p.add_argument("--plot", metavar="FILE", help="also save Figure 1 (error against CDOP)")
+    p.add_argument("--format", choices=FORMATS, default="table", help="output format")
+    p.add_argument("--output", help="write to this file instead of standard output")
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress line on stderr (default: when stderr is a terminal)",
+    )
+    p.set_defaults(run=run)
+
+
+def _int(text: str, what: str, low: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise OptionError(f"{what} {text!r}: expected an integer") from None
+    if value < low:
+        raise OptionError(f"{what} {text!r}: must be >= {low}")
+    return value
+
+
+def _model(args: argparse.Namespace) -> dict[str, float | None]:
+    if args.error == "direction":
+        if args.sigma is not None:
+            raise OptionError("--sigma: not used by --error direction; give --angle (degrees)")
+        deg = 0.5 if args.angle is None else parse_number(args.angle, "--angle")
+        if deg < 0:
+            raise OptionError(f"--angle {args.angle!r}: must be >= 0 degrees")
+        return {"sigma": None, "angle": math.radians(deg)}
+    if args.angle is not None:
+        raise OptionError(f"--angle: only for --error direction, not {args.error}")
+    default = 1e-3 if args.error == "additive" else 1e-2
+    sigma = default if args.sigma is None else parse_number(args.sigma, "--sigma")
+    if sigma < 0:
+        raise OptionError(f"--sigma {args.sigma!r}: must be >= 0")
+    return {"sigma": sigma, "angle": None}
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``thrustalloc montecarlo``."""
+    config = load_config(args.config)
+    demands = load_demands(args.demands)
+    model = _model(args)
+    samples = _int(args.samples, "--samples", 2)
+    seed = _int(args.seed, "--seed", 0)
+    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    if args.plot:
+        from thrustalloc.plots.allocations import check_figure_path
+
+        check_figure_path(args.plot)
+    if args.subsets is not None:
+        if args.allocators is not None:
+            raise OptionError("--allocators: the --subsets study uses pinv only; drop one")
+        try:
+            sizes = parse_sizes(args.subsets, config.n)
+        except OptionError as exc:  # same syntax as cdop --sizes, named after this flag
+            raise OptionError(str(exc).replace("--sizes", "--subsets", 1)) from None
+        per_group = _int(args.per_group, "--per-group", 1)
+        records = subset_study(
+            config,
+            demands,
+            sizes,
+            error=args.error,
+            samples=samples,
+            subsets_per_group=per_group,
+            seed=seed,
+            progress=progress,
+            **model,
+        )
+        columns = _SUBSET_COLUMNS
+    else:
+        names = None
+        if args.allocators is not None:
+            names = [a.strip() for a in args.allocators.split(",") if a.strip()]
+            unknown = [a for a in names if a not in available_allocators()]
+            if not names or unknown:
+                raise OptionError(
+                    f"--allocators {args.allocators!r}: unknown {', '.join(unknown) or 'empty'}; "
+                    f"available: {', '.join(available_allocators())}"
+                )
+        records = monte_carlo(
+            config,
+            demands,
+            names,
+            error=args.error,
+            samples=samples,
+            seed=seed,
+            progress=progress,
+            **model,
+        )
+        columns = _ALLOCATOR_COLUMNS
+    rows = [r.to_dict() for r in records]
+    if args.format == "json":
+        text = to_json(rows)
+    elif args.format == "csv":
+        text = to_csv(rows)
+    else:
+        text = to_table(rows, columns)
+    if args.plot:
+        from thrustalloc.plots.allocations import save_figure
+        from thrustalloc.plots.montecarlo import plot_execution_error
+
+        save_figure(plot_execution_error(records), args.plot)
+    emit(text, args.output)
+    return 0

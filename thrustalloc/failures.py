@@ -1,0 +1,284 @@
+r"""Thruster failures: failed off (removed) and failed on (stuck at a fixed thrust).
+
+A thruster *failed off* gives no thrust: it is removed from the layout
+(:meth:`ThrusterConfig.without`) and reported at 0 N. A thruster *failed on* keeps
+firing at a fixed thrust ``F_s``: its wrench ``D_s F_s`` is added to whatever the
+other thrusters do, so the working thrusters are asked for
+
+.. math:: C_w = C - \sum_{s \in \text{stuck}} D_s F_s
+
+and the answer for the whole spacecraft is the working thrusts with the stuck and
+failed-off ones put back in place. :class:`FailedAllocator` does this around any
+registered allocator, so that its :class:`~thrustalloc.allocation.Allocation` refers to
+the full layout: thrusts of all ``n`` thrusters, ``achieved = D F`` of all of them and
+``requested`` the original demand. Stuck thrusters fire, so they belong to the active
+set and to its CDOP.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from thrustalloc.allocation import Status
+from thrustalloc.allocators.base import Allocator, get_allocator_class
+from thrustalloc.config import ThrusterConfig
+from thrustalloc.errors import ConfigError, OptionError
+
+__all__ = ["FailedAllocator", "FailedLayout", "apply_failures", "failed_allocator"]
+
+FloatArray = NDArray[np.float64]
+
+
+def _readonly(a: ArrayLike, dtype: Any = float) -> NDArray[Any]:
+    arr = np.array(a, dtype=dtype)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class FailedLayout:
+    """A layout with some thrusters failed off and some stuck on.
+
+    Build it with :func:`apply_failures`.
+
+    Attributes
+    ----------
+    full : ThrusterConfig
+        The installed layout, all ``n`` thrusters.
+    working : ThrusterConfig
+        The thrusters still under control (neither failed nor stuck), in config order.
+    working_index : ndarray of int
+        Their indices in ``full`` (0-based).
+    failed_index : ndarray of int
+        Indices of the thrusters failed off (0 N).
+    stuck_index : ndarray of int
+        Indices of the thrusters stuck on.
+    stuck_thrust : ndarray
+        Thrust of each stuck thruster, N, in the order of ``stuck_index``.
+    """
+
+    full: ThrusterConfig
+    working: ThrusterConfig
+    working_index: NDArray[np.intp]
+    failed_index: NDArray[np.intp]
+    stuck_index: NDArray[np.intp]
+    stuck_thrust: FloatArray
+
+    @property
+    def offset(self) -> FloatArray:
+        """Wrench of the stuck thrusters, ``D_stuck @ F_stuck``, shape (6,)."""
+        out = self.full.D[:, self.stuck_index] @ self.stuck_thrust
+        return _readonly(out + 0.0)
+
+    @property
+    def failed_names(self) -> tuple[str, ...]:
+        """Names of the thrusters failed off."""
+        return tuple(self.full.names[i] for i in self.failed_index)
+
+    @property
+    def stuck(self) -> dict[str, float]:
+        """Stuck thrusters by name: thrust, N."""
+        return {self.full.names[i]: float(f) for i, f in zip(self.stuck_index, self.stuck_thrust)}
+
+    @property
+    def any(self) -> bool:
+        """True when at least one thruster is failed or stuck."""
+        return bool(self.failed_index.size or self.stuck_index.size)
+
+    def working_demand(self, wrench: ArrayLike) -> FloatArray:
+        """The wrench the working thrusters must make: ``wrench - offset``."""
+        return self.full.check_wrench(wrench) - self.offset
+
+    def expand(self, working_thrusts: ArrayLike) -> FloatArray:
+        """Thrusts of all ``n`` thrusters from those of the working ones.
+
+        Stuck thrusters get their stuck thrust, failed-off ones 0 N.
+
+        Raises
+        ------
+        OptionError
+            When ``working_thrusts`` does not have one value per working thruster.
+        """
+        w = np.asarray(working_thrusts, dtype=float)
+        if w.shape != (self.working.n,):
+            raise OptionError(
+                f"working thrusts: expected shape ({self.working.n},), found {w.shape}"
+            )
+        full = np.zeros(self.full.n)
+        full[self.working_index] = w
+        full[self.stuck_index] = self.stuck_thrust
+        return full
+
+    def describe(self) -> str:
+        """One line: which thrusters are failed off and which are stuck at what."""
+        parts = []
+        if self.failed_index.size:
+            parts.append("failed off: " + ", ".join(self.failed_names))
+        if self.stuck_index.size:
+            parts.append(
+                "stuck on: " + ", ".join(f"{k} at {v:g} N" for k, v in self.stuck.items())
+            )
+        return "; ".join(parts) if parts else "no failures"
+
+
+def _parse_stuck(
+    config: ThrusterConfig, stuck: Mapping[str | int, float] | None
+) -> tuple[NDArray[np.intp], FloatArray]:
+    if not stuck:
+        return np.zeros(0, dtype=np.intp), np.zeros(0)
+    idx = config.index(list(stuck))
+    thrusts = []
+    for i, value in zip(idx, stuck.values()):
+        name = config.names[i]
+        try:
+            f = float(value)
+        except (TypeError, ValueError):
+            raise OptionError(
+                f"stuck thruster {name!r}: thrust must be a number, found {value!r}"
+            ) from None
+        f_max = float(config.f_max[i])
+        if not (np.isfinite(f) and 0.0 <= f <= f_max):
+            raise OptionError(
+                f"stuck thruster {name!r}: thrust {f:g} N is outside its range "
+                f"[0, f_max = {f_max:g}] N"
+            )
+        thrusts.append(f)
+    return idx, np.array(thrusts)
+
+
+def apply_failures(
+    config: ThrusterConfig,
+    failed: Iterable[str | int] = (),
+    stuck: Mapping[str | int, float] | None = None,
+) -> FailedLayout:
+    """Describe thrusters failed off and stuck on.
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The installed layout.
+    failed : iterable of str or int
+        Thrusters failed off (names or 0-based indices): they give 0 N.
+    stuck : mapping of str or int to float, optional
+        Thrusters failed on, with the thrust (N) each is stuck at, within ``[0, f_max]``.
+
+    Returns
+    -------
+    FailedLayout
+
+    Raises
+    ------
+    ConfigError
+        For an unknown thruster (the message lists the valid names), a thruster given
+        twice, a thruster both failed and stuck, or no working thruster left.
+    OptionError
+        For a stuck thrust outside ``[0, f_max]`` of its thruster (named with its limit).
+    """
+    if isinstance(failed, (str, int, np.integer)):
+        failed = [failed]
+    failed_idx = config.index(list(failed))
+    stuck_idx, stuck_thrust = _parse_stuck(config, stuck)
+    both = sorted(set(failed_idx.tolist()) & set(stuck_idx.tolist()))
+    if both:
+        names = ", ".join(repr(config.names[i]) for i in both)
+        raise ConfigError(f"thruster {names}: given as both failed off and stuck on; choose one")
+    out = set(failed_idx.tolist()) | set(stuck_idx.tolist())
+    working_idx = np.array([i for i in range(config.n) if i not in out], dtype=np.intp)
+    if working_idx.size == 0:
+        raise ConfigError(
+            f"failures: all {config.n} thrusters are failed or stuck; none is left to allocate"
+        )
+    working = config.subset(working_idx.tolist()) if out else config
+    order = np.argsort(stuck_idx)
+    return FailedLayout(
+        full=config,
+        working=working,
+        working_index=_readonly(working_idx, np.intp),
+        failed_index=_readonly(np.sort(failed_idx), np.intp),
+        stuck_index=_readonly(stuck_idx[order], np.intp),
+        stuck_thrust=_readonly(stuck_thrust[order]),
+    )
+
+
+class FailedAllocator(Allocator):
+    """Any allocator run on the working thrusters of a :class:`FailedLayout`.
+
+    Built once: the inner allocator is constructed for ``layout.working``. Each
+    :meth:`allocate` subtracts the stuck thrusters' wrench from the demand, allocates
+    it with the inner allocator and expands the answer back to the full layout. The
+    status, message, backend and iterations are the inner allocator's: the residual of
+    the full answer equals the residual of the working thrusters on the reduced
+    demand, and stuck thrusts are within limits by construction.
+
+    Parameters
+    ----------
+    layout : FailedLayout
+        From :func:`apply_failures`.
+    inner : Allocator
+        An allocator built for ``layout.working``.
+    """
+
+    def __init__(self, layout: FailedLayout, inner: Allocator) -> None:
+        if inner.config is not layout.working:
+            raise OptionError(
+                f"{inner.name}: the inner allocator must be built for layout.working "
+                f"({layout.working.n} thrusters), found one for {inner.config.n}"
+            )
+        super().__init__(layout.full)
+        self.layout = layout
+        self.inner = inner
+        self.name = inner.name  # type: ignore[misc]
+        self._offset = layout.offset
+
+    @property
+    def options(self) -> Mapping[str, Any]:
+        """The inner allocator's options."""
+        return self.inner.options
+
+    @property
+    def backend(self) -> str:
+        """The inner allocator's backend."""
+        return self.inner.backend
+
+    def _allocate(self, wrench: FloatArray) -> tuple[FloatArray, Status, int, str]:
+        result = self.inner.allocate(wrench - self._offset)
+        thrusts = self.layout.expand(result.thrusts)
+        return thrusts, result.status, result.iterations, result.message
+
+    def __repr__(self) -> str:
+        return f"FailedAllocator({self.inner!r}, {self.layout.describe()})"
+
+
+def failed_allocator(
+    name: str,
+    config: ThrusterConfig,
+    failed: Iterable[str | int] = (),
+    stuck: Mapping[str | int, float] | None = None,
+    **options: Any,
+) -> FailedAllocator:
+    """Build the allocator ``name`` for ``config`` with thrusters failed or stuck.
+
+    Parameters
+    ----------
+    name : str
+        A registered allocator name.
+    config : ThrusterConfig
+        The installed layout.
+    failed, stuck
+        As in :func:`apply_failures`.
+    **options
+        The inner allocator's options.
+
+    Returns
+    -------
+    FailedAllocator
+        Its allocations refer to the full layout.
+    """
+    layout = apply_failures(config, failed, stuck)
+    inner = get_allocator_class(name)(layout.working, **options)
+    return FailedAllocator(layout, inner)
