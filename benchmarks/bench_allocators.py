@@ -45,8 +45,9 @@ def cvxpy_lp(config: ta.ThrusterConfig, solver: str | None):
 
     F = cp.Variable(config.n)
     C = cp.Parameter(6)
-    prob = cp.Problem(cp.Minimize(cp.sum(F)),
-                      [config.D @ F == C, F >= config.f_min, F <= config.f_max])
+    prob = cp.Problem(
+        cp.Minimize(cp.sum(F)), [config.D @ F == C, F >= config.f_min, F <= config.f_max]
+    )
 
     def solve(w: np.ndarray) -> None:
         C.value = w
@@ -73,8 +74,11 @@ def main() -> None:
         default = get_allocator_class(name).default_backend
         for backend in ta.available_backends(name):
             alloc = ta.allocator(name, config, backend=backend)
-            calls = wrenches if not backend.startswith(("cvxpy", "qpsolvers")) else \
-                wrenches[: args.cvxpy_calls]
+            calls = (
+                wrenches
+                if not backend.startswith(("cvxpy", "qpsolvers"))
+                else wrenches[: args.cvxpy_calls]
+            )
             med, p90 = summary(time_calls(alloc.allocate, calls))
             rows.append((name, backend + (" (default)" if backend == default else ""), med, p90))
     with warnings.catch_warnings():
@@ -86,18 +90,23 @@ def main() -> None:
                 continue
             fn = cvxpy_lp(config, solver)
             med, p90 = summary(time_calls(fn, wrenches[: args.cvxpy_calls], warmup=5))
-            rows.append(("lp", f"plain cvxpy + Parameters ({solver or 'default solver'})",
-                         med, p90))
+            rows.append(
+                ("lp", f"plain cvxpy + Parameters ({solver or 'default solver'})", med, p90)
+            )
     base = {r[0]: r[2] for r in rows if r[1].endswith("(default)")}
     cvx = min(r[2] for r in rows if r[1].startswith("plain cvxpy"))
-    print(f"{args.config}: {config.n} thrusters, {args.calls} demands (20 % out of reach), "
-          "microseconds per allocate() call")
+    print(
+        f"{args.config}: {config.n} thrusters, {args.calls} demands (20 % out of reach), "
+        "microseconds per allocate() call"
+    )
     print(f"{'alloc':5s}  {'backend':44s} {'median':>9s} {'p90':>9s} {'x default':>10s}")
     for name, backend, med, p90 in rows:
         print(f"{name:5s}  {backend:44s} {med:9.1f} {p90:9.1f} {med / base[name]:10.1f}")
     for name, med in base.items():
-        print(f"{name} default: {med:.1f} us median; fastest plain-cvxpy LP path is "
-              f"{cvx / med:.0f}x slower")
+        print(
+            f"{name} default: {med:.1f} us median; fastest plain-cvxpy LP path is "
+            f"{cvx / med:.0f}x slower"
+        )
 
 
 if __name__ == "__main__":

@@ -27,10 +27,14 @@ def main() -> None:
         times.append(time.perf_counter() - t0)
     subsets = sum(comb(config.n, k) for k in sizes)
     full_rank = sum(g.subsets for g in groups)
-    print(f"layout {args.config}: {subsets} subsets, {full_rank} of rank 6, "
-          f"{len(groups)} distinct (size, CDOP) groups")
-    print(f"cdop_groups sizes 1-{config.n}: median {statistics.median(times):.3f} s, "
-          f"min {min(times):.3f} s over {args.repeat} runs (target < 2 s)")
+    print(
+        f"layout {args.config}: {subsets} subsets, {full_rank} of rank 6, "
+        f"{len(groups)} distinct (size, CDOP) groups"
+    )
+    print(
+        f"cdop_groups sizes 1-{config.n}: median {statistics.median(times):.3f} s, "
+        f"min {min(times):.3f} s over {args.repeat} runs (target < 2 s)"
+    )
 
 
 if __name__ == "__main__":

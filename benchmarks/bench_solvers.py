@@ -70,16 +70,23 @@ def main(argv=None):
     q_list = [D.T @ rng.standard_normal(D.shape[0]) for _ in range(args.samples)]
     qp = QP(P, q_list[0], lb=np.zeros(n), ub=ub)
 
-    lp_ref = [linprog(c, A_eq=A, b_eq=b, bounds=list(zip(lp.lb, ub)), method="highs").fun
-              for b in b_list[:200]]
+    lp_ref = [
+        linprog(c, A_eq=A, b_eq=b, bounds=list(zip(lp.lb, ub)), method="highs").fun
+        for b in b_list[:200]
+    ]
     qp_ref_prep = get_backend("daqp").prepare(qp) if "daqp" in available_backends() else None
     qp_ref = [qp_ref_prep.solve(q=q).x for q in q_list[:200]] if qp_ref_prep else None
 
     wanted = args.backends.split(",") if args.backends else None
-    print(f"n={n} m_eq={m} samples={args.samples} (cvxpy/qpsolvers: 200; at most "
-          f"{_BUDGET_S:.0f} s per backend)", flush=True)
-    header = (f"{'kind':4} {'backend':22} {'median us':>10} {'p90 us':>10} {'fails':>6} "
-              f"{'worst err':>10} {'count':>6}")
+    print(
+        f"n={n} m_eq={m} samples={args.samples} (cvxpy/qpsolvers: 200; at most "
+        f"{_BUDGET_S:.0f} s per backend)",
+        flush=True,
+    )
+    header = (
+        f"{'kind':4} {'backend':22} {'median us':>10} {'p90 us':>10} {'fails':>6} "
+        f"{'worst err':>10} {'count':>6}"
+    )
     print(header)
     print("-" * len(header))
     for kind, problem, updates, key in (("lp", lp, b_list, "b_eq"), ("qp", qp, q_list, "q")):
@@ -94,8 +101,11 @@ def main(argv=None):
                 errs = [np.max(np.abs(s.x - r)) for s, r in zip(sols, qp_ref or [])]
             worst = np.nanmax(errs) if errs else np.nan
             mark = " (approximate)" if get_backend(name).approximate else ""
-            print(f"{kind:4} {name:22} {np.median(us):10.1f} {np.percentile(us, 90):10.1f} "
-                  f"{fails:6d} {worst:10.2e} {len(us):6d}{mark}", flush=True)
+            print(
+                f"{kind:4} {name:22} {np.median(us):10.1f} {np.percentile(us, 90):10.1f} "
+                f"{fails:6d} {worst:10.2e} {len(us):6d}{mark}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

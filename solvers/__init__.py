@@ -129,9 +129,7 @@ def get_backend(name: str) -> Backend:
     if backend is None and name.startswith("cvxpy:") and name[6:] and name[6:] == name[6:].upper():
         backend = cvxpy_.installed_solver(name[6:])
     if backend is None:
-        raise BackendNotFound(
-            f"unknown solver backend {name!r}; known backends: {', '.join(reg)}"
-        )
+        raise BackendNotFound(f"unknown solver backend {name!r}; known backends: {', '.join(reg)}")
     if not backend.available():
         raise BackendNotFound(
             f"solver backend {name!r} is not installed; install it with: {backend.install}"

@@ -98,7 +98,11 @@ class _ClarabelPrepared(Prepared):
                     self._solver.update(b=self._b)
             else:  # clarabel < 0.9: no data updates, rebuild the solver
                 self._solver = self._clarabel.DefaultSolver(
-                    self._Pm, self.cost.copy(), self._A, self._b.copy(), self._cones,
+                    self._Pm,
+                    self.cost.copy(),
+                    self._A,
+                    self._b.copy(),
+                    self._cones,
                     self._settings,
                 )
         sol = self._solver.solve()

@@ -24,24 +24,35 @@ _LPQP = frozenset({"lp", "qp"})
 # SOLVER -> (module it needs, pip package, kinds, approximate, default settings)
 _SOLVERS: dict[str, tuple[str, str, frozenset[str], bool, dict[str, Any]]] = {
     "CLARABEL": (
-        "clarabel", "clarabel", _LPQP, False,
+        "clarabel",
+        "clarabel",
+        _LPQP,
+        False,
         {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "tol_ktratio": 1e-8},
     ),
     "HIGHS": (
-        "highspy", "highspy", _LPQP, False,
+        "highspy",
+        "highspy",
+        _LPQP,
+        False,
         # the caps stop the rare endless cycling of HiGHS' QP solver (see highs_.py)
-        {"primal_feasibility_tolerance": 1e-9, "dual_feasibility_tolerance": 1e-9,
-         "qp_iteration_limit": 5000, "time_limit": 10.0},
+        {
+            "primal_feasibility_tolerance": 1e-9,
+            "dual_feasibility_tolerance": 1e-9,
+            "qp_iteration_limit": 5000,
+            "time_limit": 10.0,
+        },
     ),
     "DAQP": ("daqp", "daqp", _LPQP, False, {"primal_tol": 1e-9}),
     "OSQP": (
-        "osqp", "osqp", _LPQP, True,
+        "osqp",
+        "osqp",
+        _LPQP,
+        True,
         {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100000},
     ),
     "SCIPY": ("scipy", "scipy", frozenset({"lp"}), False, {"scipy_options": {"method": "highs"}}),
-    "ECOS": (
-        "ecos", "ecos", _LPQP, False, {"abstol": 1e-10, "reltol": 1e-10, "feastol": 1e-10}
-    ),
+    "ECOS": ("ecos", "ecos", _LPQP, False, {"abstol": 1e-10, "reltol": 1e-10, "feastol": 1e-10}),
     "SCS": ("scs", "scs", _LPQP, True, {"eps_abs": 1e-9, "eps_rel": 1e-9}),
 }
 
@@ -159,8 +170,10 @@ class CvxpyBackend(Backend):
             self.approximate = kinds & frozenset({"lp"})
         else:
             self.approximate = frozenset()
-        self.install = f"pip install cvxpy {pip_name}" if pip_name != "cvxpy" else (
-            f"pip install cvxpy (and the {solver} solver)"
+        self.install = (
+            f"pip install cvxpy {pip_name}"
+            if pip_name != "cvxpy"
+            else (f"pip install cvxpy (and the {solver} solver)")
         )
         self.defaults = dict(defaults)
 

@@ -118,8 +118,8 @@ class DaqpBackend(Backend):
 
     An active-set method ends on a vertex of the optimal face, so the QP minimiser is
     returned to round-off even when ``P`` is badly conditioned. LPs are solved with a
-    zero Hessian and proximal-point iterations. Defaults tighten ``primal_tol`` to 1e-9 so bounds and equalities hold to
-    that level.
+    zero Hessian and proximal-point iterations. Defaults tighten ``primal_tol`` to
+    1e-9 so bounds and equalities hold to that level.
 
     DAQP's proximal-point LP iterations end with variables up to about 1e-9 of the
     bound range outside their bounds, whatever ``primal_tol`` (measured on 400 random

@@ -61,8 +61,9 @@ def _dual_feasible_bases(
     while remaining:
         k = min(_BATCH, remaining)
         remaining -= k
-        cols = np.fromiter((i for _ in range(k) for i in next(it)), dtype=np.intp,
-                           count=k * m).reshape(k, m)
+        cols = np.fromiter(
+            (i for _ in range(k) for i in next(it)), dtype=np.intp, count=k * m
+        ).reshape(k, m)
         B = np.moveaxis(A[:, cols], 1, 0)  # (k, m, m)
         sv = np.linalg.svd(B, compute_uv=False)
         ok = sv[:, -1] * cond_max > sv[:, 0]
@@ -96,8 +97,9 @@ class _ExplicitPrepared(Prepared):
         self._fallback_name = f"{backend}>{self._fallback.backend}"
         self._fast = self._tabulate(problem, max_bases, cond_max, dual_tol)
 
-    def _tabulate(self, problem: LP | QP, max_bases: int, cond_max: float,
-                  dual_tol: float) -> bool:
+    def _tabulate(
+        self, problem: LP | QP, max_bases: int, cond_max: float, dual_tol: float
+    ) -> bool:
         """Build the tables of dual-feasible bases; False when the method does not apply."""
         if not isinstance(problem, LP) or problem.A_eq is None or problem.A_ub is not None:
             return False

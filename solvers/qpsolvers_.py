@@ -29,21 +29,37 @@ _ILL_X = frozenset({"clarabel", "highs", "cvxopt", "ecos", "piqp"})
 
 # solver -> (module it needs, pip package, wants sparse matrices, uses initvals,
 #            approximate, default settings)
-_SOLVERS: dict[str, tuple[str, str, bool, bool, bool, dict[str, Any]]] = {  # noqa: RUF012
+_SOLVERS: dict[str, tuple[str, str, bool, bool, bool, dict[str, Any]]] = {
     "quadprog": ("quadprog", "quadprog", False, False, False, {}),
     "daqp": ("daqp", "daqp", False, True, False, {"primal_tol": 1e-9}),
     "clarabel": (
-        "clarabel", "clarabel", True, False, False,
+        "clarabel",
+        "clarabel",
+        True,
+        False,
+        False,
         {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
     ),
     "highs": (
-        "highspy", "highspy", True, False, False,
+        "highspy",
+        "highspy",
+        True,
+        False,
+        False,
         # the iteration cap stops the rare cycling of HiGHS' QP solver (see highs_.py)
-        {"primal_feasibility_tolerance": 1e-9, "dual_feasibility_tolerance": 1e-9,
-         "qp_iteration_limit": 5000, "time_limit": 10.0},
+        {
+            "primal_feasibility_tolerance": 1e-9,
+            "dual_feasibility_tolerance": 1e-9,
+            "qp_iteration_limit": 5000,
+            "time_limit": 10.0,
+        },
     ),
     "osqp": (
-        "osqp", "osqp", True, True, True,
+        "osqp",
+        "osqp",
+        True,
+        True,
+        True,
         {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100000},
     ),
     "proxqp": ("proxsuite", "proxsuite", False, True, False, {"eps_abs": 1e-10}),
@@ -89,7 +105,9 @@ class _QpsolversPrepared(Prepared):
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             sol = self._solve_problem(
-                self._qp, self._solver, initvals=self._x0 if self._warm else None,
+                self._qp,
+                self._solver,
+                initvals=self._x0 if self._warm else None,
                 **self._settings,
             )
         raw = "found" if sol.found else "not found"

@@ -12,12 +12,12 @@ import functools
 import numpy as np
 import pytest
 from scipy.optimize import linprog
+from thrustalloc.solvers import all_backends, get_backend
 
 import thrustalloc as ta
 from thrustalloc.allocators import get_allocator_class
 from thrustalloc.allocators._solved import characteristic_length, wrench_weights
 from thrustalloc.allocators.lp import ERROR_ATOL, ERROR_RTOL
-from thrustalloc.solvers import all_backends, get_backend
 
 N_RANDOM = 60  # per layout; 4 layouts -> 240 random demands, plus the paper's five
 LP_FUEL_RTOL = 1e-8
@@ -33,8 +33,9 @@ def _random_spanning_layout(seed: int, n: int) -> ta.ThrusterConfig:
     dirs = np.vstack([half, -half])
     pos = rng.uniform(-1, 1, size=(len(dirs), 3))
     f_max = rng.uniform(0.5, 2.0, size=len(dirs))
-    return ta.ThrusterConfig(names=tuple(f"R{i}" for i in range(len(dirs))), positions=pos,
-                             directions=dirs, f_max=f_max)
+    return ta.ThrusterConfig(
+        names=tuple(f"R{i}" for i in range(len(dirs))), positions=pos, directions=dirs, f_max=f_max
+    )
 
 
 @functools.cache
@@ -55,7 +56,8 @@ def demands(layout: str) -> np.ndarray:
     feasible = (cfg.D @ (rng.uniform(0, 0.5, size=(cfg.n, N_RANDOM // 2)) * cfg.f_max[:, None])).T
     direction = rng.normal(size=(N_RANDOM - N_RANDOM // 2, 6))
     big = (direction / np.linalg.norm(direction, axis=1, keepdims=True)) * (
-        3 * np.abs(cfg.D).sum(axis=1).max() * cfg.f_max.max())
+        3 * np.abs(cfg.D).sum(axis=1).max() * cfg.f_max.max()
+    )
     rows = [feasible, big]
     if layout == "paper16":
         rows.insert(0, ta.load_demands("paper-table1").wrenches)
@@ -73,8 +75,9 @@ def reference(layout: str) -> dict[str, np.ndarray]:
     c_err = np.concatenate([np.zeros(n), wv, wv])
     feasible, fuel = [], []
     for C in demands(layout):
-        res = linprog(np.ones(n), A_eq=cfg.D, b_eq=C, bounds=list(zip(cfg.f_min, cfg.f_max)),
-                      method="highs")
+        res = linprog(
+            np.ones(n), A_eq=cfg.D, b_eq=C, bounds=list(zip(cfg.f_min, cfg.f_max)), method="highs"
+        )
         if res.status == 0:
             feasible.append(True)
             fuel.append(res.fun)
@@ -82,8 +85,15 @@ def reference(layout: str) -> dict[str, np.ndarray]:
         assert res.status == 2  # infeasible
         near = linprog(c_err, A_eq=A_err, b_eq=C, bounds=bounds_err, method="highs")
         bound = near.fun * (1 + ERROR_RTOL) + ERROR_ATOL * cfg.f_max.max()
-        at = linprog(np.concatenate([np.ones(n), np.zeros(12)]), A_ub=c_err[None], b_ub=[bound],
-                     A_eq=A_err, b_eq=C, bounds=bounds_err, method="highs")
+        at = linprog(
+            np.concatenate([np.ones(n), np.zeros(12)]),
+            A_ub=c_err[None],
+            b_ub=[bound],
+            A_eq=A_err,
+            b_eq=C,
+            bounds=bounds_err,
+            method="highs",
+        )
         assert at.status == 0
         feasible.append(False)
         fuel.append(at.fun)
@@ -133,8 +143,10 @@ def test_valid_answers_respect_limits_and_meet_feasible_demands(name, backend, l
         assert result.thrusts.shape == (cfg.n,)
         assert result.allocator == name
         slack = BOUND_RTOL * cfg.f_max
-        in_limits = bool(np.all(result.thrusts >= cfg.f_min - slack)
-                         and np.all(result.thrusts <= cfg.f_max + slack))
+        in_limits = bool(
+            np.all(result.thrusts >= cfg.f_min - slack)
+            and np.all(result.thrusts <= cfg.f_max + slack)
+        )
         if result.valid:
             assert in_limits, (k, result.message)
         if result.status is ta.Status.OUT_OF_LIMITS:
@@ -195,8 +207,9 @@ def test_qp_thrusts_agree_across_backends(backend, layout):
         pytest.skip(f"{backend} is labelled approximate (see available_backends docs)")
     cfg = layouts()[layout]
     got = np.array([r.thrusts for r in results("qp", backend, layout)])
-    np.testing.assert_allclose(got / cfg.f_max, qp_reference(layout) / cfg.f_max,
-                               atol=QP_X_ATOL, rtol=0)
+    np.testing.assert_allclose(
+        got / cfg.f_max, qp_reference(layout) / cfg.f_max, atol=QP_X_ATOL, rtol=0
+    )
 
 
 def test_every_known_backend_is_either_available_or_names_its_install_command():
@@ -208,22 +221,30 @@ def test_every_known_backend_is_either_available_or_names_its_install_command():
                 get_backend(backend.name)
 
 
-def test_nullspace_reproduces_the_wrench_exactly_when_valid():
-    cfg = layouts()["paper16"]
-    for result in results("nullspace", None, "paper16"):
-        np.testing.assert_allclose(result.achieved, result.requested, atol=1e-15)
-        assert result.thrusts.min() >= -1e-15
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_nullspace_reproduces_the_wrench_exactly_when_valid(layout):
+    cfg = layouts()[layout]
+    scale = np.abs(cfg.D).max() * cfg.f_max.max()
+    for result in results("nullspace", None, layout):
+        if result.status is not ta.Status.FAILED:
+            np.testing.assert_allclose(result.achieved, result.requested, atol=1e-12 * scale)
+            assert result.thrusts.min() >= cfg.f_min.min() - 1e-12 * scale
 
 
-def test_nullspace_reports_when_no_positive_null_vector_exists():
-    cfg = ta.load_config("paper16").without(["T1"])  # nothing can push along -x alone? check
+@pytest.mark.parametrize("failed", [["T1"], ["T1", "T2"], ["T1", "T5"]])
+def test_nullspace_finds_a_positive_null_vector_exactly_when_one_exists(failed):
+    cfg = ta.load_config("paper16").without(failed)
     alloc = ta.allocator("nullspace", cfg)
-    ref = linprog(np.ones(cfg.n), A_eq=cfg.D, b_eq=np.zeros(6), bounds=[(1, None)] * cfg.n,
-                  method="highs")
+    ref = linprog(
+        np.ones(cfg.n), A_eq=cfg.D, b_eq=np.zeros(6), bounds=[(1, None)] * cfg.n, method="highs"
+    )
     result = alloc.allocate([0, 0, 0, 0.01, 0, 0])
     if ref.status == 0:
-        assert alloc.null_vector is not None
+        v = alloc.null_vector
+        assert v is not None and v.min() > 0
+        np.testing.assert_allclose(cfg.D @ v, 0, atol=1e-12)
     else:
+        assert ref.status == 2
         assert alloc.null_vector is None
         assert result.status is ta.Status.FAILED and "null-space" in result.message
 
@@ -236,10 +257,13 @@ def test_qp_saturates_only_out_of_reach_and_lp_saturated_error_is_minimal():
     for k, result in enumerate(lp):
         if result.status is ta.Status.SATURATED:
             A_err = np.hstack([cfg.D, -np.eye(6), np.eye(6)])
-            near = linprog(np.concatenate([np.zeros(cfg.n), wv, wv]), A_eq=A_err,
-                           b_eq=result.requested,
-                           bounds=list(zip(cfg.f_min, cfg.f_max)) + [(0, None)] * 12,
-                           method="highs")
+            near = linprog(
+                np.concatenate([np.zeros(cfg.n), wv, wv]),
+                A_eq=A_err,
+                b_eq=result.requested,
+                bounds=list(zip(cfg.f_min, cfg.f_max)) + [(0, None)] * 12,
+                method="highs",
+            )
             err = np.abs(wv * result.residual).sum()
             assert err == pytest.approx(near.fun, rel=1e-7)
             assert not ref["feasible"][k]

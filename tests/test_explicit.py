@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.optimize import linprog
-
 from thrustalloc.solvers import LP, SolverStatus, get_backend
 
 
@@ -44,7 +43,7 @@ def test_explicit_matches_highs_on_random_right_hand_sides(seed, degenerate):
 
 
 def test_explicit_stays_exact_after_a_cost_change_and_with_inequalities():
-    A, c, lb, ub, rng = random_lp(7)
+    A, c, lb, ub, _ = random_lp(7)
     prepared = get_backend("explicit").prepare(LP(c, A_eq=A, b_eq=np.zeros(6), lb=lb, ub=ub))
     b = A @ (lb + 0.3 * (ub - lb))
     c2 = c[::-1].copy()
@@ -53,7 +52,9 @@ def test_explicit_stays_exact_after_a_cost_change_and_with_inequalities():
     assert sol.objective == pytest.approx(ref.fun, rel=1e-9)
     row = np.ones((1, len(c)))
     with_ub = get_backend("explicit").prepare(
-        LP(c, A_eq=A, b_eq=b, A_ub=row, b_ub=[ub.sum()], lb=lb, ub=ub))
-    ref = linprog(c, A_ub=row, b_ub=[ub.sum()], A_eq=A, b_eq=b, bounds=list(zip(lb, ub)),
-                  method="highs")
+        LP(c, A_eq=A, b_eq=b, A_ub=row, b_ub=[ub.sum()], lb=lb, ub=ub)
+    )
+    ref = linprog(
+        c, A_ub=row, b_ub=[ub.sum()], A_eq=A, b_eq=b, bounds=list(zip(lb, ub)), method="highs"
+    )
     assert with_ub.solve().objective == pytest.approx(ref.fun, rel=1e-9)

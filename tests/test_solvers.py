@@ -50,8 +50,13 @@ def random_lp(rng, n=16, m_eq=6, m_ub=0, degenerate=False, box_only=False):
 
 def lp_reference(lp: LP):
     res = linprog(
-        lp.c, A_eq=lp.A_eq, b_eq=lp.b_eq, A_ub=lp.A_ub, b_ub=lp.b_ub,
-        bounds=list(zip(lp.lb, lp.ub)), method="highs",
+        lp.c,
+        A_eq=lp.A_eq,
+        b_eq=lp.b_eq,
+        A_ub=lp.A_ub,
+        b_ub=lp.b_ub,
+        bounds=list(zip(lp.lb, lp.ub)),
+        method="highs",
     )
     return res
 
@@ -109,8 +114,11 @@ def test_lp_objective_matches_highs(name):
     for i in range(count):
         kind = kinds[i % 4]
         lp = random_lp(
-            rng, n=int(rng.integers(10, 41)), m_eq=6,
-            m_ub=3 if kind == "eq_ub" else 0, degenerate=kind == "degenerate",
+            rng,
+            n=int(rng.integers(10, 41)),
+            m_eq=6,
+            m_ub=3 if kind == "eq_ub" else 0,
+            degenerate=kind == "degenerate",
             box_only=kind == "box",
         )
         ref = lp_reference(lp)
@@ -166,7 +174,10 @@ def test_lp_prepared_updates_equal_fresh_solves(name):
         if _approx(name, "lp") and sol.status is SolverStatus.FAILED:
             continue
         fresh_lp = LP(
-            kw.get("c", prepared.cost), A_eq=lp.A_eq, b_eq=kw["b_eq"], lb=lp.lb,
+            kw.get("c", prepared.cost),
+            A_eq=lp.A_eq,
+            b_eq=kw["b_eq"],
+            lb=lp.lb,
             ub=prepared.ub,
         )
         ref = lp_reference(fresh_lp)
@@ -304,8 +315,9 @@ def test_import_loads_no_solver_package():
 
 
 # -- errors ----------------------------------------------------------------------------------
-@pytest.mark.parametrize("name", [n for n in ("daqp", "osqp", "clarabel", "highs")
-                                  if n in LP_BACKENDS])
+@pytest.mark.parametrize(
+    "name", [n for n in ("daqp", "osqp", "clarabel", "highs") if n in LP_BACKENDS]
+)
 def test_bad_setting_is_a_backend_error(name):
     lp = random_lp(np.random.default_rng(10), n=8, m_eq=2)
     with pytest.raises(BackendError, match=name):
