@@ -1,9 +1,19 @@
 """Hot-path microseconds per ``allocate()`` call of lp and qp on paper16, per backend.
 
+Two demand streams:
+
+* ``random``: independent random demands, 80 % attainable (``D F`` for ``F`` uniform in
+  ``[0, 0.6 f_max]``) and 20 % out of reach (the same, times 6): the worst case for
+  warm starts;
+* ``trajectory``: a slow random walk of attainable demands, as a control loop sees them
+  cycle after cycle.
+
 Also times the same fuel-minimum LP written directly in cvxpy with Parameters (built
 once, DPP, re-solved per demand), the way one would prototype it, and prints ratios.
+Each timing is the best median of ``--repeat`` runs (the machine's noise only ever adds
+time).
 
-Run: ``python benchmarks/bench_allocators.py [--calls 2000] [--cvxpy-calls 200]``.
+Run: ``python benchmarks/bench_allocators.py [--calls 2000] [--slow-calls 100]``.
 Targets: the default backend of each allocator at <= 15 us median per call and
 >= 50x faster than the cvxpy path.
 """
@@ -13,6 +23,7 @@ from __future__ import annotations
 import argparse
 import time
 import warnings
+from collections.abc import Callable
 
 import numpy as np
 
@@ -20,27 +31,42 @@ import thrustalloc as ta
 from thrustalloc.allocators import get_allocator_class
 
 
-def demand_stream(config: ta.ThrusterConfig, calls: int, seed: int = 0) -> np.ndarray:
-    """Random demands, 80 % attainable (D F for F in the box) and 20 % out of reach."""
+def random_stream(config: ta.ThrusterConfig, calls: int, seed: int = 0) -> np.ndarray:
+    """Independent demands, 80 % attainable and 20 % out of reach."""
     rng = np.random.default_rng(seed)
-    feasible = (config.D @ (rng.uniform(0, 0.6, (config.n, calls)) * config.f_max[:, None])).T
-    out = rng.random(calls) < 0.2
-    feasible[out] *= 6.0
-    return feasible
+    w = (config.D @ (rng.uniform(0, 0.6, (config.n, calls)) * config.f_max[:, None])).T
+    w[rng.random(calls) < 0.2] *= 6.0
+    return w
 
 
-def time_calls(fn, wrenches: np.ndarray, warmup: int = 50) -> list[float]:
-    for w in wrenches[:warmup]:
-        fn(w)
-    times = []
-    for w in wrenches:
-        t0 = time.perf_counter()
-        fn(w)
-        times.append(time.perf_counter() - t0)
-    return times
+def trajectory_stream(config: ta.ThrusterConfig, calls: int, seed: int = 1) -> np.ndarray:
+    """A slow random walk in thrust space, mapped to (attainable) demands."""
+    rng = np.random.default_rng(seed)
+    f = rng.uniform(0, 0.3, config.n) * config.f_max
+    out = np.empty((calls, 6))
+    for k in range(calls):
+        f = np.clip(f + rng.normal(0, 0.002, config.n) * config.f_max, 0, 0.6 * config.f_max)
+        out[k] = config.D @ f
+    return out
 
 
-def cvxpy_lp(config: ta.ThrusterConfig, solver: str | None):
+def median_us(fn: Callable[[np.ndarray], object], wrenches: np.ndarray, repeat: int) -> float:
+    """Best (over ``repeat`` runs) median wall-clock time of one call, microseconds."""
+    best = np.inf
+    for _ in range(repeat):
+        for w in wrenches[:20]:  # warm up
+            fn(w)
+        times = np.empty(len(wrenches))
+        for i, w in enumerate(wrenches):
+            t0 = time.perf_counter()
+            fn(w)
+            times[i] = time.perf_counter() - t0
+        best = min(best, float(np.median(times)) * 1e6)
+    return best
+
+
+def cvxpy_lp(config: ta.ThrusterConfig, solver: str | None) -> Callable[[np.ndarray], None]:
+    """The fuel-minimum LP in plain cvxpy, built once with a Parameter for the demand."""
     import cvxpy as cp
 
     F = cp.Variable(config.n)
@@ -56,31 +82,37 @@ def cvxpy_lp(config: ta.ThrusterConfig, solver: str | None):
     return solve
 
 
-def summary(times: list[float]) -> tuple[float, float]:
-    us = np.array(times) * 1e6
-    return float(np.median(us)), float(np.percentile(us, 90))
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=2000)
-    parser.add_argument("--cvxpy-calls", type=int, default=200)
+    parser.add_argument("--slow-calls", type=int, default=100,
+                        help="calls for the millisecond backends (cvxpy:*, qpsolvers:*)")
+    parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--config", default="paper16")
     args = parser.parse_args()
     config = ta.load_config(args.config)
-    wrenches = demand_stream(config, args.calls)
-    rows = []
+    streams = {
+        "random": random_stream(config, args.calls),
+        "trajectory": trajectory_stream(config, args.calls),
+    }
+    rows: list[tuple[str, str, dict[str, float]]] = []
+    base: dict[str, dict[str, float]] = {}
     for name in ("lp", "qp"):
         default = get_allocator_class(name).default_backend
         for backend in ta.available_backends(name):
             alloc = ta.allocator(name, config, backend=backend)
-            calls = (
-                wrenches
-                if not backend.startswith(("cvxpy", "qpsolvers"))
-                else wrenches[: args.cvxpy_calls]
-            )
-            med, p90 = summary(time_calls(alloc.allocate, calls))
-            rows.append((name, backend + (" (default)" if backend == default else ""), med, p90))
+            slow = backend.startswith(("cvxpy", "qpsolvers"))
+            times = {
+                s: median_us(alloc.allocate, w[: args.slow_calls] if slow else w,
+                             1 if slow else args.repeat)
+                for s, w in streams.items()
+            }
+            label = backend + (" (default)" if backend == default else "")
+            if get_backend_approximate(backend, name):
+                label += " [approximate]"
+            rows.append((name, label, times))
+            if backend == default:
+                base[name] = times
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         import cvxpy as cp
@@ -89,24 +121,27 @@ def main() -> None:
             if solver is not None and solver not in cp.installed_solvers():
                 continue
             fn = cvxpy_lp(config, solver)
-            med, p90 = summary(time_calls(fn, wrenches[: args.cvxpy_calls], warmup=5))
-            rows.append(
-                ("lp", f"plain cvxpy + Parameters ({solver or 'default solver'})", med, p90)
-            )
-    base = {r[0]: r[2] for r in rows if r[1].endswith("(default)")}
-    cvx = min(r[2] for r in rows if r[1].startswith("plain cvxpy"))
-    print(
-        f"{args.config}: {config.n} thrusters, {args.calls} demands (20 % out of reach), "
-        "microseconds per allocate() call"
-    )
-    print(f"{'alloc':5s}  {'backend':44s} {'median':>9s} {'p90':>9s} {'x default':>10s}")
-    for name, backend, med, p90 in rows:
-        print(f"{name:5s}  {backend:44s} {med:9.1f} {p90:9.1f} {med / base[name]:10.1f}")
-    for name, med in base.items():
-        print(
-            f"{name} default: {med:.1f} us median; fastest plain-cvxpy LP path is "
-            f"{cvx / med:.0f}x slower"
-        )
+            times = {s: median_us(fn, w[: args.slow_calls], 1) for s, w in streams.items()}
+            rows.append(("lp", f"plain cvxpy + Parameters ({solver or 'its choice'})", times))
+    cvx = {s: min(r[2][s] for r in rows if r[1].startswith("plain cvxpy")) for s in streams}
+    print(f"{args.config}: {config.n} thrusters; microseconds per allocate() call, "
+          f"best median of {args.repeat} runs of {args.calls} calls")
+    print(f"{'':5s}  {'backend':46s} {'random':>9s} {'x dflt':>7s} {'trajectory':>11s} "
+          f"{'x dflt':>7s}")
+    for name, label, t in rows:
+        b = base[name]
+        print(f"{name:5s}  {label:46s} {t['random']:9.1f} {t['random'] / b['random']:7.1f} "
+              f"{t['trajectory']:11.1f} {t['trajectory'] / b['trajectory']:7.1f}")
+    for name, t in base.items():
+        print(f"{name} default: {t['random']:.1f} us (random), {t['trajectory']:.1f} us "
+              f"(trajectory); the fastest plain-cvxpy LP is {cvx['random'] / t['random']:.0f}x "
+              f"/ {cvx['trajectory'] / t['trajectory']:.0f}x slower")
+
+
+def get_backend_approximate(backend: str, kind: str) -> bool:
+    from thrustalloc.solvers import get_backend
+
+    return get_backend(backend).is_approximate(kind)
 
 
 if __name__ == "__main__":

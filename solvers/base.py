@@ -146,7 +146,7 @@ class Prepared(abc.ABC):
         -------
         Solution
             ``x`` is NaN-filled unless the backend produced one; ``objective`` is
-            computed from ``x`` with the problem's own formula.
+            computed from ``x`` with the problem's own formula, when first read.
 
         Raises
         ------
@@ -189,11 +189,13 @@ class Prepared(abc.ABC):
         elapsed = perf_counter() - t0
         if x is None:
             return Solution(self._nan, status, np.nan, iterations, elapsed, self.backend, raw)
-        if self._halfP is None:
-            obj = float(self.cost @ x)
-        else:
-            obj = float(x @ (self._halfP @ x + self.cost))
-        return Solution(x, status, obj, iterations, elapsed, self.backend, raw)
+        cost = self.cost.copy()  # the buffer changes with the next solve
+        half_p = self._halfP
+        if half_p is None:
+            return Solution(x, status, lambda: cost @ x, iterations, elapsed, self.backend, raw)
+        return Solution(
+            x, status, lambda: x @ (half_p @ x + cost), iterations, elapsed, self.backend, raw
+        )
 
     @abc.abstractmethod
     def _solve(self, changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:

@@ -1,30 +1,32 @@
 r"""Explicit LP backend: precomputed optimal bases, for LPs re-solved with a new ``b_eq``.
 
-For ``min c'x  s.t.  A x = b,  lb <= x <= ub`` with ``A`` of full row rank ``m`` and
-only ``b`` changing between solves, the dual feasibility of a basis does not depend on
-``b``. Preparation shifts ``x = lb + z`` and enumerates every basis ``B`` (``m``
-columns of ``A``) once, keeping those that are dual feasible,
+For ``min c'x  s.t.  A x = b,  lb <= x <= ub`` with ``A`` of full row rank ``m``, finite
+bounds and only ``b`` changing between solves, whether a basis is *dual feasible*
+does not depend on ``b``. A basis is ``m`` columns ``B`` of ``A``; its reduced costs are
 
-.. math:: y_B = B^{-T} c_B, \qquad c - A^T y_B \ge 0 ,
+.. math:: r = c - A^T y, \qquad y = B^{-T} c_B ,
 
-together with ``B^{-1}``. By weak duality every such ``y_B`` bounds the optimum,
-``y_B^T b' \le`` optimum with ``b' = b - A\,lb``, and the bound is attained by an
-optimal basis. Any tabulated basis whose ``z_B = B^{-1} b'`` lies in
-``[0, ub - lb]`` is primal and dual feasible, hence gives an exact optimal vertex (to
-round-off); a solve tries the previous solve's basis, then evaluates all bases in one
-matrix product and takes the one with the largest bound margin.
+and it is dual feasible with each nonbasic variable at its lower bound where
+``r_j > 0`` and at its upper bound where ``r_j < 0`` (either where ``r_j = 0``).
+Preparation enumerates every nonsingular basis once with these assignments and keeps
+``B^{-1}`` and the offset of the nonbasic variables. For a given ``b`` the basic values
+are ``x_B = B^{-1} (b - A_N x_N)``; a basis whose ``x_B`` lies within its bounds is
+primal and dual feasible, hence an exact optimal vertex (to round-off). A solve
+tries the previous solve's basis, then evaluates all bases with nonbasic variables at
+their lower bounds in one matrix product, then the others, and returns the basis with
+the largest bound margin.
 
-When no such basis exists (an upper bound is active at the optimum, or the LP is
-infeasible) the solve is handed to an exact fallback backend (HiGHS by default),
-prepared once and warm-started. The fallback also takes every problem the method does
-not apply to: inequality rows, an infinite bound, ``A`` not of full row rank, more
-than ``max_bases`` bases to enumerate, or a change of ``c``, ``lb`` or ``ub`` after
-preparation.
+When no basis fits (the LP is infeasible, or a degenerate optimum was not tabulated)
+the solve goes to an exact fallback backend (HiGHS by default), prepared once and
+warm-started. The fallback also takes every problem the method does not apply to:
+inequality rows, an infinite bound, ``A`` not of full row rank, more than
+``max_bases`` bases, or a change of ``c``, ``lb`` or ``ub`` after preparation.
 """
 
 from __future__ import annotations
 
-from itertools import combinations
+from dataclasses import dataclass
+from itertools import combinations, product
 from math import comb
 from typing import Any, ClassVar
 
@@ -38,24 +40,36 @@ __all__ = ["ExplicitBackend"]
 #: Bases are enumerated in batches of this many (bounds the memory of preparation).
 _BATCH = 20_000
 
+#: A basis with more nonbasic variables of zero reduced cost than this is tabulated
+#: with those variables at their lower bounds only (2**k assignments otherwise).
+_MAX_FREE = 3
 
-def _dual_feasible_bases(
-    A: FloatArray, c: FloatArray, *, cond_max: float, dual_tol: float
-) -> tuple[np.ndarray, FloatArray, FloatArray]:
-    """Every nonsingular, dual-feasible basis of ``min c'z, A z = b, z >= 0``.
 
-    Returns
-    -------
-    cols : ndarray of int, shape (k, m)
-        Column indices of each basis.
-    inv : ndarray, shape (k, m, m)
-        ``B^{-1}`` of each basis.
-    y : ndarray, shape (k, m)
-        Dual vector ``B^{-T} c_B`` of each basis.
+@dataclass(frozen=True, eq=False)
+class _Group:
+    """Bases evaluated together: ``x_B = inv @ b - off`` must lie in ``[lo, hi]``.
+
+    ``K`` holds every basis's ``B^{-1}`` stacked row ``j`` of basis ``k`` at
+    ``j * count + k`` (Fortran order), so ``K @ b`` reshaped ``(m, count)`` has one
+    basis per column and the bound test reduces along the short axis.
     """
+
+    count: int
+    cols: np.ndarray  # (count, m) basic columns
+    inv: FloatArray  # (count, m, m)
+    off: FloatArray  # (count, m)
+    template: FloatArray  # (count, n) nonbasic values, zeros at basic positions
+    K: FloatArray  # (m * count, m), Fortran order
+    centre: FloatArray  # (m * count,) off + (lo + hi) / 2
+    limit: FloatArray  # (m * count,) (hi - lo) / 2 + tol
+    centre_of: FloatArray  # (count, m): the same per basis, contiguous
+    limit_of: FloatArray  # (count, m)
+
+
+def _nonsingular_bases(A: FloatArray, cond_max: float) -> tuple[np.ndarray, FloatArray]:
+    """Column sets and inverses of every basis of ``A`` with condition below ``cond_max``."""
     m, n = A.shape
-    scale = max(1.0, float(np.abs(c).max()))
-    keep_cols, keep_inv, keep_y = [], [], []
+    keep_cols, keep_inv = [], []
     it = combinations(range(n), m)
     remaining = comb(n, m)
     while remaining:
@@ -67,19 +81,48 @@ def _dual_feasible_bases(
         B = np.moveaxis(A[:, cols], 1, 0)  # (k, m, m)
         sv = np.linalg.svd(B, compute_uv=False)
         ok = sv[:, -1] * cond_max > sv[:, 0]
-        cols, B = cols[ok], B[ok]
-        if not len(cols):
-            continue
-        inv = np.linalg.inv(B)
-        y = np.einsum("kji,kj->ki", inv, c[cols])  # B^{-T} c_B
-        reduced = c[None, :] - y @ A
-        ok = reduced.min(axis=1) >= -dual_tol * scale
-        keep_cols.append(cols[ok])
-        keep_inv.append(inv[ok])
-        keep_y.append(y[ok])
+        if ok.any():
+            keep_cols.append(cols[ok])
+            keep_inv.append(np.linalg.inv(B[ok]))
     if not keep_cols:
-        return np.empty((0, m), np.intp), np.empty((0, m, m)), np.empty((0, m))
-    return np.concatenate(keep_cols), np.concatenate(keep_inv), np.concatenate(keep_y)
+        return np.empty((0, m), np.intp), np.empty((0, m, m))
+    return np.concatenate(keep_cols), np.concatenate(keep_inv)
+
+
+def _assignments(reduced: FloatArray, basic: np.ndarray, tol: float) -> list[np.ndarray]:
+    """Dual-feasible nonbasic assignments of one basis: True = at the upper bound."""
+    n = reduced.size
+    nonbasic = np.ones(n, bool)
+    nonbasic[basic] = False
+    upper = nonbasic & (reduced < -tol)
+    free = np.flatnonzero(nonbasic & (np.abs(reduced) <= tol))
+    if free.size > _MAX_FREE:
+        return [upper]
+    out = []
+    for bits in product((False, True), repeat=free.size):
+        u = upper.copy()
+        u[free] = bits
+        out.append(u)
+    return out
+
+
+def _group(
+    A: FloatArray, lb: FloatArray, ub: FloatArray, cols: np.ndarray, inv: FloatArray,
+    uppers: np.ndarray, tol: float,
+) -> _Group:
+    m = A.shape[0]
+    count = len(cols)
+    template = np.where(uppers, ub, lb)
+    np.put_along_axis(template, cols, 0.0, axis=1)
+    off = np.einsum("kij,kj->ki", inv, template @ A.T)  # B^{-1} A_N x_N
+    lo, hi = lb[cols], ub[cols]
+    K = np.asfortranarray(inv.transpose(1, 0, 2).reshape(m * count, m))
+    centre_of = off + (lo + hi) / 2
+    limit_of = (hi - lo) / 2 + tol
+    return _Group(
+        count, cols, inv, off, template, K, centre_of.T.ravel(), limit_of.T.ravel(),
+        centre_of, limit_of,
+    )
 
 
 class _ExplicitPrepared(Prepared):
@@ -94,48 +137,51 @@ class _ExplicitPrepared(Prepared):
         dual_tol = float(settings.pop("dual_tol"))
         self._tol = float(settings.pop("primal_tol"))
         self._fallback = get_backend(fallback).prepare(problem, **settings)
-        self._fallback_name = f"{backend}>{self._fallback.backend}"
+        self._groups: list[_Group] = []
         self._fast = self._tabulate(problem, max_bases, cond_max, dual_tol)
 
     def _tabulate(
         self, problem: LP | QP, max_bases: int, cond_max: float, dual_tol: float
     ) -> bool:
-        """Build the tables of dual-feasible bases; False when the method does not apply."""
+        """Build the basis tables; False when the method does not apply."""
         if not isinstance(problem, LP) or problem.A_eq is None or problem.A_ub is not None:
             return False
-        A, lb = problem.A_eq, problem.lb
+        A, lb, ub, c = problem.A_eq, problem.lb, problem.ub, problem.c
         m, n = A.shape
-        finite = np.isfinite(lb).all() and np.isfinite(problem.ub).all()
-        if not finite or m > n or comb(n, m) > max_bases:
+        if not (np.isfinite(lb).all() and np.isfinite(ub).all()):
             return False
-        if np.linalg.matrix_rank(A) < m:
+        if m > n or comb(n, m) > max_bases or np.linalg.matrix_rank(A) < m:
             return False
-        cols, inv, _ = _dual_feasible_bases(A, problem.c, cond_max=cond_max, dual_tol=dual_tol)
+        cols, inv = _nonsingular_bases(A, cond_max)
         if not len(cols):
             return False
-        k = len(cols)
-        self._cols = cols
-        self._inv = inv
-        self._K = inv.reshape(k * m, m)  # all bases at once: z = K @ b
-        # basis j is primal feasible iff |z - half| <= half + tol on each of its rows
-        self._half = ((problem.ub - lb)[cols] / 2).ravel()
-        self._limit = self._half + self._tol
-        self._ub0 = np.array(problem.ub)
-        self._lb0 = np.array(lb)
-        self._Alb = A @ lb
-        self._k, self._m = k, m
-        self._last = 0
-        self.bases = k
+        y = np.einsum("kji,kj->ki", inv, c[cols])  # B^{-T} c_B
+        reduced = c[None, :] - y @ A
+        tol = dual_tol * max(1.0, float(np.abs(c).max()))
+        rows: list[tuple[int, np.ndarray]] = []
+        for k in range(len(cols)):
+            rows += [(k, u) for u in _assignments(reduced[k], cols[k], tol)]
+        index = np.array([k for k, _ in rows], dtype=np.intp)
+        uppers = np.array([u for _, u in rows])
+        at_lower = ~uppers.any(axis=1)
+        for part in (at_lower, ~at_lower):  # the common case first
+            if part.any():
+                sel = index[part]
+                self._groups.append(
+                    _group(A, lb, ub, cols[sel], inv[sel], uppers[part], self._tol)
+                )
+        self._ub0, self._lb0 = np.array(ub), np.array(lb)
+        self._last = (self._groups[0], 0)
+        self.bases = len(index)
         return True
 
     def _solve(self, changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:
         if self._fast and changed & (self.COST | self.LB | self.B_UB | self.UB):
-            if changed & (self.COST | self.LB | self.B_UB) or not np.array_equal(
-                self.ub, self._ub0
-            ):
+            same = np.array_equal(self.ub, self._ub0) and np.array_equal(self.lb, self._lb0)
+            if changed & (self.COST | self.B_UB) or not same:
                 self._fast = False  # the tables were built for the prepared c, lb, ub
         if self._fast:
-            x = self._vertex()
+            x = self._vertex(self.b_eq)
             if x is not None:
                 return x, SolverStatus.OPTIMAL, 0, "optimal (explicit basis)"
         sol = self._fallback.solve(
@@ -144,31 +190,27 @@ class _ExplicitPrepared(Prepared):
         x = None if sol.status is not SolverStatus.OPTIMAL else sol.x
         return x, sol.status, sol.iterations, f"{sol.raw_status} ({self._fallback.backend})"
 
-    def _vertex(self) -> FloatArray | None:
-        """The optimal vertex from the tables, or None when no basis is primal feasible.
-
-        Every tabulated basis is dual feasible, so any basis whose basic values lie
-        within their bounds is optimal. The previous solve's basis is tried first
-        (consecutive control demands are close); otherwise all bases are evaluated at
-        once and the one with the largest bound margin is taken.
-        """
-        b = self.b_eq - self._Alb
-        m, k = self._m, self._last
-        rows = slice(k * m, k * m + m)
-        z = self._inv[k] @ b
-        if (np.abs(z - self._half[rows]) > self._limit[rows]).any():
-            g = self._K @ b
-            g -= self._half
-            np.abs(g, out=g)
-            g -= self._limit
-            worst = g.reshape(self._k, m).max(axis=1)
-            k = int(worst.argmin())
-            if worst[k] > 0:
+    def _vertex(self, b: FloatArray) -> FloatArray | None:
+        """The optimal vertex from the tables, or None when no tabulated basis fits."""
+        group, k = self._last
+        w = group.inv[k] @ b
+        if np.count_nonzero(np.abs(w - group.centre_of[k]) > group.limit_of[k]):
+            for group in self._groups:
+                g0 = group.K @ b
+                g = g0 - group.centre
+                np.abs(g, out=g)
+                g -= group.limit
+                worst = g.reshape(-1, group.count).max(axis=0)
+                k = int(worst.argmin())
+                if worst[k] <= 0:
+                    break
+            else:
                 return None
-            self._last = k
-            z = self._inv[k] @ b
-        x = self._lb0.copy()
-        x[self._cols[k]] += z
+            self._last = (group, k)
+            w = g0[k :: group.count]  # basis k's rows of the stacked product
+        z = w - group.off[k]
+        x = group.template[k].copy()
+        x[group.cols[k]] = z
         return x
 
 

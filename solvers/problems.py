@@ -15,7 +15,9 @@ An LP minimises ``c @ x``; a QP minimises ``0.5 * x @ P @ x + q @ x``.
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -170,7 +172,7 @@ class QP(_Constraints):
         self._check_constraints()
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class Solution:
     """What a backend returns for one solve.
 
@@ -181,7 +183,9 @@ class Solution:
     status : SolverStatus
         Mapped outcome.
     objective : float
-        Objective value at ``x`` as the problem defines it (NaN when none).
+        Objective value at ``x`` as the problem defines it (NaN when none). It may be
+        given as a callable; it is then evaluated on first access only, which keeps
+        its cost off a hot path that does not read it.
     iterations : int
         Iterations the backend reports (-1 when it reports none).
     solve_time : float
@@ -194,8 +198,40 @@ class Solution:
 
     x: FloatArray
     status: SolverStatus
-    objective: float
     iterations: int
     solve_time: float
     backend: str
-    raw_status: str = ""
+    raw_status: str
+
+    def __init__(
+        self,
+        x: FloatArray,
+        status: SolverStatus,
+        objective: float | Callable[[], float],
+        iterations: int,
+        solve_time: float,
+        backend: str,
+        raw_status: str = "",
+    ) -> None:
+        # straight into the instance dict: the frozen __setattr__ is slow on a hot path
+        self.__dict__.update(
+            x=x,
+            status=status,
+            _objective=objective,
+            iterations=iterations,
+            solve_time=solve_time,
+            backend=backend,
+            raw_status=raw_status,
+        )
+
+    @cached_property
+    def objective(self) -> float:
+        """Objective value at ``x`` (NaN when there is no solution)."""
+        value = self._objective  # type: ignore[attr-defined]
+        return float(value() if callable(value) else value)
+
+    def __repr__(self) -> str:
+        return (
+            f"Solution(status={self.status.value}, objective={self.objective:.10g}, "
+            f"iterations={self.iterations}, backend={self.backend!r}, x={self.x!r})"
+        )

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import inspect
-import time
+from time import perf_counter
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from types import MappingProxyType
@@ -86,20 +86,21 @@ class Allocator(ABC):
         DemandError
             (a ``ValueError``) at once for a wrench of the wrong shape or with NaN/inf.
         """
-        t0 = time.perf_counter()
+        t0 = perf_counter()
         w = self.config.check_wrench(wrench)
         thrusts, status, iterations, message = self._allocate(w)
+        # positional: keyword passing costs a microsecond on this hot path
         return Allocation(
-            thrusts=thrusts,
-            requested=w,
-            status=status,
-            allocator=self.name,
-            config=self.config,
-            options=self.options,
-            backend=self.backend,
-            solve_time=time.perf_counter() - t0,
-            iterations=iterations,
-            message=message,
+            thrusts,
+            w,
+            status,
+            self.name,
+            self.config,
+            self.options,
+            self.backend,
+            perf_counter() - t0,
+            iterations,
+            message,
         )
 
     def allocate_many(self, wrenches: ArrayLike) -> list[Allocation]:
