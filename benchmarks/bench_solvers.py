@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 from scipy.optimize import linprog
+
 from thrustalloc.solvers import LP, QP, SolverStatus, available_backends, get_backend
 
 # cvxpy and qpsolvers rebuild a lot per call: fewer samples keep the run short

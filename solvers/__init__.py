@@ -81,7 +81,7 @@ def all_backends() -> list[Backend]:
     return list(_registry().values())
 
 
-def available_backends(kind: str | None = None) -> list[str]:
+def available_backends(kind: str | None = None, *, exact: bool | None = None) -> list[str]:
     """Return the names of the installed backends, in the documented order.
 
     Probing uses ``find_spec`` only (no solver is imported) and is done once, then
@@ -91,6 +91,10 @@ def available_backends(kind: str | None = None) -> list[str]:
     ----------
     kind : {"lp", "qp"}, optional
         Keep only backends solving this problem kind.
+    exact : bool, optional
+        With ``kind``: keep only the backends exact (True) or approximate (False) for
+        that kind (see :attr:`Backend.approximate`; ``thrustalloc backends`` prints
+        the labels).
 
     Returns
     -------
@@ -100,9 +104,16 @@ def available_backends(kind: str | None = None) -> list[str]:
     global _AVAILABLE
     if kind is not None and kind not in ("lp", "qp"):
         raise ValueError(f"kind must be 'lp', 'qp' or None, not {kind!r}")
+    if exact is not None and kind is None:
+        raise ValueError("exact= needs a kind ('lp' or 'qp')")
     if _AVAILABLE is None:
         _AVAILABLE = [b for b in _registry().values() if b.available()]
-    return [b.name for b in _AVAILABLE if kind is None or kind in b.kinds]
+    return [
+        b.name
+        for b in _AVAILABLE
+        if (kind is None or kind in b.kinds)
+        and (exact is None or exact != b.is_approximate(kind))  # type: ignore[arg-type]
+    ]
 
 
 def get_backend(name: str) -> Backend:

@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.optimize import linprog
-from thrustalloc.solvers import available_backends
 
 import thrustalloc as ta
 from thrustalloc.allocators import get_allocator_class
 from thrustalloc.cli import main
 from thrustalloc.cli.compare import RECORD_KEYS, TABLE_WIDTH
+from thrustalloc.solvers import available_backends
 
 ALL = ta.available_allocators()
 

@@ -12,12 +12,12 @@ import functools
 import numpy as np
 import pytest
 from scipy.optimize import linprog
-from thrustalloc.solvers import all_backends, get_backend
 
 import thrustalloc as ta
 from thrustalloc.allocators import get_allocator_class
 from thrustalloc.allocators._solved import characteristic_length, wrench_weights
 from thrustalloc.allocators.lp import ERROR_ATOL, ERROR_RTOL
+from thrustalloc.solvers import all_backends, get_backend
 
 N_RANDOM = 60  # per layout; 4 layouts -> 240 random demands, plus the paper's five
 LP_FUEL_RTOL = 1e-8

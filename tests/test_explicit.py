@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.optimize import linprog
+
 from thrustalloc.solvers import LP, SolverStatus, get_backend
 
 

@@ -7,12 +7,12 @@ import sys
 
 import numpy as np
 import pytest
-import thrustalloc.solvers as S
 from scipy.optimize import linprog
+
+import thrustalloc.solvers as S
+from thrustalloc.errors import BackendError, BackendNotFound
 from thrustalloc.solvers import LP, QP, Solution, SolverStatus, available_backends, get_backend
 from thrustalloc.solvers.base import Backend, Prepared
-
-from thrustalloc.errors import BackendError, BackendNotFound
 
 LP_BACKENDS = available_backends("lp")
 QP_BACKENDS = available_backends("qp")

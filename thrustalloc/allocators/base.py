@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import inspect
-from time import perf_counter
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
+from time import perf_counter
 from types import MappingProxyType
 from typing import Any, ClassVar, TypeVar
 

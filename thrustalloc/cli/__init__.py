@@ -10,13 +10,13 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from thrustalloc.cli import cdop, check, compare, montecarlo
+from thrustalloc.cli import backends, cdop, check, compare, montecarlo
 from thrustalloc.errors import ThrustAllocError
 
 __all__ = ["main"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = (compare, cdop, check, montecarlo)
+COMMANDS = (compare, cdop, check, montecarlo, backends)
 
 
 class _Parser(argparse.ArgumentParser):
