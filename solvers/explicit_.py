@@ -12,9 +12,9 @@ Preparation enumerates every nonsingular basis once with these assignments and k
 ``B^{-1}`` and the offset of the nonbasic variables. For a given ``b`` the basic values
 are ``x_B = B^{-1} (b - A_N x_N)``; a basis whose ``x_B`` lies within its bounds is
 primal and dual feasible, hence an exact optimal vertex (to round-off). A solve
-tries the previous solve's basis, then evaluates all bases with nonbasic variables at
-their lower bounds in one matrix product, then the others, and returns the basis with
-the largest bound margin.
+tries the previous solve's basis (unless the last two solves both needed another),
+then evaluates all bases with nonbasic variables at their lower bounds in one matrix
+product, then the others, and returns the basis with the largest bound margin.
 
 When no basis fits (the LP is infeasible, or a degenerate optimum was not tabulated)
 the solve goes to an exact fallback backend (HiGHS by default), prepared once and
@@ -172,6 +172,7 @@ class _ExplicitPrepared(Prepared):
                 )
         self._ub0, self._lb0 = np.array(ub), np.array(lb)
         self._last = (self._groups[0], 0)
+        self._misses = 0
         self.bases = len(index)
         return True
 
@@ -193,8 +194,15 @@ class _ExplicitPrepared(Prepared):
     def _vertex(self, b: FloatArray) -> FloatArray | None:
         """The optimal vertex from the tables, or None when no tabulated basis fits."""
         group, k = self._last
-        w = group.inv[k] @ b
-        if np.count_nonzero(np.abs(w - group.centre_of[k]) > group.limit_of[k]):
+        # after two misses in a row the previous basis is tried only every 16th solve:
+        # consecutive control demands share a basis, unrelated ones rarely do
+        miss = self._misses
+        hit = False
+        if miss < 2 or miss % 16 == 0:
+            w = group.inv[k] @ b
+            hit = not np.count_nonzero(np.abs(w - group.centre_of[k]) > group.limit_of[k])
+        self._misses = 0 if hit else miss + 1
+        if not hit:
             for group in self._groups:
                 g0 = group.K @ b
                 g = g0 - group.centre
