@@ -84,12 +84,14 @@ def limit_violations(config: ThrusterConfig, thrusts: FloatArray) -> str:
 _NO_OPTIONS: Mapping[str, Any] = MappingProxyType({})
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _readonly(a: Any) -> FloatArray:
     """``a`` itself when it is already a float array (made read-only), else a copy."""
-    if type(a) is not np.ndarray or a.dtype != np.float64:
+    if a.__class__ is not np.ndarray or a.dtype is not _F64:
         a = np.array(a, dtype=float)
-    if a.flags.writeable:
-        a.setflags(write=False)
+    a.flags.writeable = False
     return a
 
 

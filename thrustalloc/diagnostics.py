@@ -6,7 +6,7 @@ of an index array, and a batch of subsets is evaluated with a few array operatio
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from itertools import combinations
 from math import comb
@@ -19,14 +19,24 @@ from thrustalloc.errors import ConfigError
 
 __all__ = [
     "RANK_RTOL",
+    "SIDE_RTOL",
     "CdopGroup",
+    "ControllabilityTable",
+    "HyperplaneTable",
     "cdop",
     "cdop_groups",
     "column_norms_sq",
+    "controllability_table",
+    "controllable_cdop_groups",
+    "hyperplane_table",
     "iter_subsets",
     "pinv_amplification",
+    "positive_span",
+    "positive_span_lp",
+    "smallest_cdop_controllable_subset",
     "smallest_cdop_subset",
     "subset_cdop",
+    "subset_positive_span",
     "subset_rank",
 ]
 
@@ -185,9 +195,25 @@ def smallest_cdop_subset(config: ThrusterConfig, size: int, *, rank: int = 6) ->
     ConfigError
         If no subset of that size reaches the rank.
     """
+    return _smallest_cdop(
+        config, size, lambda s: subset_rank(config, s) >= rank, f"has rank {rank}"
+    )
+
+
+def _smallest_cdop(
+    config: ThrusterConfig,
+    size: int,
+    keep: Callable[[NDArray[np.intp]], NDArray[np.bool_]],
+    what: str,
+) -> NDArray[np.intp]:
+    """The subset of ``size`` thrusters kept by ``keep`` with the smallest CDOP.
+
+    ``keep`` maps a batch of subsets (rows of indices) to a boolean mask. Ties within
+    ``CDOP_GROUP_RTOL`` go to the lexicographically first subset.
+    """
     best: tuple[float, NDArray[np.intp]] | None = None
     for s in iter_subsets(config.n, size):
-        ok = subset_rank(config, s) >= rank
+        ok = keep(s)
         if not ok.any():
             continue
         values = subset_cdop(config, s)[ok]
@@ -196,7 +222,7 @@ def smallest_cdop_subset(config: ThrusterConfig, size: int, *, rank: int = 6) ->
         if best is None or values[i] < best[0] * (1 - CDOP_GROUP_RTOL):
             best = (float(values[i]), s[ok][i])
     if best is None:
-        raise ConfigError(f"no subset of {size} thrusters has rank {rank}")
+        raise ConfigError(f"no subset of {size} thrusters {what}")
     return best[1].copy()
 
 
@@ -449,31 +475,9 @@ def smallest_cdop_controllable_subset(config: ThrusterConfig, size: int) -> NDAr
         If no subset of that size positively spans R^6 (none of fewer than 7 can).
     """
     table = _table_or_none(config)
-    best: tuple[float, NDArray[np.intp]] | None = None
-    for s in iter_subsets(config.n, size):
-        ok = subset_positive_span(config, s, table=table)
-        if not ok.any():
-            continue
-        values = subset_cdop(config, s)[ok]
-        i = int(np.flatnonzero(values <= values.min() * (1 + CDOP_GROUP_RTOL))[0])
-        if best is None or values[i] < best[0] * (1 - CDOP_GROUP_RTOL):
-            best = (float(values[i]), s[ok][i])
-    if best is None:
-        raise ConfigError(
-            f"no subset of {size} thrusters positively spans R^6 (push-only 6-DOF control)"
-        )
-    return best[1].copy()
-
-
-__all__ += [
-    "SIDE_RTOL",
-    "ControllabilityTable",
-    "HyperplaneTable",
-    "controllability_table",
-    "controllable_cdop_groups",
-    "hyperplane_table",
-    "positive_span",
-    "positive_span_lp",
-    "smallest_cdop_controllable_subset",
-    "subset_positive_span",
-]
+    return _smallest_cdop(
+        config,
+        size,
+        lambda s: subset_positive_span(config, s, table=table),
+        "positively spans R^6 (push-only 6-DOF control)",
+    )

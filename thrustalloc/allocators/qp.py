@@ -115,8 +115,10 @@ class QpAllocator(SolvedAllocator):
         self._G = -2.0 * (M.T * wv) / f_ref
         self._q0 = -2.0 * self.eps * wu2 * (f_pref / self._f_max)
         self._Wv = wv
-        self._tol2 = (self.residual_tol * f_ref) ** 2
-        self._D = np.array(config.D)
+        self._tol2 = self.residual_tol**2  # on the residual divided by f_ref
+        self._M = M
+        self._Wf = wv / f_ref
+        self._f_ref = f_ref
         self._qp = self._prepare(QP(P, self._q0, lb=config.f_min / self._f_max, ub=np.ones(n)))
 
     def _allocate(
@@ -134,11 +136,11 @@ class QpAllocator(SolvedAllocator):
         message = self._limit_message(thrusts)
         if message:
             return thrusts, Status.OUT_OF_LIMITS, sol.iterations, message
-        r = self._D @ thrusts - wrench
-        r *= self._Wv
+        r = self._M @ sol.x  # weighted, scaled wrench of the thrusts
+        r -= self._Wf * wrench
         err2 = r @ r
         if err2 > self._tol2:
-            err = float(np.sqrt(err2))
+            err = float(np.sqrt(err2)) * self._f_ref
             return (
                 thrusts,
                 Status.SATURATED,
