@@ -85,8 +85,12 @@ def cvxpy_lp(config: ta.ThrusterConfig, solver: str | None) -> Callable[[np.ndar
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=2000)
-    parser.add_argument("--slow-calls", type=int, default=100,
-                        help="calls for the millisecond backends (cvxpy:*, qpsolvers:*)")
+    parser.add_argument(
+        "--slow-calls",
+        type=int,
+        default=100,
+        help="calls for the millisecond backends (cvxpy:*, qpsolvers:*)",
+    )
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--config", default="paper16")
     args = parser.parse_args()
@@ -103,8 +107,9 @@ def main() -> None:
             alloc = ta.allocator(name, config, backend=backend)
             slow = backend.startswith(("cvxpy", "qpsolvers"))
             times = {
-                s: median_us(alloc.allocate, w[: args.slow_calls] if slow else w,
-                             1 if slow else args.repeat)
+                s: median_us(
+                    alloc.allocate, w[: args.slow_calls] if slow else w, 1 if slow else args.repeat
+                )
                 for s, w in streams.items()
             }
             label = backend + (" (default)" if backend == default else "")
@@ -124,18 +129,26 @@ def main() -> None:
             times = {s: median_us(fn, w[: args.slow_calls], 1) for s, w in streams.items()}
             rows.append(("lp", f"plain cvxpy + Parameters ({solver or 'its choice'})", times))
     cvx = {s: min(r[2][s] for r in rows if r[1].startswith("plain cvxpy")) for s in streams}
-    print(f"{args.config}: {config.n} thrusters; microseconds per allocate() call, "
-          f"best median of {args.repeat} runs of {args.calls} calls")
-    print(f"{'':5s}  {'backend':46s} {'random':>9s} {'x dflt':>7s} {'trajectory':>11s} "
-          f"{'x dflt':>7s}")
+    print(
+        f"{args.config}: {config.n} thrusters; microseconds per allocate() call, "
+        f"best median of {args.repeat} runs of {args.calls} calls"
+    )
+    print(
+        f"{'':5s}  {'backend':46s} {'random':>9s} {'x dflt':>7s} {'trajectory':>11s} "
+        f"{'x dflt':>7s}"
+    )
     for name, label, t in rows:
         b = base[name]
-        print(f"{name:5s}  {label:46s} {t['random']:9.1f} {t['random'] / b['random']:7.1f} "
-              f"{t['trajectory']:11.1f} {t['trajectory'] / b['trajectory']:7.1f}")
+        print(
+            f"{name:5s}  {label:46s} {t['random']:9.1f} {t['random'] / b['random']:7.1f} "
+            f"{t['trajectory']:11.1f} {t['trajectory'] / b['trajectory']:7.1f}"
+        )
     for name, t in base.items():
-        print(f"{name} default: {t['random']:.1f} us (random), {t['trajectory']:.1f} us "
-              f"(trajectory); the fastest plain-cvxpy LP is {cvx['random'] / t['random']:.0f}x "
-              f"/ {cvx['trajectory'] / t['trajectory']:.0f}x slower")
+        print(
+            f"{name} default: {t['random']:.1f} us (random), {t['trajectory']:.1f} us "
+            f"(trajectory); the fastest plain-cvxpy LP is {cvx['random'] / t['random']:.0f}x "
+            f"/ {cvx['trajectory'] / t['trajectory']:.0f}x slower"
+        )
 
 
 def get_backend_approximate(backend: str, kind: str) -> bool:

@@ -111,8 +111,7 @@ def available_backends(kind: str | None = None, *, exact: bool | None = None) ->
     return [
         b.name
         for b in _AVAILABLE
-        if (kind is None or kind in b.kinds)
-        and (exact is None or exact != b.is_approximate(kind))  # type: ignore[arg-type]
+        if (kind is None or kind in b.kinds) and (exact is None or exact != b.is_approximate(kind))  # type: ignore[arg-type]
     ]
 
 

@@ -107,8 +107,13 @@ def _assignments(reduced: FloatArray, basic: np.ndarray, tol: float) -> list[np.
 
 
 def _group(
-    A: FloatArray, lb: FloatArray, ub: FloatArray, cols: np.ndarray, inv: FloatArray,
-    uppers: np.ndarray, tol: float,
+    A: FloatArray,
+    lb: FloatArray,
+    ub: FloatArray,
+    cols: np.ndarray,
+    inv: FloatArray,
+    uppers: np.ndarray,
+    tol: float,
 ) -> _Group:
     m = A.shape[0]
     count = len(cols)
@@ -120,8 +125,16 @@ def _group(
     centre_of = off + (lo + hi) / 2
     limit_of = (hi - lo) / 2 + tol
     return _Group(
-        count, cols, inv, off, template, K, centre_of.T.ravel(), limit_of.T.ravel(),
-        centre_of, limit_of,
+        count,
+        cols,
+        inv,
+        off,
+        template,
+        K,
+        centre_of.T.ravel(),
+        limit_of.T.ravel(),
+        centre_of,
+        limit_of,
     )
 
 
