@@ -94,7 +94,6 @@ def test_summary(result):
     assert result.summary("pinv").valid == 0
 
 
-@pytest.mark.skipif("lp" not in ALL, reason="allocator 'lp' is not registered")
 def test_lp_fuel_matches_scipy_linprog(result, paper16, table1):
     """Cross-check: optimal lp answers have scipy HiGHS's minimum fuel, and no valid
     answer of any allocator that meets the demand uses less."""

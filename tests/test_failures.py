@@ -159,11 +159,9 @@ def _linprog_fuel(config: ta.ThrusterConfig, wrench: np.ndarray) -> float:
     return float(res.fun)
 
 
-@pytest.mark.parametrize("name", ["lp", *(n for n in ta.available_allocators() if n != "lp")])
+@pytest.mark.parametrize("name", ta.available_allocators())
 def test_stuck_compensation_meets_a_feasible_demand(paper16, name):
     """With T3, T10 stuck on and T1, T12 off, a demand the thrusters can make is met."""
-    if name not in ta.available_allocators():
-        pytest.skip(f"allocator {name!r} is not registered")
     rng = np.random.default_rng(11)
     demand = _feasible_demand(paper16, rng)
     alloc = failed_allocator(name, paper16, FAILED, STUCK)
