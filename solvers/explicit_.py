@@ -12,9 +12,11 @@ Preparation enumerates every nonsingular basis once with these assignments and k
 ``B^{-1}`` and the offset of the nonbasic variables. For a given ``b`` the basic values
 are ``x_B = B^{-1} (b - A_N x_N)``; a basis whose ``x_B`` lies within its bounds is
 primal and dual feasible, hence an exact optimal vertex (to round-off). A solve
-tries the previous solve's basis (unless the last two solves both needed another),
-then evaluates all bases with nonbasic variables at their lower bounds in one matrix
-product, then the others, and returns the basis with the largest bound margin.
+tries the previous solve's basis (unless the last two solves both needed another).
+Otherwise, among the bases with every nonbasic variable at its lower bound, a fitting
+one has a dual vector maximising ``y_B^T (b - A lb)`` (weak duality), so the bases of
+that dual vertex are evaluated first, in one matrix product; then the other
+assignments. Of the bases that fit, the one with the largest bound margin is taken.
 
 When no basis fits (the LP is infeasible, or a degenerate optimum was not tabulated)
 the solve goes to an exact fallback backend (HiGHS by default), prepared once and
@@ -177,14 +179,38 @@ class _ExplicitPrepared(Prepared):
         index = np.array([k for k, _ in rows], dtype=np.intp)
         uppers = np.array([u for _, u in rows])
         at_lower = ~uppers.any(axis=1)
-        for part in (at_lower, ~at_lower):  # the common case first
-            if part.any():
-                sel = index[part]
-                self._groups.append(
-                    _group(A, lb, ub, cols[sel], inv[sel], uppers[part], self._tol)
+        # bases with every nonbasic variable at its lower bound, grouped by dual vertex
+        # y: a fitting one lies on a vertex maximising y.(b - A lb) (weak duality)
+        low = index[at_lower]
+        self._facets: list[_Group] = []
+        self._Y = np.empty((0, m))
+        if low.size:
+            scale = max(1.0, float(np.abs(y[low]).max()))
+            _, first, facet = np.unique(
+                np.round(y[low] / scale, 9), axis=0, return_index=True, return_inverse=True
+            )
+            facet = facet.ravel()
+            self._Y = y[low[first]]
+            self._facets = [
+                _group(
+                    A,
+                    lb,
+                    ub,
+                    cols[low[facet == f]],
+                    inv[low[facet == f]],
+                    uppers[at_lower][facet == f],
+                    self._tol,
                 )
+                for f in range(len(first))
+            ]
+        self._Y_off = self._Y @ (A @ lb)
+        if (~at_lower).any():
+            sel = index[~at_lower]
+            self._groups.append(
+                _group(A, lb, ub, cols[sel], inv[sel], uppers[~at_lower], self._tol)
+            )
         self._ub0, self._lb0 = np.array(ub), np.array(lb)
-        self._last = (self._groups[0], 0)
+        self._last = ((self._facets or self._groups)[0], 0)
         self._misses = 0
         self.bases = len(index)
         return True
@@ -216,23 +242,46 @@ class _ExplicitPrepared(Prepared):
             hit = not np.count_nonzero(np.abs(w - group.centre_of[k]) > group.limit_of[k])
         self._misses = 0 if hit else miss + 1
         if not hit:
-            for group in self._groups:
-                g0 = group.K @ b
-                g = g0 - group.centre
-                np.abs(g, out=g)
-                g -= group.limit
-                worst = g.reshape(-1, group.count).max(axis=0)
-                k = int(worst.argmin())
-                if worst[k] <= 0:
-                    break
-            else:
+            found = self._search(b)
+            if found is None:
                 return None
+            group, k, w = found
             self._last = (group, k)
-            w = g0[k :: group.count]  # basis k's rows of the stacked product
         z = w - group.off[k]
         x = group.template[k].copy()
         x[group.cols[k]] = z
         return x
+
+    @staticmethod
+    def _fit(group: _Group, b: FloatArray) -> tuple[int, FloatArray] | None:
+        """The basis of ``group`` with the largest bound margin, if one fits."""
+        g0 = group.K @ b
+        g = g0 - group.centre
+        np.abs(g, out=g)
+        g -= group.limit
+        worst = g.reshape(-1, group.count).max(axis=0)
+        k = int(worst.argmin())
+        if worst[k] > 0:
+            return None
+        return k, g0[k :: group.count]  # basis k's rows of the stacked product
+
+    def _search(self, b: FloatArray) -> tuple[_Group, int, FloatArray] | None:
+        """Search the tables: best dual vertices first, then the other assignments."""
+        if self._facets:
+            values = self._Y @ b
+            values -= self._Y_off
+            f = int(values.argmax())
+            found = self._fit(self._facets[f], b)
+            if found is not None:
+                return self._facets[f], *found
+            best = values[f]
+            for g in np.flatnonzero(values >= best - 1e-10 * max(1.0, abs(best))):
+                if g != f and (found := self._fit(self._facets[g], b)) is not None:
+                    return self._facets[g], *found
+        for group in self._groups:
+            if (found := self._fit(group, b)) is not None:
+                return group, *found
+        return None
 
 
 class ExplicitBackend(Backend):
