@@ -15,7 +15,7 @@ from scipy.optimize import linprog
 
 import thrustalloc as ta
 from thrustalloc.allocators import get_allocator_class
-from thrustalloc.allocators._solved import characteristic_length, wrench_weights
+from thrustalloc.allocators._solved import wrench_weights
 from thrustalloc.allocators.lp import ERROR_ATOL, ERROR_RTOL
 from thrustalloc.solvers import all_backends, get_backend
 
@@ -69,7 +69,7 @@ def reference(layout: str) -> dict[str, np.ndarray]:
     """Independent LP references with scipy HiGHS: feasibility, least fuel, e*."""
     cfg = layouts()[layout]
     n = cfg.n
-    wv = wrench_weights(characteristic_length(cfg))
+    wv = wrench_weights(cfg)
     A_err = np.hstack([cfg.D, -np.eye(6), np.eye(6)])
     bounds_err = list(zip(cfg.f_min, cfg.f_max)) + [(0, None)] * 12
     c_err = np.concatenate([np.zeros(n), wv, wv])
@@ -253,7 +253,7 @@ def test_qp_saturates_only_out_of_reach_and_lp_saturated_error_is_minimal():
     cfg = layouts()["paper16"]
     ref = reference("paper16")
     lp = results("lp", None, "paper16")
-    wv = wrench_weights(characteristic_length(cfg))
+    wv = wrench_weights(cfg)
     for k, result in enumerate(lp):
         if result.status is ta.Status.SATURATED:
             A_err = np.hstack([cfg.D, -np.eye(6), np.eye(6)])

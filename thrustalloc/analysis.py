@@ -26,12 +26,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.config import WRENCH_LABELS, ThrusterConfig
 from thrustalloc.diagnostics import (
-    RANK_RTOL,
     cdop,
+    characteristic_length,
     hyperplane_table,
     pinv_amplification,
     positive_span,
+    resolve_length,
     subset_positive_span,
+    subset_rank,
 )
 from thrustalloc.errors import OptionError
 
@@ -64,27 +66,6 @@ BALL_RTOL = 1e-12
 
 
 # --------------------------------------------------------------------------- helpers
-def characteristic_length(config: ThrusterConfig) -> float:
-    r"""RMS torque arm of the layout, m: :math:`L = \sqrt{\tfrac1n \sum_i \lVert a_i \rVert^2}`.
-
-    The default length that turns torques into forces (``T / L``) when a torque and a
-    force are compared in one norm (:func:`inscribed_ball`). With it, a typical
-    thruster's torque and force columns weigh alike. Falls back to 1 m when every
-    thrust line passes through the centre of mass.
-    """
-    arm = float(np.sqrt(np.mean(np.einsum("ij,ij->j", config.A, config.A))))
-    return arm if arm > 0 else 1.0
-
-
-def _check_length(length: float | None, config: ThrusterConfig) -> float:
-    if length is None:
-        return characteristic_length(config)
-    value = float(length)
-    if not np.isfinite(value) or value <= 0:
-        raise OptionError(f"length: must be a positive number of metres, found {length!r}")
-    return value
-
-
 def support_function(config: ThrusterConfig, directions: ArrayLike) -> FloatArray:
     r"""Support function of the attainable wrench set along each direction.
 
@@ -228,8 +209,7 @@ def _facet_normals(config: ThrusterConfig, length: float) -> FloatArray:
 
 
 def _rank(config: ThrusterConfig) -> int:
-    sv = np.linalg.svd(config.D, compute_uv=False)
-    return int(np.count_nonzero(sv > RANK_RTOL * sv[0]))
+    return int(subset_rank(config, np.arange(config.n)[None, :])[0])
 
 
 def inscribed_ball(config: ThrusterConfig, *, length: float | None = None) -> InscribedBall:
@@ -253,7 +233,7 @@ def inscribed_ball(config: ThrusterConfig, *, length: float | None = None) -> In
     -------
     InscribedBall
     """
-    L = _check_length(length, config)
+    L = resolve_length(config, length)
     if _rank(config) < 6 or config.n < 6:
         return InscribedBall(0.0, 0.0, L, 0.0, [], 0)
     normals = _facet_normals(config, L)
@@ -390,7 +370,7 @@ def check_layout(
     com_offsets : array_like, optional
         Offsets of the sweep, m (default ``linspace(-0.1, 0.1, 11)``).
     """
-    L = _check_length(length, config)
+    L = resolve_length(config, length)
     ft = failure_tolerance(config)
     single_ball = {
         config.names[i]: inscribed_ball(config.without([i]), length=L).radius
@@ -475,7 +455,7 @@ def com_sweep(
         torque arm of the unmoved layout), so radii are comparable.
     """
     k = _axis_index(axis)
-    L = _check_length(length, config)
+    L = resolve_length(config, length)
     offs = np.asarray(offsets, dtype=float).ravel()
     if offs.size == 0 or not np.all(np.isfinite(offs)):
         raise OptionError(f"com offsets: expected finite numbers, found {offs.tolist()}")

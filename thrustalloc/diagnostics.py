@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.errors import ConfigError
+from thrustalloc.errors import ConfigError, OptionError
 
 __all__ = [
     "RANK_RTOL",
@@ -25,14 +25,17 @@ __all__ = [
     "HyperplaneTable",
     "cdop",
     "cdop_groups",
+    "characteristic_length",
     "column_norms_sq",
     "controllability_table",
     "controllable_cdop_groups",
     "hyperplane_table",
     "iter_subsets",
     "pinv_amplification",
+    "positive_null_vector",
     "positive_span",
     "positive_span_lp",
+    "resolve_length",
     "smallest_cdop_controllable_subset",
     "smallest_cdop_subset",
     "subset_cdop",
@@ -97,6 +100,58 @@ def pinv_amplification(config: ThrusterConfig, active: Iterable[int | str] | Non
     """
     D = config.D if active is None else config.D[:, config.index(active)]
     return float(np.linalg.norm(np.linalg.pinv(D), "fro"))
+
+
+def characteristic_length(config: ThrusterConfig) -> float:
+    r"""RMS torque arm of the layout, m: :math:`L = \sqrt{\tfrac1n \sum_i \lVert a_i \rVert^2}`.
+
+    The default length that turns torques into forces (``T / L``) wherever a torque and
+    a force are compared in one norm (allocation errors, the inscribed wrench ball).
+    With it, a typical thruster's torque and force columns weigh alike. Falls back to
+    1 m when every thrust line passes through the centre of mass.
+    """
+    arm = float(np.sqrt(np.mean(np.einsum("ij,ij->j", config.A, config.A))))
+    return arm if arm > 0 else 1.0
+
+
+def resolve_length(config: ThrusterConfig, length: float | None) -> float:
+    """``length`` checked to be a positive number of metres, or the layout's default.
+
+    Raises
+    ------
+    OptionError
+        For a length that is not a positive finite number.
+    """
+    if length is None:
+        return characteristic_length(config)
+    value = float(length)
+    if not np.isfinite(value) or value <= 0:
+        raise OptionError(f"length: must be a positive number of metres, found {length!r}")
+    return value
+
+
+def positive_null_vector(
+    D: NDArray[np.float64], backend: str = "highs"
+) -> NDArray[np.float64] | None:
+    """A vector ``v`` with ``D v = 0`` and every ``v_i > 0`` (scaled to ``max v = 1``), or None.
+
+    Found by the LP ``min sum(v) s.t. D v = 0, v >= 1`` on a backend of
+    :mod:`thrustalloc.solvers` (any feasible point would do; the least-sum one keeps the
+    components balanced). Such a vector exists exactly when the columns of ``D`` are
+    positively dependent with every column taking part.
+    """
+    from thrustalloc.solvers import LP, SolverStatus, get_backend
+
+    n = D.shape[1]
+    lp = LP(np.ones(n), A_eq=D, b_eq=np.zeros(D.shape[0]), lb=np.ones(n))
+    sol = get_backend(backend).prepare(lp).solve()
+    if sol.status is not SolverStatus.OPTIMAL:
+        return None
+    v = sol.x
+    scale = float(np.abs(D).max()) * float(np.abs(v).max())
+    if np.abs(D @ v).max() > 1e-9 * max(scale, 1.0) or v.min() <= 0:
+        return None
+    return v / v.max()
 
 
 def iter_subsets(n: int, size: int, batch: int = BATCH) -> Iterator[NDArray[np.intp]]:
@@ -360,17 +415,10 @@ def positive_span_lp(config: ThrusterConfig, active: Iterable[int | str] | None 
     the null space exists iff the columns' conic hull is the range of ``D_S``). Solved
     with the HiGHS backend of :mod:`thrustalloc.solvers`.
     """
-    from thrustalloc.solvers import LP, SolverStatus, get_backend
-
     idx = np.arange(config.n) if active is None else np.asarray(config.index(active))
-    D = config.D[:, idx]
-    if idx.size < 7:
+    if idx.size < 7 or subset_rank(config, idx[None, :])[0] < 6:
         return False
-    sv = np.linalg.svd(D, compute_uv=False)
-    if np.count_nonzero(sv > RANK_RTOL * np.linalg.norm(config.D, 2)) < 6:
-        return False
-    lp = LP(np.ones(idx.size), A_eq=D, b_eq=np.zeros(6), lb=np.ones(idx.size))
-    return get_backend("highs").prepare(lp).solve().status is SolverStatus.OPTIMAL
+    return positive_null_vector(config.D[:, idx]) is not None
 
 
 def positive_span(config: ThrusterConfig, active: Iterable[int | str] | None = None) -> bool:

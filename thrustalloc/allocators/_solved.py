@@ -11,27 +11,21 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocators.base import Allocator
 from thrustalloc.config import ThrusterConfig
+from thrustalloc.diagnostics import resolve_length
 from thrustalloc.errors import OptionError
 from thrustalloc.solvers import LP, QP, Prepared, get_backend
 
-__all__ = ["SolvedAllocator", "characteristic_length", "wrench_weights"]
+__all__ = ["SolvedAllocator", "as_weights", "wrench_weights"]
 
 
-def characteristic_length(config: ThrusterConfig) -> float:
-    """RMS torque arm of the layout, m: ``sqrt(mean_i ||a_i||^2)``.
+def wrench_weights(config: ThrusterConfig, length: float | None = None) -> NDArray[np.float64]:
+    """Per-row weights ``[1/L, 1/L, 1/L, 1, 1, 1]`` that turn N·m into N.
 
-    Used to divide torque rows so that N·m and N compare; falls back to 1 m for a
-    layout whose thrust lines all pass through the centre of mass.
+    ``L`` is ``length`` (m) or, by default, the layout's RMS torque arm
+    (:func:`~thrustalloc.diagnostics.characteristic_length`).
     """
-    arm = float(np.sqrt(np.mean(np.einsum("ij,ij->j", config.A, config.A))))
-    return arm if arm > 0 else 1.0
-
-
-def wrench_weights(length: float) -> NDArray[np.float64]:
-    """Per-row weights ``[1/L, 1/L, 1/L, 1, 1, 1]`` that turn N·m into N."""
-    if not (np.isfinite(length) and length > 0):
-        raise OptionError(f"length: must be a positive number of metres, found {length!r}")
-    return np.array([1 / length] * 3 + [1.0] * 3)
+    L = resolve_length(config, length)
+    return np.array([1 / L] * 3 + [1.0] * 3)
 
 
 class SolvedAllocator(Allocator):

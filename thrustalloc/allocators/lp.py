@@ -12,7 +12,6 @@ from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import (
     SolvedAllocator,
     as_weights,
-    characteristic_length,
     wrench_weights,
 )
 from thrustalloc.allocators.base import register
@@ -55,7 +54,7 @@ class LpAllocator(SolvedAllocator):
         Fuel weight of each thruster (default 1).
     length : float, optional
         Characteristic length, m, dividing torque errors (default: the layout's RMS
-        torque arm, :func:`characteristic_length`).
+        torque arm, :func:`~thrustalloc.diagnostics.characteristic_length`).
     backend : str, optional
         Solver backend (default ``"explicit"``: exact, precomputed optimal bases with
         HiGHS as fallback); see ``thrustalloc.available_backends()``.
@@ -80,7 +79,7 @@ class LpAllocator(SolvedAllocator):
         w = as_weights(weights, n, "weights")
         self.weights = None if weights is None else tuple(w)
         self.length = length
-        wv = wrench_weights(characteristic_length(config) if length is None else length)
+        wv = wrench_weights(config, length)
         # Solved in scaled units: u = F / f_max in [f_min/f_max, 1], wrench rows weighted
         # by Wv and divided by f_ref, so every tolerance is relative to the thrust level.
         f_ref = float(config.f_max.max())

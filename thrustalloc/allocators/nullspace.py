@@ -8,33 +8,9 @@ from numpy.typing import NDArray
 from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import Allocator, register
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.solvers import LP, SolverStatus, get_backend
+from thrustalloc.diagnostics import positive_null_vector, subset_rank
 
-__all__ = ["NullspaceAllocator", "positive_null_vector"]
-
-
-def positive_null_vector(
-    D: NDArray[np.float64], backend: str = "highs"
-) -> NDArray[np.float64] | None:
-    """A vector ``v`` with ``D v = 0`` and every ``v_i >= 1``, or None if none exists.
-
-    Found by the LP ``min sum(v) s.t. D v = 0, v >= 1`` (any feasible point would do;
-    the least-sum one keeps the components balanced). Such a vector exists exactly
-    when the columns of ``D`` are positively dependent with every column taking part.
-    """
-    n = D.shape[1]
-    sol = (
-        get_backend(backend)
-        .prepare(LP(np.ones(n), A_eq=D, b_eq=np.zeros(D.shape[0]), lb=np.ones(n)))
-        .solve()
-    )
-    if sol.status is not SolverStatus.OPTIMAL:
-        return None
-    v = sol.x
-    scale = float(np.abs(D).max()) * float(np.abs(v).max())
-    if np.abs(D @ v).max() > 1e-9 * max(scale, 1.0) or v.min() <= 0:
-        return None
-    return v / v.max()
+__all__ = ["NullspaceAllocator"]
 
 
 @register
@@ -67,7 +43,7 @@ class NullspaceAllocator(Allocator):
         D = config.D
         self._pinv = np.linalg.pinv(D)
         self.null_vector = positive_null_vector(D)
-        self._full_rank = int(np.linalg.matrix_rank(D)) == 6
+        self._full_rank = bool(subset_rank(config, np.arange(config.n)[None, :])[0] == 6)
         self._f_min = np.array(config.f_min)
 
     def _allocate(

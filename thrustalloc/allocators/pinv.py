@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import Allocator, register
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.diagnostics import RANK_RTOL, positive_span, smallest_cdop_subset
+from thrustalloc.diagnostics import positive_span, smallest_cdop_subset, subset_rank
 from thrustalloc.errors import OptionError
 
 __all__ = ["PinvAllocator"]
@@ -70,8 +70,7 @@ class PinvAllocator(Allocator):
             idx = np.arange(config.n)
         self.indices: NDArray[np.intp] = np.sort(idx)
         D_S = config.D[:, self.indices]
-        sv = np.linalg.svd(D_S, compute_uv=False)
-        self.rank = int(np.count_nonzero(sv > RANK_RTOL * np.linalg.norm(config.D, 2)))
+        self.rank = int(subset_rank(config, self.indices[None, :])[0])
         if self.rank < 6:
             warnings.warn(
                 f"pinv: the {len(self.indices)} thrusters used give D rank {self.rank} < 6; "

@@ -12,7 +12,6 @@ from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import (
     SolvedAllocator,
     as_weights,
-    characteristic_length,
     wrench_weights,
 )
 from thrustalloc.allocators.base import register
@@ -92,19 +91,16 @@ class QpAllocator(SolvedAllocator):
             raise OptionError(f"qp: residual_tol must be positive, found {residual_tol!r}")
         n = config.n
         self.eps = float(eps)
-        self.thrust_weights = (
-            None
-            if thrust_weights is None
-            else tuple(as_weights(thrust_weights, n, "thrust_weights"))
-        )
+        wu = as_weights(thrust_weights, n, "thrust_weights")
+        self.thrust_weights = None if thrust_weights is None else tuple(wu)
         self.preferred = None if preferred is None else tuple(np.asarray(preferred, float))
         self.length = length
         self.residual_tol = float(residual_tol)
         f_pref = np.zeros(n) if preferred is None else np.asarray(preferred, dtype=float)
         if f_pref.shape != (n,) or not np.all(np.isfinite(f_pref)):
             raise OptionError(f"qp: preferred must be {n} finite thrusts, found {preferred!r}")
-        wu2 = as_weights(thrust_weights, n, "thrust_weights") ** 2
-        wv = wrench_weights(characteristic_length(config) if length is None else length)
+        wu2 = wu**2
+        wv = wrench_weights(config, length)
         self._f_max = np.array(config.f_max)
         f_ref = float(config.f_max.max())
         # scaled variables u = F / f_max; residual r = Wv (D_s u - C) / f_ref
@@ -114,7 +110,6 @@ class QpAllocator(SolvedAllocator):
         # q(C) = G @ C + q0
         self._G = -2.0 * (M.T * wv) / f_ref
         self._q0 = -2.0 * self.eps * wu2 * (f_pref / self._f_max)
-        self._Wv = wv
         self._tol2 = self.residual_tol**2  # on the residual divided by f_ref
         self._M = M
         self._Wf = wv / f_ref
