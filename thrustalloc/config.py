@@ -17,14 +17,16 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from thrustalloc._input import check_name
 from thrustalloc.errors import ConfigError, DemandError
 
 __all__ = ["UNIT_TOL", "WRENCH_LABELS", "ThrusterConfig"]
 
 FloatArray = NDArray[np.float64]
 
-#: Allowed deviation of a direction's norm from 1.
-UNIT_TOL = 1e-6
+#: Allowed deviation of a direction's norm from 1; directions within it are normalised
+#: (hand-written layout tables carry 3-4 decimals: ``[0.7071, 0.7071, 0]``).
+UNIT_TOL = 1e-3
 
 #: Names of the wrench components, in the order every array uses.
 WRENCH_LABELS = ("Tx", "Ty", "Tz", "Fx", "Fy", "Fz")
@@ -56,7 +58,10 @@ class ThrusterConfig:
     positions : array_like, shape (n, 3)
         Thruster positions in the body frame, m.
     directions : array_like, shape (n, 3)
-        Unit thrust directions (the direction the thruster pushes the spacecraft).
+        Unit thrust directions (the direction the thruster pushes the spacecraft). A
+        direction whose norm is within :data:`UNIT_TOL` (1e-3) of 1 is divided by its
+        norm, so ``[0.7071, 0.7071, 0]`` is accepted and stored as the exact unit
+        vector; a direction further off raises ``ConfigError``.
     f_max : array_like, shape (n,) or float
         Maximum thrust of each thruster, N.
     f_min : array_like, shape (n,) or float, default 0
@@ -89,8 +94,7 @@ class ThrusterConfig:
             raise ConfigError("thrusters: the list is empty; give at least one thruster")
         seen: dict[str, int] = {}
         for i, name in enumerate(names):
-            if not isinstance(name, str) or not name.strip():
-                raise ConfigError(f"thruster #{i + 1}: name is empty; give each a unique name")
+            check_name(name, f"thruster #{i + 1}", ConfigError)
             if name in seen:
                 raise ConfigError(
                     f"thruster #{i + 1}: name {name!r} duplicates thruster #{seen[name] + 1}; "
@@ -99,7 +103,7 @@ class ThrusterConfig:
             seen[name] = i
         object.__setattr__(self, "names", names)
         pos = _readonly(self.positions, (n, 3), "positions")
-        dirs = _readonly(self.directions, (n, 3), "directions")
+        dirs = np.array(_readonly(self.directions, (n, 3), "directions"))
         f_max = _readonly(np.broadcast_to(np.asarray(self.f_max, float), (n,)), (n,), "f_max")
         f_min = _readonly(np.broadcast_to(np.asarray(self.f_min, float), (n,)), (n,), "f_min")
         com = _readonly(self.com, (3,), "com")
@@ -116,11 +120,13 @@ class ThrusterConfig:
                 if not np.all(np.isfinite(value)):
                     raise ConfigError(f"{who}: {fname} must be finite, found {value.tolist()}")
             norm = float(np.linalg.norm(dirs[i]))
-            if abs(norm - 1.0) > UNIT_TOL:
+            if not abs(norm - 1.0) <= UNIT_TOL:
                 raise ConfigError(
-                    f"{who}: direction has norm {norm:.6g}, expected a unit vector "
-                    f"(divide it by its norm)"
+                    f"{who}: direction has norm {norm:.6g}, expected a unit vector within "
+                    f"{UNIT_TOL:g} (divide it by its norm)"
                 )
+            if norm != 1.0:
+                dirs[i] /= norm
             if f_min[i] < 0:
                 raise ConfigError(
                     f"{who}: f_min is {f_min[i]:g} N; thrusters only push, use f_min >= 0"
@@ -130,6 +136,7 @@ class ThrusterConfig:
                     f"{who}: f_max ({f_max[i]:g} N) must be greater than f_min ({f_min[i]:g} N)"
                 )
         object.__setattr__(self, "positions", pos)
+        dirs.setflags(write=False)
         object.__setattr__(self, "directions", dirs)
         object.__setattr__(self, "f_max", f_max)
         object.__setattr__(self, "f_min", f_min)

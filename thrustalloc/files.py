@@ -33,6 +33,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from thrustalloc._input import (
+    MAX_DEMAND_BYTES,
+    MAX_DEMANDS,
+    MAX_LAYOUT_BYTES,
+    MAX_NAME_LENGTH,
+    MAX_THRUSTERS,
+    _parse,
+    check_name,
+    load_json,
+    load_yaml,
+    read_text,
+    short,
+)
 from thrustalloc.config import WRENCH_LABELS, ThrusterConfig
 from thrustalloc.errors import ConfigError, DemandError
 
@@ -44,6 +57,11 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 __all__ = [
     "BUILTIN_DEMANDS",
     "BUILTIN_LAYOUTS",
+    "MAX_DEMANDS",
+    "MAX_DEMAND_BYTES",
+    "MAX_LAYOUT_BYTES",
+    "MAX_NAME_LENGTH",
+    "MAX_THRUSTERS",
     "Demands",
     "load_config",
     "load_demands",
@@ -72,8 +90,8 @@ def _unknown_keys(obj: Mapping[str, Any], valid: Sequence[str], where: str) -> N
     for key in obj:
         if key not in valid:
             raise ConfigError(
-                f"{where}: unknown key {key!r}; did you mean {_closest(str(key), valid)!r}? "
-                f"(valid keys: {', '.join(valid)})"
+                f"{where}: unknown key {short(key)}; did you mean "
+                f"{_closest(str(key)[:100], valid)!r}? (valid keys: {', '.join(valid)})"
             )
 
 
@@ -85,31 +103,24 @@ def _type_name(v: object) -> str:
 
 def _number(v: object, where: str) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ConfigError(f"{where}: expected a number, found {_type_name(v)} {v!r}")
-    if not math.isfinite(v):
-        raise ConfigError(f"{where}: must be a finite number, found {v!r}")
-    return float(v)
+        raise ConfigError(f"{where}: expected a number, found {_type_name(v)} {short(v)}")
+    try:
+        x = float(v)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
+        raise ConfigError(f"{where}: must be a finite number, found {short(v)}")
+    return x
 
 
 def _vector3(v: object, where: str) -> list[float]:
     if not isinstance(v, (list, tuple)):
         raise ConfigError(
-            f"{where}: expected a list of 3 numbers [x, y, z], found {_type_name(v)} {v!r}"
+            f"{where}: expected a list of 3 numbers [x, y, z], found {_type_name(v)} {short(v)}"
         )
     if len(v) != 3:
         raise ConfigError(f"{where}: expected 3 numbers [x, y, z], found {len(v)}")
     return [_number(x, f"{where}[{k}]") for k, x in enumerate(v)]
-
-
-def _read_text(path: Path, what: str, error: type[Exception]) -> str:
-    if not path.exists():
-        raise error(f"{path}: no such file")
-    if path.is_dir():
-        raise error(f"{path}: is a directory, expected a {what} file")
-    text = path.read_text(encoding="utf-8")
-    if not text.strip():
-        raise error(f"{path}: file is empty, expected a {what}")
-    return text
 
 
 def _builtin(name: str) -> Path:
@@ -121,8 +132,19 @@ def _resolve(
 ) -> Path:
     if isinstance(name_or_path, str) and name_or_path in builtins:
         return _builtin(builtins[name_or_path])
+    if not isinstance(name_or_path, (str, Path)):
+        raise error(
+            f"{what}: expected a built-in name or a file path, found "
+            f"{_type_name(name_or_path)} {short(name_or_path)}"
+        )
+    if isinstance(name_or_path, str) and not name_or_path.strip():
+        raise error(f"{what}: empty file name (built-in {what}s: {', '.join(builtins)})")
     path = Path(name_or_path)
-    if not path.exists():
+    try:
+        exists = path.exists()
+    except (OSError, ValueError):  # e.g. a NUL in the name, a name too long
+        raise error(f"{short(str(path))}: not a usable file name") from None
+    if not exists:
         raise error(f"{path}: no such file (built-in {what}s: {', '.join(builtins)})")
     return path
 
@@ -134,18 +156,12 @@ def _parse_layout(path: Path) -> Any:
         raise ConfigError(
             f"{path}: unknown layout file type {path.suffix!r}; use .toml, .yaml, .yml or .json"
         )
-    text = _read_text(path, "layout", ConfigError)
-    try:
-        if kind == "toml":
-            return tomllib.loads(text)
-        if kind == "json":
-            return json.loads(text)
-        import yaml  # only when a YAML file is read
-
-        return yaml.safe_load(text)
-    except Exception as exc:  # every parser has its own error type
-        detail = " ".join(str(exc).split())
-        raise ConfigError(f"{path}: does not parse as {kind.upper()}: {detail}") from None
+    text = read_text(path, "layout", ConfigError, MAX_LAYOUT_BYTES)
+    if kind == "json":
+        return load_json(text, path, ConfigError)
+    if kind == "yaml":
+        return load_yaml(text, path, ConfigError)
+    return _parse(text, path, "TOML", ConfigError, tomllib.loads)
 
 
 def config_from_dict(data: object) -> ThrusterConfig:
@@ -170,11 +186,16 @@ def config_from_dict(data: object) -> ThrusterConfig:
         )
     if not items:
         raise ConfigError("thrusters: the list is empty; give at least one thruster")
+    if len(items) > MAX_THRUSTERS:
+        raise ConfigError(
+            f"thrusters: {len(items)} thrusters, more than the limit of {MAX_THRUSTERS} "
+            "a layout file may hold"
+        )
     names, pos, dirs, fmax, fmin = [], [], [], [], []
     for i, item in enumerate(items):
         label = f"thruster #{i + 1}"
         if isinstance(item, Mapping) and isinstance(item.get("name"), str) and item["name"]:
-            label = f"thruster {item['name']!r} (#{i + 1})"
+            label = f"thruster {short(item['name'])} (#{i + 1})"
         if not isinstance(item, Mapping):
             raise ConfigError(
                 f"{label}: expected a table of {', '.join(_THRUSTER_KEYS)}, "
@@ -186,9 +207,10 @@ def config_from_dict(data: object) -> ThrusterConfig:
                 raise ConfigError(f"{label}: missing field {key!r}")
         if not isinstance(item["name"], str):
             raise ConfigError(
-                f"{label}: name: expected text, found {_type_name(item['name'])} {item['name']!r}"
+                f"{label}: name: expected text, found {_type_name(item['name'])} "
+                f"{short(item['name'])}"
             )
-        names.append(item["name"])
+        names.append(check_name(item["name"], f"thruster #{i + 1}", ConfigError))
         pos.append(_vector3(item["position"], f"{label}: position"))
         dirs.append(_vector3(item["direction"], f"{label}: direction"))
         fmax.append(_number(item["f_max"], f"{label}: f_max"))
@@ -311,33 +333,56 @@ class Demands:
 
 
 def _demand_value(v: object, where: str) -> float:
-    if isinstance(v, bool):
-        raise DemandError(f"{where}: expected a number, found {v!r}")
+    if isinstance(v, bool) or not isinstance(v, (int, float, str)):
+        raise DemandError(f"{where}: expected a number, found {short(v)}")
     try:
-        x = float(v)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise DemandError(f"{where}: expected a number, found {v!r}") from None
+        x = float(v)
+    except OverflowError:
+        x = math.inf
+    except ValueError:
+        raise DemandError(f"{where}: expected a number, found {short(v)}") from None
     if not math.isfinite(x):
-        raise DemandError(f"{where}: must be a finite number, found {v!r}")
+        raise DemandError(f"{where}: must be a finite number, found {short(v)}")
     return x
 
 
+def _demand_name(v: object, where: str) -> str | None:
+    if v is None or v == "":
+        return None
+    if isinstance(v, bool) or not isinstance(v, (str, int, float)):
+        raise DemandError(f"{where}: name must be text, found {short(v)}")
+    return check_name(str(v), where, DemandError)
+
+
+def _too_many(path: Path, count: int | str) -> DemandError:
+    return DemandError(
+        f"{path}: {count} demands, more than the limit of {MAX_DEMANDS} a demand file may hold"
+    )
+
+
 def _demand_rows(
-    rows: list[Mapping[str, Any]], path: Path, row_offset: int, label: str
+    rows: Sequence[object],
+    path: Path,
+    row_offset: int,
+    label: str,
+    numbers: Sequence[int] | None = None,
 ) -> Demands:
     valid = ("name", *WRENCH_LABELS)
     names, wrenches = [], []
     if not rows:
         raise DemandError(f"{path}: no demands in the file")
+    if len(rows) > MAX_DEMANDS:
+        raise _too_many(path, len(rows))
     for k, row in enumerate(rows):
-        where = f"{path}: {label} {k + row_offset}"
+        number = numbers[k] if numbers is not None else k + row_offset
+        where = f"{path}: {label} {number}"
         if not isinstance(row, Mapping):
             raise DemandError(f"{where}: expected an object with keys {', '.join(valid)}")
         for key in row:
             if key not in valid:
                 raise DemandError(
-                    f"{where}: unknown column {key!r}; "
-                    f"did you mean {_closest(str(key), valid)!r}? "
+                    f"{where}: unknown column {short(key)}; "
+                    f"did you mean {_closest(str(key)[:100], valid)!r}? "
                     f"(columns: {', '.join(valid)})"
                 )
         missing = [c for c in WRENCH_LABELS if c not in row or row[c] in (None, "")]
@@ -346,18 +391,79 @@ def _demand_rows(
                 f"{where}: missing column {missing[0]!r} (need {', '.join(WRENCH_LABELS)})"
             )
         wrenches.append([_demand_value(row[c], f"{where}: column {c!r}") for c in WRENCH_LABELS])
-        name = row.get("name")
-        names.append(str(name) if name not in (None, "") else f"demand{k + 1}")
-    dup = {n for n in names if names.count(n) > 1}
-    if dup:
-        raise DemandError(
-            f"{path}: demand name {sorted(dup)[0]!r} is used twice; names must be unique"
-        )
+        name = _demand_name(row.get("name"), where)
+        names.append(name if name is not None else f"demand{k + 1}")
+    seen: dict[str, int] = {}
+    for k, name in enumerate(names):
+        if name in seen:
+            raise DemandError(
+                f"{path}: demand name {short(name)} is used twice; names must be unique"
+            )
+        seen[name] = k
     return Demands(tuple(names), np.array(wrenches))
+
+
+def _csv_header(header: list[str], path: Path) -> list[str]:
+    valid = ("name", *WRENCH_LABELS)
+    columns = [h.strip() for h in header]
+    for j, col in enumerate(columns):
+        if not col:
+            raise DemandError(
+                f"{path}: header: column {j + 1} has no name (columns: {', '.join(valid)})"
+            )
+        if col not in valid:
+            raise DemandError(
+                f"{path}: header: unknown column {short(col)}; did you mean "
+                f"{_closest(col[:100], valid)!r}? (columns: {', '.join(valid)})"
+            )
+        first = columns.index(col)
+        if first != j:
+            raise DemandError(
+                f"{path}: header: column {col!r} appears twice (columns {first + 1} and {j + 1})"
+            )
+    missing = [c for c in WRENCH_LABELS if c not in columns]
+    if missing:
+        raise DemandError(
+            f"{path}: header: missing column {missing[0]!r} (need {', '.join(WRENCH_LABELS)})"
+        )
+    return columns
+
+
+def _csv_rows(text: str, path: Path) -> tuple[list[dict[str, str]], list[int]]:
+    """The data rows of a demand CSV as column -> text, and their line numbers."""
+    reader = csv.reader(io.StringIO(text))
+    rows: list[dict[str, str]] = []
+    numbers: list[int] = []
+    columns: list[str] | None = None
+    try:
+        for values in reader:
+            if not any(v.strip() for v in values):
+                continue  # blank line
+            if columns is None:
+                columns = _csv_header(values, path)
+                continue
+            line = reader.line_num
+            if len(values) > len(columns):
+                raise DemandError(f"{path}: row {line}: more values than columns")
+            if len(rows) >= MAX_DEMANDS:
+                raise _too_many(path, "more than " + str(MAX_DEMANDS))
+            rows.append(dict(zip(columns, (v.strip() for v in values))))
+            numbers.append(line)
+    except csv.Error as exc:
+        raise DemandError(
+            f"{path}: line {reader.line_num}: does not parse as CSV: {short(str(exc), 80)}"
+        ) from None
+    if columns is None:
+        raise DemandError(f"{path}: file is empty, expected a demand")
+    return rows, numbers
 
 
 def load_demands(name_or_path: str | Path) -> Demands:
     """Load demands by built-in name (``"paper-table1"``) or from a CSV or JSON file.
+
+    Files above :data:`MAX_DEMAND_BYTES` or with more than :data:`MAX_DEMANDS` demands
+    are refused, as are files that are not UTF-8 text, repeated or empty column names
+    and names longer than :data:`MAX_NAME_LENGTH` or with control characters.
 
     Raises
     ------
@@ -365,13 +471,12 @@ def load_demands(name_or_path: str | Path) -> Demands:
         One line with the file, row and column at fault.
     """
     path = _resolve(name_or_path, BUILTIN_DEMANDS, "demand set", DemandError)
-    text = _read_text(path, "demand", DemandError)
     suffix = path.suffix.lower()
+    if suffix not in (".json", ".csv"):
+        raise DemandError(f"{path}: unknown demand file type {path.suffix!r}; use .csv or .json")
+    text = read_text(path, "demand", DemandError, MAX_DEMAND_BYTES)
     if suffix == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise DemandError(f"{path}: does not parse as JSON: {exc}") from None
+        data = load_json(text, path, DemandError)
         if isinstance(data, Mapping) and set(data) == {"demands"}:
             data = data["demands"]
         if not isinstance(data, list):
@@ -379,30 +484,8 @@ def load_demands(name_or_path: str | Path) -> Demands:
                 f'{path}: expected a list of demand objects (or {{"demands": [...]}})'
             )
         return _demand_rows(data, path, 1, "demand")
-    if suffix == ".csv":
-        reader = csv.DictReader(io.StringIO(text))
-        header = reader.fieldnames or []
-        valid = ("name", *WRENCH_LABELS)
-        for col in header:
-            if col.strip() not in valid:
-                raise DemandError(
-                    f"{path}: header: unknown column {col!r}; did you mean "
-                    f"{_closest(col.strip(), valid)!r}? (columns: {', '.join(valid)})"
-                )
-        missing = [c for c in WRENCH_LABELS if c not in [h.strip() for h in header]]
-        if missing:
-            raise DemandError(
-                f"{path}: header: missing column {missing[0]!r} (need {', '.join(WRENCH_LABELS)})"
-            )
-        rows = []
-        for k, row in enumerate(reader):
-            if None in row:
-                raise DemandError(f"{path}: row {k + 2}: more values than columns")
-            rows.append(
-                {key.strip(): (v.strip() if isinstance(v, str) else v) for key, v in row.items()}
-            )
-        return _demand_rows(rows, path, 2, "row")
-    raise DemandError(f"{path}: unknown demand file type {path.suffix!r}; use .csv or .json")
+    rows, numbers = _csv_rows(text, path)
+    return _demand_rows(rows, path, 2, "row", numbers)
 
 
 def save_demands(demands: Demands, path: str | Path) -> Path:
