@@ -140,6 +140,8 @@ def _resolve(
     if isinstance(name_or_path, str) and not name_or_path.strip():
         raise error(f"{what}: empty file name (built-in {what}s: {', '.join(builtins)})")
     path = Path(name_or_path)
+    if any(ord(ch) < 32 or 0x7F <= ord(ch) <= 0x9F for ch in str(path)):
+        raise error(f"{short(str(path))}: not a usable file name (control characters)")
     try:
         exists = path.exists()
     except (OSError, ValueError):  # e.g. a NUL in the name, a name too long
