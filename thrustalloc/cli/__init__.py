@@ -7,8 +7,10 @@ Results come from the library; this package only parses, calls and prints.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from thrustalloc.cli import backends, cdop, check, compare, montecarlo
 from thrustalloc.errors import ThrustAllocError
@@ -20,7 +22,16 @@ COMMANDS = (compare, cdop, check, montecarlo, backends)
 
 
 class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose usage errors are one line and exit code 2."""
+    """An ArgumentParser whose usage errors are one line and exit code 2.
+
+    An argument that starts like a negative number (``-0.2:0.2:5``, ``-1e-3``,
+    ``-.5,0,.5``) is a value, not an option, so ``--com-offsets -0.2:0.2:5`` works
+    without ``=`` (no option of this program looks like a negative number).
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-\.?\d")
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message}\n")

@@ -10,6 +10,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from thrustalloc.errors import OptionError
+
 __all__ = ["FORMATS", "emit", "to_csv", "to_json", "to_table"]
 
 FORMATS = ("table", "json", "csv")
@@ -87,5 +89,8 @@ def emit(text: str, output: str | Path | None = None) -> None:
     """Print ``text`` or write it to ``output``."""
     if output is None:
         print(text.rstrip("\n"))
-    else:
+        return
+    try:
         Path(output).write_text(text.rstrip("\n") + "\n", encoding="utf-8")
+    except OSError as exc:  # e.g. the disk is full; the path itself was checked up front
+        raise OptionError(f"--output {output}: cannot write: {exc.strerror or exc}") from None

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import asdict
 
+from thrustalloc.cli._args import check_output_path
 from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json, to_table
 from thrustalloc.diagnostics import cdop_groups, controllable_cdop_groups
 from thrustalloc.errors import OptionError
@@ -67,6 +68,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 def run(args: argparse.Namespace) -> int:
     """Run ``thrustalloc cdop``."""
+    check_output_path(args.output, inputs=[args.config])
     config = load_config(args.config)
     sizes = parse_sizes(args.sizes, config.n)
     groups = controllable_cdop_groups if args.controllable else cdop_groups

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from thrustalloc.analysis import CheckReport, check_layout
+from thrustalloc.cli._args import check_output_path
 from thrustalloc.cli._format import emit, to_table
 from thrustalloc.errors import OptionError
 from thrustalloc.files import load_config
@@ -86,7 +87,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 
 def _names(items: list[Any]) -> str:
-    return ", ".join(item if isinstance(item, str) else "+".join(item) for item in items) or "-"
+    """Names joined with ``, ``; a failure pair as ``(T1, T2)``.
+
+    Thruster names cannot contain a comma (layouts refuse it), so the list reads back
+    unambiguously whatever other characters the names use (``+``, spaces, brackets).
+    """
+    return (
+        ", ".join(item if isinstance(item, str) else f"({', '.join(item)})" for item in items)
+        or "-"
+    )
 
 
 def format_table(report: CheckReport, title: str) -> str:
@@ -176,6 +185,7 @@ def _plain(v: Any) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``thrustalloc check``."""
+    check_output_path(args.output, inputs=[args.config])
     config = load_config(args.config)
     length = None if args.length is None else parse_number(args.length, "--length", positive=True)
     offsets = parse_offsets(args.com_offsets) if args.com_sweep else None

@@ -10,15 +10,18 @@ from dataclasses import dataclass
 from typing import Any
 
 from thrustalloc.allocation import Status
+from thrustalloc.cli._args import check_output_paths, parse_allocators
 from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json
 from thrustalloc.compare import CompareRecord, Comparison, compare
 from thrustalloc.errors import OptionError
 from thrustalloc.files import load_config, load_demands
+from thrustalloc.plots.allocations import FIGURE_FORMATS
 
 __all__ = [
     "RECORD_KEYS",
     "TABLE_WIDTH",
     "add_parser",
+    "answered",
     "format_table",
     "parse_failed",
     "parse_stuck",
@@ -85,7 +88,7 @@ def parse_stuck(items: Sequence[str] | None) -> dict[str, float]:
     out: dict[str, float] = {}
     for item in items or ():
         for part in item.split(","):
-            name, eq, value = part.partition("=")
+            name, eq, value = part.rpartition("=")
             name = name.strip()
             try:
                 thrust = float(value)
@@ -99,15 +102,6 @@ def parse_stuck(items: Sequence[str] | None) -> dict[str, float]:
                 raise OptionError(f"--stuck: thruster {name!r} given twice")
             out[name] = thrust
     return out
-
-
-def _allocator_list(text: str | None) -> list[str] | None:
-    if text is None:
-        return None
-    names = [p.strip() for p in text.split(",")]
-    if not all(names):
-        raise OptionError(f"--allocators {text!r}: empty name; give names like pinv,lp,qp")
-    return names
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -168,27 +162,37 @@ def _num(v: float) -> float | None:
     return None if math.isnan(v) else float(v)
 
 
+def answered(r: CompareRecord) -> bool:
+    """True if the record carries an answer: a status other than ``failed``.
+
+    A ``failed`` answer is no answer, even when the allocator left thrusts in it:
+    faces show no numbers and no bars for it.
+    """
+    return r.allocation is not None and r.status is not Status.FAILED
+
+
 def records_for_export(result: Comparison) -> list[dict[str, Any]]:
     """The records as plain values with exactly the keys :data:`RECORD_KEYS`.
 
     ``thrusts`` lists every thruster of the layout (config order), ``active`` the
-    0-based indices of the active ones; missing values (no answer) are None.
+    0-based indices of the active ones. A ``failed`` record has no answer: its
+    ``thrusts``, ``fuel``, residuals, ``active`` and ``cdop`` are None.
     """
     rows = []
     for r in result.records:
-        answered = r.allocation is not None
+        ok = answered(r)
         rows.append(
             {
                 "demand": r.demand,
                 "allocator": r.allocator,
                 "backend": r.backend,
                 "status": r.status.value,
-                "thrusts": [float(f) for f in r.thrusts] if answered else None,
-                "fuel": _num(r.fuel),
-                "residual_torque": _num(r.residual_torque),
-                "residual_force": _num(r.residual_force),
-                "active": list(r.active) if answered else None,
-                "cdop": _num(r.cdop),
+                "thrusts": [float(f) for f in r.thrusts] if ok else None,
+                "fuel": _num(r.fuel) if ok else None,
+                "residual_torque": _num(r.residual_torque) if ok else None,
+                "residual_force": _num(r.residual_force) if ok else None,
+                "active": list(r.active) if ok else None,
+                "cdop": _num(r.cdop) if ok else None,
                 "solve_time_us": _num(r.solve_time_us),
             }
         )
@@ -216,10 +220,20 @@ def _g(v: float, digits: int = 3, width: int = 7) -> str:
     return text
 
 
+#: Characters of the time column: times never change the table's layout.
+TIME_WIDTH = 4
+
+
 def _time(v: float) -> str:
+    """A time in µs in at most :data:`TIME_WIDTH` characters (``9.5``, ``152``, ``2e5``)."""
     if math.isnan(v):
         return "-"
-    return f"{v:.0f}" if v >= 10 else f"{v:.1f}"
+    if v < 9.95:
+        return f"{v:.1f}"
+    if v < 9999.5:
+        return f"{v:.0f}"
+    mant, exp = f"{v:.0e}".split("e")
+    return f"{mant}e{int(exp)}"
 
 
 @dataclass(frozen=True)
@@ -228,34 +242,17 @@ class _Col:
     unit: str
     cell: Callable[[Any], str]
     right: bool = True
-    shrink: bool = False  # may be truncated to fit TABLE_WIDTH
-
-
-def _fit(values: list[str], width: int) -> list[str]:
-    return [v if len(v) <= width else v[: width - 1] + "~" for v in values]
+    width: int = 0  # fixed width: the column's layout does not depend on its values
 
 
 def _render(cols: Sequence[_Col], items: Sequence[Any], sep: str = " ") -> list[str]:
-    """Header, unit and body lines of a table.
-
-    Text columns marked ``shrink`` are truncated (ending in ``~``) until every line fits
-    :data:`TABLE_WIDTH`.
-    """
+    """Header, unit and body lines of a table; names are never cut."""
     cells = [[c.cell(it) for it in items] for c in cols]
     widths = [
-        max([len(c.header), len(c.unit)] + [len(v) for v in vals]) for c, vals in zip(cols, cells)
+        max([len(c.header), len(c.unit), c.width] + [len(v) for v in vals])
+        for c, vals in zip(cols, cells)
     ]
     headers = [c.header for c in cols]
-    over = sum(widths) + len(sep) * (len(cols) - 1) - TABLE_WIDTH
-    for j in sorted((j for j, c in enumerate(cols) if c.shrink), key=lambda j: -widths[j]):
-        if over <= 0:
-            break
-        cut = min(over, widths[j] - max(len(cols[j].unit), 4))
-        if cut > 0:
-            widths[j] -= cut
-            over -= cut
-            cells[j] = _fit(cells[j], widths[j])
-            headers[j] = _fit([headers[j]], widths[j])[0]
 
     def line(vals: Sequence[str]) -> str:
         return sep.join(
@@ -273,28 +270,33 @@ def _mark(r: CompareRecord) -> str:
     return (" " if r.valid else INVALID_MARK) + r.allocator
 
 
+def _if_answered(cell: Callable[[CompareRecord], str]) -> Callable[[CompareRecord], str]:
+    """A cell that is ``-`` for a record without an answer (status ``failed``)."""
+    return lambda r: cell(r) if answered(r) else "-"
+
+
 _RECORD_COLS = (
-    _Col(" allocator", "", _mark, right=False, shrink=True),
-    _Col("backend", "", lambda r: r.backend or "-", right=False, shrink=True),
+    _Col(" allocator", "", _mark, right=False),
+    _Col("backend", "", lambda r: r.backend or "-", right=False),
     _Col("status", "", lambda r: _STATUS_WORD[r.status], right=False),
-    _Col("fuel", "N", lambda r: _g(r.fuel)),
-    _Col("min F", "N", lambda r: _g(r.thrust_min)),
-    _Col("max F", "N", lambda r: _g(r.thrust_max)),
-    _Col("act", "", lambda r: str(r.n_active) if r.allocation is not None else "-"),
-    _Col("CDOP", "", lambda r: "-" if math.isnan(r.cdop) else f"{r.cdop:.4f}"),
-    _Col("|dT|", "N·m", lambda r: _g(r.residual_torque, 1)),
-    _Col("|dF|", "N", lambda r: _g(r.residual_force, 1)),
-    _Col("t", "µs", lambda r: _time(r.solve_time_us)),
+    _Col("fuel", "N", _if_answered(lambda r: _g(r.fuel, width=6))),
+    _Col("min F", "N", _if_answered(lambda r: _g(r.thrust_min))),
+    _Col("max F", "N", _if_answered(lambda r: _g(r.thrust_max))),
+    _Col("act", "", _if_answered(lambda r: str(r.n_active))),
+    _Col("CDOP", "", _if_answered(lambda r: "-" if math.isnan(r.cdop) else f"{r.cdop:.4f}")),
+    _Col("|dT|", "N·m", _if_answered(lambda r: _g(r.residual_torque, 1))),
+    _Col("|dF|", "N", _if_answered(lambda r: _g(r.residual_force, 1))),
+    _Col("t", "µs", lambda r: _time(r.solve_time_us), width=TIME_WIDTH),
 )
 
 _SUMMARY_COLS = (
-    _Col("allocator", "", lambda s: s.allocator, right=False, shrink=True),
-    _Col("backend", "", lambda s: s.backend or "-", right=False, shrink=True),
+    _Col("allocator", "", lambda s: s.allocator, right=False),
+    _Col("backend", "", lambda s: s.backend or "-", right=False),
     _Col("valid", "", lambda s: f"{s.valid}/{s.demands}"),
     _Col("fuel", "N", lambda s: _g(s.fuel, 4)),
     _Col("worst |dT|", "N·m", lambda s: _g(s.worst_residual_torque, 2)),
     _Col("worst |dF|", "N", lambda s: _g(s.worst_residual_force, 2)),
-    _Col("median t", "µs", lambda s: _time(s.median_time_us)),
+    _Col("median t", "µs", lambda s: _time(s.median_time_us), width=TIME_WIDTH),
 )
 
 
@@ -334,7 +336,11 @@ def _notes(result: Comparison) -> list[str]:
 
 
 def format_table(result: Comparison, config_name: str = "", demands_name: str = "") -> str:
-    """The comparison as text for people, every line at most :data:`TABLE_WIDTH` wide.
+    """The comparison as text for people.
+
+    Lines fit :data:`TABLE_WIDTH` for allocator and backend names up to 10 characters
+    (longer names widen the table; they are never cut, and times never change the
+    layout).
 
     One block per demand (its wrench in the heading, one row per allocator; answers
     real thrusters cannot execute are marked ``!``), a legend, then one summary row
@@ -351,8 +357,12 @@ def format_table(result: Comparison, config_name: str = "", demands_name: str = 
             f"failures: {result.failures.describe()}; thrusts and residuals are of all "
             f"{cfg.n} thrusters"
         )
-    # one set of column widths for every demand block
+    # one set of column widths for every demand block; a backend name too long for the
+    # width moves the backend column to the summary instead of being cut
     table = _render(_RECORD_COLS, result.records)
+    backend_moved = max(map(len, table)) > TABLE_WIDTH
+    if backend_moved:
+        table = _render([c for c in _RECORD_COLS if c.header != "backend"], result.records)
     n_head, k = len(table) - len(result.records), len(result.allocators)
     for j, (name, wrench) in enumerate(result.demands):
         lines.append("")
@@ -362,14 +372,14 @@ def format_table(result: Comparison, config_name: str = "", demands_name: str = 
     lines.append("")
     lines += _wrap(
         f"{INVALID_MARK} not executable: off-limit = a thrust outside [f_min, f_max] "
-        "(status out_of_limits); failed = no answer."
+        "(status out_of_limits); failed = no answer (no numbers shown)."
     )
     lines += _wrap(
         "act = active thrusters, CDOP of the active set; |dT|, |dF| = torque and force "
         "residual norms; t = allocate() wall time."
     )
-    if any(line.find("~") >= 0 for line in table):
-        lines += _wrap("~ = name cut to fit the width; full names in the summary.")
+    if backend_moved:
+        lines += _wrap("backends: in the summary below (a name too long for the width).")
     lines.append("")
     lines += _wrap(
         f"summary over {len(result.demands)} demands (valid = optimal or saturated; fuel "
@@ -385,20 +395,25 @@ def format_table(result: Comparison, config_name: str = "", demands_name: str = 
 # ---------------------------------------------------------------------- run
 def run(args: argparse.Namespace) -> int:
     """Run ``thrustalloc compare``."""
+    check_output_paths(
+        [("--output", args.output, None), ("--plot", args.plot, FIGURE_FORMATS)],
+        inputs=[args.config, args.demands],
+    )
     if args.plot:
-        from thrustalloc.plots.allocations import check_figure_path, require_matplotlib
+        from thrustalloc.plots import require_matplotlib
 
-        check_figure_path(args.plot)
         require_matplotlib()  # a missing matplotlib stops before any work
+    allocators = parse_allocators(args.allocators)
+    failed, stuck = parse_failed(args.failed), parse_stuck(args.stuck)
     config = load_config(args.config)
     demands = load_demands(args.demands)
     result = compare(
         config,
         demands,
-        allocators=_allocator_list(args.allocators),
+        allocators=allocators,
         backend=args.backend,
-        failed=parse_failed(args.failed),
-        stuck=parse_stuck(args.stuck),
+        failed=failed,
+        stuck=stuck,
     )
     if args.format == "json":
         text = to_json(records_for_export(result))

@@ -5,14 +5,16 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import textwrap
 
-from thrustalloc.allocators import available_allocators
+from thrustalloc.cli._args import check_output_paths, parse_allocators
 from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json, to_table
 from thrustalloc.cli.cdop import parse_sizes
 from thrustalloc.cli.check import parse_number
 from thrustalloc.errors import OptionError
 from thrustalloc.files import load_config, load_demands
 from thrustalloc.montecarlo import ERROR_MODELS, monte_carlo, subset_study
+from thrustalloc.plots.allocations import FIGURE_FORMATS
 
 __all__ = ["add_parser", "run"]
 
@@ -116,18 +118,55 @@ def _model(args: argparse.Namespace) -> dict[str, float | None]:
     return {"sigma": sigma, "angle": None}
 
 
+def describe_model(error: str, sigma: float | None, angle: float | None) -> str:
+    """One line stating the execution-error model and its size, for the table's head."""
+    if error == "additive":
+        return f"error model: additive, dF_i ~ N(0, σ²) on the active thrusters, σ = {sigma:g} N"
+    if error == "proportional":
+        return f"error model: proportional, dF_i = F_i ε_i, ε_i ~ N(0, σ²), σ = {sigma:g}"
+    deg = math.degrees(angle or 0.0)
+    return (
+        f"error model: direction, each thrust direction tilted by {deg:g} degrees "
+        "towards a uniformly random azimuth"
+    )
+
+
+def _heading(
+    args: argparse.Namespace, model: dict[str, float | None], samples: int, seed: int
+) -> str:
+    what = (
+        "pinv over sampled thruster subsets of each CDOP group"
+        if args.subsets is not None
+        else "each allocator"
+    )
+    parts = [
+        f"{args.config}, demands {args.demands}: {what}",
+        describe_model(args.error, model["sigma"], model["angle"]),
+        f"{samples} samples per run, seed {seed}; RMS |E| = RMS of |C - D (F + dF)| "
+        "(N·m and N in one norm), predicted = its analytic value, std err = standard "
+        "error of RMS |E|",
+    ]
+    lines = [ln for p in parts for ln in textwrap.wrap(p, 80, subsequent_indent="  ")]
+    return "\n".join([*lines, "", ""])
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``thrustalloc montecarlo``."""
+    check_output_paths(
+        [("--output", args.output, None), ("--plot", args.plot, FIGURE_FORMATS)],
+        inputs=[args.config, args.demands],
+    )
+    if args.plot:
+        from thrustalloc.plots import require_matplotlib
+
+        require_matplotlib()  # a missing matplotlib stops before any work
+    names = parse_allocators(args.allocators)
     config = load_config(args.config)
     demands = load_demands(args.demands)
     model = _model(args)
     samples = _int(args.samples, "--samples", 2)
     seed = _int(args.seed, "--seed", 0)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
-    if args.plot:
-        from thrustalloc.plots.allocations import check_figure_path
-
-        check_figure_path(args.plot)
     if args.subsets is not None:
         if args.allocators is not None:
             raise OptionError("--allocators: the --subsets study uses pinv only; drop one")
@@ -149,15 +188,6 @@ def run(args: argparse.Namespace) -> int:
         )
         columns = _SUBSET_COLUMNS
     else:
-        names = None
-        if args.allocators is not None:
-            names = [a.strip() for a in args.allocators.split(",") if a.strip()]
-            unknown = [a for a in names if a not in available_allocators()]
-            if not names or unknown:
-                raise OptionError(
-                    f"--allocators {args.allocators!r}: unknown {', '.join(unknown) or 'empty'}; "
-                    f"available: {', '.join(available_allocators())}"
-                )
         records = monte_carlo(
             config,
             demands,
@@ -175,7 +205,7 @@ def run(args: argparse.Namespace) -> int:
     elif args.format == "csv":
         text = to_csv(rows)
     else:
-        text = to_table(rows, columns)
+        text = _heading(args, model, samples, seed) + to_table(rows, columns)
     if args.plot:
         from thrustalloc.plots.allocations import save_figure
         from thrustalloc.plots.montecarlo import plot_execution_error

@@ -1,0 +1,147 @@
+"""Argument checks shared by the subcommands, run before any work is done.
+
+:func:`check_output_path` vets an ``--output`` or ``--plot`` file (its folder exists,
+it is not a directory, it is not one of the command's input files);
+:func:`parse_allocators` turns ``--allocators a,b`` into names with one wording for an
+unknown name everywhere.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+from thrustalloc._input import short
+from thrustalloc.errors import OptionError
+
+__all__ = ["check_output_path", "check_output_paths", "parse_allocators", "unknown_allocator"]
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+        return a.resolve() == b.resolve()
+    except (OSError, ValueError):
+        return False
+
+
+def check_output_path(
+    path: str | Path | None,
+    flag: str = "--output",
+    *,
+    inputs: Iterable[str | Path | None] = (),
+    suffixes: Sequence[str] | None = None,
+) -> Path | None:
+    """Return ``path`` as a ``Path`` if the command may write there, else raise.
+
+    Parameters
+    ----------
+    path : str or Path or None
+        The file to write; None (the flag not given) passes through.
+    flag : str
+        The option's name, for the message.
+    inputs : iterable of str or Path or None
+        Files the command reads (layout, demands, scenario): writing onto one of them
+        is refused. Built-in names that are not files are ignored.
+    suffixes : sequence of str, optional
+        Allowed extensions (e.g. ``(".png", ".svg", ".pdf")`` for a figure).
+
+    Raises
+    ------
+    OptionError
+        One line naming the flag, the path and the fix: an empty name, a wrong
+        extension, a directory, a folder that does not exist or is not a folder or not
+        writable, an existing file that cannot be written, or an input file.
+    """
+    if path is None:
+        return None
+    text = str(path)
+    if not text.strip():
+        raise OptionError(f"{flag}: empty file name")
+    if any(ord(ch) < 32 for ch in text):
+        raise OptionError(f"{flag} {short(text)}: control characters in the file name")
+    p = Path(text)
+    try:
+        if text.endswith(("/", os.sep)) or p.is_dir():
+            raise OptionError(f"{flag} {text}: is a directory; give a file name")
+        if suffixes is not None and p.suffix.lower() not in suffixes:
+            raise OptionError(
+                f"{flag} {text}: unknown extension {p.suffix or '(none)'!r}; "
+                f"use one of {', '.join(suffixes)}"
+            )
+        parent = p.parent
+        if not parent.exists():
+            raise OptionError(f"{flag} {text}: folder {parent} does not exist; create it first")
+        if not parent.is_dir():
+            raise OptionError(f"{flag} {text}: {parent} is not a folder")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise OptionError(f"{flag} {text}: cannot write into folder {parent}")
+        if p.exists() and not os.access(p, os.W_OK):
+            raise OptionError(f"{flag} {text}: the file exists and is not writable")
+    except OSError as exc:
+        raise OptionError(f"{flag} {text}: not usable: {exc.strerror or exc}") from None
+    for source in inputs:
+        if source is not None and _same_file(p, Path(str(source))):
+            raise OptionError(
+                f"{flag} {text}: is an input file of this command; writing would "
+                "overwrite it, give another file name"
+            )
+    return p
+
+
+def check_output_paths(
+    paths: Sequence[tuple[str, str | Path | None, Sequence[str] | None]],
+    inputs: Iterable[str | Path | None] = (),
+) -> list[Path | None]:
+    """Check several ``(flag, path, suffixes)`` at once; two flags may not share a file.
+
+    Raises
+    ------
+    OptionError
+        As :func:`check_output_path`, or when two flags name the same file.
+    """
+    inputs = list(inputs)
+    out = [check_output_path(p, flag, inputs=inputs, suffixes=s) for flag, p, s in paths]
+    given = [(flag, p) for (flag, _, _), p in zip(paths, out) if p is not None]
+    for i, (flag_a, a) in enumerate(given):
+        for flag_b, b in given[i + 1 :]:
+            if _same_file(a, b):
+                raise OptionError(f"{flag_a} and {flag_b}: both name {a}; give two files")
+    return out
+
+
+def unknown_allocator(name: str, available: Sequence[str], flag: str | None = None) -> str:
+    """The one wording for an unknown allocator name (with the valid names)."""
+    prefix = f"{flag}: " if flag else ""
+    return f"{prefix}unknown allocator {short(name)}; available: {', '.join(available)}"
+
+
+def parse_allocators(text: str | None, flag: str = "--allocators") -> list[str] | None:
+    """Allocator names from ``"pinv,lp"``; None when the flag was not given.
+
+    Raises
+    ------
+    OptionError
+        For an empty list or name, an unknown allocator (listing the registered ones)
+        or a name given twice.
+    """
+    if text is None:
+        return None
+    from thrustalloc.allocators import available_allocators
+
+    available = list(available_allocators())
+    names = [p.strip() for p in text.split(",")]
+    if not all(names):
+        raise OptionError(
+            f"{flag} {short(text)}: empty name; give allocator names like "
+            f"{','.join(available[:3])} (available: {', '.join(available)})"
+        )
+    for name in names:
+        if name not in available:
+            raise OptionError(unknown_allocator(name, available, flag))
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            raise OptionError(f"{flag}: allocator {short(name)} given twice")
+    return names
