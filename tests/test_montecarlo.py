@@ -231,14 +231,14 @@ def test_figure_1_plot(paper16, table1, tmp_path):
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert any("σ · CDOP" in t for t in labels)
     for name in ta.available_allocators():
-        assert any(t.startswith(f"{name} (Monte Carlo") for t in labels)
-    assert "pinv (Monte Carlo, thrusts out of limits)" in labels  # pinv breaks the limits
+        assert name in labels
+    assert "hollow: not executable (out of limits / failed)" in labels  # pinv breaks them
     fig.savefig(tmp_path / "fig1.png")
     assert (tmp_path / "fig1.png").stat().st_size > 10_000
     records = subset_study(paper16, table1, (7, 8), samples=200, subsets_per_group=2)
     fig2 = plot_execution_error(records)
     labels = [t.get_text() for t in fig2.axes[0].get_legend().get_texts()]
-    assert "7 thrusters (Monte Carlo)" in labels
+    assert "7 thrusters" in labels
 
 
 # ----------------------------------------------------------------- CLI

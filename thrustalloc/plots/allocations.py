@@ -1,9 +1,10 @@
 """Figures of a :class:`~thrustalloc.compare.Comparison`.
 
 :func:`plot_thrusts` shows every thruster's thrust per allocator and demand against its
-limits; :func:`plot_cdop_error` shows the CDOP of each answer's active thrusters against
-its wrench error. Both return a matplotlib ``Figure``; :func:`save_figure` writes PNG,
-SVG or PDF by extension. matplotlib is imported when a figure is drawn, never at import.
+limits (a ``failed`` answer draws no bars); :func:`plot_cdop_error` shows the CDOP of
+each answer's active thrusters against its wrench error. Both return a matplotlib
+``Figure``; :func:`save_figure` writes PNG, SVG or PDF by extension. matplotlib is
+imported when a figure is drawn, never at import.
 """
 
 from __future__ import annotations
@@ -88,7 +89,24 @@ def _out_of_limits(r: CompareRecord) -> np.ndarray:
     return (r.thrusts < r.f_min - slack) | (r.thrusts > r.f_max + slack)
 
 
-_SHORT = {"optimal": "optimal", "saturated": "saturated", "out_of_limits": "off-limit"}
+_SHORT = {
+    "optimal": "optimal",
+    "saturated": "saturated",
+    "out_of_limits": "off-limit",
+    "failed": "failed (no bars)",
+}
+
+
+def _answered(r: CompareRecord) -> bool:
+    """A record with an answer to draw: a ``failed`` one has none, whatever it holds."""
+    return r.allocation is not None and r.status.value != "failed"
+
+
+def _legend_name(result: Comparison, allocator: str, demands: Sequence[str]) -> str:
+    """The allocator's legend label, saying so when it failed on every demand drawn."""
+    if any(_answered(result.record(d, allocator)) for d in demands):
+        return allocator
+    return f"{allocator} (failed: nothing drawn)"
 
 
 def plot_thrusts(
@@ -100,6 +118,7 @@ def plot_thrusts(
 
     Bars are grouped by thruster (one colour per allocator). Dashed lines mark each
     thruster's ``f_min`` and ``f_max``; bars outside them have a red edge and hatching.
+    A ``failed`` answer (no answer) draws no bars, whatever thrusts it carries.
     Failed-off thrusters are shaded grey, stuck-on ones labelled. Each panel's title
     gives the demanded wrench and every allocator's status.
 
@@ -141,7 +160,7 @@ def plot_thrusts(
         for j, name in enumerate(allocators):
             r = result.record(demand, name)
             statuses.append(f"{name}: {_SHORT.get(r.status.value, r.status.value)}")
-            if r.allocation is None:
+            if not _answered(r):
                 continue
             pos = x - 0.42 + width * (j + 0.5)
             bad = _out_of_limits(r)
@@ -181,7 +200,9 @@ def plot_thrusts(
     bottom.set_xticks(x)
     bottom.set_xticklabels(cfg.names, rotation=90 if max(map(len, cfg.names)) > 4 else 0)
     bottom.set_xlabel("thruster")
-    handles: list[Any] = [Patch(color=colours[a], label=a) for a in allocators]
+    handles: list[Any] = [
+        Patch(color=colours[a], label=_legend_name(result, a, demands)) for a in allocators
+    ]
     handles.append(
         plt.Line2D([], [], color=_LIMIT, linestyle="--", label="f_min, f_max (each thruster)")
     )
@@ -205,8 +226,9 @@ def plot_cdop_error(result: Comparison, allocators: Sequence[str] | None = None)
 
     Two panels: torque residual norm (N·m) and force residual norm (N), log scale,
     against CDOP. Colour is the allocator, marker shape the demand; hollow markers are
-    answers real thrusters cannot execute (out of limits or failed). A residual of
-    exactly 0 is drawn on the dotted line at the bottom of the panel.
+    answers real thrusters cannot execute (out of limits); ``failed`` records have no
+    answer and are not drawn. A residual of exactly 0 is drawn on the dotted line at
+    the bottom of the panel.
 
     Parameters
     ----------
@@ -223,7 +245,7 @@ def plot_cdop_error(result: Comparison, allocators: Sequence[str] | None = None)
     allocators = list(allocators) if allocators is not None else list(result.allocators)
     colours = _colours(allocators)
     markers = {d: _MARKERS[i % len(_MARKERS)] for i, d in enumerate(result.demands.names)}
-    recs = [r for r in result.records if r.allocator in allocators and r.allocation is not None]
+    recs = [r for r in result.records if r.allocator in allocators and _answered(r)]
     fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.6), layout="constrained")
     parts = (
         ("residual_torque", "torque error ‖ΔT‖ (N·m)"),
@@ -263,7 +285,14 @@ def plot_cdop_error(result: Comparison, allocators: Sequence[str] | None = None)
     axes[0].set_title("Torque residual", fontsize=10)
     axes[1].set_title("Force residual", fontsize=10)
     handles: list[Any] = [
-        plt.Line2D([], [], color=colours[a], marker="o", linestyle="none", label=a)
+        plt.Line2D(
+            [],
+            [],
+            color=colours[a],
+            marker="o",
+            linestyle="none",
+            label=_legend_name(result, a, result.demands.names),
+        )
         for a in allocators
     ]
     handles += [
@@ -278,7 +307,7 @@ def plot_cdop_error(result: Comparison, allocators: Sequence[str] | None = None)
             marker="o",
             markerfacecolor="none",
             linestyle="none",
-            label="hollow: not executable",
+            label="hollow: out of limits",
         )
     )
     fig.legend(handles=handles, loc="outside right center", fontsize=8)

@@ -78,6 +78,7 @@ def plot_layout(
         return _WORKING, "-", "working" if active_idx is None else "idle"
 
     seen: dict[str, Any] = {}
+    labels: list[tuple[np.ndarray, np.ndarray, str, str]] = []
     for i, (p, e) in enumerate(zip(pos, config.directions)):
         colour, ls, label = style(i)
         ax.quiver(
@@ -89,11 +90,10 @@ def plot_layout(
             arrow_length_ratio=0.15,
         )
         seen.setdefault(label, plt.Line2D([], [], color=colour, linestyle=ls, linewidth=1.6))
-        tip = p + 1.18 * arrow * e
         text = config.names[i]
         if i in stuck_idx and stuck_idx[i] is not None:
             text += f" ({stuck_idx[i]:g} N)"
-        ax.text(*tip, text, fontsize=8, color=colour, ha="center", va="center")
+        labels.append((p, p + arrow * e, text, colour))
     mounts = np.unique(pos, axis=0)
     ax.scatter(*mounts.T, color="black", s=18, depthshade=False)
     ax.scatter(*config.com, color="black", marker="+", s=80)
@@ -102,7 +102,8 @@ def plot_layout(
         d[k] = 0.18 * span
         ax.plot(*np.column_stack([config.com, config.com + d]), color="black", linewidth=0.8)
         ax.text(*(config.com + 1.15 * d), axis_label, fontsize=8, color="black")
-    pts = np.vstack([pos, pos + 1.3 * arrow * config.directions, config.com[None, :]])
+    # room beyond the arrow tips for the names
+    pts = np.vstack([pos, pos + 1.6 * arrow * config.directions, config.com[None, :]])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     centre, half = (lo + hi) / 2, float((hi - lo).max()) / 2
     ax.set_xlim(centre[0] - half, centre[0] + half)
@@ -110,6 +111,7 @@ def plot_layout(
     ax.set_zlim(centre[2] - half, centre[2] + half)
     ax.set_box_aspect((1, 1, 1))
     ax.view_init(elev=elev, azim=azim)
+    _place_labels(fig, ax, labels)
     from matplotlib.ticker import MaxNLocator
 
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
@@ -129,3 +131,104 @@ def plot_layout(
         fontsize=11,
     )
     return fig
+
+
+def _place_labels(
+    fig: Any, ax: Any, labels: list[tuple[np.ndarray, np.ndarray, str, str]]
+) -> None:
+    """Name each arrow at its tip, pushed outwards along the arrow, without overlaps.
+
+    Labels are placed in screen space: each starts just beyond its arrow's projected
+    tip; overlapping labels are then pushed apart (a few hundred small steps), and a
+    label moved away from its tip gets a thin leader line. Labels are never clipped by
+    the axes.
+    """
+    from mpl_toolkits.mplot3d import proj3d
+
+    fig.canvas.draw()  # fixes the axes' position and projection
+    renderer = fig.canvas.get_renderer()
+    proj = ax.get_proj()
+    scale = 72.0 / fig.dpi  # pixels -> points
+
+    def screen(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x2, y2, _ = proj3d.proj_transform(*p, proj)
+        return np.array([x2, y2]), ax.transData.transform((x2, y2))
+
+    texts, anchors, centres, sizes, starts = [], [], [], [], []
+    for base, tip, text, colour in labels:
+        tip_data, tip_px = screen(tip)
+        _, base_px = screen(base)
+        d = tip_px - base_px
+        norm = float(np.hypot(*d))
+        d = d / norm if norm > 1e-9 else np.array([0.0, 1.0])
+        t = ax.annotate(
+            text,
+            xy=tuple(tip_data),
+            xytext=(0.0, 0.0),
+            textcoords="offset points",
+            fontsize=8,
+            color=colour,
+            ha="center",
+            va="center",
+            annotation_clip=False,
+            zorder=10,
+        )
+        bb = t.get_window_extent(renderer)
+        w, h = bb.width + 4.0, bb.height + 2.0
+        # just beyond the tip along the arrow: the box edge 4 px past the tip
+        reach = 8.0 + 0.5 * (abs(d[0]) * w + abs(d[1]) * h)
+        texts.append(t)
+        anchors.append(tip_px)
+        centres.append(tip_px + reach * d)
+        starts.append(tip_px + reach * d)
+        sizes.append((w, h))
+    if not texts:
+        return
+    c = np.array(centres)
+    wh = np.array(sizes)
+    # keep every label inside the projected box of the axis limits (clear of ticks)
+    corners = np.array(
+        [
+            screen(np.array([x, y, z]))[1]
+            for x in ax.get_xlim()
+            for y in ax.get_ylim()
+            for z in ax.get_zlim()
+        ]
+    )
+    lo, hi = corners.min(axis=0) + 0.5 * wh, corners.max(axis=0) - 0.5 * wh
+    for _ in range(300):
+        c = np.clip(c, lo, np.maximum(lo, hi))
+        moved = False
+        for i in range(len(c)):
+            for j in range(i + 1, len(c)):
+                gap = np.abs(c[i] - c[j]) - 0.5 * (wh[i] + wh[j])
+                if gap[0] < 0 and gap[1] < 0:
+                    # push apart along the axis that needs the smaller move
+                    k = 0 if gap[0] > gap[1] else 1
+                    sign = 1.0 if c[i, k] >= c[j, k] else -1.0
+                    step = 0.5 * (-gap[k]) + 0.5
+                    c[i, k] += sign * step
+                    c[j, k] -= sign * step
+                    moved = True
+        if not moved:
+            break
+    for t, anchor, centre, start in zip(texts, anchors, c, starts):
+        offset = tuple((centre - anchor) * scale)
+        if float(np.hypot(*(centre - start))) <= 6.0:
+            t.xyann = offset
+            continue
+        # moved away from its arrow: redraw with a thin leader line to the tip
+        t.remove()
+        ax.annotate(
+            t.get_text(),
+            xy=t.xy,
+            xytext=offset,
+            textcoords="offset points",
+            fontsize=8,
+            color=t.get_color(),
+            ha="center",
+            va="center",
+            annotation_clip=False,
+            zorder=10,
+            arrowprops={"arrowstyle": "-", "lw": 0.5, "color": t.get_color(), "alpha": 0.7},
+        )

@@ -13,14 +13,23 @@ from thrustalloc.plots._mpl import require_matplotlib
 __all__ = ["plot_execution_error"]
 
 _MARKERS = "osD^vP*Xhp<>"
+#: Statuses of answers real thrusters can execute.
+EXECUTABLE = ("optimal", "saturated")
 
 
 def _model_text(error: str, sigma: float) -> str:
     if error == "additive":
-        return f"additive thrust error, σ = {sigma:.3g} N"
+        return f"additive thrust error on the active thrusters, σ = {sigma:.3g} N"
     if error == "proportional":
-        return f"proportional thrust error, σ = {100 * sigma:.3g} %"
-    return f"direction error {np.degrees(sigma):.3g}°"
+        return f"proportional thrust error, σ = {100 * sigma:.3g} % of each thrust"
+    return f"thrust direction error of {np.degrees(sigma):.3g}° (random azimuth)"
+
+
+def _executable_fraction(r: Any) -> float:
+    """Share of the answers behind a marker that real thrusters can execute."""
+    if isinstance(r, SubsetGroupRecord):
+        return 1.0 - r.out_of_limits / r.sampled if r.sampled else 0.0
+    return 1.0 if r.status in EXECUTABLE else 0.0
 
 
 def plot_execution_error(
@@ -29,17 +38,20 @@ def plot_execution_error(
     ax: Any = None,
     title: str | None = None,
 ) -> Any:
-    """Plot Monte Carlo RMS allocation error against the CDOP of the thrusters taking part.
+    """Plot Monte Carlo RMS allocation error against CDOP.
 
     Parameters
     ----------
     records : sequence of MonteCarloRecord or SubsetGroupRecord
-        From :func:`thrustalloc.monte_carlo` (one marker per allocator) or
-        :func:`thrustalloc.montecarlo.subset_study` (one marker per subset size).
+        From :func:`thrustalloc.monte_carlo` (one colour per allocator, each marker at
+        the CDOP of the thrusters the answer fires) or
+        :func:`thrustalloc.montecarlo.subset_study` (the pseudo-inverse ``pinv`` over
+        sampled subsets; one colour per subset size, each marker at its group's CDOP,
+        the value ``thrustalloc cdop`` lists).
     ax : matplotlib Axes, optional
         Draw into it; default: a new figure.
     title : str, optional
-        Default: names the error model.
+        Default: names the allocator(s) and the error model.
 
     Returns
     -------
@@ -47,16 +59,21 @@ def plot_execution_error(
 
     Notes
     -----
-    Error bars are 2 standard errors. Hollow markers are answers real thrusters cannot
-    execute (status ``out_of_limits`` or ``failed``), simulated as the paper does. For the
-    additive model the analytic line ``RMS |E| = sigma * CDOP`` is drawn; for the other
-    models, whose prediction depends on the thrusts, each analytic value is a black cross.
+    Error bars are 2 standard errors. Filled markers are answers real thrusters can
+    execute (``optimal`` or ``saturated``); hollow markers are answers they cannot
+    (``out_of_limits`` or ``failed``), simulated as the paper does; in the subset study
+    a half-filled marker is a group where only some sampled subsets' answers are
+    executable. For the additive model the analytic line ``RMS |E| = sigma * CDOP`` is
+    drawn; for the other models, whose prediction depends on the thrusts, each analytic
+    value is a black cross.
     """
     plt = require_matplotlib()
+    from matplotlib.lines import Line2D
+
     if not records:
         raise ValueError("plot_execution_error: no records")
     if ax is None:
-        fig, ax = plt.subplots(figsize=(7.0, 4.6))
+        fig, ax = plt.subplots(figsize=(7.6, 4.9))
     else:
         fig = ax.figure
     first = records[0]
@@ -66,46 +83,69 @@ def plot_execution_error(
     for r in records:
         groups.setdefault(key(r), []).append(r)
     xs_all = []
+    handles: list[Any] = []
+    fills = set()
     for i, (label, rs) in enumerate(groups.items()):
-        x = np.array([r.active_cdop if subsets else r.cdop for r in rs])
+        x = np.array([r.cdop for r in rs])
         y = np.array([r.rms_error for r in rs])
         se = np.array([r.rms_se for r in rs])
+        share = np.array([_executable_fraction(r) for r in rs])
         xs_all.append(x)
         colour = f"C{i % 10}"
         marker = _MARKERS[i % len(_MARKERS)]
-        ok = np.array([subsets or r.status in ("optimal", "saturated") for r in rs])
-        for part, face, note in ((ok, colour, ""), (~ok, "white", ", thrusts out of limits")):
+        ax.errorbar(x, y, yerr=2 * se, fmt="none", ecolor=colour, capsize=2, alpha=0.8)
+        for part, fill in (
+            (share >= 1.0, "full"),
+            (share <= 0.0, "none"),
+            ((share > 0.0) & (share < 1.0), "left"),
+        ):
             if part.any():
-                ax.errorbar(
+                fills.add(fill)
+                ax.plot(
                     x[part],
                     y[part],
-                    yerr=2 * se[part],
-                    fmt=marker,
+                    linestyle="none",
+                    marker=marker,
+                    ms=6.5,
                     color=colour,
-                    mfc=face,
-                    ms=6,
-                    capsize=2,
-                    label=f"{label} (Monte Carlo{note})",
-                    alpha=0.9,
+                    markeredgecolor=colour,
+                    fillstyle=fill,
+                    markerfacecoloralt="white",
+                    **({"markerfacecolor": "white"} if fill == "none" else {}),
                 )
+        handles.append(Line2D([], [], color=colour, marker=marker, linestyle="none", label=label))
         if first.error != "additive":
-            ax.plot(
-                x,
-                [r.predicted_rms for r in rs],
-                "x",
-                color="k",
-                ms=7,
-                label="analytic" if i == 0 else None,
-            )
+            ax.plot(x, [r.predicted_rms for r in rs], "x", color="k", ms=7)
     xs = np.concatenate(xs_all)
     if first.error == "additive":
         grid = np.linspace(0.95 * xs.min(), 1.05 * xs.max(), 50)
-        ax.plot(grid, first.sigma * grid, "k--", lw=1, label="analytic: σ · CDOP")
-    ax.set_xlabel("CDOP of the thrusters taking part (wrench error per unit thrust error)")
-    ax.set_ylabel("RMS allocation error |E| (N·m and N, one norm)")
+        ax.plot(grid, first.sigma * grid, "k--", lw=1)
+        handles.append(Line2D([], [], color="k", linestyle="--", label="analytic: σ · CDOP"))
+    else:
+        handles.append(Line2D([], [], color="k", marker="x", linestyle="none", label="analytic"))
+    grey = {"color": "0.35", "marker": "o", "linestyle": "none"}
+    legend_fill = {
+        "full": ({}, "filled: executable"),
+        "none": ({"markerfacecolor": "white"}, "hollow: not executable (out of limits / failed)"),
+        "left": (
+            {"fillstyle": "left", "markerfacecoloralt": "white"},
+            "half: some sampled subsets not executable",
+        ),
+    }
+    for fill in ("full", "none", "left"):
+        if fill in fills:
+            extra, text = legend_fill[fill]
+            handles.append(Line2D([], [], **grey, **extra, label=text))
+    if subsets:
+        ax.set_xlabel("CDOP of the subset group (as in thrustalloc cdop)")
+        who = "pinv over rank-6 thruster subsets, by CDOP group"
+    else:
+        ax.set_xlabel("CDOP of the thrusters each answer fires")
+        who = "allocators " + ", ".join(groups)
+    ax.set_ylabel("RMS wrench error |E| (N·m and N in one norm)")
     model = _model_text(first.error, first.sigma)
-    ax.set_title(title or f"Allocation error against CDOP — {model}")
+    ax.set_title(title or f"Allocation error against CDOP: {who}\n{model}", fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
+    ax.legend(handles=handles, fontsize=8, loc="best")
     fig.tight_layout()
     return fig
