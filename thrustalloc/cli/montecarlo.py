@@ -132,12 +132,16 @@ def describe_model(error: str, sigma: float | None, angle: float | None) -> str:
 
 
 def _heading(
-    args: argparse.Namespace, model: dict[str, float | None], samples: int, seed: int
+    args: argparse.Namespace,
+    model: dict[str, float | None],
+    samples: int,
+    seed: int,
+    allocators: list[str],
 ) -> str:
     what = (
-        "pinv over sampled thruster subsets of each CDOP group"
+        "pinv on sampled subsets, per CDOP group"
         if args.subsets is not None
-        else "each allocator"
+        else "allocators " + ", ".join(allocators)
     )
     parts = [
         f"{args.config}, demands {args.demands}: {what}",
@@ -205,7 +209,8 @@ def run(args: argparse.Namespace) -> int:
     elif args.format == "csv":
         text = to_csv(rows)
     else:
-        text = _heading(args, model, samples, seed) + to_table(rows, columns)
+        names = list(dict.fromkeys(getattr(r, "allocator", "pinv") for r in records))
+        text = _heading(args, model, samples, seed, names) + to_table(rows, columns)
     if args.plot:
         from thrustalloc.plots.allocations import save_figure
         from thrustalloc.plots.montecarlo import plot_execution_error
