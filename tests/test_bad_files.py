@@ -299,12 +299,13 @@ def test_more_thrusters_than_the_limit_are_refused(tmp_path, capsys, fmt):
     cli_layout(path, capsys)
 
 
-def test_layout_at_the_thruster_limit_loads(tmp_path):
+@pytest.mark.parametrize("fmt", LAYOUT_FORMATS)
+def test_layout_at_the_thruster_limit_loads(tmp_path, fmt):
     data = layout(files.MAX_THRUSTERS)
     for i, t in enumerate(data["thrusters"]):
         t["direction"] = [float(np.cos(i)), float(np.sin(i)), 0.0]
-    path = tmp_path / "big.json"
-    path.write_text(json.dumps(data))
+    path = tmp_path / f"big.{fmt}"
+    path.write_text(layout_text(data, fmt))
     assert ta.load_config(path).n == files.MAX_THRUSTERS
 
 

@@ -48,8 +48,9 @@ MAX_DEMANDS = 100_000
 MAX_NAME_LENGTH = 64
 #: Deepest nesting of lists and tables in a layout or demand file.
 MAX_NESTING = 16
-#: Most YAML nodes (scalars, lists, tables) in a YAML file.
-MAX_YAML_NODES = 200_000
+#: Most YAML nodes (scalars, lists, tables) in a YAML file (a 1,024-thruster layout
+#: has about 20,000).
+MAX_YAML_NODES = 50_000
 #: Longest quotation of a value in an error message, characters.
 QUOTE_LIMIT = 40
 

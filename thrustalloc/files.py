@@ -433,6 +433,10 @@ def _csv_header(header: list[str], path: Path) -> list[str]:
 
 def _csv_rows(text: str, path: Path) -> tuple[list[dict[str, str]], list[int]]:
     """The data rows of a demand CSV as column -> text, and their line numbers."""
+    # a cheap bound first: no valid field spans lines (names cannot hold a newline)
+    lines = sum(1 for line in text.splitlines() if line.strip())
+    if lines - 1 > MAX_DEMANDS:
+        raise _too_many(path, lines - 1)
     reader = csv.reader(io.StringIO(text))
     rows: list[dict[str, str]] = []
     numbers: list[int] = []
@@ -448,7 +452,7 @@ def _csv_rows(text: str, path: Path) -> tuple[list[dict[str, str]], list[int]]:
             if len(values) > len(columns):
                 raise DemandError(f"{path}: row {line}: more values than columns")
             if len(rows) >= MAX_DEMANDS:
-                raise _too_many(path, "more than " + str(MAX_DEMANDS))
+                raise _too_many(path, len(rows) + 1)
             rows.append(dict(zip(columns, (v.strip() for v in values))))
             numbers.append(line)
     except csv.Error as exc:
