@@ -356,6 +356,37 @@ def test_csv_repeated_or_empty_column_name(tmp_path, capsys, header, fragment):
     cli_demands(path, capsys)
 
 
+@pytest.mark.parametrize("sep", [";", "\t"])
+def test_csv_with_another_separator_says_so(tmp_path, capsys, sep):
+    path = tmp_path / "demands.csv"
+    path.write_text(sep.join(["name", "Tx", "Ty", "Tz", "Fx", "Fy", "Fz"]) + "\n")
+    expect_demand_error(path, "separate the columns with commas")
+    cli_demands(path, capsys)
+
+
+def test_positions_too_large_for_a_torque_arm(tmp_path, capsys):
+    path = tmp_path / "layout.json"
+    data = layout()
+    data["thrusters"][0]["position"] = [1e308, 0.0, 0.0]
+    data["com"] = [-1e308, 0.0, 0.0]
+    path.write_text(json.dumps(data))
+    expect_layout_error(path, "too far from the centre of mass")
+    cli_layout(path, capsys)
+
+
+def test_unknown_thruster_message_is_bounded_for_large_layouts():
+    n = 1000
+    cfg = ta.ThrusterConfig(
+        [f"T{i}" for i in range(n)],
+        np.tile([0.0, 0.2, 0.0], (n, 1)),
+        np.tile([1.0, 0, 0], (n, 1)),
+        f_max=0.04,
+    )
+    with pytest.raises(ta.ConfigError) as info:
+        cfg.index(["nope" * 1000])
+    assert len(str(info.value)) < 300 and "(1000 in all)" in str(info.value)
+
+
 def test_csv_field_above_the_csv_module_limit(tmp_path, capsys):
     path = tmp_path / "demands.csv"
     path.write_text('name,Tx,Ty,Tz,Fx,Fy,Fz\n"' + "x" * 200_000 + '",0,0,0,0,0,1\n')

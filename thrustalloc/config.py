@@ -17,7 +17,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from thrustalloc._input import check_name
+from thrustalloc._input import check_name, short
 from thrustalloc.errors import ConfigError, DemandError
 
 __all__ = ["UNIT_TOL", "WRENCH_LABELS", "ThrusterConfig"]
@@ -36,7 +36,7 @@ def _readonly(a: ArrayLike, shape: tuple[int, ...], what: str) -> FloatArray:
     try:
         arr = np.array(a, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{what}: expected numbers, found {a!r}") from exc
+        raise ConfigError(f"{what}: expected numbers, found {short(a)}") from exc
     if arr.shape != shape:
         raise ConfigError(f"{what}: expected shape {shape}, found {arr.shape}")
     arr.setflags(write=False)
@@ -109,6 +109,8 @@ class ThrusterConfig:
         com = _readonly(self.com, (3,), "com")
         if not np.all(np.isfinite(com)):
             raise ConfigError(f"com: must be finite, found {com.tolist()}")
+        with np.errstate(over="ignore", invalid="ignore"):
+            arms_finite = np.isfinite(pos - com).all(axis=1)
         for i in range(n):
             who = _label(names, i)
             for fname, value in (
@@ -119,6 +121,11 @@ class ThrusterConfig:
             ):
                 if not np.all(np.isfinite(value)):
                     raise ConfigError(f"{who}: {fname} must be finite, found {value.tolist()}")
+            if not arms_finite[i]:
+                raise ConfigError(
+                    f"{who}: position {pos[i].tolist()} is too far from the centre of mass "
+                    "for a float torque arm; give positions in m"
+                )
             norm = float(np.linalg.norm(dirs[i]))
             if not abs(norm - 1.0) <= UNIT_TOL:
                 raise ConfigError(
@@ -243,9 +250,10 @@ class ThrusterConfig:
             elif isinstance(t, str) and t in lookup:
                 i = lookup[t]
             else:
-                raise ConfigError(
-                    f"thruster {t!r}: unknown; valid names are {', '.join(self.names)}"
+                listed = ", ".join(self.names[:12]) + (
+                    f", ... ({self.n} in all)" if self.n > 12 else ""
                 )
+                raise ConfigError(f"thruster {short(t)}: unknown; valid names are {listed}")
             if i in out:
                 raise ConfigError(f"thruster {self.names[i]!r}: given twice")
             out.append(i)

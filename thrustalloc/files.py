@@ -414,6 +414,11 @@ def _csv_header(header: list[str], path: Path) -> list[str]:
                 f"{path}: header: column {j + 1} has no name (columns: {', '.join(valid)})"
             )
         if col not in valid:
+            if ";" in col or "\t" in col:
+                raise DemandError(
+                    f"{path}: header: unknown column {short(col)}; separate the columns "
+                    f"with commas (columns: {', '.join(valid)})"
+                )
             raise DemandError(
                 f"{path}: header: unknown column {short(col)}; did you mean "
                 f"{_closest(col[:100], valid)!r}? (columns: {', '.join(valid)})"

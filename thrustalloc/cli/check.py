@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from thrustalloc._input import short
 from thrustalloc.analysis import CheckReport, check_layout
 from thrustalloc.cli._args import check_output_path
 from thrustalloc.cli._format import emit, to_table
@@ -23,10 +24,10 @@ def parse_number(text: str, what: str, *, positive: bool = False) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise OptionError(f"{what} {text!r}: expected a number") from None
+        raise OptionError(f"{what} {short(text)}: expected a number") from None
     if not math.isfinite(value) or (positive and value <= 0):
         raise OptionError(
-            f"{what} {text!r}: expected a finite {'positive ' if positive else ''}number"
+            f"{what} {short(text)}: expected a finite {'positive ' if positive else ''}number"
         )
     return value
 
@@ -36,7 +37,7 @@ def parse_offsets(text: str) -> list[float]:
     if ":" in text:
         parts = text.split(":")
         if len(parts) != 3:
-            raise OptionError(f"--com-offsets {text!r}: expected START:STOP:COUNT or a,b,c")
+            raise OptionError(f"--com-offsets {short(text)}: expected START:STOP:COUNT or a,b,c")
         lo = parse_number(parts[0], "--com-offsets start")
         hi = parse_number(parts[1], "--com-offsets stop")
         try:
@@ -44,7 +45,7 @@ def parse_offsets(text: str) -> list[float]:
         except ValueError:
             count = 0
         if count < 1:
-            raise OptionError(f"--com-offsets {text!r}: COUNT must be an integer >= 1")
+            raise OptionError(f"--com-offsets {short(text)}: COUNT must be an integer >= 1")
         return np.linspace(lo, hi, count).tolist()
     return [parse_number(p, "--com-offsets") for p in text.split(",")]
 

@@ -9,6 +9,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from thrustalloc._input import short
 from thrustalloc.allocation import Status
 from thrustalloc.cli._args import check_output_paths, parse_allocators
 from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json
@@ -72,7 +73,9 @@ def parse_failed(items: Sequence[str] | None) -> list[str]:
         for part in item.split(","):
             name = part.strip()
             if not name:
-                raise OptionError(f"--failed {item!r}: empty thruster name; give names like T1,T5")
+                raise OptionError(
+                    f"--failed {short(item)}: empty thruster name; give names like T1,T5"
+                )
             names.append(name)
     return names
 
@@ -96,10 +99,11 @@ def parse_stuck(items: Sequence[str] | None) -> dict[str, float]:
                 thrust = math.nan
             if not eq or not name or not math.isfinite(thrust):
                 raise OptionError(
-                    f"--stuck {part!r}: expected NAME=THRUST with the thrust in N, e.g. T3=0.02"
+                    f"--stuck {short(part)}: expected NAME=THRUST with the thrust in N, "
+                    "e.g. T3=0.02"
                 )
             if name in out:
-                raise OptionError(f"--stuck: thruster {name!r} given twice")
+                raise OptionError(f"--stuck: thruster {short(name)} given twice")
             out[name] = thrust
     return out
 

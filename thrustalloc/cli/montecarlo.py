@@ -7,6 +7,7 @@ import math
 import sys
 import textwrap
 
+from thrustalloc._input import short
 from thrustalloc.cli._args import check_output_paths, parse_allocators
 from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json, to_table
 from thrustalloc.cli.cdop import parse_sizes
@@ -95,9 +96,9 @@ def _int(text: str, what: str, low: int) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise OptionError(f"{what} {text!r}: expected an integer") from None
+        raise OptionError(f"{what} {short(text)}: expected an integer") from None
     if value < low:
-        raise OptionError(f"{what} {text!r}: must be >= {low}")
+        raise OptionError(f"{what} {short(text)}: must be >= {low}")
     return value
 
 
@@ -107,14 +108,14 @@ def _model(args: argparse.Namespace) -> dict[str, float | None]:
             raise OptionError("--sigma: not used by --error direction; give --angle (degrees)")
         deg = 0.5 if args.angle is None else parse_number(args.angle, "--angle")
         if deg < 0:
-            raise OptionError(f"--angle {args.angle!r}: must be >= 0 degrees")
+            raise OptionError(f"--angle {short(args.angle)}: must be >= 0 degrees")
         return {"sigma": None, "angle": math.radians(deg)}
     if args.angle is not None:
         raise OptionError(f"--angle: only for --error direction, not {args.error}")
     default = 1e-3 if args.error == "additive" else 1e-2
     sigma = default if args.sigma is None else parse_number(args.sigma, "--sigma")
     if sigma < 0:
-        raise OptionError(f"--sigma {args.sigma!r}: must be >= 0")
+        raise OptionError(f"--sigma {short(args.sigma)}: must be >= 0")
     return {"sigma": sigma, "angle": None}
 
 
