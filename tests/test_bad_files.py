@@ -454,6 +454,7 @@ def test_escaped_control_character_in_thruster_name(tmp_path, capsys, fmt):
         ("T1,T2", "','"),
         (" T1", "leading or trailing spaces"),
     ],
+    ids=["65-chars", "million-chars", "rtl-override", "comma", "leading-space"],
 )
 def test_bad_thruster_names(tmp_path, capsys, fmt, name, fragment):
     path = tmp_path / f"layout.{fmt}"
@@ -470,6 +471,7 @@ def test_bad_thruster_names(tmp_path, capsys, fmt, name, fragment):
 @pytest.mark.parametrize(
     "name, fragment",
     [("d" * (MAX_NAME_LENGTH + 1), "too long"), ("d\u00071", "U+0007"), ("d\u200b", "U+200B")],
+    ids=["65-chars", "bell", "zero-width-space"],
 )
 def test_bad_demand_names(tmp_path, capsys, fmt, name, fragment):
     path = tmp_path / f"demands.{fmt}"

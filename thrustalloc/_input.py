@@ -205,24 +205,13 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def _depth_check(data: Any, limit: int = MAX_NESTING) -> None:
-    stack: list[tuple[Any, int]] = [(data, 0)]
-    while stack:
-        obj, depth = stack.pop()
-        if isinstance(obj, (list, dict)):
-            if depth >= limit:
-                raise _Refused(f"lists and tables nested more than {limit} deep")
-            items = obj.values() if isinstance(obj, dict) else obj
-            stack.extend((x, depth + 1) for x in items if isinstance(x, (list, dict)))
-
-
 def _parse(
     text: str, path: Path, kind: str, error: type[Exception], parse: Callable[[str], Any]
 ) -> Any:
     try:
-        data = parse(text)
-        _depth_check(data)
-        return data
+        # JSON and TOML parsers raise RecursionError on pathological nesting (caught
+        # below); YAML's depth is checked on the event stream
+        return parse(text)
     except _Refused as exc:
         raise error(f"{path}: {exc}") from None
     except RecursionError:
