@@ -146,6 +146,15 @@ def test_output_onto_the_demand_file_is_refused(capsys, tmp_path, table1, comman
     assert demands.read_bytes() == before
 
 
+def test_output_dash_is_standard_output(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, _ = run(capsys, "cdop", "--sizes", "7", "--output", "-", "--format", "csv")
+    assert code == 0 and out.startswith("size,cdop,subsets")
+    assert not (tmp_path / "-").exists()
+    code, out, err = run(capsys, "compare", "--allocators", "lp", "--plot", "-")
+    one_line_exit_2(code, out, err, "--plot", "extension")
+
+
 def test_output_to_a_new_file_still_works(capsys, tmp_path, paper16):
     layout = ta.save_config(paper16, tmp_path / "layout.toml")
     code, out, _ = run(

@@ -39,7 +39,8 @@ def check_output_path(
     Parameters
     ----------
     path : str or Path or None
-        The file to write; None (the flag not given) passes through.
+        The file to write; None (the flag not given) and ``"-"`` (standard output,
+        unless ``suffixes`` asks for a file) pass through as None.
     flag : str
         The option's name, for the message.
     inputs : iterable of str or Path or None
@@ -58,6 +59,8 @@ def check_output_path(
     if path is None:
         return None
     text = str(path)
+    if text == "-" and suffixes is None:
+        return None  # standard output
     if not text.strip():
         raise OptionError(f"{flag}: empty file name")
     if any(ord(ch) < 32 for ch in text):

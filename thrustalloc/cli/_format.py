@@ -86,8 +86,8 @@ def to_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = No
 
 
 def emit(text: str, output: str | Path | None = None) -> None:
-    """Print ``text`` or write it to ``output``."""
-    if output is None:
+    """Print ``text`` (``output`` None or ``"-"``) or write it to the file ``output``."""
+    if output is None or str(output) == "-":  # "-": standard output, as usual
         print(text.rstrip("\n"))
         return
     try:
