@@ -146,6 +146,13 @@ def test_output_onto_the_demand_file_is_refused(capsys, tmp_path, table1, comman
     assert demands.read_bytes() == before
 
 
+def test_output_named_like_a_builtin_is_not_an_input(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(capsys, "cdop", "--sizes", "7", "--output", "paper16")
+    assert code == 0, err
+    assert (tmp_path / "paper16").read_text().startswith("thrusters")
+
+
 def test_output_dash_is_standard_output(capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, out, _ = run(capsys, "cdop", "--sizes", "7", "--output", "-", "--format", "csv")

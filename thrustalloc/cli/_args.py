@@ -19,10 +19,23 @@ __all__ = ["check_output_path", "check_output_paths", "parse_allocators", "unkno
 
 
 def _same_file(a: Path, b: Path) -> bool:
+    """True if ``a`` and ``b`` name one file (existing or to be written)."""
     try:
         if a.exists() and b.exists():
             return os.path.samefile(a, b)
         return a.resolve() == b.resolve()
+    except (OSError, ValueError):
+        return False
+
+
+def _is_input(out: Path, source: str | Path) -> bool:
+    """True if writing ``out`` would overwrite the existing input file ``source``.
+
+    A built-in name (``paper16``) that is not a file in the working folder is no file.
+    """
+    try:
+        src = Path(str(source))
+        return src.is_file() and out.exists() and os.path.samefile(out, src)
     except (OSError, ValueError):
         return False
 
@@ -86,7 +99,7 @@ def check_output_path(
     except OSError as exc:
         raise OptionError(f"{flag} {text}: not usable: {exc.strerror or exc}") from None
     for source in inputs:
-        if source is not None and _same_file(p, Path(str(source))):
+        if source is not None and _is_input(p, source):
             raise OptionError(
                 f"{flag} {text}: is an input file of this command; writing would "
                 "overwrite it, give another file name"
