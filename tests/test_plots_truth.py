@@ -140,3 +140,11 @@ def test_layout_labels_do_not_overlap_and_stay_in_the_figure(paper16, kwargs):
         assert fig_box.y0 <= box.y0 and box.y1 <= fig_box.y1, name
     if "stuck" in kwargs:
         assert "T3 (0.02 N)" in boxes
+
+
+def test_save_figure_into_a_missing_folder_is_one_line(tmp_path, paper16):
+    from thrustalloc.plots import save_figure
+
+    with pytest.raises(ta.OptionError, match="cannot write the figure") as info:
+        save_figure(plot_layout(paper16), tmp_path / "no" / "fig.png")
+    assert "\n" not in str(info.value)

@@ -63,12 +63,17 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 150) -> Path:
     Raises
     ------
     OptionError
-        For an extension not in :data:`FIGURE_FORMATS`.
+        For an extension not in :data:`FIGURE_FORMATS`, or when the file cannot be
+        written (one line, no traceback from the command line).
     """
     p = check_figure_path(path)
-    fig.savefig(p, dpi=dpi, bbox_inches="tight")
     plt = require_matplotlib()
-    plt.close(fig)
+    try:
+        fig.savefig(p, dpi=dpi, bbox_inches="tight")
+    except OSError as exc:  # a missing folder, a directory, a full disk
+        raise OptionError(f"{p}: cannot write the figure: {exc.strerror or exc}") from None
+    finally:
+        plt.close(fig)
     return p
 
 
