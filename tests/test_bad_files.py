@@ -486,6 +486,13 @@ def test_bad_demand_names(tmp_path, capsys, fmt, name, fragment):
     cli_demands(path, capsys)
 
 
+def test_names_of_python_built_demands_are_checked_too():
+    with pytest.raises(ta.DemandError, match="U\\+001B"):
+        ta.Demands.from_array([[0, 0, 0, 0, 0, 1]], names=["d\x1b[2J"])
+    with pytest.raises(ta.DemandError, match="used twice"):
+        ta.Demands.from_array([[0, 0, 0, 0, 0, 1]] * 2, names=["d", "d"])
+
+
 def test_names_of_python_built_layouts_are_checked_too():
     with pytest.raises(ta.ConfigError, match="U\\+0000"):
         ta.ThrusterConfig(["T\x00"], [[0, 0.2, 0]], [[1, 0, 0]], f_max=0.04)

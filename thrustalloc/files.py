@@ -314,6 +314,14 @@ class Demands:
             )
         if not np.isfinite(w).all():
             raise DemandError("demands: wrenches must be finite")
+        seen: set[str] = set()
+        for k, name in enumerate(self.names):
+            check_name(name, f"demands: demand #{k + 1}", DemandError)
+            if name in seen:
+                raise DemandError(
+                    f"demands: demand name {short(name)} is used twice; names must be unique"
+                )
+            seen.add(name)
         w.setflags(write=False)
         object.__setattr__(self, "names", tuple(self.names))
         object.__setattr__(self, "wrenches", w)
