@@ -106,6 +106,15 @@ class CompareRecord:
         """True for an executable answer (status optimal or saturated)."""
         return self.status in (Status.OPTIMAL, Status.SATURATED)
 
+    @property
+    def answered(self) -> bool:
+        """True if the record carries an answer to show: status is not ``failed``.
+
+        A ``failed`` allocation may still hold the thrusts its method reached; they are
+        no answer, so tables show no numbers, JSON has null and figures draw nothing.
+        """
+        return self.allocation is not None and self.status is not Status.FAILED
+
     @classmethod
     def from_allocation(cls, demand: str, a: Allocation) -> CompareRecord:
         """The record of an allocation (its ``config`` supplies the limits)."""

@@ -172,7 +172,7 @@ def answered(r: CompareRecord) -> bool:
     A ``failed`` answer is no answer, even when the allocator left thrusts in it:
     faces show no numbers and no bars for it.
     """
-    return r.allocation is not None and r.status is not Status.FAILED
+    return r.answered
 
 
 def records_for_export(result: Comparison) -> list[dict[str, Any]]:

@@ -104,7 +104,7 @@ _SHORT = {
 
 def _answered(r: CompareRecord) -> bool:
     """A record with an answer to draw: a ``failed`` one has none, whatever it holds."""
-    return r.allocation is not None and r.status.value != "failed"
+    return r.answered
 
 
 def _legend_name(result: Comparison, allocator: str, demands: Sequence[str]) -> str:

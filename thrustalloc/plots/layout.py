@@ -196,22 +196,7 @@ def _place_labels(
         ]
     )
     lo, hi = corners.min(axis=0) + 0.5 * wh, corners.max(axis=0) - 0.5 * wh
-    for _ in range(300):
-        c = np.clip(c, lo, np.maximum(lo, hi))
-        moved = False
-        for i in range(len(c)):
-            for j in range(i + 1, len(c)):
-                gap = np.abs(c[i] - c[j]) - 0.5 * (wh[i] + wh[j])
-                if gap[0] < 0 and gap[1] < 0:
-                    # push apart along the axis that needs the smaller move
-                    k = 0 if gap[0] > gap[1] else 1
-                    sign = 1.0 if c[i, k] >= c[j, k] else -1.0
-                    step = 0.5 * (-gap[k]) + 0.5
-                    c[i, k] += sign * step
-                    c[j, k] -= sign * step
-                    moved = True
-        if not moved:
-            break
+    c = _separate(c, wh, lo, np.maximum(lo, hi))
     for t, anchor, centre, start in zip(texts, anchors, c, starts):
         offset = tuple((centre - anchor) * scale)
         if float(np.hypot(*(centre - start))) <= 6.0:
@@ -232,3 +217,35 @@ def _place_labels(
             zorder=10,
             arrowprops={"arrowstyle": "-", "lw": 0.5, "color": t.get_color(), "alpha": 0.7},
         )
+
+
+def _separate(
+    c: np.ndarray, wh: np.ndarray, lo: np.ndarray, hi: np.ndarray, steps: int = 300
+) -> np.ndarray:
+    """Move label boxes (centres ``c``, sizes ``wh``, pixels) apart until none overlap.
+
+    Each step pushes every overlapping pair apart along the axis needing the smaller
+    move (half each), vectorised over all pairs, and keeps the boxes within
+    ``[lo, hi]``. Stops when nothing overlaps or after ``steps`` steps.
+    """
+    c = np.array(c, dtype=float)
+    n = len(c)
+    if n < 2:
+        return np.clip(c, lo, hi)
+    half = 0.5 * (wh[:, None, :] + wh[None, :, :])
+    upper = np.triu(np.ones((n, n), dtype=bool), 1)
+    for _ in range(steps):
+        c = np.clip(c, lo, hi)
+        d = c[:, None, :] - c[None, :, :]  # (n, n, 2)
+        gap = np.abs(d) - half  # negative on both axes: overlap
+        hit = (gap[..., 0] < 0) & (gap[..., 1] < 0) & upper
+        if not hit.any():
+            break
+        axis = np.where(gap[..., 0] > gap[..., 1], 0, 1)  # the smaller push
+        sign = np.where(np.take_along_axis(d, axis[..., None], 2)[..., 0] >= 0, 1.0, -1.0)
+        step = 0.5 * -np.take_along_axis(gap, axis[..., None], 2)[..., 0] + 0.5
+        push = np.zeros((n, n, 2))
+        rows, cols = np.nonzero(hit)
+        push[rows, cols, axis[rows, cols]] = (sign * step)[rows, cols]
+        c += push.sum(axis=1) - push.sum(axis=0)
+    return np.clip(c, lo, hi)
