@@ -36,7 +36,7 @@ def _readonly(a: ArrayLike, shape: tuple[int, ...], what: str) -> FloatArray:
     try:
         arr = np.array(a, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{what}: expected numbers, found {short(a)}") from exc
+        raise ConfigError(f"{what}: expected numbers, found {a!r}") from exc
     if arr.shape != shape:
         raise ConfigError(f"{what}: expected shape {shape}, found {arr.shape}")
     arr.setflags(write=False)
@@ -103,6 +103,7 @@ class ThrusterConfig:
             seen[name] = i
         object.__setattr__(self, "names", names)
         pos = _readonly(self.positions, (n, 3), "positions")
+        # a writable copy: near-unit directions are normalised below, then made read-only
         dirs = np.array(_readonly(self.directions, (n, 3), "directions"))
         f_max = _readonly(np.broadcast_to(np.asarray(self.f_max, float), (n,)), (n,), "f_max")
         f_min = _readonly(np.broadcast_to(np.asarray(self.f_min, float), (n,)), (n,), "f_min")
@@ -143,8 +144,7 @@ class ThrusterConfig:
                     f"{who}: f_max ({f_max[i]:g} N) must be greater than f_min ({f_min[i]:g} N)"
                 )
         object.__setattr__(self, "positions", pos)
-        dirs.setflags(write=False)
-        object.__setattr__(self, "directions", dirs)
+        object.__setattr__(self, "directions", _readonly(dirs, (n, 3), "directions"))
         object.__setattr__(self, "f_max", f_max)
         object.__setattr__(self, "f_min", f_min)
         object.__setattr__(self, "com", com)
