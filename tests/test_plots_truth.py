@@ -30,8 +30,9 @@ def with_failures(paper16, table1):
 
 
 def _markers(ax):
-    """Data markers (not error-bar caps, which are '_' markers)."""
-    return [ln for ln in ax.get_lines() if ln.get_marker() not in ("None", None, "", "_", "|")]
+    """Data markers (not error-bar caps, '_', nor the analytic crosses, 'x')."""
+    skip = ("None", None, "", "_", "|", "x")
+    return [ln for ln in ax.get_lines() if ln.get_marker() not in skip]
 
 
 def _hollow(line) -> bool:
@@ -100,6 +101,9 @@ def test_subset_study_markers_at_group_cdop_and_hollow_when_out_of_limits(paper1
     groups = {round(g.cdop, 9) for g in ta.cdop_groups(paper16, [7, 8, 9])}
     assert {round(x, 9) for x in xs} == groups  # the values thrustalloc cdop prints
     assert all(_hollow(ln) for ln in lines)
+    crosses = [ln for ln in ax.get_lines() if ln.get_marker() == "x"]
+    ys = sorted(float(y) for ln in crosses for y in ln.get_ydata())
+    np.testing.assert_allclose(ys, sorted(r.predicted_rms for r in records))
     assert "pinv" in ax.get_title()
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert "hollow: not executable (out of limits / failed)" in labels

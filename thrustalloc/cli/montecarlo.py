@@ -36,6 +36,7 @@ _SUBSET_COLUMNS = [
     ("subsets", "subsets", None),
     ("controllable", "pos. span", None),
     ("sampled", "sampled", None),
+    ("out_of_limits", "off-limit", None),
     ("demand", "demand", None),
     ("rms_error", "RMS |E|", ".5g"),
     ("predicted_rms", "predicted", ".5g"),

@@ -64,8 +64,10 @@ def plot_execution_error(
     (``out_of_limits`` or ``failed``), simulated as the paper does; in the subset study
     a half-filled marker is a group where only some sampled subsets' answers are
     executable. For the additive model the analytic line ``RMS |E| = sigma * CDOP`` is
-    drawn; for the other models, whose prediction depends on the thrusts, each analytic
-    value is a black cross.
+    drawn; for the other models, whose prediction depends on the thrusts, and for the
+    subset study (where the pseudo-inverse may leave a subset member at zero thrust, so
+    fewer thrusters err than the group's CDOP counts), each analytic value is a black
+    cross.
     """
     plt = require_matplotlib()
     from matplotlib.lines import Line2D
@@ -114,14 +116,25 @@ def plot_execution_error(
                     **({"markerfacecolor": "white"} if fill == "none" else {}),
                 )
         handles.append(Line2D([], [], color=colour, marker=marker, linestyle="none", label=label))
-        if first.error != "additive":
-            ax.plot(x, [r.predicted_rms for r in rs], "x", color="k", ms=7)
+        if first.error != "additive" or subsets:
+            ax.plot(x, [r.predicted_rms for r in rs], "x", color="k", ms=6, alpha=0.8)
     xs = np.concatenate(xs_all)
     if first.error == "additive":
         grid = np.linspace(0.95 * xs.min(), 1.05 * xs.max(), 50)
         ax.plot(grid, first.sigma * grid, "k--", lw=1)
         handles.append(Line2D([], [], color="k", linestyle="--", label="analytic: σ · CDOP"))
-    else:
+    if subsets:
+        handles.append(
+            Line2D(
+                [],
+                [],
+                color="k",
+                marker="x",
+                linestyle="none",
+                label="analytic for the thrusters firing (pinv may leave some at 0)",
+            )
+        )
+    elif first.error != "additive":
         handles.append(Line2D([], [], color="k", marker="x", linestyle="none", label="analytic"))
     grey = {"color": "0.35", "marker": "o", "linestyle": "none"}
     legend_fill = {
