@@ -1,0 +1,35 @@
+"""Closed-loop simulation: a rigid body, a controller, an allocator and thrusters.
+
+:func:`simulate` runs one manoeuvre (:func:`default_scenario` or a TOML file read by
+:func:`load_scenario`) with each allocator and returns a :class:`SimResult` per
+allocator: fuel, settling time, final errors, counts of statuses, allocate() time and
+the :class:`SimRecord` of every step. Importing this package imports neither numba nor
+matplotlib; the integration kernel is compiled on the first run.
+"""
+
+from __future__ import annotations
+
+from thrustalloc.sim.body import DEFAULT_INERTIA, DEFAULT_MASS, RigidBody, State
+from thrustalloc.sim.controller import Gains, PDController
+from thrustalloc.sim.events import Event
+from thrustalloc.sim.run import SimRecord, SimResult, run, settling_time, simulate
+from thrustalloc.sim.scenario import Scenario, Settling, default_scenario, load_scenario
+
+__all__ = [
+    "DEFAULT_INERTIA",
+    "DEFAULT_MASS",
+    "Event",
+    "Gains",
+    "PDController",
+    "RigidBody",
+    "Scenario",
+    "Settling",
+    "SimRecord",
+    "SimResult",
+    "State",
+    "default_scenario",
+    "load_scenario",
+    "run",
+    "settling_time",
+    "simulate",
+]

@@ -1,0 +1,328 @@
+r"""The plant: a rigid body pushed by thrusters, and attitude helpers (quaternions).
+
+Quaternions are ``[w, x, y, z]`` (scalar first) and map body to inertial vectors,
+``v_I = R(q) v_B``. Attitude error is the angle of the rotation between two attitudes,
+:math:`2 \arccos |\langle q_1, q_2 \rangle|`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from thrustalloc.config import ThrusterConfig
+from thrustalloc.errors import ConfigError
+
+__all__ = [
+    "DEFAULT_INERTIA",
+    "DEFAULT_MASS",
+    "Plant",
+    "RigidBody",
+    "State",
+    "attitude_error_deg",
+    "kernel_load_time",
+    "quat_conj",
+    "quat_from_axis_angle",
+    "quat_mul",
+    "quat_to_matrix",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Mass of the default body, kg.
+DEFAULT_MASS = 50.0
+
+#: Inertia of the default body about its centre of mass, kg·m²: a uniform 50 kg box of
+#: 0.8 x 0.4 x 0.4 m, the envelope of the paper16 thrusters (x at ±0.4 m, y at ±0.2 m),
+#: ``m (b² + c²) / 12`` per axis.
+DEFAULT_INERTIA = np.diag(
+    [
+        DEFAULT_MASS * (0.4**2 + 0.4**2) / 12,
+        DEFAULT_MASS * (0.8**2 + 0.4**2) / 12,
+        DEFAULT_MASS * (0.8**2 + 0.4**2) / 12,
+    ]
+)
+
+
+def _readonly(a: ArrayLike, shape: tuple[int, ...], what: str) -> FloatArray:
+    arr = np.array(a, dtype=float)
+    if arr.shape != shape:
+        raise ConfigError(f"{what}: expected shape {shape}, found {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{what}: must be finite, found {arr.tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
+# ---------------------------------------------------------------------- quaternions
+def quat_mul(p: ArrayLike, q: ArrayLike) -> FloatArray:
+    """Hamilton product ``p ⊗ q`` of two ``[w, x, y, z]`` quaternions."""
+    pw, px, py, pz = np.asarray(p, dtype=float)
+    qw, qx, qy, qz = np.asarray(q, dtype=float)
+    return np.array(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ]
+    )
+
+
+def quat_conj(q: ArrayLike) -> FloatArray:
+    """Conjugate (the inverse of a unit quaternion)."""
+    w, x, y, z = np.asarray(q, dtype=float)
+    return np.array([w, -x, -y, -z])
+
+
+def quat_from_axis_angle(axis: ArrayLike, angle: float) -> FloatArray:
+    """Unit quaternion of a rotation by ``angle`` (rad) about ``axis`` (any length > 0)."""
+    a = np.asarray(axis, dtype=float)
+    norm = float(np.linalg.norm(a))
+    if a.shape != (3,) or not norm > 0 or not math.isfinite(norm):
+        raise ConfigError(f"rotation axis: expected a non-zero [x, y, z], found {a.tolist()}")
+    s = math.sin(angle / 2) / norm
+    return np.array([math.cos(angle / 2), a[0] * s, a[1] * s, a[2] * s])
+
+
+def quat_to_matrix(q: ArrayLike) -> FloatArray:
+    """Rotation matrix ``R(q)`` (body to inertial) of a unit quaternion."""
+    w, x, y, z = np.asarray(q, dtype=float)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def attitude_error_deg(q: ArrayLike, target: ArrayLike) -> FloatArray:
+    """Angle between attitudes ``q`` (shape (4,) or (k, 4)) and ``target`` (4,), degrees."""
+    dots = np.abs(np.asarray(q, dtype=float) @ np.asarray(target, dtype=float))
+    return np.degrees(2.0 * np.arccos(np.minimum(dots, 1.0)))
+
+
+def unit_quaternion(q: ArrayLike, what: str, tol: float = 1e-6) -> FloatArray:
+    """``q`` as a read-only unit quaternion; it must already have unit norm.
+
+    Raises
+    ------
+    ConfigError
+        For a shape other than (4,), non-finite entries or a norm off 1 by more than
+        ``tol`` (nothing is normalised silently).
+    """
+    arr = _readonly(q, (4,), what)
+    norm = float(np.linalg.norm(arr))
+    if abs(norm - 1.0) > tol:
+        raise ConfigError(
+            f"{what}: a quaternion [w, x, y, z] of unit norm is expected, found norm "
+            f"{norm:.6g}; divide it by its norm"
+        )
+    return arr
+
+
+# ---------------------------------------------------------------------- body
+@dataclass(frozen=True, eq=False)
+class RigidBody:
+    """Mass properties of the spacecraft.
+
+    Attributes
+    ----------
+    mass : float
+        kg, > 0.
+    inertia : ndarray, shape (3, 3)
+        About the centre of mass, body frame, kg·m²; symmetric positive definite. A
+        sequence of 3 numbers is taken as the diagonal.
+    com : ndarray, shape (3,), or None
+        The true centre of mass in the layout's frame, m; None means the layout's own
+        ``com`` (what the allocator assumes).
+    """
+
+    mass: float = DEFAULT_MASS
+    inertia: FloatArray = field(default_factory=lambda: DEFAULT_INERTIA.copy())
+    com: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        m = self.mass
+        if isinstance(m, bool) or not isinstance(m, (int, float)) or not (0 < m < math.inf):
+            raise ConfigError(f"mass: expected a positive number of kg, found {m!r}")
+        J = np.array(self.inertia, dtype=float)
+        if J.shape == (3,):
+            J = np.diag(J)
+        J = _readonly(J, (3, 3), "inertia")
+        if not np.allclose(J, J.T, rtol=1e-9, atol=1e-12 * float(np.abs(J).max() or 1)):
+            raise ConfigError(f"inertia: must be symmetric, found {J.tolist()}")
+        if np.linalg.eigvalsh(J).min() <= 0:
+            raise ConfigError(f"inertia: must be positive definite (kg·m²), found {J.tolist()}")
+        object.__setattr__(self, "mass", float(m))
+        object.__setattr__(self, "inertia", J)
+        if self.com is not None:
+            object.__setattr__(self, "com", _readonly(self.com, (3,), "com"))
+
+
+@dataclass(frozen=True)
+class State:
+    """What a controller sees each control step (every array in SI units).
+
+    Attributes
+    ----------
+    position, velocity : ndarray, shape (3,)
+        Centre of mass, inertial frame, m and m/s.
+    attitude : ndarray, shape (4,)
+        Unit quaternion ``[w, x, y, z]``, body to inertial.
+    rate : ndarray, shape (3,)
+        Angular rate, body frame, rad/s.
+    """
+
+    position: FloatArray
+    velocity: FloatArray
+    attitude: FloatArray
+    rate: FloatArray
+
+    @classmethod
+    def from_vector(cls, x: FloatArray) -> State:
+        """The state of a 13-vector ``[r, v, q, w]``."""
+        return cls(x[0:3].copy(), x[3:6].copy(), x[6:10].copy(), x[10:13].copy())
+
+    def vector(self) -> FloatArray:
+        """The 13-vector ``[r, v, q, w]``."""
+        return np.concatenate([self.position, self.velocity, self.attitude, self.rate])
+
+
+_WARM: dict[str, float] = {}
+
+
+def kernel_load_time() -> float:
+    """Seconds the first run in this process spent compiling the kernel.
+
+    That is, compiling the integration kernel or loading it from numba's on-disk cache;
+    0 before the first run, and without numba.
+    """
+    return _WARM.get("seconds", 0.0)
+
+
+def _warm_up(kernel: Any) -> float:
+    """Call ``kernel`` once on a dummy state; return the seconds taken the first time."""
+    if "seconds" in _WARM:
+        return 0.0
+    import time
+
+    t0 = time.perf_counter()
+    x = np.zeros(13)
+    x[6] = 1.0
+    kernel(x, np.full(1, 1e-3), np.zeros((1, 6)), 1e-3, 1.0, np.eye(3), np.eye(3))
+    _WARM["seconds"] = time.perf_counter() - t0
+    return _WARM["seconds"]
+
+
+class Plant:
+    """A rigid body and its thrusters, advanced one control period at a time.
+
+    Within a period each thruster ``i`` fires at ``level_i`` from the start of the
+    period for ``on_time_i`` seconds and is off after (continuous thrust: the thrust
+    itself for the whole period). Failures override this from their time on: a thruster
+    failed off gives 0 N, one stuck on gives its stuck thrust for the rest of the run.
+
+    Parameters
+    ----------
+    thrusters : ThrusterConfig
+        The thrusters as they really are (positions, directions, limits).
+    body : RigidBody
+        Mass properties; ``body.com`` (or the layout's ``com``) is the true centre of
+        mass about which the torques act.
+    dynamics_step : float
+        Longest RK4 step, s.
+    thrust_scale : array_like, shape (n,), optional
+        Each thruster's true thrust over its command (1 = exact).
+    compiled : bool
+        Use the numba-compiled kernel (when numba is installed).
+    """
+
+    def __init__(
+        self,
+        thrusters: ThrusterConfig,
+        body: RigidBody,
+        dynamics_step: float,
+        thrust_scale: ArrayLike | None = None,
+        compiled: bool = True,
+    ) -> None:
+        from thrustalloc.sim import _kernel  # numba is imported here, on first use
+
+        self.thrusters = thrusters
+        self.body = body
+        self.dt = float(dynamics_step)
+        com = thrusters.com if body.com is None else body.com
+        arms = thrusters.positions - com
+        torque = np.cross(arms, thrusters.directions).T
+        scale = np.ones(thrusters.n) if thrust_scale is None else np.asarray(thrust_scale, float)
+        if scale.shape != (thrusters.n,) or not np.all(np.isfinite(scale)) or scale.min() < 0:
+            raise ConfigError(
+                f"thrust_scale: expected {thrusters.n} finite non-negative factors, "
+                f"found {scale.tolist()}"
+            )
+        #: Wrench of unit commands about the true centre of mass, shape (6, n).
+        self.D = np.vstack([torque, thrusters.directions.T]) * scale
+        self.J = np.ascontiguousarray(body.inertia, dtype=float)
+        self.Jinv = np.linalg.inv(self.J)
+        self.scale = scale
+        self._kernel: Any = _kernel.integrate_segments
+        if not compiled and hasattr(self._kernel, "py_func"):
+            self._kernel = self._kernel.py_func
+        self.compiled = compiled and _kernel.COMPILED
+        #: Seconds this plant spent compiling the kernel (0 unless it was the first).
+        self.compile_time = _warm_up(self._kernel) if self.compiled else 0.0
+        #: Thrusters failed so far: index -> thrust they give (0 off, F stuck).
+        self.overrides: dict[int, float] = {}
+
+    def segments(
+        self,
+        levels: FloatArray,
+        on_times: FloatArray,
+        period: float,
+        events: list[tuple[float, int, float]] = (),  # type: ignore[assignment]
+    ) -> tuple[FloatArray, FloatArray]:
+        """Durations (k,) and thrusts (k, n) of the constant-thrust pieces of a period.
+
+        ``events`` are failures inside this period as ``(offset_s, index, thrust)``.
+        """
+        levels = levels.copy()
+        on = on_times.copy()
+        for i, value in self.overrides.items():
+            levels[i], on[i] = value, period
+        cuts = [0.0, period]
+        cuts += [float(t) for t in on if 0.0 < t < period]
+        cuts += [off for off, _, _ in events if 0.0 < off < period]
+        edges = np.unique(np.asarray(cuts))
+        mids = 0.5 * (edges[:-1] + edges[1:])
+        thrusts = np.where(mids[:, None] < on[None, :], levels[None, :], 0.0)
+        for off, i, value in events:
+            thrusts[mids >= off, i] = value
+        return np.diff(edges), thrusts
+
+    def advance(
+        self,
+        x: FloatArray,
+        levels: FloatArray,
+        on_times: FloatArray,
+        period: float,
+        events: list[tuple[float, int, float]] = (),  # type: ignore[assignment]
+    ) -> FloatArray:
+        """Advance state ``x`` (13,) in place by one period.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            Each thruster's impulse over the period (true thrust times time), N·s.
+        """
+        durations, thrusts = self.segments(levels, on_times, period, events)
+        for off, i, value in events:
+            if off < period:
+                self.overrides[i] = value
+        wrenches = np.ascontiguousarray(thrusts @ self.D.T)
+        self._kernel(x, durations, wrenches, self.dt, self.body.mass, self.J, self.Jinv)
+        return (durations @ thrusts) * self.scale
