@@ -1,0 +1,305 @@
+"""Pulse modulation: from thrusts to on-times of on/off thrusters.
+
+A real thruster is a valve: it is open or shut, and it cannot stay open for less than
+its minimum on-time (the minimum impulse bit). A controller running with period
+``period`` turns the thrust ``F_i`` an allocator asks for into an on-time
+``t_i = F_i / f_max_i * period`` within that period, so that the impulse delivered over
+the period is the one asked for. :class:`PulseModulator` does this, per thruster, in one
+of three modes:
+
+``"plain"``
+    ``t_i = F_i / f_max_i * period``; an on-time below the minimum on-time becomes 0.
+``"schmitt"``
+    As Basilisk's ``thrFiringSchmitt``: an on-time below the minimum on-time becomes
+    the minimum on-time or 0 through a Schmitt trigger (hysteresis). With
+    ``level = t_i / min_on_time``, the thruster fires a minimum pulse when
+    ``level >= level_on``, stays off when ``level <= level_off``, and in between keeps
+    what it did last cycle.
+``"remainder"``
+    As Basilisk's ``thrFiringRemainder``: an on-time below the minimum on-time is not
+    fired but kept, and added to the next cycle's on-time, so that sub-minimum demands
+    add up until they make a pulse. The impulse is kept, only delayed.
+
+In every mode a thrust at or above ``f_max`` gives the whole period, a thrust at or below
+zero gives zero: a valve can do no other. Whether an allocation was within limits is the
+allocator's status to report, not the modulator's.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from thrustalloc.errors import OptionError
+
+__all__ = ["PULSE_MODES", "PulseModulator"]
+
+FloatArray = NDArray[np.float64]
+
+#: The modes :class:`PulseModulator` knows.
+PULSE_MODES = ("schmitt", "remainder", "plain")
+
+PulseMode = Literal["schmitt", "remainder", "plain"]
+
+
+def _finite(value: Any, what: str) -> FloatArray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise OptionError(f"{what}: expected numbers, found {value!r}") from exc
+    if not np.all(np.isfinite(arr)):
+        raise OptionError(f"{what}: expected finite numbers, found {value!r}")
+    return arr
+
+
+def _scalar(value: Any, what: str) -> float:
+    arr = _finite(value, what)
+    if arr.ndim != 0:
+        raise OptionError(f"{what}: expected one number, found shape {arr.shape}")
+    return float(arr)
+
+
+class PulseModulator:
+    """Turn the thrusts of each control period into on-times of on/off thrusters.
+
+    Parameters
+    ----------
+    f_max : array_like, shape (n,)
+        Thrust of each thruster when open, N (the layout's ``f_max``). A thruster with
+        ``f_max = 0`` never fires.
+    period : float
+        Control period, s: the time the on-times of one call are spread over.
+    min_on_time : float or array_like, shape (n,), default 0
+        Minimum on-time of each thruster, s; ``0 <= min_on_time <= period``.
+    mode : {"schmitt", "remainder", "plain"}, default "schmitt"
+        How on-times below the minimum on-time are treated (see the module notes).
+        With ``min_on_time = 0`` the three modes agree.
+    level_on, level_off : float, default 0.75 and 0.25
+        Schmitt trigger levels, as fractions of the minimum on-time (as Basilisk's
+        ``thrFiringSchmitt``), ``0 <= level_off <= level_on <= 1``. Used by
+        ``"schmitt"`` only.
+
+    Raises
+    ------
+    OptionError
+        One line naming the option, the value found and the valid choices.
+
+    Notes
+    -----
+    The modulator keeps state between calls (the Schmitt trigger's last state, the
+    remainders); :meth:`reset` clears it. Use one modulator per control loop. It
+    pickles with its state. Everything is checked and allocated here; :meth:`on_times`
+    only checks the thrusts it is given.
+
+    Differences from Basilisk's modules, on purpose: an on-time is never more than the
+    period (Basilisk writes ``1.1 * period`` for a saturated thruster, so that it stays
+    open until the next command; :mod:`thrustalloc.basilisk` does the same when it writes
+    Basilisk's message), the period is given rather than measured between calls (so the
+    first call already fires; Basilisk's modules write zeros on their first update), and
+    there is no off-pulsing mode.
+
+    Examples
+    --------
+    >>> pm = PulseModulator([0.04, 0.04], 0.1, min_on_time=0.02, mode="remainder")
+    >>> pm.on_times([0.004, 0.03])  # 10 ms is below the minimum: kept for later
+    array([0.   , 0.075])
+    >>> pm.on_times([0.004, 0.03])  # 10 + 10 ms make a pulse
+    array([0.02 , 0.075])
+    """
+
+    def __init__(
+        self,
+        f_max: ArrayLike,
+        period: float,
+        *,
+        min_on_time: float | ArrayLike = 0.0,
+        mode: PulseMode = "schmitt",
+        level_on: float = 0.75,
+        level_off: float = 0.25,
+    ) -> None:
+        fmax = _finite(f_max, "f_max")
+        if fmax.ndim != 1 or fmax.size == 0:
+            raise OptionError(
+                f"f_max: expected one maximum thrust per thruster, shape (n,), "
+                f"found shape {fmax.shape}"
+            )
+        if np.any(fmax < 0.0):
+            raise OptionError(f"f_max: expected values >= 0 N, found {fmax.min():g}")
+        period_s = _scalar(period, "period")
+        if not period_s > 0.0:
+            raise OptionError(f"period: expected a time > 0 s, found {period_s:g}")
+        t_min = _finite(min_on_time, "min_on_time")
+        if t_min.ndim not in (0, 1) or (t_min.ndim == 1 and t_min.shape != fmax.shape):
+            raise OptionError(
+                f"min_on_time: expected one number or shape {fmax.shape}, "
+                f"found shape {t_min.shape}"
+            )
+        if np.any(t_min < 0.0):
+            raise OptionError(f"min_on_time: expected values >= 0 s, found {t_min.min():g}")
+        if np.any(t_min > period_s):
+            raise OptionError(
+                f"min_on_time: {t_min.max():g} s is longer than the period {period_s:g} s; "
+                f"expected 0 <= min_on_time <= period"
+            )
+        if mode not in PULSE_MODES:
+            raise OptionError(
+                f"mode: unknown pulse mode {mode!r}; valid choices: "
+                + ", ".join(repr(m) for m in PULSE_MODES)
+            )
+        on = _scalar(level_on, "level_on")
+        off = _scalar(level_off, "level_off")
+        if not 0.0 <= off <= on <= 1.0:
+            raise OptionError(
+                f"level_on, level_off: expected 0 <= level_off <= level_on <= 1, "
+                f"found level_on={on:g}, level_off={off:g}"
+            )
+        n = fmax.size
+        self._f_max = fmax
+        self._period = period_s
+        self._min_on_time = np.broadcast_to(t_min, (n,)).copy()
+        self._mode: PulseMode = mode
+        self._level_on = on
+        self._level_off = off
+        # A thruster with f_max = 0 never fires: its thrust is scaled by 0.
+        self._live = (fmax > 0.0).astype(float)
+        self._safe_f_max = np.where(fmax > 0.0, fmax, 1.0)
+        self._safe_min = np.where(self._min_on_time > 0.0, self._min_on_time, 1.0)
+        self._firing = np.zeros(n, dtype=bool)
+        self._remainder = np.zeros(n)  # in minimum on-times, as Basilisk stores it
+        for a in (self._f_max, self._min_on_time, self._live, self._safe_f_max, self._safe_min):
+            a.setflags(write=False)
+
+    # -- read-only description -------------------------------------------------------
+
+    @property
+    def n(self) -> int:
+        """Number of thrusters."""
+        return int(self._f_max.size)
+
+    @property
+    def f_max(self) -> FloatArray:
+        """Thrust of each thruster when open, N (read-only)."""
+        return self._f_max
+
+    @property
+    def period(self) -> float:
+        """Control period, s."""
+        return self._period
+
+    @property
+    def min_on_time(self) -> FloatArray:
+        """Minimum on-time of each thruster, s (read-only, shape (n,))."""
+        return self._min_on_time
+
+    @property
+    def mode(self) -> str:
+        """The pulse mode: ``"schmitt"``, ``"remainder"`` or ``"plain"``."""
+        return self._mode
+
+    @property
+    def level_on(self) -> float:
+        """Schmitt trigger on level, fraction of the minimum on-time."""
+        return self._level_on
+
+    @property
+    def level_off(self) -> float:
+        """Schmitt trigger off level, fraction of the minimum on-time."""
+        return self._level_off
+
+    @property
+    def remainder(self) -> FloatArray:
+        """On-time carried to the next call by ``"remainder"`` mode, s (a copy)."""
+        return self._remainder * self._min_on_time
+
+    @property
+    def firing(self) -> NDArray[np.bool_]:
+        """Last state of each Schmitt trigger, True if it fired (a copy)."""
+        return self._firing.copy()
+
+    # -- the per-cycle call -----------------------------------------------------------
+
+    def reset(self) -> None:
+        """Forget the state: triggers off, no remainders."""
+        self._firing[:] = False
+        self._remainder[:] = 0.0
+
+    def on_times(self, thrusts: ArrayLike) -> FloatArray:
+        """On-time of each thruster for one control period.
+
+        Parameters
+        ----------
+        thrusts : array_like, shape (n,)
+            Thrusts asked for this period, N (usually ``Allocation.thrusts``).
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            On-times, s, each in ``[0, period]``; a new array on every call.
+
+        Raises
+        ------
+        OptionError
+            If the thrusts are not ``n`` finite numbers.
+        """
+        f = np.asarray(thrusts, dtype=float)
+        if f.shape != self._f_max.shape:
+            raise OptionError(
+                f"thrusts: expected shape {self._f_max.shape} (one per thruster), "
+                f"found shape {f.shape}"
+            )
+        if not np.all(np.isfinite(f)):
+            raise OptionError(f"thrusts: expected finite numbers, found {f.tolist()}")
+        # The order of operations is Basilisk's, so that thresholds agree to the bit.
+        t = np.maximum(f, 0.0) / self._safe_f_max * self._period * self._live
+        t_min = self._min_on_time
+        if self._mode == "remainder":
+            t += self._remainder * t_min
+            below = t < t_min
+            self._remainder = np.where(below, t / self._safe_min, 0.0)
+            t[below] = 0.0
+        elif self._mode == "schmitt":
+            below = t < t_min
+            level = t / self._safe_min
+            turn_on = below & (level >= self._level_on)
+            turn_off = below & ~turn_on & (level <= self._level_off)
+            self._firing = np.where(below, (self._firing | turn_on) & ~turn_off, True)
+            t[below] = np.where(self._firing[below], t_min[below], 0.0)
+        else:
+            t[t < t_min] = 0.0
+        np.minimum(t, self._period, out=t)
+        return t
+
+    def mean_thrusts(self, on_times: ArrayLike) -> FloatArray:
+        """The thrust, averaged over the period, that on-times deliver, N.
+
+        Parameters
+        ----------
+        on_times : array_like, shape (n,)
+            On-times, s (as :meth:`on_times` returns).
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            ``f_max * min(on_time, period) / period``.
+        """
+        t = np.asarray(on_times, dtype=float)
+        if t.shape != self._f_max.shape:
+            raise OptionError(
+                f"on_times: expected shape {self._f_max.shape}, found shape {t.shape}"
+            )
+        return self._f_max * np.clip(t, 0.0, self._period) / self._period
+
+    def __repr__(self) -> str:
+        t_min = self._min_on_time
+        t_txt = f"{t_min[0]:g}" if np.all(t_min == t_min[0]) else "[...]"
+        levels = (
+            f", level_on={self._level_on:g}, level_off={self._level_off:g}"
+            if self._mode == "schmitt"
+            else ""
+        )
+        return (
+            f"PulseModulator(n={self.n}, period={self._period:g}, min_on_time={t_txt}, "
+            f"mode={self._mode!r}{levels})"
+        )
