@@ -30,6 +30,7 @@ from thrustalloc.errors import (
 from thrustalloc.failures import FailedAllocator, FailedLayout, apply_failures, failed_allocator
 from thrustalloc.files import Demands, load_config, load_demands, save_config, save_demands
 from thrustalloc.montecarlo import monte_carlo, subset_study
+from thrustalloc.pulses import PulseModulator
 from thrustalloc.solvers import available_backends
 
 __version__ = "0.1.0"
@@ -51,6 +52,7 @@ __all__ = [
     "FailedAllocator",
     "FailedLayout",
     "OptionError",
+    "PulseModulator",
     "Status",
     "ThrustAllocError",
     "ThrusterConfig",
