@@ -10,13 +10,13 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from thrustalloc.cli import backends, cdop, check, compare, montecarlo
+from thrustalloc.cli import backends, cdop, check, compare, montecarlo, simulate
 from thrustalloc.errors import ThrustAllocError
 
 __all__ = ["main"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = (compare, cdop, check, montecarlo, backends)
+COMMANDS = (compare, cdop, check, montecarlo, simulate, backends)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -102,9 +102,20 @@ def quat_to_matrix(q: ArrayLike) -> FloatArray:
 
 
 def attitude_error_deg(q: ArrayLike, target: ArrayLike) -> FloatArray:
-    """Angle between attitudes ``q`` (shape (4,) or (k, 4)) and ``target`` (4,), degrees."""
-    dots = np.abs(np.asarray(q, dtype=float) @ np.asarray(target, dtype=float))
-    return np.degrees(2.0 * np.arccos(np.minimum(dots, 1.0)))
+    """Angle between attitudes ``q`` (shape (4,) or (k, 4)) and ``target`` (4,), degrees.
+
+    Computed as ``2 atan2(|v|, |w|)`` of the error quaternion ``target* ⊗ q``, which
+    keeps full precision for small angles (``arccos`` of a dot product does not).
+    """
+    qa = np.atleast_2d(np.asarray(q, dtype=float))
+    tw, tx, ty, tz = np.asarray(target, dtype=float)
+    w, x, y, z = qa[:, 0], qa[:, 1], qa[:, 2], qa[:, 3]
+    ew = tw * w + tx * x + ty * y + tz * z
+    ex = tw * x - tx * w - ty * z + tz * y
+    ey = tw * y + tx * z - ty * w - tz * x
+    ez = tw * z - tx * y + ty * x - tz * w
+    angle = np.degrees(2.0 * np.arctan2(np.sqrt(ex * ex + ey * ey + ez * ez), np.abs(ew)))
+    return angle if np.ndim(q) > 1 else angle[0]
 
 
 def unit_quaternion(q: ArrayLike, what: str, tol: float = 1e-6) -> FloatArray:
