@@ -452,6 +452,19 @@ def scenario_from_dict(data: object, base: Path | None = None) -> Scenario:
                 "options: expected tables of allocator options, e.g. [options.lp] "
                 'backend = "highs"'
             )
+        from thrustalloc.allocators import get_allocator_class
+
+        for name, opts in o.items():
+            try:
+                valid = get_allocator_class(str(name)).option_names()
+            except Exception as exc:
+                raise ConfigError(f"options.{name}: {exc}") from None
+            for key in opts:
+                if key not in valid:
+                    raise ConfigError(
+                        f"options.{name}: unknown option {key!r}; its options are: "
+                        f"{', '.join(valid) if valid else '(none)'}"
+                    )
         kw["options"] = {str(k): dict(v) for k, v in o.items()}
     if "events" in top:
         evs = top["events"]
