@@ -117,6 +117,27 @@ class Prepared(abc.ABC):
         self._halfP: FloatArray | None = None if self._P is None else 0.5 * self._P
         self._nan = np.full(problem.n, np.nan)
         self._nan.setflags(write=False)
+        self._pending = 0  # flags of vectors changed outside solve() (set_bounds)
+
+    def set_bounds(self, lb: ArrayLike | None = None, ub: ArrayLike | None = None) -> None:
+        """Change the variable bounds for the following solves.
+
+        Cheap: the vectors are copied into the buffers and handed to the backend with
+        the next :meth:`solve` (as if given to it); nothing is prepared again. Values
+        are not validated (``lb <= ub`` is the caller's to keep); equal bounds fix a
+        variable.
+
+        Parameters
+        ----------
+        lb, ub : array_like, shape (n,), optional
+            New variable bounds; ``None`` keeps the current ones.
+        """
+        if lb is not None:
+            np.copyto(self.lb, lb, casting="unsafe")
+            self._pending |= 8
+        if ub is not None:
+            np.copyto(self.ub, ub, casting="unsafe")
+            self._pending |= 16
 
     # -- hot path -------------------------------------------------------------------------
     def solve(
@@ -155,14 +176,14 @@ class Prepared(abc.ABC):
         BackendError
             The backend raised an error of its own.
         """
-        flags = 0
+        flags = self._pending
         if c is not None or q is not None:
             if (c if self.kind == "lp" else q) is None or (c is not None and q is not None):
                 raise ValueError(
                     f"a {self.kind.upper()} takes {'c' if self.kind == 'lp' else 'q'} as cost"
                 )
             np.copyto(self.cost, c if q is None else q, casting="unsafe")
-            flags = 1
+            flags |= 1
         if b_eq is not None:
             if self.b_eq is None:
                 raise ValueError("the problem has no equality rows")
@@ -182,6 +203,7 @@ class Prepared(abc.ABC):
         t0 = perf_counter()
         try:
             x, status, iterations, raw = self._solve(flags)
+            self._pending = 0  # kept after an error: the next solve pushes the bounds again
         except ThrustAllocError:
             raise
         except Exception as exc:

@@ -18,16 +18,22 @@ one has a dual vector maximising ``y_B^T (b - A lb)`` (weak duality), so the bas
 that dual vertex are evaluated first, in one matrix product; then the other
 assignments. Of the bases that fit, the one with the largest bound margin is taken.
 
+Dual feasibility does not depend on the bounds either, so new bounds
+(:meth:`Prepared.set_bounds`) keep the tables valid: only the nonbasic offsets move.
+They are recomputed lazily, for the previous basis and for each group of bases when
+the search first reaches it after the change (two matrix-vector products per group;
+for a 16-thruster layout and its 2688 bases about the cost of one search). Equal
+bounds (a fixed variable) are allowed.
+
 When no basis fits (the LP is infeasible, or a degenerate optimum was not tabulated)
 the solve goes to an exact fallback backend (HiGHS by default), prepared once and
 warm-started. The fallback also takes every problem the method does not apply to:
-inequality rows, an infinite bound, ``A`` not of full row rank, more than
-``max_bases`` bases, or a change of ``c``, ``lb`` or ``ub`` after preparation.
+inequality rows, ``A`` not of full row rank, more than ``max_bases`` bases, or a
+change of ``c`` after preparation; and every solve while a bound is infinite.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from itertools import combinations, product
 from math import comb
 from typing import Any, ClassVar
@@ -47,25 +53,60 @@ _BATCH = 20_000
 _MAX_FREE = 3
 
 
-@dataclass(frozen=True, eq=False)
 class _Group:
-    """Bases evaluated together: ``x_B = inv @ b - off`` must lie in ``[lo, hi]``.
+    """Bases evaluated together: ``K @ b`` must lie within ``limit`` of ``centre``.
 
     ``K`` holds every basis's ``B^{-1}`` stacked row ``j`` of basis ``k`` at
     ``j * count + k`` (Fortran order), so ``K @ b`` reshaped ``(m, count)`` has one
     basis per column and the bound test reduces along the short axis.
+
+    With ``x_N`` the nonbasic values (lower or upper bounds as ``uppers`` says), the
+    basic values are ``x_B = B^{-1} (b - A lb) + lb_B - W (ub - lb)`` with
+    ``W = B^{-1} A diag(uppers)``; so ``lb_B <= x_B <= ub_B`` reads
+    ``|K b - centre| <= limit`` with ``centre = K A lb + W (ub - lb) + (ub_B - lb_B)/2``
+    and ``limit = (ub_B - lb_B)/2 + tol``. Both depend on the bounds only:
+    :meth:`refresh` recomputes them (two matrix-vector products) when the bounds
+    changed since they were last computed.
     """
 
-    count: int
-    cols: np.ndarray  # (count, m) basic columns
-    inv: FloatArray  # (count, m, m)
-    off: FloatArray  # (count, m)
-    template: FloatArray  # (count, n) nonbasic values, zeros at basic positions
-    K: FloatArray  # (m * count, m), Fortran order
-    centre: FloatArray  # (m * count,) off + (lo + hi) / 2
-    limit: FloatArray  # (m * count,) (hi - lo) / 2 + tol
-    centre_of: FloatArray  # (count, m): the same per basis, contiguous
-    limit_of: FloatArray  # (count, m)
+    def __init__(
+        self,
+        A: FloatArray,
+        cols: np.ndarray,
+        inv: FloatArray,
+        uppers: np.ndarray,
+        tol: float,
+    ) -> None:
+        m = A.shape[0]
+        self.count = count = len(cols)
+        self.cols = cols  # (count, m) basic columns
+        self.inv = inv  # (count, m, m)
+        self.uppers = uppers  # (count, n) nonbasic at the upper bound
+        self.K = np.asfortranarray(inv.transpose(1, 0, 2).reshape(m * count, m))
+        self.cols_f = cols.T.ravel()  # basic column of each row of K
+        if uppers.any():
+            W = np.einsum("kij,jl->kil", inv, A) * uppers[:, None, :]  # (count, m, n)
+            self.W: FloatArray | None = np.ascontiguousarray(
+                W.transpose(1, 0, 2).reshape(m * count, -1)
+            )
+        else:
+            self.W = None
+        self.tol = tol
+        self.version = -1
+        self.centre = np.empty(m * count)
+        self.limit = np.empty(m * count)
+
+    def refresh(self, A_lb: FloatArray, span: FloatArray, version: int) -> None:
+        """Recompute ``centre`` and ``limit`` for the bounds of ``version``."""
+        half = 0.5 * span[self.cols_f]
+        c = self.K @ A_lb
+        if self.W is not None:
+            c += self.W @ span
+        c += half
+        self.centre = c
+        half += self.tol
+        self.limit = half
+        self.version = version
 
 
 def _nonsingular_bases(A: FloatArray, cond_max: float) -> tuple[np.ndarray, FloatArray]:
@@ -108,38 +149,6 @@ def _assignments(reduced: FloatArray, basic: np.ndarray, tol: float) -> list[np.
     return out
 
 
-def _group(
-    A: FloatArray,
-    lb: FloatArray,
-    ub: FloatArray,
-    cols: np.ndarray,
-    inv: FloatArray,
-    uppers: np.ndarray,
-    tol: float,
-) -> _Group:
-    m = A.shape[0]
-    count = len(cols)
-    template = np.where(uppers, ub, lb)
-    np.put_along_axis(template, cols, 0.0, axis=1)
-    off = np.einsum("kij,kj->ki", inv, template @ A.T)  # B^{-1} A_N x_N
-    lo, hi = lb[cols], ub[cols]
-    K = np.asfortranarray(inv.transpose(1, 0, 2).reshape(m * count, m))
-    centre_of = off + (lo + hi) / 2
-    limit_of = (hi - lo) / 2 + tol
-    return _Group(
-        count,
-        cols,
-        inv,
-        off,
-        template,
-        K,
-        centre_of.T.ravel(),
-        limit_of.T.ravel(),
-        centre_of,
-        limit_of,
-    )
-
-
 class _ExplicitPrepared(Prepared):
     def __init__(self, backend: str, problem: LP | QP, settings: dict[str, Any]) -> None:
         from . import get_backend  # the package registry (no cycle at import time)
@@ -180,8 +189,10 @@ class _ExplicitPrepared(Prepared):
         uppers = np.array([u for _, u in rows])
         at_lower = ~uppers.any(axis=1)
         # bases with every nonbasic variable at its lower bound, grouped by dual vertex
-        # y: a fitting one lies on a vertex maximising y.(b - A lb) (weak duality)
+        # y: a fitting one lies on a vertex maximising y.(b - A lb) (weak duality, for
+        # any bounds)
         low = index[at_lower]
+        self._A = A
         self._facets: list[_Group] = []
         self._Y = np.empty((0, m))
         if low.size:
@@ -192,10 +203,8 @@ class _ExplicitPrepared(Prepared):
             facet = facet.ravel()
             self._Y = y[low[first]]
             self._facets = [
-                _group(
+                _Group(
                     A,
-                    lb,
-                    ub,
                     cols[low[facet == f]],
                     inv[low[facet == f]],
                     uppers[at_lower][facet == f],
@@ -203,24 +212,31 @@ class _ExplicitPrepared(Prepared):
                 )
                 for f in range(len(first))
             ]
-        self._Y_off = self._Y @ (A @ lb)
         if (~at_lower).any():
             sel = index[~at_lower]
-            self._groups.append(
-                _group(A, lb, ub, cols[sel], inv[sel], uppers[~at_lower], self._tol)
-            )
-        self._ub0, self._lb0 = np.array(ub), np.array(lb)
+            self._groups.append(_Group(A, cols[sel], inv[sel], uppers[~at_lower], self._tol))
+        self._version = 0
+        self._bounds_changed()
         self._last = ((self._facets or self._groups)[0], 0)
+        self._warm_key: tuple[int, int, int] = (-1, -1, -1)
         self._misses = 0
         self.bases = len(index)
         return True
 
+    def _bounds_changed(self) -> None:
+        """New bounds: what depends on them is recomputed lazily, group by group."""
+        self._version += 1
+        self._finite = bool(np.isfinite(self.lb).all() and np.isfinite(self.ub).all())
+        self._A_lb = self._A @ self.lb
+        self._span = self.ub - self.lb
+        self._Y_off = self._Y @ self._A_lb
+
     def _solve(self, changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:
-        if self._fast and changed & (self.COST | self.LB | self.B_UB | self.UB):
-            same = np.array_equal(self.ub, self._ub0) and np.array_equal(self.lb, self._lb0)
-            if changed & (self.COST | self.B_UB) or not same:
-                self._fast = False  # the tables were built for the prepared c, lb, ub
-        if self._fast:
+        if self._fast and changed & (self.COST | self.B_UB):
+            self._fast = False  # the tables were built for the prepared c
+        if self._fast and changed & (self.LB | self.UB):
+            self._bounds_changed()
+        if self._fast and self._finite:
             x = self._vertex(self.b_eq)
             if x is not None:
                 return x, SolverStatus.OPTIMAL, 0, "optimal (explicit basis)"
@@ -230,6 +246,12 @@ class _ExplicitPrepared(Prepared):
         x = None if sol.status is not SolverStatus.OPTIMAL else sol.x
         return x, sol.status, sol.iterations, f"{sol.raw_status} ({self._fallback.backend})"
 
+    def _nonbasic(self, group: _Group, k: int) -> FloatArray:
+        """Values of basis ``k``'s nonbasic variables (zeros at the basic ones)."""
+        x = np.where(group.uppers[k], self.ub, self.lb)
+        x[group.cols[k]] = 0.0
+        return x
+
     def _vertex(self, b: FloatArray) -> FloatArray | None:
         """The optimal vertex from the tables, or None when no tabulated basis fits."""
         group, k = self._last
@@ -238,23 +260,37 @@ class _ExplicitPrepared(Prepared):
         miss = self._misses
         hit = False
         if miss < 2 or miss % 16 == 0:
+            key = (id(group), k, self._version)
+            if key != self._warm_key:
+                cols = group.cols[k]
+                lo, hi = self.lb[cols], self.ub[cols]
+                self._warm_off = group.inv[k] @ (self._A @ self._nonbasic(group, k))
+                self._warm_centre = self._warm_off + 0.5 * (lo + hi)
+                self._warm_limit = 0.5 * (hi - lo) + self._tol
+                self._warm_key = key
             w = group.inv[k] @ b
-            hit = not np.count_nonzero(np.abs(w - group.centre_of[k]) > group.limit_of[k])
+            hit = not np.count_nonzero(np.abs(w - self._warm_centre) > self._warm_limit)
         self._misses = 0 if hit else miss + 1
-        if not hit:
+        if hit:
+            z = w - self._warm_off
+        else:
             found = self._search(b)
             if found is None:
                 return None
             group, k, w = found
             self._last = (group, k)
-        z = w - group.off[k]
-        x = group.template[k].copy()
+            x = self._nonbasic(group, k)
+            z = w - group.inv[k] @ (self._A @ x)
+            x[group.cols[k]] = z
+            return x
+        x = self._nonbasic(group, k)
         x[group.cols[k]] = z
         return x
 
-    @staticmethod
-    def _fit(group: _Group, b: FloatArray) -> tuple[int, FloatArray] | None:
+    def _fit(self, group: _Group, b: FloatArray) -> tuple[int, FloatArray] | None:
         """The basis of ``group`` with the largest bound margin, if one fits."""
+        if group.version != self._version:
+            group.refresh(self._A_lb, self._span, self._version)
         g0 = group.K @ b
         g = g0 - group.centre
         np.abs(g, out=g)

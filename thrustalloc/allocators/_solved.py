@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocators.base import Allocator
+from thrustalloc.allocators.limits import BoundedProblems
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.diagnostics import resolve_length
 from thrustalloc.errors import OptionError
@@ -47,6 +48,7 @@ class SolvedAllocator(Allocator):
         super().__init__(config)
         self._backend = get_backend(backend or self.default_backend)
         self.solver_settings = MappingProxyType(dict(solver_settings or {}))
+        self._bounded = BoundedProblems(config.f_max)
 
     @property
     def backend(self) -> str:
@@ -59,7 +61,15 @@ class SolvedAllocator(Allocator):
             raise OptionError(
                 f"{self.name}: backend {self._backend.name!r} does not solve {kind.upper()}s"
             )
-        return self._backend.prepare(problem, **self.solver_settings)
+        prepared = self._backend.prepare(problem, **self.solver_settings)
+        self._bounded.add(prepared)
+        return prepared
+
+    def _limits_changed(self) -> None:
+        self._bounded.push(*self.limits)
+
+    def _window_changed(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> None:
+        self._bounded.push(lo, hi)
 
 
 def as_weights(values: ArrayLike | None, n: int, what: str) -> NDArray[np.float64]:

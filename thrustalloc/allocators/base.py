@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import threading
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from time import perf_counter
@@ -12,7 +13,8 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from thrustalloc.allocation import LIMIT_RTOL, Allocation, Status, limit_violations
+from thrustalloc.allocation import Allocation, Status
+from thrustalloc.allocators.limits import CurrentLimits, RateLimit
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import DemandError, OptionError
 
@@ -42,9 +44,9 @@ class Allocator(ABC):
             )
         self.config = config
         self._options: Mapping[str, Any] | None = None
-        slack = LIMIT_RTOL * config.f_max
-        self._lo = config.f_min - slack
-        self._hi = config.f_max + slack
+        self._limits = CurrentLimits(config)
+        self._rate: RateLimit | None = None  # set by allocators with a max_rate option
+        self._lock = threading.RLock()
 
     @classmethod
     def option_names(cls) -> tuple[str, ...]:
@@ -67,10 +69,71 @@ class Allocator(ABC):
         return ""
 
     def _limit_message(self, thrusts: NDArray[np.float64]) -> str:
-        """``""`` when every thrust is within limits, else a message naming each breach."""
-        if np.count_nonzero(thrusts < self._lo) or np.count_nonzero(thrusts > self._hi):
-            return limit_violations(self.config, thrusts)
-        return ""
+        """``""`` when every thrust is within the current limits, else what breaks them."""
+        return self._limits.message(thrusts)
+
+    # -- per-cycle limits (thrustalloc.allocators.limits) ---------------------------------
+    @property
+    def limits(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The limits in force, ``(f_min, f_max)``, N (read-only arrays)."""
+        lim = self._limits
+        return lim.f_min, lim.f_max
+
+    def set_limits(self, f_min: Any = None, f_max: Any = None) -> None:
+        """Change the thrust limits for every following call, without a rebuild.
+
+        Parameters
+        ----------
+        f_min, f_max : array_like of shape (n,), mapping, or None
+            New limits, N: one per thruster, or a mapping from thruster name (or
+            0-based index) to N that leaves the others as they are; ``None`` keeps
+            all. ``f_min = f_max = 0`` switches a thruster off, ``f_min = f_max = F_s``
+            holds it stuck on at ``F_s``. Limits may narrow the layout's rated range
+            ``[0, config.f_max]``, not widen it.
+
+        Raises
+        ------
+        OptionError
+            Wrong shape, unknown thruster, negative or non-finite limit,
+            ``f_max < f_min`` or ``f_max`` above the rated one; nothing changes.
+        """
+        with self._lock:
+            self._limits.update(f_min, f_max)
+            self._limits_changed()
+
+    def reset_limits(self) -> None:
+        """Back to the layout's limits ``config.f_min``, ``config.f_max``."""
+        with self._lock:
+            self._limits.reset()
+            self._limits_changed()
+
+    def _limits_changed(self) -> None:
+        """Hook run (under the lock) after the limits changed; default: nothing to do."""
+        return None
+
+    def _window_changed(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> None:
+        """Hook: the rate window makes ``[lo, hi]`` the bounds of the next call."""
+        return None
+
+    def set_previous(self, thrusts: ArrayLike | None) -> None:
+        """Set (or clear, with ``None``) the previous command the rate limit starts from.
+
+        By default it is the thrusts of the last ``optimal`` or ``saturated`` answer;
+        set it when the thrusters really fired something else. With ``None`` the next
+        call has no rate window (as the first call after construction).
+
+        Raises
+        ------
+        OptionError
+            The allocator has no rate limit, or ``thrusts`` is not ``n`` finite values.
+        """
+        rate = self._rate
+        if rate is None:
+            raise OptionError(
+                f"{self.name}: no rate limit to start from; build it with max_rate and dt"
+            )
+        with self._lock:
+            rate.set_previous(self.config, thrusts)
 
     @abstractmethod
     def _allocate(
@@ -88,7 +151,12 @@ class Allocator(ABC):
         """
         t0 = perf_counter()
         w = self.config.check_wrench(wrench)
-        thrusts, status, iterations, message = self._allocate(w)
+        with self._lock:
+            rate = self._rate
+            if rate is None:
+                thrusts, status, iterations, message = self._allocate(w)
+            else:
+                thrusts, status, iterations, message = rate.run(self, w)
         # positional: keyword passing costs a microsecond on this hot path
         return Allocation(
             thrusts,

@@ -15,6 +15,7 @@ from thrustalloc.allocators._solved import (
     wrench_weights,
 )
 from thrustalloc.allocators.base import register
+from thrustalloc.allocators.limits import rate_limit
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.solvers import LP, SolverStatus
 
@@ -55,6 +56,12 @@ class LpAllocator(SolvedAllocator):
     length : float, optional
         Characteristic length, m, dividing torque errors (default: the layout's RMS
         torque arm, :func:`~thrustalloc.diagnostics.characteristic_length`).
+    max_rate : float or array_like, shape (n,), optional
+        Rate limit, N/s (``inf`` for none), with ``dt``: each thrust stays within
+        ``max_rate * dt`` of the previous command, inside the current limits
+        (see :mod:`thrustalloc.allocators.limits`).
+    dt : float, optional
+        Control period, s, of the rate limit (required with ``max_rate``).
     backend : str, optional
         Solver backend (default ``"explicit"``: exact, precomputed optimal bases with
         HiGHS as fallback); see ``thrustalloc.available_backends()``.
@@ -71,10 +78,13 @@ class LpAllocator(SolvedAllocator):
         *,
         weights: ArrayLike | None = None,
         length: float | None = None,
+        max_rate: ArrayLike | None = None,
+        dt: float | None = None,
         backend: str | None = None,
         solver_settings: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__(config, backend, solver_settings)
+        self._rate, self.max_rate, self.dt = rate_limit(config, max_rate, dt, "lp")
         n = config.n
         w = as_weights(weights, n, "weights")
         self.weights = None if weights is None else tuple(w)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -30,6 +32,11 @@ class NullspaceAllocator(Allocator):
     are reported as ``out_of_limits``; when no such ``v`` exists (the thrusters do not
     positively span the wrench space) every call returns ``failed`` and says so.
 
+    With :meth:`set_limits`, thrust is shifted to the current ``f_min``; a thruster
+    whose limits are equal (off at 0 N, or stuck on) is held at that thrust and the
+    others make the rest, with a positive null vector of their own columns (found by
+    an LP once per set of fixed thrusters and kept).
+
     Parameters
     ----------
     config : ThrusterConfig
@@ -45,11 +52,53 @@ class NullspaceAllocator(Allocator):
         self.null_vector = positive_null_vector(D)
         self._full_rank = bool(subset_rank(config, np.arange(config.n)[None, :])[0] == 6)
         self._f_min = np.array(config.f_min)
+        self._base = (self._pinv, self.null_vector, self._full_rank)
+        self._maps: dict[bytes, tuple[Any, Any, bool]] = {}
+        self._t0: NDArray[np.float64] | None = None  # fixed thrusts minus their share
+
+    def _limits_changed(self) -> None:
+        lim = self._limits
+        fixed = lim.fixed
+        self._f_min = np.array(lim.f_min)
+        if not fixed.any():
+            self._pinv, self.null_vector, self._full_rank = self._base
+            self._t0 = None
+            return
+        key = fixed.tobytes()
+        entry = self._maps.get(key)
+        if entry is None:
+            entry = self._fixed_map(np.flatnonzero(~fixed))
+            if len(self._maps) >= 64:
+                self._maps.clear()
+            self._maps[key] = entry
+        self._pinv, self.null_vector, self._full_rank = entry
+        f_fix = np.where(fixed, lim.f_min, 0.0)
+        self._t0 = f_fix - self._pinv @ (self.config.D @ f_fix)
+        self._f_min[fixed] = -np.inf  # a fixed thruster does not limit the shift
+
+    def _fixed_map(self, free: NDArray[np.intp]) -> tuple[Any, Any, bool]:
+        """Pseudo-inverse, null vector (zero at fixed thrusters) and rank of ``free``."""
+        config = self.config
+        n = config.n
+        pinv = np.zeros((n, 6))
+        v = None
+        full = False
+        if free.size:
+            D = config.D[:, free]
+            pinv[free] = np.linalg.pinv(D)
+            full = bool(subset_rank(config, free[None, :])[0] == 6)
+            v_free = positive_null_vector(D)
+            if v_free is not None:
+                v = np.zeros(n)
+                v[free] = v_free
+        return pinv, v, full
 
     def _allocate(
         self, wrench: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], Status, int, str]:
         f0 = self._pinv @ wrench
+        if self._t0 is not None:
+            f0 += self._t0
         v = self.null_vector
         if v is None or not self._full_rank:
             why = (
@@ -63,8 +112,18 @@ class NullspaceAllocator(Allocator):
                 -1,
                 (f"{why}: the thrusters cannot make every wrench with push-only thrust"),
             )
-        thrusts = f0 + np.max((self._f_min - f0) / v) * v
+        if self._t0 is None:
+            thrusts = f0 + np.max((self._f_min - f0) / v) * v
+        else:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                thrusts = f0 + _shift((self._f_min - f0) / v) * v
         message = self._limit_message(thrusts)
         if message:
             return thrusts, Status.OUT_OF_LIMITS, -1, message
         return thrusts, Status.OPTIMAL, -1, ""
+
+
+def _shift(ratios: NDArray[np.float64]) -> float:
+    """Largest finite ratio (fixed thrusters give -inf or NaN); 0 when there is none."""
+    finite = ratios[np.isfinite(ratios)]
+    return float(finite.max()) if finite.size else 0.0

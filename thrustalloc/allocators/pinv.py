@@ -12,7 +12,7 @@ from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import Allocator, register
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.diagnostics import positive_span, smallest_cdop_subset, subset_rank
-from thrustalloc.errors import OptionError
+from thrustalloc.errors import ConfigError, OptionError
 
 __all__ = ["PinvAllocator"]
 
@@ -27,6 +27,12 @@ class PinvAllocator(Allocator):
     above ``f_max`` whenever the minimum-norm solution has them. Nothing is clipped;
     such an answer has status ``out_of_limits`` and a message naming each thrust that
     breaks a limit.
+
+    A thruster whose limits are equal (:meth:`set_limits` with ``f_min = f_max``: off
+    at 0 N, or stuck on) is held at that thrust and the others make the rest,
+    ``F_S = D_S^+ (C - D_fix F_fix)``, as :func:`~thrustalloc.failed_allocator` does;
+    with ``subset_size`` the subset is chosen again among the other thrusters. The map
+    is computed once per set of fixed thrusters and kept.
 
     Parameters
     ----------
@@ -81,11 +87,56 @@ class PinvAllocator(Allocator):
         self._map = np.zeros((config.n, 6))
         self._map[self.indices] = np.linalg.pinv(D_S)
         self._resid_tol = 1e-9 * float(np.linalg.norm(config.D, 2) * config.f_max.max())
+        self._base = (self._map, self.indices, self.rank)
+        self._maps: dict[bytes, tuple[NDArray[np.float64], NDArray[np.intp], int]] = {}
+        self._t0: NDArray[np.float64] | None = None  # thrust of the fixed thrusters' share
+
+    def _limits_changed(self) -> None:
+        lim = self._limits
+        fixed = lim.fixed
+        if not fixed.any():
+            self._map, self.indices, self.rank = self._base
+            self._t0 = None
+            return
+        key = fixed.tobytes()
+        entry = self._maps.get(key)
+        if entry is None:
+            entry = self._fixed_map(fixed)
+            if len(self._maps) >= 64:
+                self._maps.clear()
+            self._maps[key] = entry
+        self._map, self.indices, self.rank = entry
+        f_fix = np.where(fixed, lim.f_min, 0.0)
+        self._t0 = f_fix - self._map @ (self.config.D @ f_fix)
+
+    def _fixed_map(
+        self, fixed: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.float64], NDArray[np.intp], int]:
+        """Map, thrusters used and rank with the ``fixed`` thrusters held."""
+        config = self.config
+        if self.subset_size is not None:
+            free = np.flatnonzero(~fixed)
+            size = min(int(self.subset_size), free.size)
+            try:
+                idx = free[smallest_cdop_subset(config.subset(free.tolist()), size)]
+            except ConfigError:  # no full-rank subset left: the largest one there is
+                idx = free
+        else:
+            idx = self._base[1][~fixed[self._base[1]]]
+        idx = np.sort(idx)
+        out = np.zeros((config.n, 6))
+        rank = 0
+        if idx.size:
+            out[idx] = np.linalg.pinv(config.D[:, idx])
+            rank = int(subset_rank(config, idx[None, :])[0])
+        return out, idx, rank
 
     def _allocate(
         self, wrench: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], Status, int, str]:
         thrusts = self._map @ wrench
+        if self._t0 is not None:
+            thrusts += self._t0
         message = self._limit_message(thrusts)
         if message:
             return thrusts, Status.OUT_OF_LIMITS, -1, message

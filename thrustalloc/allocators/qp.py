@@ -15,6 +15,7 @@ from thrustalloc.allocators._solved import (
     wrench_weights,
 )
 from thrustalloc.allocators.base import register
+from thrustalloc.allocators.limits import rate_limit
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError
 from thrustalloc.solvers import QP, SolverStatus
@@ -63,6 +64,12 @@ class QpAllocator(SolvedAllocator):
     residual_tol : float, default 1e-4
         Weighted wrench error, relative to ``f_ref``, above which the answer is
         ``saturated``.
+    max_rate : float or array_like, shape (n,), optional
+        Rate limit, N/s (``inf`` for none), with ``dt``: each thrust stays within
+        ``max_rate * dt`` of the previous command, inside the current limits
+        (see :mod:`thrustalloc.allocators.limits`).
+    dt : float, optional
+        Control period, s, of the rate limit (required with ``max_rate``).
     backend : str, optional
         Solver backend (default ``"daqp"``).
     solver_settings : mapping, optional
@@ -81,10 +88,13 @@ class QpAllocator(SolvedAllocator):
         preferred: ArrayLike | None = None,
         length: float | None = None,
         residual_tol: float = 1e-4,
+        max_rate: ArrayLike | None = None,
+        dt: float | None = None,
         backend: str | None = None,
         solver_settings: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__(config, backend, solver_settings)
+        self._rate, self.max_rate, self.dt = rate_limit(config, max_rate, dt, "qp")
         if not (np.isfinite(eps) and eps > 0):
             raise OptionError(f"qp: eps must be a positive number, found {eps!r}")
         if not (np.isfinite(residual_tol) and residual_tol > 0):
