@@ -397,3 +397,45 @@ def test_import_sim_imports_no_numba_or_matplotlib():
     )
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
     assert out.stdout.strip() == "[]"
+
+
+# ---------------------------------------------------------------------- events, real limits
+@pytest.mark.parametrize("name", ["lp", "qp"])
+def test_set_limits_run_matches_a_rebuilt_allocator(paper16, name):
+    """Events through set_limits fly the same as a fresh allocator for the new limits."""
+    events = (Event("off", "T3", 50.0, delay=1.5), Event("stuck", "T10", 80.0, 0.5, 0.015))
+    sc = default_scenario(duration=150.0, events=events)
+    live = run(sc, ta.allocator(name, paper16))
+    ref = RebuildOnLimits(paper16)
+    ref.inner = ta.allocator(name, paper16)
+    ref.name = name
+
+    def rebuild(f_min=None, f_max=None, _ref=ref):
+        fixed = np.flatnonzero(np.asarray(f_min) == np.asarray(f_max))
+        failed = [int(i) for i in fixed if f_max[i] == 0]
+        stuck = {int(i): float(f_max[i]) for i in fixed if f_max[i] > 0}
+        _ref.inner = ta.failed_allocator(name, paper16, failed=failed, stuck=stuck)
+
+    ref.set_limits = rebuild
+    rebuilt = run(sc, ref)
+    tol = 1e-9 if name == "lp" else 1e-6
+    assert np.allclose(live.record.thrusts, rebuilt.record.thrusts, atol=tol * 0.04)
+    assert np.allclose(live.record.states, rebuilt.record.states, atol=tol)
+    assert np.all(live.record.thrusts[515:, 2] <= 1e-12)
+    assert np.allclose(live.record.thrusts[805:, 9], 0.015)
+
+
+def test_stuck_thruster_is_compensated_once_detected(paper16):
+    """A stuck thruster the allocator is told of is flown around; one it never hears of
+    (detection after the end of the run) drives the spacecraft off."""
+    told = default_scenario(events=(Event("stuck", "T11", 400.0, 1.0, 0.02),))
+    blind = default_scenario(events=(Event("stuck", "T11", 400.0, 1e6, 0.02),))
+    a = run(told, ta.allocator("lp", paper16))
+    b = run(blind, ta.allocator("lp", paper16))
+    assert a.settling_time_s is not None
+    assert a.final_attitude_error_deg < 0.5 and a.final_position_error_m < 0.05
+    assert b.settling_time_s is None
+    assert b.final_attitude_error_deg > 10 * a.final_attitude_error_deg
+    # the stuck impulse is paid in both, and more fuel is spent fighting it when told
+    assert np.allclose(a.record.impulse[4001:, 10], 0.002)
+    assert a.fuel_Ns > b.record.impulse[:, 10].sum()
