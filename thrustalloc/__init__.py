@@ -31,6 +31,7 @@ from thrustalloc.failures import FailedAllocator, FailedLayout, apply_failures, 
 from thrustalloc.files import Demands, load_config, load_demands, save_config, save_demands
 from thrustalloc.montecarlo import monte_carlo, subset_study
 from thrustalloc.pulses import PulseModulator
+from thrustalloc.sim import simulate
 from thrustalloc.solvers import available_backends
 
 __version__ = "0.1.0"
@@ -76,6 +77,7 @@ __all__ = [
     "positive_span",
     "save_config",
     "save_demands",
+    "simulate",
     "smallest_cdop_controllable_subset",
     "smallest_cdop_subset",
     "subset_study",
