@@ -14,6 +14,7 @@ __all__ = [
     "ConfigError",
     "DemandError",
     "OptionError",
+    "SchedulerError",
     "ThrustAllocError",
 ]
 
@@ -44,3 +45,7 @@ class BackendError(ThrustAllocError, RuntimeError):
 
 class AllocationError(ThrustAllocError, RuntimeError):
     """An allocation is not a valid answer (raised by ``Allocation.raise_for_status``)."""
+
+
+class SchedulerError(ThrustAllocError, ConnectionError):
+    """A Dask scheduler was asked for but does not answer (or the cluster failed)."""

@@ -1,0 +1,127 @@
+import socket
+import subprocess
+import sys
+from functools import partial
+
+import numpy as np
+import pytest
+
+from thrustalloc.errors import OptionError, SchedulerError, ThrustAllocError
+from thrustalloc.parallel import (
+    ChunkRunner,
+    imap_chunks,
+    map_chunks,
+    parse_positive_int,
+    resolve_scheduler,
+)
+
+
+def square_sum(chunk):
+    return int(np.sum(np.asarray(chunk) ** 2))
+
+
+def scaled(context, chunk):
+    return [context * c for c in chunk]
+
+
+def boom(chunk):
+    if chunk == 3:
+        raise ValueError("chunk 3 is bad")
+    return chunk
+
+
+def test_in_process_map_keeps_chunk_order_and_draws_lazily():
+    drawn = []
+
+    def chunks():
+        for i in range(10):
+            drawn.append(i)
+            yield [i, i + 1]
+
+    it = imap_chunks(square_sum, chunks())
+    assert drawn == []  # nothing drawn before iteration starts
+    first = next(it)
+    assert first == 1 and drawn == [0]
+    rest = list(it)
+    assert [first, *rest] == [i * i + (i + 1) ** 2 for i in range(10)]
+
+
+def test_context_is_passed_first():
+    assert map_chunks(scaled, [[1, 2], [3]], context=10) == [[10, 20], [30]]
+
+
+def test_errors_of_the_work_propagate_in_process():
+    with pytest.raises(ValueError, match="chunk 3"):
+        map_chunks(boom, range(5))
+
+
+@pytest.mark.parametrize(
+    "bad", ["locl", "tcp://host", "http://x:1", "local:0", "local:x", 3.5, object()]
+)
+def test_bad_scheduler_text_is_an_option_error(bad):
+    with pytest.raises(OptionError):
+        resolve_scheduler(bad)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_address_that_does_not_answer_fails_before_any_work():
+    calls = []
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    with pytest.raises(SchedulerError, match="does not answer") as info:
+        map_chunks(calls.append, range(3), scheduler=address)
+    assert isinstance(info.value, ThrustAllocError) and isinstance(info.value, ConnectionError)
+    assert calls == []
+
+
+@pytest.mark.parametrize("bad", ["0", "-3", "2.5", "x", 0, -1, 2.0, True, None])
+def test_positive_int_refuses_what_is_not_one(bad):
+    with pytest.raises(OptionError, match="positive integer"):
+        parse_positive_int(bad, "--chunk-size")
+
+
+def test_positive_int_accepts_ints_and_digit_strings():
+    assert parse_positive_int("20_000", "x") == 20000
+    assert parse_positive_int(np.int64(7), "x") == 7
+
+
+def test_import_parallel_does_not_import_dask():
+    code = "import sys, thrustalloc.parallel; print('distributed' in sys.modules, 'dask' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
+
+
+def test_progress_bar_off_when_not_a_terminal(capsys):
+    map_chunks(square_sum, [[1]] * 3, progress=None)
+    assert capsys.readouterr().err == ""
+    map_chunks(square_sum, [[1]] * 3, progress=True, desc="demo")
+    assert "demo" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def local_runner():
+    with ChunkRunner("local:2") as runner:
+        yield runner
+
+
+def test_local_cluster_gives_the_in_process_answers_in_order(local_runner):
+    chunks = [list(range(i, i + 5)) for i in range(0, 200, 5)]
+    assert local_runner.workers == 2
+    assert local_runner.map(square_sum, iter(chunks)) == map_chunks(square_sum, chunks)
+    assert local_runner.map(partial(scaled, 3), chunks[:4]) == [
+        [3 * c for c in ch] for ch in chunks[:4]
+    ]
+    assert local_runner.map(scaled, chunks[:3], context=2) == [
+        [2 * c for c in ch] for ch in chunks[:3]
+    ]
+    with pytest.raises(ValueError, match="chunk 3"):
+        local_runner.map(boom, range(6))
+
+
+def test_a_running_cluster_by_address(local_runner):
+    address = local_runner._client.scheduler.address
+    assert map_chunks(square_sum, [[1, 2], [3]], scheduler=address) == [5, 9]

@@ -1,0 +1,463 @@
+"""Map chunks of work in-process or onto a Dask cluster, in chunk order, with progress.
+
+The one place where thrustalloc decides *where* work runs. A study cuts its work into
+chunks (a range of subsets, a block of demands, a batch of scenarios), hands a function
+and the chunks to :func:`map_chunks` (or :func:`imap_chunks` to stream the results) and
+gets the results back in chunk order, whatever ran them:
+
+``scheduler=None``
+    In-process, one chunk after the other (the default; nothing is started).
+``scheduler="local"`` (or ``"local:N"``)
+    A ``dask.distributed.LocalCluster`` on this machine, one single-threaded worker
+    process per core (or ``N``), started for the call and closed after it.
+``scheduler="tcp://host:port"``
+    A running Dask scheduler. It is checked to answer within ``timeout`` seconds before
+    any work is sent (:class:`~thrustalloc.errors.SchedulerError` if not).
+a ``distributed.Client``
+    Used as it is and left open.
+
+Dask is imported only when a scheduler other than ``None`` is asked for. The function
+must be picklable (a module-level function or a :func:`functools.partial` of one) when it
+runs on Dask. A ``context`` (a layout, a table) is sent to each worker once and passed as
+the first argument: ``fn(context, chunk)``; without one, ``fn(chunk)``.
+
+Results are yielded in chunk order. At most a few chunks per worker are in flight at a
+time and the chunks are drawn lazily from the iterable, so memory stays bounded by a few
+chunks and their results, however many chunks there are.
+
+Progress is a ``tqdm`` bar on standard error with an estimate of the time left, shown
+when ``progress=True``, or by default (``progress=None``) when standard error is a
+terminal and the work lasts longer than :data:`PROGRESS_DELAY` seconds.
+"""
+
+from __future__ import annotations
+
+import operator
+import os
+import re
+import socket
+import sys
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+from thrustalloc.errors import OptionError, SchedulerError
+
+__all__ = [
+    "PROGRESS_DELAY",
+    "ChunkRunner",
+    "Scheduler",
+    "imap_chunks",
+    "map_chunks",
+    "parse_positive_int",
+    "progress_bar",
+    "resolve_scheduler",
+]
+
+C = TypeVar("C")
+R = TypeVar("R")
+
+#: Seconds of work before a progress bar appears (short analyses stay silent).
+PROGRESS_DELAY = 2.0
+
+#: Seconds a scheduler address has to answer before it is reported as not answering.
+CONNECT_TIMEOUT = 5.0
+
+_ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9a-fA-F:]+\]|[A-Za-z0-9.\-]+):(\d{1,5})$")
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def parse_positive_int(value: Any, what: str) -> int:
+    """``value`` as an integer >= 1, or :class:`OptionError` naming ``what``.
+
+    Accepts ints and strings of digits (as given on the command line); refuses bools,
+    floats, zero and negative numbers.
+    """
+    if isinstance(value, bool):
+        raise OptionError(f"{what} {value!r}: expected a positive integer")
+    if isinstance(value, str):
+        text = value.strip().replace("_", "")
+        if not text.isdigit():
+            raise OptionError(f"{what} {value!r}: expected a positive integer")
+        value = int(text)
+    try:
+        value = operator.index(value)  # ints and numpy integers, not floats
+    except TypeError:
+        raise OptionError(f"{what} {value!r}: expected a positive integer") from None
+    if value < 1:
+        raise OptionError(f"{what} {value!r}: expected a positive integer")
+    return value
+
+
+@dataclass(frozen=True)
+class Scheduler:
+    """Where chunks run: ``kind`` is ``"inprocess"``, ``"local"``, ``"address"`` or ``"client"``.
+
+    Build it with :func:`resolve_scheduler`, which validates the text.
+    """
+
+    kind: str
+    address: str | None = None
+    workers: int | None = None
+    client: Any = None
+
+    def __str__(self) -> str:
+        if self.kind == "local":
+            return f"local:{self.workers}"
+        if self.kind == "address":
+            return str(self.address)
+        return self.kind
+
+
+def resolve_scheduler(
+    scheduler: str | Scheduler | Any | None, *, timeout: float = CONNECT_TIMEOUT
+) -> Scheduler:
+    """Validate a scheduler (see the module docstring); check an address answers.
+
+    Parameters
+    ----------
+    scheduler : None, "local", "local:N", "tcp://host:port", Scheduler or distributed.Client
+        Where the work should run. ``None`` or ``"none"``: in-process.
+    timeout : float
+        Seconds an address has to accept a connection.
+
+    Raises
+    ------
+    OptionError
+        For text that is none of the forms above.
+    SchedulerError
+        For an address where nothing answers within ``timeout``.
+    """
+    if isinstance(scheduler, Scheduler):
+        return scheduler
+    if scheduler is None:
+        return Scheduler("inprocess")
+    if not isinstance(scheduler, str):
+        if type(scheduler).__name__ == "Client" and hasattr(scheduler, "submit"):
+            return Scheduler("client", client=scheduler)
+        raise OptionError(
+            f"scheduler {scheduler!r}: expected None, 'local', 'local:N', "
+            "'tcp://host:port' or a distributed.Client"
+        )
+    text = scheduler.strip()
+    if text.lower() in ("", "none", "inprocess", "in-process"):
+        return Scheduler("inprocess")
+    if text.lower() == "local":
+        return Scheduler("local", workers=_cores())
+    if text.lower().startswith("local:"):
+        return Scheduler("local", workers=parse_positive_int(text[6:], "scheduler local:N, N ="))
+    m = _ADDRESS.match(text)
+    if m is None:
+        raise OptionError(
+            f"scheduler {scheduler!r}: expected 'local', 'local:N' or an address like "
+            "tcp://127.0.0.1:8786"
+        )
+    host, port = m.group(2).strip("[]"), int(m.group(3))
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise SchedulerError(
+            f"scheduler {text}: does not answer within {timeout:g} s ({exc.strerror or exc}); "
+            "start one with `dask scheduler`, or use 'local' or no scheduler"
+        ) from None
+    return Scheduler("address", address=text)
+
+
+def progress_bar(
+    total: int | None, desc: str = "", *, progress: bool | None = None, unit: str = "it"
+) -> Any:
+    """A ``tqdm`` bar on standard error (disabled unless ``progress`` or a terminal).
+
+    ``progress=None`` shows it only when standard error is a terminal, after
+    :data:`PROGRESS_DELAY` seconds.
+    """
+    from tqdm.auto import tqdm
+
+    enabled = _stderr_is_tty() if progress is None else bool(progress)
+    return tqdm(
+        total=total,
+        desc=desc or None,
+        unit=unit,
+        unit_scale=True,
+        file=sys.stderr,
+        disable=not enabled,
+        delay=PROGRESS_DELAY if progress is None else 0.0,
+        leave=False,
+        dynamic_ncols=True,
+    )
+
+
+def _stderr_is_tty() -> bool:
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+class ChunkRunner:
+    """A context manager holding where chunks run (and a Dask client when there is one).
+
+    Use it to run several maps on one cluster::
+
+        with ChunkRunner("local") as run:
+            a = run.map(fn, chunks_a)
+            b = run.map(fn, chunks_b)
+
+    Parameters
+    ----------
+    scheduler : see :func:`resolve_scheduler`
+    timeout : float
+        Seconds an address has to answer.
+    """
+
+    def __init__(self, scheduler: Any = None, *, timeout: float = CONNECT_TIMEOUT) -> None:
+        self.scheduler = resolve_scheduler(scheduler, timeout=timeout)
+        self._timeout = timeout
+        self._client: Any = None
+        self._cluster: Any = None
+        self._own_client = False
+
+    # ----------------------------------------------------------------- lifecycle
+    def __enter__(self) -> ChunkRunner:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def start(self) -> None:
+        """Start the cluster or connect to it (no-op in-process or when started)."""
+        kind = self.scheduler.kind
+        if kind == "inprocess" or self._client is not None:
+            return
+        if kind == "client":
+            self._client = self.scheduler.client
+            return
+        import logging
+
+        from distributed import Client, LocalCluster
+
+        if kind == "local":
+            self._cluster = LocalCluster(
+                n_workers=self.scheduler.workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+            self._client = Client(self._cluster)
+        else:
+            try:
+                self._client = Client(self.scheduler.address, timeout=self._timeout)
+            except (OSError, TimeoutError) as exc:
+                raise SchedulerError(
+                    f"scheduler {self.scheduler.address}: no Dask scheduler answers "
+                    f"within {self._timeout:g} s ({exc})"
+                ) from None
+        self._own_client = True
+
+    def close(self) -> None:
+        """Close the client and cluster this runner started (not a client it was given)."""
+        if self._own_client and self._client is not None:
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+        self._client = self._cluster = None
+        self._own_client = False
+
+    @property
+    def workers(self) -> int:
+        """Number of workers chunks are spread over (1 in-process)."""
+        if self.scheduler.kind == "inprocess":
+            return 1
+        self.start()
+        return max(1, len(self._client.scheduler_info().get("workers", {})))
+
+    # ----------------------------------------------------------------- mapping
+    def imap(
+        self,
+        fn: Callable[..., R],
+        chunks: Iterable[C],
+        *,
+        context: Any = None,
+        total: int | None = None,
+        weight: Callable[[C], int] | None = None,
+        progress: bool | None = None,
+        desc: str = "",
+        unit: str = "chunk",
+    ) -> Iterator[R]:
+        """Yield ``fn(chunk)`` (or ``fn(context, chunk)``) for each chunk, in chunk order.
+
+        Parameters
+        ----------
+        fn : callable
+            Picklable when it runs on Dask.
+        chunks : iterable
+            Drawn lazily; a generator is fine.
+        context : object, optional
+            Passed as ``fn``'s first argument; sent once to each Dask worker.
+        total : int, optional
+            Total progress units (default: ``len(chunks)`` when it has one).
+        weight : callable, optional
+            Progress units of a chunk (default 1 per chunk), e.g. subsets in it.
+        progress : bool, optional
+            Show a progress bar (None: when standard error is a terminal).
+        desc, unit : str
+            Label and unit of the progress bar.
+        """
+        if total is None and weight is None and hasattr(chunks, "__len__"):
+            total = len(chunks)  # type: ignore[arg-type]
+        bar = progress_bar(total, desc, progress=progress, unit=unit)
+        try:
+            if self.scheduler.kind == "inprocess":
+                for chunk in chunks:
+                    yield fn(chunk) if context is None else fn(context, chunk)
+                    bar.update(1 if weight is None else weight(chunk))
+            else:
+                yield from self._dask_imap(fn, chunks, context, bar, weight)
+        finally:
+            bar.close()
+
+    def map(self, fn: Callable[..., R], chunks: Iterable[C], **kwargs: Any) -> list[R]:
+        """``list(self.imap(fn, chunks, **kwargs))``."""
+        return list(self.imap(fn, chunks, **kwargs))
+
+    def _dask_imap(
+        self,
+        fn: Callable[..., R],
+        chunks: Iterable[C],
+        context: Any,
+        bar: Any,
+        weight: Callable[[C], int] | None,
+    ) -> Iterator[R]:
+        from distributed import wait
+
+        self.start()
+        client = self._client
+        args: tuple[Any, ...] = ()
+        if context is not None:
+            args = (client.scatter(context, broadcast=True, hash=False),)
+        window = 2 * self.workers + 1
+        pending: deque[tuple[Any, int]] = deque()
+        it = iter(chunks)
+        exhausted = False
+        try:
+            while True:
+                while not exhausted and len(pending) < window:
+                    try:
+                        chunk = next(it)
+                    except StopIteration:
+                        exhausted = True
+                        break
+                    future = client.submit(fn, *args, chunk, pure=False)
+                    pending.append((future, 1 if weight is None else weight(chunk)))
+                if not pending:
+                    return
+                head, units = pending[0]
+                if not head.done():
+                    wait([f for f, _ in pending], return_when="FIRST_COMPLETED")
+                    continue
+                pending.popleft()
+                result = head.result()
+                head.release()
+                bar.update(units)
+                yield result
+        finally:
+            for future, _ in pending:
+                future.cancel()
+
+
+def imap_chunks(
+    fn: Callable[..., R],
+    chunks: Iterable[C],
+    *,
+    scheduler: Any = None,
+    context: Any = None,
+    total: int | None = None,
+    weight: Callable[[C], int] | None = None,
+    progress: bool | None = None,
+    desc: str = "",
+    unit: str = "chunk",
+) -> Iterator[R]:
+    """Stream ``fn`` over ``chunks`` in chunk order (see :meth:`ChunkRunner.imap`).
+
+    The scheduler is validated (and an address checked) when this is called, before any
+    chunk is drawn; a cluster started for it is closed when the iteration ends.
+    """
+    runner = ChunkRunner(scheduler)
+
+    def gen() -> Iterator[R]:
+        with runner:
+            yield from runner.imap(
+                fn,
+                chunks,
+                context=context,
+                total=total,
+                weight=weight,
+                progress=progress,
+                desc=desc,
+                unit=unit,
+            )
+
+    return gen()
+
+
+def map_chunks(
+    fn: Callable[..., R],
+    chunks: Iterable[C],
+    *,
+    scheduler: Any = None,
+    context: Any = None,
+    total: int | None = None,
+    weight: Callable[[C], int] | None = None,
+    progress: bool | None = None,
+    desc: str = "",
+    unit: str = "chunk",
+) -> list[R]:
+    """``fn`` applied to every chunk, results in chunk order.
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(chunk)``, or ``fn(context, chunk)`` when ``context`` is given. Picklable
+        (module-level function or :func:`functools.partial`) for Dask.
+    chunks : iterable
+        The pieces of work, drawn lazily.
+    scheduler : None, "local", "local:N", "tcp://host:port" or distributed.Client
+        Where the chunks run (module docstring). Default: in-process.
+    context : object, optional
+        Shared read-only input, sent once per worker.
+    total, weight, progress, desc, unit
+        Progress bar (see :meth:`ChunkRunner.imap`).
+
+    Returns
+    -------
+    list
+        ``[fn(c) for c in chunks]`` in chunk order.
+
+    Raises
+    ------
+    OptionError
+        For a scheduler that is none of the accepted forms.
+    SchedulerError
+        For a scheduler address that does not answer.
+    """
+    with ChunkRunner(scheduler) as runner:
+        return runner.map(
+            fn,
+            chunks,
+            context=context,
+            total=total,
+            weight=weight,
+            progress=progress,
+            desc=desc,
+            unit=unit,
+        )
