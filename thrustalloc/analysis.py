@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from itertools import combinations
 from typing import Any
 
 import numpy as np
@@ -28,14 +27,18 @@ from thrustalloc.config import WRENCH_LABELS, ThrusterConfig
 from thrustalloc.diagnostics import (
     cdop,
     characteristic_length,
-    hyperplane_table,
     pinv_amplification,
-    positive_span,
     resolve_length,
-    subset_positive_span,
     subset_rank,
 )
 from thrustalloc.errors import OptionError
+from thrustalloc.facets import (
+    BallSummary,
+    FacetSweep,
+    facet_sweep,
+    failure_spans,
+    survivors,
+)
 
 __all__ = [
     "AXES",
@@ -200,27 +203,26 @@ class InscribedBall:
     facets: int = 0
 
 
-def _facet_normals(config: ThrusterConfig, length: float) -> FloatArray:
-    """Unit facet normals of the scaled zonotope (one per facet pair), shape (m, 6)."""
-    table = hyperplane_table(config)
-    # a normal u of span(h_F) becomes W^-1 u for span(W h_F), W = diag(1/L,1/L,1/L,1,1,1)
-    u = table.normals[table.spanning] * np.array([length] * 3 + [1.0] * 3)
-    return u / np.linalg.norm(u, axis=1, keepdims=True)
-
-
 def _rank(config: ThrusterConfig) -> int:
     return int(subset_rank(config, np.arange(config.n)[None, :])[0])
 
 
-def inscribed_ball(config: ThrusterConfig, *, length: float | None = None) -> InscribedBall:
+def inscribed_ball(
+    config: ThrusterConfig,
+    *,
+    length: float | None = None,
+    scheduler: Any = None,
+    progress: bool | None = None,
+) -> InscribedBall:
     r"""Largest ball of scaled wrenches ``[T/L, F]`` inside the attainable set.
 
     The attainable set is a zonotope; its facets are parallel to hyperplanes spanned by
     5 linearly independent columns of ``D``, so it is the intersection of the slabs
     :math:`-h_Z(-n) \le n^T x \le h_Z(n)` over those normals. The ball of radius ``r``
     about a point ``p`` is inside iff
-    :math:`r \le \min_n \min(h_Z(n) - n^T p,\ h_Z(-n) + n^T p)`. All C(n, 5) normals come
-    from one batched SVD (4368 for 16 thrusters).
+    :math:`r \le \min_n \min(h_Z(n) - n^T p,\ h_Z(-n) + n^T p)`. The C(n, 5) normals
+    come from batched SVDs over chunks of 5-column sets (:mod:`thrustalloc.facets`; 4368
+    for 16 thrusters, 7.6 million for 64), so memory stays bounded.
 
     Parameters
     ----------
@@ -228,6 +230,9 @@ def inscribed_ball(config: ThrusterConfig, *, length: float | None = None) -> In
         The layout.
     length : float, optional
         ``L``, m. Default: :func:`characteristic_length` (the RMS torque arm).
+    scheduler, progress
+        Where the facet chunks run and whether to show progress
+        (:func:`thrustalloc.parallel.map_chunks`).
 
     Returns
     -------
@@ -236,23 +241,24 @@ def inscribed_ball(config: ThrusterConfig, *, length: float | None = None) -> In
     L = resolve_length(config, length)
     if _rank(config) < 6 or config.n < 6:
         return InscribedBall(0.0, 0.0, L, 0.0, [], 0)
-    normals = _facet_normals(config, L)
-    unscaled = normals * np.array([1 / L] * 3 + [1.0] * 3)  # n^T [T/L; F] = (W n)^T C
-    up = support_function(config, unscaled)
-    down = support_function(config, -unscaled)
-    depth = np.minimum(up, down)
-    i = int(np.argmin(depth))
-    normal = normals[i] if up[i] <= down[i] else -normals[i]
-    half = 0.5 * (up + down)  # slab half-width: distance from the centre to each facet
+    sweep = facet_sweep(config, length=L, scheduler=scheduler, progress=progress)
+    return _ball_from(sweep.ball, L)
+
+
+def _radius(s: BallSummary) -> float:
     # round-off: depths within BALL_RTOL of the widest slab are zero (origin on a facet)
-    r = float(depth[i]) if depth[i] > BALL_RTOL * float(np.max(up + down)) else 0.0
+    return float(s.depth) if s.facets and s.depth > BALL_RTOL * s.widest else 0.0
+
+
+def _ball_from(s: BallSummary, L: float) -> InscribedBall:
+    r = _radius(s)
     return InscribedBall(
         radius=r,
-        radius_about_centre=float(half.min()),
+        radius_about_centre=float(s.half) if s.facets else 0.0,
         length=L,
         torque_radius=r * L,
-        normal=[float(x) for x in normal],
-        facets=len(normals),
+        normal=[] if s.normal is None else [float(x) for x in s.normal],
+        facets=s.facets,
     )
 
 
@@ -275,32 +281,36 @@ class FailureTolerance:
     double_not_tolerated: list[tuple[str, str]]
 
 
-def _survivors(n: int, failed: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    lost = np.array(list(combinations(range(n), failed)), dtype=np.intp).reshape(-1, failed)
-    keep = np.ones((len(lost), n), dtype=bool)
-    keep[np.arange(len(lost))[:, None], lost] = False
-    return lost, np.nonzero(keep)[1].reshape(len(lost), n - failed)
+def failure_tolerance(
+    config: ThrusterConfig, *, scheduler: Any = None, progress: bool | None = None
+) -> FailureTolerance:
+    """Test positive span after every single and every double thruster failure.
+
+    All of them come from one pass over the layout's facet table
+    (:func:`thrustalloc.facets.failure_spans`) and one batched rank test.
+    """
+    sweep = _sweep(config, 1.0, spans=True, scheduler=scheduler, progress=progress)
+    return _tolerance(config, sweep)
 
 
-def failure_tolerance(config: ThrusterConfig) -> FailureTolerance:
-    """Test positive span after every single and every double thruster failure."""
-    names = config.names
-    result: dict[int, tuple[list[Any], list[Any]]] = {}
-    for failed in (1, 2):
-        if config.n - failed < 1:
-            result[failed] = ([], [])
-            continue
-        lost, keep = _survivors(config.n, failed)
-        ok = subset_positive_span(config, keep)
-        label = [
-            names[int(row[0])] if failed == 1 else tuple(names[int(i)] for i in row)
-            for row in lost
-        ]
-        result[failed] = (
-            [lab for lab, o in zip(label, ok) if o],
-            [lab for lab, o in zip(label, ok) if not o],
-        )
-    return FailureTolerance(*result[1], *result[2])
+def _sweep(config: ThrusterConfig, L: float, **kwargs: Any) -> FacetSweep:
+    if config.n < 5:
+        n = config.n
+        blocked = {"blocked1": np.zeros(n, bool), "blocked2": np.zeros((n, n), bool)}
+        return FacetSweep(n, **blocked)
+    return facet_sweep(config, length=L, **kwargs)
+
+
+def _tolerance(config: ThrusterConfig, sweep: FacetSweep) -> FailureTolerance:
+    names, n = config.names, config.n
+    single, double = failure_spans(config, sweep)
+    pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
+    return FailureTolerance(
+        [names[t] for t in range(n) if single[t]],
+        [names[t] for t in range(n) if not single[t]],
+        [(names[a], names[b]) for a, b in pairs if double[a, b]],
+        [(names[a], names[b]) for a, b in pairs if not double[a, b]],
+    )
 
 
 # --------------------------------------------------------------------------- report
@@ -356,8 +366,14 @@ def check_layout(
     length: float | None = None,
     com_axis: str | None = None,
     com_offsets: ArrayLike | None = None,
+    scheduler: Any = None,
+    progress: bool | None = None,
 ) -> CheckReport:
     """Controllability, failure tolerance, attainable set and error amplification.
+
+    One pass over the facet table (:func:`thrustalloc.facets.facet_sweep`) gives the
+    inscribed ball, the ball after each single failure, positive span after every
+    single and double failure and the balls of the centre-of-mass sweep.
 
     Parameters
     ----------
@@ -369,30 +385,53 @@ def check_layout(
         Also sweep the centre of mass along this axis (:func:`com_sweep`).
     com_offsets : array_like, optional
         Offsets of the sweep, m (default ``linspace(-0.1, 0.1, 11)``).
+    scheduler, progress
+        Where the facet chunks run and whether to show progress
+        (:func:`thrustalloc.parallel.map_chunks`).
     """
     L = resolve_length(config, length)
-    ft = failure_tolerance(config)
-    single_ball = {
-        config.names[i]: inscribed_ball(config.without([i]), length=L).radius
-        for i in range(config.n)
-        if config.n > 1
-    }
-    sweep = None
+    shifts: list[FloatArray] = []
     if com_axis is not None:
-        offsets = np.linspace(-0.1, 0.1, 11) if com_offsets is None else com_offsets
-        sweep = com_sweep(config, com_axis, offsets, length=L)
+        k = _axis_index(com_axis)
+        offs = _offsets(np.linspace(-0.1, 0.1, 11) if com_offsets is None else com_offsets)
+        shifts = [np.eye(3)[k] * off for off in offs]
+    sweep = _sweep(
+        config,
+        L,
+        failures=True,
+        spans=True,
+        shifts=shifts,
+        scheduler=scheduler,
+        progress=progress,
+    )
+    rank = _rank(config)
+    full = rank == 6 and config.n >= 6
+    single_ball: dict[str, float] = {}
+    if config.n > 1 and sweep.failed_depth is not None and sweep.failed_widest is not None:
+        _, keep = survivors(config.n, 1)
+        ranks = subset_rank(config, keep)
+        for t in range(config.n):
+            s = BallSummary(float(sweep.failed_depth[t]), None, float(sweep.failed_widest[t]))
+            s.facets = int(np.isfinite(s.depth))
+            ok = ranks[t] == 6 and config.n - 1 >= 6
+            single_ball[config.names[t]] = _radius(s) if ok else 0.0
     return CheckReport(
         names=list(config.names),
-        rank=_rank(config),
-        positive_span=positive_span(config),
+        rank=rank,
+        positive_span=_spans(config, rank, sweep),
         cdop=cdop(config),
         pinv_frobenius=pinv_amplification(config),
-        failures=ft,
+        failures=_tolerance(config, sweep),
         axes=axis_extremes(config),
-        ball=inscribed_ball(config, length=L),
+        ball=_ball_from(sweep.ball, L) if full else InscribedBall(0.0, 0.0, L, 0.0, [], 0),
         single_failure_ball_radius=single_ball,
-        com_sweep=sweep,
+        com_sweep=None if com_axis is None else _com_points(config, com_axis, shifts, sweep, L),
     )
+
+
+def _spans(config: ThrusterConfig, rank: int, sweep: FacetSweep) -> bool:
+    """Positive span of the whole layout from a sweep with ``spans=True``."""
+    return rank == 6 and config.n >= 7 and not sweep.one_sided
 
 
 # --------------------------------------------------------------------------- com sweep
@@ -434,6 +473,8 @@ def com_sweep(
     offsets: Iterable[float] | ArrayLike,
     *,
     length: float | None = None,
+    scheduler: Any = None,
+    progress: bool | None = None,
 ) -> list[ComSweepPoint]:
     """Feasibility, CDOP and attainable set as the centre of mass moves along one axis.
 
@@ -453,28 +494,52 @@ def com_sweep(
     length : float, optional
         ``L`` of the inscribed ball, m, held fixed over the sweep (default: the RMS
         torque arm of the unmoved layout), so radii are comparable.
+    scheduler, progress
+        Where the facet chunks run and whether to show progress.
+
+    The moved layouts' facets are the unmoved ones mapped by the shift
+    (:func:`thrustalloc.facets.shift_matrix`): one pass over the facet table serves
+    every offset.
     """
     k = _axis_index(axis)
     L = resolve_length(config, length)
+    shifts = [np.eye(3)[k] * off for off in _offsets(offsets)]
+    sweep = _sweep(config, L, spans=True, shifts=shifts, scheduler=scheduler, progress=progress)
+    return _com_points(config, axis, shifts, sweep, L)
+
+
+def _offsets(offsets: Iterable[float] | ArrayLike) -> FloatArray:
     offs = np.asarray(offsets, dtype=float).ravel()
     if offs.size == 0 or not np.all(np.isfinite(offs)):
         raise OptionError(f"com offsets: expected finite numbers, found {offs.tolist()}")
+    return offs
+
+
+def _com_points(
+    config: ThrusterConfig,
+    axis: str | int,
+    shifts: list[FloatArray],
+    sweep: FacetSweep,
+    L: float,
+) -> list[ComSweepPoint]:
+    k = _axis_index(axis)
+    spans = _spans(config, _rank(config), sweep)
     eye = np.eye(6)
     dirs = np.stack([s * eye[j] for j in range(6) for s in (1.0, -1.0)])
     out = []
-    for off in offs:
-        com = np.array(config.com, dtype=float)
-        com[k] += off
+    for delta, ball in zip(shifts, sweep.shifted):
+        com = np.array(config.com, dtype=float) + delta
         moved = config.with_com(com)
+        rank = _rank(moved)
         out.append(
             ComSweepPoint(
                 axis="xyz"[k],
-                offset=float(off),
+                offset=float(delta[k]),
                 com=com.tolist(),
-                rank=_rank(moved),
-                positive_span=positive_span(moved),
+                rank=rank,
+                positive_span=spans and rank == 6,
                 cdop=cdop(moved),
-                ball_radius=inscribed_ball(moved, length=L).radius,
+                ball_radius=_radius(ball) if rank == 6 and config.n >= 6 else 0.0,
                 support=support_function(moved, dirs).tolist(),
             )
         )
