@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc.subsets import _binomials
 
 __all__ = [
     "RANK_RTOL",
@@ -353,6 +354,7 @@ def subset_positive_span(
     subsets: NDArray[np.intp],
     *,
     table: HyperplaneTable | None = None,
+    rank_ok: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.bool_]:
     r"""Whether the columns of each subset positively span :math:`\mathbb{R}^6`.
 
@@ -376,6 +378,8 @@ def subset_positive_span(
         One subset per row (thruster indices).
     table : HyperplaneTable, optional
         Reuse a table from :func:`hyperplane_table` across calls.
+    rank_ok : ndarray of bool, shape (k,), optional
+        Which subsets are known to have rank 6 (skips the batched SVD).
 
     Returns
     -------
@@ -392,19 +396,27 @@ def subset_positive_span(
         table = _table_or_none(config)
     if table is None:
         return np.array([positive_span_lp(config, s) for s in subsets], dtype=bool)
-    full = subset_rank(config, subsets) == 6
+    subsets = np.sort(subsets, axis=1)  # colex ranks need ascending members
+    full = subset_rank(config, subsets) == 6 if rank_ok is None else np.asarray(rank_ok, bool)
     bits = np.left_shift(np.int64(1), np.arange(config.n, dtype=np.int64))
+    # non-spanning 5-subsets never block: give them both sides full
+    pos = np.where(table.spanning, table.positive, -1)
+    neg = np.where(table.spanning, table.negative, -1)
+    binom = _binomials(config.n, 5)[:, 1:]  # binom[c, i] = C(c, i + 1)
     local = np.array(list(combinations(range(size), 5)), dtype=np.intp)  # (c, 5)
-    step = max(1, 2_000_000 // len(local))
-    for start in range(0, k, step):
-        s = subsets[start : start + step]
-        smask = bits[s].sum(axis=1)  # (b,)
-        fmask = bits[s[:, local]].sum(axis=2)  # (b, c)
-        j = np.searchsorted(table.masks, fmask)
-        pos, neg = table.positive[j], table.negative[j]
-        one_side = ((smask[:, None] & pos) == 0) | ((smask[:, None] & neg) == 0)
-        blocked = (table.spanning[j] & one_side).any(axis=1)
-        out[start : start + step] = ~blocked
+    step = max(1, 1_000_000 // len(local))
+    rows = np.flatnonzero(full)
+    for start in range(0, len(rows), step):
+        r = rows[start : start + step]
+        s = subsets[r]
+        smask = bits[s].sum(axis=1)[:, None]  # (b, 1)
+        # the table lists every 5-subset in colex order: its row is the colex rank
+        g = binom[s]  # (b, size, 5)
+        j = g[:, local[:, 0], 0]
+        for i in range(1, 5):
+            j += g[:, local[:, i], i]
+        one_side = ((smask & pos[j]) == 0) | ((smask & neg[j]) == 0)
+        out[r] = ~one_side.any(axis=1)
     return out & full
 
 
