@@ -10,6 +10,7 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from itertools import combinations
 from math import comb
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -213,8 +214,14 @@ def _group(values: NDArray[np.float64], size: int) -> list[CdopGroup]:
     return [CdopGroup(size, float(v[s]), int(c)) for s, c in zip(starts, counts)]
 
 
-def cdop_groups(config: ThrusterConfig, sizes: Iterable[int], *, rank: int = 6) -> list[CdopGroup]:
+def cdop_groups(
+    config: ThrusterConfig, sizes: Iterable[int], *, rank: int = 6, **kwargs: Any
+) -> list[CdopGroup]:
     """Distinct CDOP values among the full-rank subsets of each size, with counts.
+
+    The subsets are enumerated in chunks (:func:`thrustalloc.sweeps.iter_cdop_groups`,
+    which also streams the groups); ``kwargs`` (``chunk``, ``scheduler``, ``progress``)
+    are passed on to it.
 
     Parameters
     ----------
@@ -230,14 +237,9 @@ def cdop_groups(config: ThrusterConfig, sizes: Iterable[int], *, rank: int = 6) 
     list of CdopGroup
         Sorted by size, then CDOP. Sizes with no full-rank subset contribute nothing.
     """
-    out: list[CdopGroup] = []
-    for size in sorted(set(sizes)):
-        kept = [
-            subset_cdop(config, s)[subset_rank(config, s) >= rank]
-            for s in iter_subsets(config.n, size)
-        ]
-        out.extend(_group(np.concatenate(kept), size))
-    return out
+    from thrustalloc.sweeps import iter_cdop_groups
+
+    return list(iter_cdop_groups(config, sizes, rank=rank, **kwargs))
 
 
 def smallest_cdop_subset(config: ThrusterConfig, size: int, *, rank: int = 6) -> NDArray[np.intp]:
@@ -511,17 +513,13 @@ def controllability_table(
     )
 
 
-def controllable_cdop_groups(config: ThrusterConfig, sizes: Iterable[int]) -> list[CdopGroup]:
+def controllable_cdop_groups(
+    config: ThrusterConfig, sizes: Iterable[int], **kwargs: Any
+) -> list[CdopGroup]:
     """Like :func:`cdop_groups`, counting only subsets that positively span R^6."""
-    table = _table_or_none(config)
-    out: list[CdopGroup] = []
-    for size in sorted(set(sizes)):
-        kept = [
-            subset_cdop(config, s)[subset_positive_span(config, s, table=table)]
-            for s in iter_subsets(config.n, size)
-        ]
-        out.extend(_group(np.concatenate(kept), size))
-    return out
+    from thrustalloc.sweeps import iter_cdop_groups
+
+    return list(iter_cdop_groups(config, sizes, controllable=True, **kwargs))
 
 
 def smallest_cdop_controllable_subset(config: ThrusterConfig, size: int) -> NDArray[np.intp]:
