@@ -71,6 +71,25 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         metavar="S",
         help="minimum on-time of the pulse modulator, s (with --pulses)",
     )
+    p.add_argument(
+        "--runs",
+        metavar="N",
+        help="a campaign: N dispersed runs per allocator (dispersions from the scenario's "
+        "[dispersions] table or the defaults), one record per run plus a summary",
+    )
+    p.add_argument("--seed", default="0", metavar="S", help="campaign seed (default 0)")
+    p.add_argument(
+        "--scheduler",
+        help="where campaign runs go: none (in-process, default), local, local:N, "
+        "or a Dask scheduler address tcp://host:port",
+    )
+    p.add_argument(
+        "--chunk-size",
+        default="4",
+        metavar="K",
+        help="campaign runs per chunk; each chunk builds its allocator once (default 4)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--format", choices=FORMATS, default="table", help="output format")
     p.add_argument("--output", help="write to this file instead of standard output")
     p.add_argument(
@@ -220,17 +239,123 @@ def _scenario(args: argparse.Namespace) -> Any:
     return sc
 
 
+def _pct(d: dict[str, float | None], keys: tuple[str, ...], fmt: str) -> str:
+    return "/".join("-" if d[k] is None else format(d[k], fmt) for k in keys)
+
+
+def format_campaign(result: Any, scenario: Any) -> str:
+    """The campaign summary, one row per allocator, for people."""
+    from thrustalloc.cli._format import to_table
+
+    d = result.dispersions
+    runs = result.summary[0]["runs"] if result.summary else 0
+    head = [
+        f"{scenario.name}: campaign of {runs} runs per allocator, seed {result.seed}",
+        f"dispersions: initial attitude {d.attitude_deg:g}°, rate {d.rate_deg_s:g}°/s, "
+        f"misalignment {d.misalignment_deg:g}°, thrust scale {d.thrust_scale * 100:g} %, "
+        f"centre of mass {d.com_offset_m * 1e3:g} mm (1 sigma)"
+        + (f", event times ±{d.event_time_s:g} s" if d.event_time_s else "")
+        + (f", a random thruster {d.random_failure}" if d.random_failure else ""),
+    ]
+    rows = []
+    for s in result.summary:
+        rows.append(
+            {
+                "allocator": s["allocator"],
+                "settled": f"{s['settled']}/{s['runs']}",
+                "fuel": _pct(s["fuel_Ns"], ("p5", "p50", "p95"), ".3g"),
+                "settle": _pct(s["settling_time_s"], ("p50", "p95"), ".0f"),
+                "att": _pct(s["final_attitude_error_deg"], ("p50", "p95"), ".2g"),
+                "pos": _pct(s["final_position_error_m"], ("p50", "p95"), ".2g"),
+            }
+        )
+    table = to_table(
+        rows,
+        [
+            ("allocator", "allocator", None),
+            ("settled", "settled", None),
+            ("fuel", "fuel N·s", None),
+            ("settle", "settle s", None),
+            ("att", "att err °", None),
+            ("pos", "pos err m", None),
+        ],
+    )
+    note = (
+        "Percentiles over the runs: fuel p5/p50/p95, the others p50/p95; settled = runs "
+        "that settled, settle s over those; att err, pos err = errors at the end; "
+        "maxima and every run in --format json or csv."
+    )
+    lines = [ln for t in head for ln in textwrap.wrap(t, 80, subsequent_indent="  ")]
+    return "\n".join([*lines, "", table, "", *textwrap.wrap(note, 80, subsequent_indent="  ")])
+
+
+def _campaign_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [
+        {**r, "statuses": " ".join(f"{k}={v}" for k, v in r["statuses"].items())} for r in records
+    ]
+
+
+def _run_campaign(args: argparse.Namespace, sc: Any) -> int:
+    from thrustalloc.parallel import parse_positive_int
+    from thrustalloc.sim.campaign import campaign
+
+    runs = parse_positive_int(args.runs, "--runs")
+    chunk = parse_positive_int(args.chunk_size, "--chunk-size")
+    try:
+        seed = int(args.seed)
+    except ValueError:
+        seed = -1
+    if seed < 0:
+        raise OptionError(f"--seed {args.seed!r}: expected an integer >= 0")
+    result = campaign(
+        sc,
+        _allocator_list(args.allocators),
+        runs=runs,
+        seed=seed,
+        backend=args.backend,
+        scheduler=args.scheduler,
+        chunk_size=chunk,
+        progress=False if args.quiet else None,
+    )
+    records = result.records()
+    if args.format == "json":
+        import json
+
+        from thrustalloc.cli._format import _plain
+
+        doc = {
+            "seed": result.seed,
+            "dispersions": {k: _plain(v) for k, v in vars(result.dispersions).items()},
+            "summary": list(result.summary),
+            "runs": records,
+        }
+        text = json.dumps(doc, indent=2, default=_plain)
+    elif args.format == "csv":
+        rows = _campaign_rows(records)
+        text = to_csv(rows, list(rows[0]) if rows else None)
+    else:
+        text = format_campaign(result, sc)
+    emit(text, args.output)
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``thrustalloc simulate``."""
     _check_output(args.output)
     if args.plot:
+        if args.runs is not None:
+            raise OptionError("--plot: draws single runs; leave it out with --runs")
         from thrustalloc.plots.allocations import check_figure_path, require_matplotlib
 
         check_figure_path(args.plot)
         require_matplotlib()  # a missing matplotlib stops before any work
+    if args.runs is None and (args.scheduler is not None):
+        raise OptionError("--scheduler: only for campaigns; add --runs N")
     from thrustalloc.sim.run import simulate
 
     sc = _scenario(args)
+    if args.runs is not None:
+        return _run_campaign(args, sc)
     results = simulate(sc, _allocator_list(args.allocators), backend=args.backend)
     if args.format == "json":
         text = to_json(records_for_export(results))

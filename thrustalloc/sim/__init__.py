@@ -3,13 +3,16 @@
 :func:`simulate` runs one manoeuvre (:func:`default_scenario` or a TOML file read by
 :func:`load_scenario`) with each allocator and returns a :class:`SimResult` per
 allocator: fuel, settling time, final errors, counts of statuses, allocate() time and
-the :class:`SimRecord` of every step. Importing this package imports neither numba nor
-matplotlib; the integration kernel is compiled on the first run.
+the :class:`SimRecord` of every step. :func:`campaign` flies many dispersed copies
+of a manoeuvre, in-process or on Dask, and summarises them with percentiles.
+Importing this package imports neither numba, nor dask, nor matplotlib; the
+integration kernel is compiled on the first run.
 """
 
 from __future__ import annotations
 
 from thrustalloc.sim.body import DEFAULT_INERTIA, DEFAULT_MASS, RigidBody, State
+from thrustalloc.sim.campaign import Campaign, CampaignRun, Dispersions, campaign
 from thrustalloc.sim.controller import Gains, PDController
 from thrustalloc.sim.events import Event
 from thrustalloc.sim.run import SimRecord, SimResult, run, settling_time, simulate
@@ -18,6 +21,9 @@ from thrustalloc.sim.scenario import Scenario, Settling, default_scenario, load_
 __all__ = [
     "DEFAULT_INERTIA",
     "DEFAULT_MASS",
+    "Campaign",
+    "CampaignRun",
+    "Dispersions",
     "Event",
     "Gains",
     "PDController",
@@ -27,6 +33,7 @@ __all__ = [
     "SimRecord",
     "SimResult",
     "State",
+    "campaign",
     "default_scenario",
     "load_scenario",
     "run",

@@ -52,6 +52,10 @@ where noted, and unknown keys are errors::
     time = 200.0
     delay = 1.0
     thrust = 0.02                   # stuck only
+
+    [dispersions]                   # campaigns only; see Dispersions
+    attitude_deg = 5.0
+    random_failure = "off"
 """
 
 from __future__ import annotations
@@ -98,6 +102,7 @@ _TOP = (
     "pulses",
     "options",
     "events",
+    "dispersions",
 )
 _PLANT = ("mass", "inertia", "com")
 _INITIAL = ("position", "velocity", "attitude", "rate")
@@ -172,6 +177,9 @@ class Scenario:
         True thrust over commanded thrust, per thruster; None for exact thrusters.
     name : str
         Label for tables.
+    dispersions : Dispersions or None
+        What a campaign disperses (:mod:`thrustalloc.sim.campaign`); None for its
+        defaults. A single run ignores it.
     """
 
     layout: ThrusterConfig
@@ -193,6 +201,7 @@ class Scenario:
     thrusters: ThrusterConfig | None = None
     thrust_scale: FloatArray | None = None
     name: str = "scenario"
+    dispersions: Any = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.layout, ThrusterConfig):
@@ -479,6 +488,13 @@ def scenario_from_dict(data: object, base: Path | None = None) -> Scenario:
             raise ConfigError(f"pulses: expected a table, found {_type_name(pulses)}")
         check_pulses(pulses, layout, kw.get("control_period", 0.1))
         kw["pulses"] = dict(pulses)
+    if "dispersions" in top:
+        from thrustalloc.sim.campaign import dispersions_from_dict
+
+        disp = top["dispersions"]
+        if not isinstance(disp, Mapping):
+            raise ConfigError(f"dispersions: expected a table, found {_type_name(disp)}")
+        kw["dispersions"] = dispersions_from_dict(disp)
     try:
         return Scenario(**kw)
     except ConfigError as exc:
