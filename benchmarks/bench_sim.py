@@ -1,0 +1,81 @@
+"""Closed-loop harness timing: the default 600 s manoeuvre per allocator.
+
+Target (issue "In the loop"): 600 s at 10 Hz with 1 ms dynamics in under 10 s per
+allocator. Reports, per allocator, the wall time of the whole run, the part spent in
+allocate() and the rest (controller, plant, integration, recording), and the kernel's
+compile time: cold (an empty numba cache, in a fresh process) and warm (loaded from the
+on-disk cache, in a fresh process).
+
+    python benchmarks/bench_sim.py [--allocators lp,qp] [--repeat 3] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+_COMPILE = (
+    "import time, thrustalloc as ta\n"
+    "from thrustalloc.sim import default_scenario, run\n"
+    "sc = default_scenario(duration=0.1)\n"
+    "r = run(sc, ta.allocator('pinv', sc.layout))\n"
+    "print(r.compile_time_s)\n"
+)
+
+
+def compile_times() -> tuple[float, float]:
+    """Cold and warm kernel compile/load times, each in a fresh process."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        out = []
+        for _ in range(2):
+            p = subprocess.run(
+                [sys.executable, "-c", _COMPILE], env=env, capture_output=True, text=True
+            )
+            p.check_returncode()
+            out.append(float(p.stdout.strip().splitlines()[-1]))
+    return out[0], out[1]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--allocators", default="lp,qp,pinv,nullspace")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="one repeat, no compile timing")
+    args = ap.parse_args()
+    import thrustalloc as ta
+    from thrustalloc.sim import default_scenario, run
+
+    if not args.quick:
+        cold, warm = compile_times()
+        print(f"kernel compile, empty cache: {cold:.2f} s; loaded from cache: {warm:.2f} s")
+    sc = default_scenario()
+    run(default_scenario(duration=0.1), ta.allocator("pinv", sc.layout))  # load the kernel
+    repeat = 1 if args.quick else args.repeat
+    print(f"{sc.name}: {sc.duration:g} s, {sc.steps} control steps, "
+          f"dynamics step {sc.dynamics_step * 1e3:g} ms; best of {repeat}")  # fmt: skip
+    print(f"{'allocator':10} {'run s':>7} {'allocate s':>11} {'rest s':>7} {'alloc µs':>9}")
+    for name in args.allocators.split(","):
+        best = None
+        for _ in range(repeat):
+            alloc = ta.allocator(name, sc.layout)
+            t0 = time.perf_counter()
+            r = run(sc, alloc)
+            wall = time.perf_counter() - t0
+            if best is None or wall < best[0]:
+                best = (wall, r)
+        wall, r = best
+        alloc_s = r.allocate_time_us_median * 1e-6 * sc.steps
+        print(f"{name:10} {wall:7.2f} {alloc_s:11.2f} {wall - alloc_s:7.2f} "
+              f"{r.allocate_time_us_median:9.1f}")  # fmt: skip
+    print("allocate s = median allocate() time x steps; rest = controller, plant, RK4, record")
+    load = " ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(f"load average: {load} on {os.cpu_count()} cores")
+
+
+if __name__ == "__main__":
+    main()
