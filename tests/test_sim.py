@@ -439,3 +439,12 @@ def test_stuck_thruster_is_compensated_once_detected(paper16):
     # the stuck impulse is paid in both, and more fuel is spent fighting it when told
     assert np.allclose(a.record.impulse[4001:, 10], 0.002)
     assert a.fuel_Ns > b.record.impulse[:, 10].sum()
+
+
+def test_events_keep_the_limits_the_allocator_started_with(paper16):
+    alloc = ta.allocator("lp", paper16)
+    alloc.set_limits(f_max={"T1": 0.03})
+    sc = default_scenario(duration=2.0, events=(Event("off", "T3", 0.5, delay=0.5),))
+    run(sc, alloc)
+    lo, hi = alloc.limits
+    assert hi[0] == 0.03 and hi[2] == 0 and lo[2] == 0 and hi[1] == 0.04

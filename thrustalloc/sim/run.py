@@ -3,7 +3,8 @@
 Each control step ``k`` (time ``t = k * control_period``):
 
 1. failures whose detection time has come are passed to the allocator with
-   ``set_limits`` (see :mod:`thrustalloc.sim.events`);
+   ``set_limits`` (see :mod:`thrustalloc.sim.events`): the limits it had at the start
+   of the run, with each detected thruster fixed at 0 N (off) or its stuck thrust;
 2. the controller turns the state into a body-frame wrench;
 3. the allocator answers with ``allocate(wrench)``;
 4. continuous thrust: each thruster fires its commanded thrust for the whole period;
@@ -260,7 +261,12 @@ def run(
     # failures: (time, index, thrust) for the plant, (time + delay, ...) for the allocator
     failures = sorted((ev.time, ev.index(cfg), ev.thrust) for ev in scenario.events)
     notices = sorted((ev.time + ev.delay, ev.index(cfg), ev.thrust) for ev in scenario.events)
-    lim_lo, lim_hi = cfg.f_min.copy(), cfg.f_max.copy()  # what the allocator is told
+    # what the allocator is told: its limits in force at the start, changed by events
+    current = getattr(alloc, "limits", None)
+    if isinstance(current, tuple) and len(current) == 2:
+        lim_lo, lim_hi = (np.array(a, dtype=float) for a in current)
+    else:
+        lim_lo, lim_hi = cfg.f_min.copy(), cfg.f_max.copy()
 
     states = np.empty((K + 1, 13))
     wrench = np.empty((K, 6))
