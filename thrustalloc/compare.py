@@ -345,12 +345,12 @@ def _build(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            inner = cls(layout.working, **opts)
+            inner = cls(layout.full, **opts)
         except (ThrustAllocError, np.linalg.LinAlgError) as exc:
             built: Allocator | None = None
             notes.append(f"could not be built: {exc}")
-        else:
-            built = FailedAllocator(layout, inner) if layout.any else inner
+        else:  # failures are limits of the allocator built for the full layout
+            built = FailedAllocator.from_full(layout, inner) if layout.any else inner
     notes[:0] = [f"warning: {w.message}" for w in caught]
     return built, notes
 

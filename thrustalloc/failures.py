@@ -24,12 +24,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from thrustalloc.allocation import Status
+from thrustalloc.allocation import Allocation, Status
 from thrustalloc.allocators.base import Allocator, get_allocator_class
+from thrustalloc.allocators.limits import parse_limits
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
 
-__all__ = ["FailedAllocator", "FailedLayout", "apply_failures", "failed_allocator"]
+__all__ = [
+    "FailedAllocator",
+    "FailedLayout",
+    "apply_failures",
+    "failed_allocator",
+    "failure_limits",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -113,6 +120,17 @@ class FailedLayout:
         full[self.working_index] = w
         full[self.stuck_index] = self.stuck_thrust
         return full
+
+    @property
+    def limits(self) -> tuple[dict[str, float], dict[str, float]]:
+        """``(f_min, f_max)`` by name for :meth:`Allocator.set_limits`.
+
+        Failed-off thrusters get ``0, 0``, stuck ones ``F_s, F_s``; thrusters not
+        named keep whatever limits they have.
+        """
+        values = {name: 0.0 for name in self.failed_names}
+        values.update(self.stuck)
+        return dict(values), dict(values)
 
     def describe(self) -> str:
         """One line: which thrusters are failed off and which are stuck at what."""
@@ -205,15 +223,45 @@ def apply_failures(
     )
 
 
-class FailedAllocator(Allocator):
-    """Any allocator run on the working thrusters of a :class:`FailedLayout`.
+def failure_limits(
+    config: ThrusterConfig,
+    failed: Iterable[str | int] = (),
+    stuck: Mapping[str | int, float] | None = None,
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Limits that fail thrusters off or stuck on, for :meth:`Allocator.set_limits`.
 
-    Built once: the inner allocator is constructed for ``layout.working``. Each
-    :meth:`allocate` subtracts the stuck thrusters' wrench from the demand, allocates
-    it with the inner allocator and expands the answer back to the full layout. The
-    status, message, backend and iterations are the inner allocator's: the residual of
-    the full answer equals the residual of the working thrusters on the reduced
-    demand, and stuck thrusts are within limits by construction.
+    ``alloc.set_limits(*failure_limits(config, ["T3"], {"T7": 0.01}))`` switches a
+    failure in, mid-run, in one call; the arguments are checked as in
+    :func:`apply_failures`.
+
+    Returns
+    -------
+    f_min, f_max : dict of str to float
+        By thruster name: 0 N for each failed-off one, the stuck thrust for each stuck one.
+    """
+    return apply_failures(config, failed, stuck).limits
+
+
+#: Options that hold one value per thruster (sliced to the working thrusters for ``inner``).
+_PER_THRUSTER = ("weights", "thrust_weights", "preferred", "max_rate")
+
+
+class FailedAllocator(Allocator):
+    """Any allocator with thrusters failed off or stuck on, answering for the full layout.
+
+    Built by :func:`failed_allocator`: the allocator is built once for the full layout
+    and the failures are its limits (:meth:`Allocator.set_limits`: ``0, 0`` for a
+    thruster failed off, ``F_s, F_s`` for one stuck at ``F_s``), so
+    :meth:`set_failures` switches another failure in, mid-run, in one call.
+
+    Built directly as ``FailedAllocator(layout, inner)`` with ``inner`` an allocator
+    for ``layout.working``: each :meth:`allocate` subtracts the stuck thrusters'
+    wrench from the demand, allocates it with ``inner`` and expands the answer back to
+    the full layout.
+
+    Either way the status, message, backend and iterations are the allocator's own, the
+    thrusts are those of all ``n`` thrusters (failed ones at 0 N, stuck ones at their
+    thrust) and the residual equals that of the working thrusters on the reduced demand.
 
     Parameters
     ----------
@@ -231,19 +279,156 @@ class FailedAllocator(Allocator):
             )
         super().__init__(layout.full)
         self.layout = layout
-        self.inner = inner
+        self._inner: Allocator | None = inner
+        self._full: Allocator | None = None
         self.name = inner.name  # type: ignore[misc]
         self._offset = layout.offset
 
+    @classmethod
+    def from_full(cls, layout: FailedLayout, alloc: Allocator) -> FailedAllocator:
+        """Wrap an allocator built for ``layout.full``; the failures become its limits.
+
+        Raises
+        ------
+        OptionError
+            ``alloc`` is not built for ``layout.full``.
+        """
+        if alloc.config is not layout.full:
+            raise OptionError(
+                f"{alloc.name}: the allocator must be built for layout.full "
+                f"({layout.full.n} thrusters), found one for {alloc.config.n}"
+            )
+        self = cls.__new__(cls)
+        Allocator.__init__(self, layout.full)
+        self.name = alloc.name  # type: ignore[misc]
+        self._full = alloc
+        self._inner = None
+        self.layout = apply_failures(layout.full)
+        self._offset = self.layout.offset
+        self.set_failures(
+            layout.failed_index.tolist(),
+            dict(zip(layout.stuck_index.tolist(), layout.stuck_thrust.tolist())),
+        )
+        return self
+
+    @property
+    def inner(self) -> Allocator:
+        """An allocator of the same kind for ``layout.working``.
+
+        Built for :func:`failed_allocator` on first access, with the same options
+        (per-thruster ones cut to the working thrusters).
+        """
+        if self._inner is None or self._inner.config is not self.layout.working:
+            assert self._full is not None
+            opts = dict(self._full.options)
+            keep = self.layout.working_index
+            for k in _PER_THRUSTER:
+                v = opts.get(k)
+                if isinstance(v, tuple) and len(v) == self.layout.full.n:
+                    opts[k] = tuple(v[i] for i in keep)
+            self._inner = get_allocator_class(self.name)(self.layout.working, **opts)
+        return self._inner
+
     @property
     def options(self) -> Mapping[str, Any]:
-        """The inner allocator's options."""
-        return self.inner.options
+        """The allocator's options."""
+        return (self._full or self.inner).options
 
     @property
     def backend(self) -> str:
-        """The inner allocator's backend."""
-        return self.inner.backend
+        """The allocator's backend."""
+        return (self._full or self.inner).backend
+
+    def set_failures(
+        self, failed: Iterable[str | int] = (), stuck: Mapping[str | int, float] | None = None
+    ) -> None:
+        """Replace the failures, for every following call (layouts from :func:`failed_allocator`).
+
+        Thrusters no longer failed or stuck get the layout's limits back; the others
+        keep theirs. Checked as :func:`apply_failures` checks its arguments.
+
+        Raises
+        ------
+        OptionError
+            The allocator was built as ``FailedAllocator(layout, inner)`` (its inner
+            allocator is fixed to one set of working thrusters).
+        """
+        full = self._full
+        if full is None:
+            raise OptionError(
+                f"{self.name}: built for one set of working thrusters; build it with "
+                "failed_allocator(...) to switch failures"
+            )
+        layout = apply_failures(self.config, failed, stuck)
+        with self._lock, full._lock:
+            old = self.layout
+            back = np.setdiff1d(
+                np.concatenate([old.failed_index, old.stuck_index]),
+                np.concatenate([layout.failed_index, layout.stuck_index]),
+            )
+            f_min, f_max = layout.limits
+            for i in back.tolist():
+                name = self.config.names[i]
+                f_min[name] = float(self.config.f_min[i])
+                f_max[name] = float(self.config.f_max[i])
+            full.set_limits(f_min, f_max)
+            self.layout = layout
+            self._offset = layout.offset
+
+    def set_limits(self, f_min: Any = None, f_max: Any = None) -> None:
+        """Change the limits of the full layout; failed and stuck thrusters stay so.
+
+        Raises
+        ------
+        OptionError
+            As :meth:`Allocator.set_limits`, and for a change to a failed or stuck
+            thruster's limits (use :meth:`set_failures`).
+        """
+        with self._lock:
+            lo, hi = parse_limits(self.config, f_min, f_max, *self.limits)
+            out = np.concatenate([self.layout.failed_index, self.layout.stuck_index])
+            cur_lo, cur_hi = self.limits
+            for i in out.tolist():
+                if lo[i] != cur_lo[i] or hi[i] != cur_hi[i]:
+                    raise OptionError(
+                        f"set_limits: {self.config.names[i]} is failed or stuck here; "
+                        "change it with set_failures"
+                    )
+            if self._full is not None:
+                self._full.set_limits(lo, hi)
+            else:
+                self.inner.set_limits(lo[self.layout.working_index], hi[self.layout.working_index])
+
+    def reset_limits(self) -> None:
+        """The layout's limits for every thruster that is not failed or stuck."""
+        with self._lock:
+            lo = np.array(self.config.f_min)
+            hi = np.array(self.config.f_max)
+            out = np.concatenate([self.layout.failed_index, self.layout.stuck_index])
+            cur_lo, cur_hi = self.limits
+            lo[out], hi[out] = cur_lo[out], cur_hi[out]
+            self.set_limits(lo, hi)
+
+    @property
+    def limits(self) -> tuple[FloatArray, FloatArray]:
+        """The limits in force for all ``n`` thrusters (failed ones ``0, 0``)."""
+        if self._full is not None:
+            return self._full.limits
+        lo, hi = self.inner.limits
+        full_lo = np.zeros(self.config.n)
+        full_hi = np.zeros(self.config.n)
+        full_lo[self.layout.working_index], full_hi[self.layout.working_index] = lo, hi
+        full_lo[self.layout.stuck_index] = self.layout.stuck_thrust
+        full_hi[self.layout.stuck_index] = self.layout.stuck_thrust
+        for a in (full_lo, full_hi):
+            a.flags.writeable = False
+        return full_lo, full_hi
+
+    def allocate(self, wrench: ArrayLike) -> Allocation:
+        """Allocate one wrench for the full layout (see :meth:`Allocator.allocate`)."""
+        if self._full is not None:
+            return self._full.allocate(wrench)
+        return super().allocate(wrench)
 
     def _allocate(self, wrench: FloatArray) -> tuple[FloatArray, Status, int, str]:
         result = self.inner.allocate(wrench - self._offset)
@@ -251,7 +436,7 @@ class FailedAllocator(Allocator):
         return thrusts, result.status, result.iterations, result.message
 
     def __repr__(self) -> str:
-        return f"FailedAllocator({self.inner!r}, {self.layout.describe()})"
+        return f"FailedAllocator({self._full or self.inner!r}, {self.layout.describe()})"
 
 
 def failed_allocator(
@@ -263,6 +448,10 @@ def failed_allocator(
 ) -> FailedAllocator:
     """Build the allocator ``name`` for ``config`` with thrusters failed or stuck.
 
+    The allocator is built once for the full layout; the failures are its limits
+    (:meth:`Allocator.set_limits`), so :meth:`FailedAllocator.set_failures` changes
+    them mid-run without a rebuild.
+
     Parameters
     ----------
     name : str
@@ -272,7 +461,7 @@ def failed_allocator(
     failed, stuck
         As in :func:`apply_failures`.
     **options
-        The inner allocator's options.
+        The allocator's options (per-thruster ones for all ``n`` thrusters).
 
     Returns
     -------
@@ -280,5 +469,4 @@ def failed_allocator(
         Its allocations refer to the full layout.
     """
     layout = apply_failures(config, failed, stuck)
-    inner = get_allocator_class(name)(layout.working, **options)
-    return FailedAllocator(layout, inner)
+    return FailedAllocator.from_full(layout, get_allocator_class(name)(config, **options))

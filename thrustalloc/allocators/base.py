@@ -157,6 +157,8 @@ class Allocator(ABC):
                 thrusts, status, iterations, message = self._allocate(w)
             else:
                 thrusts, status, iterations, message = rate.run(self, w)
+            if self._limits.any_fixed:  # off or stuck thrusters: exactly their value
+                self._limits.snap(thrusts)
         # positional: keyword passing costs a microsecond on this hot path
         return Allocation(
             thrusts,

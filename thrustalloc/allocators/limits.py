@@ -214,6 +214,8 @@ class CurrentLimits:
         self.lo = self.f_min - self._slack
         self.hi = self.f_max + self._slack
         self.fixed = _readonly_bool(f_min == f_max)
+        self.any_fixed = bool(self.fixed.any())
+        self._fixed_idx = np.flatnonzero(self.fixed)
         self.changed = bool(
             not np.array_equal(self.f_min, self.config.f_min)
             or not np.array_equal(self.f_max, self.config.f_max)
@@ -228,6 +230,17 @@ class CurrentLimits:
     def reset(self) -> None:
         """Back to the layout's limits."""
         self._assign(np.asarray(self.config.f_min), np.asarray(self.config.f_max))
+
+    def snap(self, thrusts: FloatArray) -> None:
+        """Put fixed thrusters (off or stuck) exactly at their value, in place.
+
+        Only thrusts within the slack ``LIMIT_RTOL * f_max`` of the value (solver
+        round-off) are moved; anything farther is left for the limit check to report.
+        """
+        i = self._fixed_idx
+        value = self.f_min[i]
+        close = np.abs(thrusts[i] - value) <= self._slack[i]
+        thrusts[i[close]] = value[close]
 
     def message(self, thrusts: FloatArray) -> str:
         """``""`` when ``thrusts`` are within the current limits, else what is outside."""
