@@ -102,14 +102,13 @@ class _QpsolversPrepared(Prepared):
         self._settings = settings
 
     def _solve(self, changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:
+        fixed = self.lb == self.ub
+        qp, x0 = self._qp, self._x0 if self._warm else None
+        if fixed.any():  # solvers such as quadprog fail on equal bounds: solve without them
+            qp, x0 = self._reduced(fixed), None
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            sol = self._solve_problem(
-                self._qp,
-                self._solver,
-                initvals=self._x0 if self._warm else None,
-                **self._settings,
-            )
+            sol = self._solve_problem(qp, self._solver, initvals=x0, **self._settings)
         raw = "found" if sol.found else "not found"
         if caught:
             raw += "; " + "; ".join(str(w.message) for w in caught)
@@ -117,8 +116,31 @@ class _QpsolversPrepared(Prepared):
             self._x0 = None
             return None, SolverStatus.FAILED, -1, raw
         x = np.array(sol.x, dtype=float)
+        if fixed.any():
+            full = np.array(self.lb)
+            full[~fixed] = x
+            x = full
         self._x0 = x
         return x, SolverStatus.OPTIMAL, -1, raw
+
+    def _reduced(self, fixed: np.ndarray) -> Any:
+        """The problem in the free variables, with the fixed ones at their bound."""
+        import qpsolvers
+
+        free = ~fixed
+        xf = self.lb[fixed]
+        P = np.asarray(self.problem.P)
+        q = self.cost[free] + P[np.ix_(free, fixed)] @ xf
+        args: list[Any] = []
+        for a, b in ((self.problem.A_ub, self.b_ub), (self.problem.A_eq, self.b_eq)):
+            if a is None:
+                args += [None, None]
+            else:
+                args += [np.array(a[:, free]), b - a[:, fixed] @ xf]
+        G, h, A, b = args
+        return qpsolvers.Problem(
+            P[np.ix_(free, free)], q, G, h, A, b, self.lb[free], self.ub[free]
+        )
 
 
 class QpsolversBackend(Backend):
