@@ -129,14 +129,15 @@ class Prepared(abc.ABC):
 
         Parameters
         ----------
-        lb, ub : array_like, shape (n,), optional
-            New variable bounds; ``None`` keeps the current ones.
+        lb, ub : array_like, shape (k,) with k <= n, optional
+            New bounds of the first ``k`` variables (all of them when ``k = n``);
+            ``None`` keeps the current ones.
         """
         if lb is not None:
-            np.copyto(self.lb, lb, casting="unsafe")
+            self.lb[: len(lb)] = lb
             self._pending |= 8
         if ub is not None:
-            np.copyto(self.ub, ub, casting="unsafe")
+            self.ub[: len(ub)] = ub
             self._pending |= 16
 
     # -- hot path -------------------------------------------------------------------------

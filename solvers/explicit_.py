@@ -9,21 +9,23 @@ does not depend on ``b``. A basis is ``m`` columns ``B`` of ``A``; its reduced c
 and it is dual feasible with each nonbasic variable at its lower bound where
 ``r_j > 0`` and at its upper bound where ``r_j < 0`` (either where ``r_j = 0``).
 Preparation enumerates every nonsingular basis once with these assignments and keeps
-``B^{-1}`` and the offset of the nonbasic variables. For a given ``b`` the basic values
-are ``x_B = B^{-1} (b - A_N x_N)``; a basis whose ``x_B`` lies within its bounds is
-primal and dual feasible, hence an exact optimal vertex (to round-off). A solve
-tries the previous solve's basis (unless the last two solves both needed another).
-Otherwise, among the bases with every nonbasic variable at its lower bound, a fitting
-one has a dual vector maximising ``y_B^T (b - A lb)`` (weak duality), so the bases of
-that dual vertex are evaluated first, in one matrix product; then the other
-assignments. Of the bases that fit, the one with the largest bound margin is taken.
+``B^{-1}``, ``y`` and the reduced costs. For a given ``b`` the basic values are
+``x_B = B^{-1} (b - A_N x_N)``; a basis whose ``x_B`` lies within its bounds is primal
+and dual feasible, hence an exact optimal vertex (to round-off). A solve tries the
+previous solve's basis (unless the last two solves both needed another). Otherwise it
+tries the bases with every nonbasic variable at its lower bound whose dual vector
+maximises ``y^T (b - A lb)``: by weak duality a fitting one among them lies on that
+dual vertex. Failing that it computes every tabulated basis's dual objective
+``y^T b + r^T x_N`` in one matrix product: none exceeds the optimum and a fitting
+basis attains it, so only the bases tied with the largest value are evaluated. Of the
+bases that fit, the one with the largest bound margin is taken.
 
 Dual feasibility does not depend on the bounds either, so new bounds
 (:meth:`Prepared.set_bounds`) keep the tables valid: only the nonbasic offsets move.
-They are recomputed lazily, for the previous basis and for each group of bases when
-the search first reaches it after the change (two matrix-vector products per group;
-for a 16-thruster layout and its 2688 bases about the cost of one search). Equal
-bounds (a fixed variable) are allowed.
+The terms that depend on the bounds (``A lb`` and the dual objectives' ``r^T x_N``)
+are recomputed when the bounds change, the latter only when a search needs it (one
+matrix-vector product over the table: for a 16-thruster layout and its 2688 bases,
+about the cost of one search). Equal bounds (a fixed variable) are allowed.
 
 When no basis fits (the LP is infeasible, or a degenerate optimum was not tabulated)
 the solve goes to an exact fallback backend (HiGHS by default), prepared once and
@@ -53,59 +55,30 @@ _BATCH = 20_000
 _MAX_FREE = 3
 
 
-class _Group:
-    """Bases evaluated together: ``K @ b`` must lie within ``limit`` of ``centre``.
+class _Facet:
+    """Bases sharing one dual vertex ``y``, every nonbasic variable at its lower bound.
 
-    ``K`` holds every basis's ``B^{-1}`` stacked row ``j`` of basis ``k`` at
-    ``j * count + k`` (Fortran order), so ``K @ b`` reshaped ``(m, count)`` has one
-    basis per column and the bound test reduces along the short axis.
-
-    With ``x_N`` the nonbasic values (lower or upper bounds as ``uppers`` says), the
-    basic values are ``x_B = B^{-1} (b - A lb) + lb_B - W (ub - lb)`` with
-    ``W = B^{-1} A diag(uppers)``; so ``lb_B <= x_B <= ub_B`` reads
-    ``|K b - centre| <= limit`` with ``centre = K A lb + W (ub - lb) + (ub_B - lb_B)/2``
-    and ``limit = (ub_B - lb_B)/2 + tol``. Both depend on the bounds only:
-    :meth:`refresh` recomputes them (two matrix-vector products) when the bounds
-    changed since they were last computed.
+    ``K`` stacks their ``B^{-1}``, row ``j`` of basis ``k`` at ``j * count + k``, so
+    ``K @ b`` reshaped ``(m, count)`` has one basis per column. Their basic values are
+    ``x_B = B^{-1} (b - A lb) + lb_B``, within bounds when
+    ``|K b - centre| <= limit`` with ``centre = K A lb + (ub_B - lb_B) / 2`` and
+    ``limit = (ub_B - lb_B) / 2 + tol``; :meth:`refresh` recomputes both for new bounds.
     """
 
-    def __init__(
-        self,
-        A: FloatArray,
-        cols: np.ndarray,
-        inv: FloatArray,
-        uppers: np.ndarray,
-        tol: float,
-    ) -> None:
-        m = A.shape[0]
-        self.count = count = len(cols)
-        self.cols = cols  # (count, m) basic columns
-        self.inv = inv  # (count, m, m)
-        self.uppers = uppers  # (count, n) nonbasic at the upper bound
-        self.K = np.asfortranarray(inv.transpose(1, 0, 2).reshape(m * count, m))
-        self.cols_f = cols.T.ravel()  # basic column of each row of K
-        if uppers.any():
-            W = np.einsum("kij,jl->kil", inv, A) * uppers[:, None, :]  # (count, m, n)
-            self.W: FloatArray | None = np.ascontiguousarray(
-                W.transpose(1, 0, 2).reshape(m * count, -1)
-            )
-        else:
-            self.W = None
+    def __init__(self, rows: np.ndarray, cols: np.ndarray, inv: FloatArray, tol: float) -> None:
+        m = cols.shape[1]
+        self.rows = rows  # indices into the full table
+        self.count = len(rows)
+        self.K = np.ascontiguousarray(inv.transpose(1, 0, 2).reshape(m * self.count, m))
+        self.cols_f = cols.T.ravel()
         self.tol = tol
         self.version = -1
-        self.centre = np.empty(m * count)
-        self.limit = np.empty(m * count)
+        self.centre = self.limit = np.empty(0)
 
     def refresh(self, A_lb: FloatArray, span: FloatArray, version: int) -> None:
-        """Recompute ``centre`` and ``limit`` for the bounds of ``version``."""
         half = 0.5 * span[self.cols_f]
-        c = self.K @ A_lb
-        if self.W is not None:
-            c += self.W @ span
-        c += half
-        self.centre = c
-        half += self.tol
-        self.limit = half
+        self.centre = self.K @ A_lb + half
+        self.limit = half + self.tol
         self.version = version
 
 
@@ -161,13 +134,12 @@ class _ExplicitPrepared(Prepared):
         dual_tol = float(settings.pop("dual_tol"))
         self._tol = float(settings.pop("primal_tol"))
         self._fallback = get_backend(fallback).prepare(problem, **settings)
-        self._groups: list[_Group] = []
         self._fast = self._tabulate(problem, max_bases, cond_max, dual_tol)
 
     def _tabulate(
         self, problem: LP | QP, max_bases: int, cond_max: float, dual_tol: float
     ) -> bool:
-        """Build the basis tables; False when the method does not apply."""
+        """Build the basis table; False when the method does not apply."""
         if not isinstance(problem, LP) or problem.A_eq is None or problem.A_ub is not None:
             return False
         A, lb, ub, c = problem.A_eq, problem.lb, problem.ub, problem.c
@@ -187,53 +159,54 @@ class _ExplicitPrepared(Prepared):
             rows += [(k, u) for u in _assignments(reduced[k], cols[k], tol)]
         index = np.array([k for k, _ in rows], dtype=np.intp)
         uppers = np.array([u for _, u in rows])
-        at_lower = ~uppers.any(axis=1)
-        # bases with every nonbasic variable at its lower bound, grouped by dual vertex
-        # y: a fitting one lies on a vertex maximising y.(b - A lb) (weak duality, for
-        # any bounds)
-        low = index[at_lower]
+        r = reduced[index]
+        r[np.arange(len(index))[:, None], cols[index]] = 0.0  # exactly 0 at basic columns
         self._A = A
-        self._facets: list[_Group] = []
-        self._Y = np.empty((0, m))
+        self._cols = cols[index]  # (R, m)
+        self._inv = inv[index]  # (R, m, m)
+        self._uppers = uppers  # (R, n)
+        self._Y = np.ascontiguousarray(y[index])  # (R, m)
+        self._RL = np.where(uppers, 0.0, r)  # reduced costs of variables at the lower bound
+        self._RU = np.where(uppers, r, 0.0)  # ... at the upper bound
+        self._YT = np.ascontiguousarray(self._Y.T)
+        self._scale = max(1.0, float(np.abs(c).max()))
+        # rows with every nonbasic variable at its lower bound, grouped by dual vertex:
+        # a fitting one maximises y.(b - A lb) among them (weak duality, any bounds)
+        low = np.flatnonzero(~uppers.any(axis=1))
+        self._facets: list[_Facet] = []
+        self._FY = np.empty((0, m))
         if low.size:
-            scale = max(1.0, float(np.abs(y[low]).max()))
             _, first, facet = np.unique(
-                np.round(y[low] / scale, 9), axis=0, return_index=True, return_inverse=True
+                np.round(self._Y[low] / self._scale, 9),
+                axis=0,
+                return_index=True,
+                return_inverse=True,
             )
             facet = facet.ravel()
-            self._Y = y[low[first]]
-            self._facets = [
-                _Group(
-                    A,
-                    cols[low[facet == f]],
-                    inv[low[facet == f]],
-                    uppers[at_lower][facet == f],
-                    self._tol,
-                )
-                for f in range(len(first))
-            ]
-        if (~at_lower).any():
-            sel = index[~at_lower]
-            self._groups.append(_Group(A, cols[sel], inv[sel], uppers[~at_lower], self._tol))
-        self._version = 0
+            self._FY = self._Y[low[first]]
+            for f in range(len(first)):
+                sel = low[facet == f]
+                self._facets.append(_Facet(sel, self._cols[sel], self._inv[sel], self._tol))
         self._bounds_changed()
-        self._last = ((self._facets or self._groups)[0], 0)
-        self._warm_key: tuple[int, int, int] = (-1, -1, -1)
+        self._last = 0
+        self._warm_key = (-1, -1)
         self._misses = 0
         self.bases = len(index)
         return True
 
     def _bounds_changed(self) -> None:
-        """New bounds: what depends on them is recomputed lazily, group by group."""
-        self._version += 1
+        """New bounds: the dual objective offsets of every row (one matrix product)."""
         self._finite = bool(np.isfinite(self.lb).all() and np.isfinite(self.ub).all())
-        self._A_lb = self._A @ self.lb
-        self._span = self.ub - self.lb
-        self._Y_off = self._Y @ self._A_lb
+        self._version = getattr(self, "_version", -1) + 1
+        if self._finite:
+            self._A_lb = self._A @ self.lb
+            self._span = self.ub - self.lb
+            self._FY_off = self._FY @ self._A_lb
+            self._offset: FloatArray | None = None  # of every row: computed when needed
 
     def _solve(self, changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:
         if self._fast and changed & (self.COST | self.B_UB):
-            self._fast = False  # the tables were built for the prepared c
+            self._fast = False  # the table was built for the prepared c
         if self._fast and changed & (self.LB | self.UB):
             self._bounds_changed()
         if self._fast and self._finite:
@@ -246,78 +219,93 @@ class _ExplicitPrepared(Prepared):
         x = None if sol.status is not SolverStatus.OPTIMAL else sol.x
         return x, sol.status, sol.iterations, f"{sol.raw_status} ({self._fallback.backend})"
 
-    def _nonbasic(self, group: _Group, k: int) -> FloatArray:
-        """Values of basis ``k``'s nonbasic variables (zeros at the basic ones)."""
-        x = np.where(group.uppers[k], self.ub, self.lb)
-        x[group.cols[k]] = 0.0
-        return x
-
     def _vertex(self, b: FloatArray) -> FloatArray | None:
-        """The optimal vertex from the tables, or None when no tabulated basis fits."""
-        group, k = self._last
+        """The optimal vertex from the table, or None when no tabulated basis fits."""
+        k = self._last
         # after two misses in a row the previous basis is tried only every 16th solve:
         # consecutive control demands share a basis, unrelated ones rarely do
         miss = self._misses
-        hit = False
         if miss < 2 or miss % 16 == 0:
-            key = (id(group), k, self._version)
-            if key != self._warm_key:
-                cols = group.cols[k]
+            if self._warm_key != (k, self._version):
+                cols = self._cols[k]
+                xn = np.where(self._uppers[k], self.ub, self.lb)
+                xn[cols] = 0.0
                 lo, hi = self.lb[cols], self.ub[cols]
-                self._warm_off = group.inv[k] @ (self._A @ self._nonbasic(group, k))
+                self._warm_x = xn
+                self._warm_off = self._inv[k] @ (self._A @ xn)
                 self._warm_centre = self._warm_off + 0.5 * (lo + hi)
                 self._warm_limit = 0.5 * (hi - lo) + self._tol
-                self._warm_key = key
-            w = group.inv[k] @ b
-            hit = not np.count_nonzero(np.abs(w - self._warm_centre) > self._warm_limit)
-        self._misses = 0 if hit else miss + 1
-        if hit:
-            z = w - self._warm_off
-        else:
-            found = self._search(b)
-            if found is None:
-                return None
-            group, k, w = found
-            self._last = (group, k)
-            x = self._nonbasic(group, k)
-            z = w - group.inv[k] @ (self._A @ x)
-            x[group.cols[k]] = z
-            return x
-        x = self._nonbasic(group, k)
-        x[group.cols[k]] = z
-        return x
+                self._warm_key = (k, self._version)
+            w = self._inv[k] @ b
+            if not np.count_nonzero(np.abs(w - self._warm_centre) > self._warm_limit):
+                self._misses = 0
+                x = self._warm_x.copy()
+                x[self._cols[k]] = w - self._warm_off
+                return x
+        self._misses = miss + 1
+        return self._search(b)
 
-    def _fit(self, group: _Group, b: FloatArray) -> tuple[int, FloatArray] | None:
-        """The basis of ``group`` with the largest bound margin, if one fits."""
-        if group.version != self._version:
-            group.refresh(self._A_lb, self._span, self._version)
-        g0 = group.K @ b
-        g = g0 - group.centre
-        np.abs(g, out=g)
-        g -= group.limit
-        worst = g.reshape(-1, group.count).max(axis=0)
-        k = int(worst.argmin())
-        if worst[k] > 0:
-            return None
-        return k, g0[k :: group.count]  # basis k's rows of the stacked product
-
-    def _search(self, b: FloatArray) -> tuple[_Group, int, FloatArray] | None:
-        """Search the tables: best dual vertices first, then the other assignments."""
+    def _search(self, b: FloatArray) -> FloatArray | None:
+        """Search the table: the best dual vertex at lower bounds first, then all rows."""
         if self._facets:
-            values = self._Y @ b
-            values -= self._Y_off
+            values = self._FY @ b
+            values -= self._FY_off
             f = int(values.argmax())
             found = self._fit(self._facets[f], b)
             if found is not None:
-                return self._facets[f], *found
-            best = values[f]
-            for g in np.flatnonzero(values >= best - 1e-10 * max(1.0, abs(best))):
-                if g != f and (found := self._fit(self._facets[g], b)) is not None:
-                    return self._facets[g], *found
-        for group in self._groups:
-            if (found := self._fit(group, b)) is not None:
-                return group, *found
-        return None
+                return found
+        return self._search_all(b)
+
+    def _fit(self, facet: _Facet, b: FloatArray) -> FloatArray | None:
+        """The vertex of the basis of ``facet`` with the largest bound margin, if one fits."""
+        if facet.version != self._version:
+            facet.refresh(self._A_lb, self._span, self._version)
+        g0 = facet.K @ b
+        g = g0 - facet.centre
+        np.abs(g, out=g)
+        g -= facet.limit
+        worst = g.reshape(-1, facet.count).max(axis=0)
+        k = int(worst.argmin())
+        if worst[k] > 0:
+            return None
+        row = int(facet.rows[k])
+        cols = self._cols[row]
+        x = np.array(self.lb)
+        x[cols] = 0.0
+        x[cols] = self._inv[row] @ (b - self._A @ x)
+        self._last = row
+        self._misses = 0
+        return x
+
+    def _search_all(self, b: FloatArray) -> FloatArray | None:
+        """The row of largest dual objective that is primal feasible (weak duality).
+
+        Row ``k``'s dual objective is ``y_k . b + r_k . x_N`` (``x_N`` its nonbasic
+        values); no row exceeds the optimum, and a primal-feasible row attains it. So
+        only the rows tied with the largest value are checked.
+        """
+        if self._offset is None:
+            self._offset = self._RL @ self.lb
+            self._offset += self._RU @ self.ub
+        g = b @ self._YT
+        g += self._offset
+        best = float(g.max())
+        cand = np.flatnonzero(g >= best - 1e-9 * max(self._scale, abs(best)))
+        cols = self._cols[cand]
+        xn = np.where(self._uppers[cand], self.ub, self.lb)
+        np.put_along_axis(xn, cols, 0.0, axis=1)
+        rhs = b - xn @ self._A.T  # (c, m)
+        z = np.einsum("kij,kj->ki", self._inv[cand], rhs)
+        lo, hi = self.lb[cols], self.ub[cols]
+        worst = np.maximum(lo - z, z - hi).max(axis=1)
+        j = int(worst.argmin())
+        if worst[j] > self._tol:
+            return None
+        self._last = int(cand[j])
+        self._misses = 0
+        x = xn[j]
+        x[cols[j]] = z[j]
+        return x
 
 
 class ExplicitBackend(Backend):

@@ -54,20 +54,28 @@ def _readonly(a: FloatArray) -> FloatArray:
     return out
 
 
-def _one(config: ThrusterConfig, which: str, value: Any, current: FloatArray) -> FloatArray:
+def _one(
+    config: ThrusterConfig,
+    which: str,
+    value: Any,
+    current: FloatArray,
+    lookup: Mapping[Any, int],
+) -> FloatArray:
     """``current`` with the values given in ``value`` (array of shape (n,) or mapping)."""
     n = config.n
-    out = np.array(current, dtype=float)
     if value is None:
-        return out
+        return current
     if isinstance(value, Mapping):
+        out = current.copy()
         if not value:
             return out
-        try:
-            idx = config.index(list(value))
-        except ConfigError as exc:
-            raise OptionError(f"set_limits: {which}: {exc}") from None
-        for i, v in zip(idx, value.values()):
+        for key, v in value.items():
+            i = lookup.get(key) if isinstance(key, str) else None
+            if i is None:
+                try:
+                    (i,) = config.index([key])
+                except ConfigError as exc:
+                    raise OptionError(f"set_limits: {which}: {exc}") from None
             out[i] = _number(config.names[i], which, v)
         return out
     if isinstance(value, (str, bytes)):
@@ -76,7 +84,7 @@ def _one(config: ThrusterConfig, which: str, value: Any, current: FloatArray) ->
             f"mapping by thruster name, found {value!r}"
         )
     try:
-        arr = np.asarray(value, dtype=float)
+        arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
         raise OptionError(
             f"set_limits: {which}: expected {n} numbers (N) or a mapping by thruster "
@@ -88,12 +96,7 @@ def _one(config: ThrusterConfig, which: str, value: Any, current: FloatArray) ->
             f"({config.names[0]}..{config.names[-1]}), or a mapping by name; found shape "
             f"{arr.shape}"
         )
-    for i in np.flatnonzero(~np.isfinite(arr)):
-        raise OptionError(
-            f"set_limits: {config.names[i]}: {which} is {arr[i]}; give a finite thrust in N"
-        )
-    out[:] = arr
-    return out
+    return arr
 
 
 def _number(name: str, which: str, v: Any) -> float:
@@ -103,8 +106,6 @@ def _number(name: str, which: str, v: Any) -> float:
         raise OptionError(
             f"set_limits: {name}: {which} must be a number (N), found {v!r}"
         ) from None
-    if not np.isfinite(f):
-        raise OptionError(f"set_limits: {name}: {which} is {f}; give a finite thrust in N")
     return f
 
 
@@ -114,6 +115,9 @@ def parse_limits(
     f_max: ArrayLike | Mapping[str | int, float] | None,
     current_min: FloatArray,
     current_max: FloatArray,
+    *,
+    lookup: Mapping[Any, int] | None = None,
+    rated: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """New limits from :meth:`set_limits` arguments, validated.
 
@@ -126,11 +130,13 @@ def parse_limits(
         the thrusters it does not mention.
     current_min, current_max : ndarray, shape (n,)
         The limits in force.
+    lookup, rated : optional
+        Caches: index by name, and ``config.f_max * (1 + LIMIT_RTOL)``.
 
     Returns
     -------
     f_min, f_max : ndarray, shape (n,)
-        Fresh arrays.
+        Arrays the caller may keep (``current_*`` itself when unchanged).
 
     Raises
     ------
@@ -139,10 +145,28 @@ def parse_limits(
         ``f_max < f_min``, or ``f_max`` above the thruster's rated ``f_max``; the
         message names the thruster and the fix.
     """
-    lo = _one(config, "f_min", f_min, current_min)
-    hi = _one(config, "f_max", f_max, current_max)
+    if lookup is None:
+        lookup = {name: i for i, name in enumerate(config.names)}
+    if rated is None:
+        rated = config.f_max * (1 + LIMIT_RTOL)
+    lo = _one(config, "f_min", f_min, current_min, lookup)
+    hi = _one(config, "f_max", f_max, current_max, lookup)
+    # one test for every rule (NaN and inf fail it too); the details only on failure
+    ok = (lo >= 0) & (hi >= lo) & (hi <= rated)
+    if not ok.all():
+        _explain(config, lo, hi)
+    return lo, hi
+
+
+def _explain(config: ThrusterConfig, lo: FloatArray, hi: FloatArray) -> None:
+    """Raise the OptionError for the first thruster whose limits break a rule."""
     names = config.names
     rated = config.f_max
+    for which, arr in (("f_min", lo), ("f_max", hi)):
+        for i in np.flatnonzero(~np.isfinite(arr)):
+            raise OptionError(
+                f"set_limits: {names[i]}: {which} is {arr[i]}; give a finite thrust in N"
+            )
     for i in np.flatnonzero((lo < 0) | (hi < 0)):
         which, v = ("f_min", lo[i]) if lo[i] < 0 else ("f_max", hi[i])
         raise OptionError(
@@ -159,7 +183,7 @@ def parse_limits(
             f"set_limits: {names[i]}: f_max = {hi[i]:g} N is below f_min = {lo[i]:g} N; "
             "give f_max >= f_min (equal values hold the thrust fixed, 0 and 0 switch it off)"
         )
-    return lo, hi
+    raise OptionError("set_limits: invalid limits")  # not reached
 
 
 def limit_message(
@@ -204,32 +228,48 @@ class CurrentLimits:
     def __init__(self, config: ThrusterConfig) -> None:
         self.config = config
         self._slack = LIMIT_RTOL * np.asarray(config.f_max, dtype=float)
+        self._lookup = {name: i for i, name in enumerate(config.names)}
+        self._rated = config.f_max * (1 + LIMIT_RTOL)
         self.version = 0
-        self._assign(np.asarray(config.f_min), np.asarray(config.f_max))
+        self.f_min = self.f_max = None  # type: ignore[assignment]
+        self._assign(np.array(config.f_min, dtype=float), np.array(config.f_max, dtype=float))
         self.version = 0
 
     def _assign(self, f_min: FloatArray, f_max: FloatArray) -> None:
-        self.f_min = _readonly(f_min)
-        self.f_max = _readonly(f_max)
-        self.lo = self.f_min - self._slack
-        self.hi = self.f_max + self._slack
-        self.fixed = _readonly_bool(f_min == f_max)
-        self.any_fixed = bool(self.fixed.any())
-        self._fixed_idx = np.flatnonzero(self.fixed)
-        self.changed = bool(
-            not np.array_equal(self.f_min, self.config.f_min)
-            or not np.array_equal(self.f_max, self.config.f_max)
-        )
+        if f_min is not self.f_min:
+            f_min.flags.writeable = False
+            self.f_min = f_min
+            self.lo = f_min - self._slack
+        if f_max is not self.f_max:
+            f_max.flags.writeable = False
+            self.f_max = f_max
+            self.hi = f_max + self._slack
+        fixed = f_min == f_max
+        self.any_fixed = bool(fixed.any())
+        if self.any_fixed:
+            self._fixed_idx = np.flatnonzero(fixed)
+        fixed.flags.writeable = False
+        self.fixed = fixed
         self.version += 1
 
     def update(self, f_min: Any = None, f_max: Any = None) -> None:
         """Validate and apply :meth:`set_limits` arguments (nothing changes on error)."""
-        lo, hi = parse_limits(self.config, f_min, f_max, self.f_min, self.f_max)
+        lo, hi = parse_limits(
+            self.config,
+            f_min,
+            f_max,
+            self.f_min,
+            self.f_max,
+            lookup=self._lookup,
+            rated=self._rated,
+        )
         self._assign(lo, hi)
 
     def reset(self) -> None:
         """Back to the layout's limits."""
-        self._assign(np.asarray(self.config.f_min), np.asarray(self.config.f_max))
+        self._assign(
+            np.array(self.config.f_min, dtype=float), np.array(self.config.f_max, dtype=float)
+        )
 
     def snap(self, thrusts: FloatArray) -> None:
         """Put fixed thrusters (off or stuck) exactly at their value, in place.
@@ -239,7 +279,10 @@ class CurrentLimits:
         """
         i = self._fixed_idx
         value = self.f_min[i]
-        close = np.abs(thrusts[i] - value) <= self._slack[i]
+        t = thrusts[i]
+        if np.array_equal(t, value):
+            return
+        close = np.abs(t - value) <= self._slack[i]
         thrusts[i[close]] = value[close]
 
     def message(self, thrusts: FloatArray) -> str:
@@ -407,20 +450,16 @@ class BoundedProblems:
     """
 
     def __init__(self, scale: FloatArray) -> None:
-        self.scale = np.array(scale, dtype=float)
-        self.n = self.scale.size
-        self._items: list[tuple[Any, FloatArray, FloatArray]] = []
+        self.inv_scale = 1.0 / np.array(scale, dtype=float)
+        self._items: list[Any] = []
 
     def add(self, prepared: Any) -> None:
-        """Register a prepared problem (its current bounds are the templates)."""
-        self._items.append((prepared, np.array(prepared.lb), np.array(prepared.ub)))
+        """Register a prepared problem."""
+        self._items.append(prepared)
 
     def push(self, f_lo: FloatArray, f_hi: FloatArray) -> None:
         """Set the thrust bounds ``f_lo <= F <= f_hi`` (N) on every problem."""
-        n = self.n
-        lo = f_lo / self.scale
-        hi = f_hi / self.scale
-        for prepared, lb, ub in self._items:
-            lb[:n] = lo
-            ub[:n] = hi
-            prepared.set_bounds(lb, ub)
+        lo = f_lo * self.inv_scale
+        hi = f_hi * self.inv_scale
+        for prepared in self._items:
+            prepared.set_bounds(lo, hi)
