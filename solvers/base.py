@@ -117,6 +117,7 @@ class Prepared(abc.ABC):
         self._halfP: FloatArray | None = None if self._P is None else 0.5 * self._P
         self._nan = np.full(problem.n, np.nan)
         self._nan.setflags(write=False)
+        self._cost_now: FloatArray | None = None
 
     # -- hot path -------------------------------------------------------------------------
     def solve(
@@ -179,6 +180,8 @@ class Prepared(abc.ABC):
         if ub is not None:
             np.copyto(self.ub, ub, casting="unsafe")
             flags |= 16
+        if flags & 1 or self._cost_now is None:
+            self._cost_now = self.cost.copy()  # the buffer changes with a later solve
         t0 = perf_counter()
         try:
             x, status, iterations, raw = self._solve(flags)
@@ -189,13 +192,23 @@ class Prepared(abc.ABC):
         elapsed = perf_counter() - t0
         if x is None:
             return Solution(self._nan, status, np.nan, iterations, elapsed, self.backend, raw)
-        cost = self.cost.copy()  # the buffer changes with the next solve
+        cost = self._cost_now
         half_p = self._halfP
         if half_p is None:
-            return Solution(x, status, lambda: cost @ x, iterations, elapsed, self.backend, raw)
+            return Solution(x, status, (cost, x), iterations, elapsed, self.backend, raw)
         return Solution(
             x, status, lambda: x @ (half_p @ x + cost), iterations, elapsed, self.backend, raw
         )
+
+    def reset(self) -> None:
+        """Forget every warm start: the next solve starts cold.
+
+        Called by allocators after a solve whose answer they rejected, so that a
+        backend that once saw a bad problem is not poisoned for the next one. The
+        default only drops the cost snapshot (for backends that keep no state
+        between solves); backends with a workspace override it.
+        """
+        self._cost_now = None
 
     @abc.abstractmethod
     def _solve(self, changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:

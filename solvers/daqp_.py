@@ -45,8 +45,6 @@ _LP_BOUND_MARGIN = 1e-9
 
 class _DaqpPrepared(Prepared):
     def __init__(self, backend: str, problem: LP | QP, settings: dict[str, Any]) -> None:
-        import daqp
-
         super().__init__(backend, problem)
         n = problem.n
         A, m_eq, m_ub = stack_rows(problem)
@@ -59,18 +57,36 @@ class _DaqpPrepared(Prepared):
         self._fill_bounds()
         self._sense0 = np.zeros(n + m_eq + m_ub, dtype=np.int32)
         self._sense0[n : n + m_eq] = _SENSE_EQ
-        H = np.zeros((n, n)) if isinstance(problem, LP) else np.array(problem.P)
+        self._H = np.zeros((n, n)) if isinstance(problem, LP) else np.array(problem.P)
+        self._A = A
+        self._settings = settings
+        self._model = self._setup()
+        self._reset = False
+
+    def _setup(self) -> Any:
+        """A fresh DAQP workspace for the problem and the current vectors."""
+        import daqp
+
         model = daqp.Model()
         known = set(model.settings)
-        unknown = sorted(set(settings) - known)
+        unknown = sorted(set(self._settings) - known)
         if unknown:
-            raise BackendError(f"{backend}: unknown settings {unknown}; known: {sorted(known)}")
-        flag, _ = model.setup(H, self.cost.copy(), A, self._bu, self._bl, self._sense0.copy())
+            raise BackendError(
+                f"{self.backend}: unknown settings {unknown}; known: {sorted(known)}"
+            )
+        flag, _ = model.setup(
+            self._H, self.cost.copy(), self._A, self._bu, self._bl, self._sense0.copy()
+        )
         if flag < 0:
-            raise BackendError(f"{backend}: setup failed with exit flag {flag}")
-        if settings:
-            model.settings = settings
-        self._model = model
+            raise BackendError(f"{self.backend}: setup failed with exit flag {flag}")
+        if self._settings:
+            model.settings = self._settings
+        return model
+
+    def reset(self) -> None:
+        """Rebuild the workspace: nothing of a bad solve survives into the next one."""
+        self._fill_bounds()
+        self._model = self._setup()
         self._reset = False
 
     def _fill_bounds(self, changed: int = 30) -> None:

@@ -230,6 +230,13 @@ class _ExplicitPrepared(Prepared):
         x = None if sol.status is not SolverStatus.OPTIMAL else sol.x
         return x, sol.status, sol.iterations, f"{sol.raw_status} ({self._fallback.backend})"
 
+    def reset(self) -> None:
+        """Forget the previous basis and reset the fallback."""
+        if self._fast:
+            self._last = ((self._facets or self._groups)[0], 0)
+            self._misses = 0
+        self._fallback.reset()
+
     def _vertex(self, b: FloatArray) -> FloatArray | None:
         """The optimal vertex from the tables, or None when no tabulated basis fits."""
         group, k = self._last

@@ -60,6 +60,10 @@ class _HighsPrepared(Prepared):
         for k, v in settings.items():
             if h.setOptionValue(k, v) != highspy.HighsStatus.kOk:
                 raise BackendError(f"{backend}: cannot set option {k!r} to {v!r}")
+        # HiGHS compares time_limit with the run time summed over the instance's life;
+        # each solve moves it to "this limit from now" so that it applies per call
+        self._time_limit = float(settings.get("time_limit", np.inf))
+        self._timed = np.isfinite(self._time_limit)
         self._inf = highspy.kHighsInf
         self._rl = np.empty(self._m)
         self._ru = np.empty(self._m)
@@ -108,6 +112,16 @@ class _HighsPrepared(Prepared):
         self._bounded = bool(np.all(np.isfinite(self.lb)) and np.all(np.isfinite(self.ub)))
         self._error = highspy.HighsStatus.kError
 
+    def _run(self, h: Any) -> None:
+        if self._timed:
+            h.setOptionValue("time_limit", self._time_limit + h.getRunTime())
+        if h.run() == self._error:
+            raise BackendError(f"{self.backend}: Highs.run returned an error")
+
+    def reset(self) -> None:
+        """Drop the basis of the previous solve (the next one starts cold)."""
+        self._h.clearSolver()
+
     def _clip(self, v: FloatArray) -> FloatArray:
         return np.clip(v, -self._inf, self._inf)
 
@@ -130,15 +144,13 @@ class _HighsPrepared(Prepared):
         if changed & 24:
             h.changeColsBounds(self.n, self._cols, self._clip(self.lb), self._clip(self.ub))
             self._bounded = bool(np.all(np.isfinite(self.lb)) and np.all(np.isfinite(self.ub)))
-        if h.run() == self._error:
-            raise BackendError(f"{self.backend}: Highs.run returned an error")
+        self._run(h)
         ms = h.getModelStatus()
         if ms not in self._status and ms != self._ambiguous:
             # the QP solver can cycle when hot-started (seen with highspy 1.16 on
             # ill-conditioned Hessians): retry once from scratch
             h.clearSolver()
-            if h.run() == self._error:
-                raise BackendError(f"{self.backend}: Highs.run returned an error")
+            self._run(h)
             ms = h.getModelStatus()
         raw = h.modelStatusToString(ms)
         status = self._status.get(ms)
@@ -169,6 +181,9 @@ class HighsBackend(Backend):
     starts reuse the basis of the previous solve.  The QP solver of highspy 1.16 was
     seen to cycle forever on about 1 in 1000 hot-started ill-conditioned QPs, so
     ``qp_iteration_limit`` is capped and a solve that hits it is retried once cold.
+    ``time_limit`` (s) and the iteration limits apply to each solve: HiGHS counts its
+    time limit over the life of an instance, so the wrapper moves it forward by the
+    run time so far before every solve.
     """
 
     name = "highs"

@@ -184,8 +184,9 @@ class Solution:
         Mapped outcome.
     objective : float
         Objective value at ``x`` as the problem defines it (NaN when none). It may be
-        given as a callable; it is then evaluated on first access only, which keeps
-        its cost off a hot path that does not read it.
+        given as a callable or as a pair ``(c, x)`` (the value ``c @ x``); it is then
+        evaluated on first access only, which keeps its cost off a hot path that does
+        not read it.
     iterations : int
         Iterations the backend reports (-1 when it reports none).
     solve_time : float
@@ -207,7 +208,7 @@ class Solution:
         self,
         x: FloatArray,
         status: SolverStatus,
-        objective: float | Callable[[], float],
+        objective: float | Callable[[], float] | tuple[FloatArray, FloatArray],
         iterations: int,
         solve_time: float,
         backend: str,
@@ -228,6 +229,8 @@ class Solution:
     def objective(self) -> float:
         """Objective value at ``x`` (NaN when there is no solution)."""
         value = self._objective  # type: ignore[attr-defined]
+        if value.__class__ is tuple:  # (c, x) of an LP
+            return float(value[0] @ value[1])
         return float(value() if callable(value) else value)
 
     def __repr__(self) -> str:

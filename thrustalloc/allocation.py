@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from thrustalloc.config import ThrusterConfig
+from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import cdop
 from thrustalloc.errors import AllocationError
 
@@ -57,27 +57,36 @@ class Status(str, enum.Enum):
         return self.value
 
 
-def limit_violations(config: ThrusterConfig, thrusts: FloatArray) -> str:
+def limit_violations(
+    config: ThrusterConfig,
+    thrusts: FloatArray,
+    f_min: FloatArray | None = None,
+    f_max: FloatArray | None = None,
+) -> str:
     """Describe every thrust outside its limits, or return ``""`` when all are within.
 
     Parameters
     ----------
     config : ThrusterConfig
-        Supplies the names and limits.
+        Supplies the names and, unless given, the limits.
     thrusts : ndarray, shape (n,)
         Commanded thrusts, N.
+    f_min, f_max : ndarray, shape (n,), optional
+        The limits in force (default: the config's).
     """
-    slack = LIMIT_RTOL * config.f_max
-    low = thrusts < config.f_min - slack
-    high = thrusts > config.f_max + slack
+    f_min = config.f_min if f_min is None else f_min
+    f_max = config.f_max if f_max is None else f_max
+    slack = LIMIT_RTOL * f_max
+    low = thrusts < f_min - slack
+    high = thrusts > f_max + slack
     if not (low.any() or high.any()):
         return ""
     parts = []
     for i in np.flatnonzero(low | high):
         if low[i]:
-            parts.append(f"{config.names[i]} = {thrusts[i]:.6g} N < f_min {config.f_min[i]:g} N")
+            parts.append(f"{config.names[i]} = {thrusts[i]:.6g} N < f_min {f_min[i]:g} N")
         else:
-            parts.append(f"{config.names[i]} = {thrusts[i]:.6g} N > f_max {config.f_max[i]:g} N")
+            parts.append(f"{config.names[i]} = {thrusts[i]:.6g} N > f_max {f_max[i]:g} N")
     return "thrust outside limits: " + "; ".join(parts)
 
 
@@ -88,11 +97,14 @@ _F64 = np.dtype(np.float64)
 
 
 def _readonly(a: Any) -> FloatArray:
-    """``a`` itself when it is already a float array (made read-only), else a copy."""
-    if a.__class__ is not np.ndarray or a.dtype is not _F64:
-        a = np.array(a, dtype=float)
-    a.flags.writeable = False
-    return a
+    """A read-only float copy of ``a`` that cannot be made writeable again.
+
+    The array is a view of an immutable ``bytes`` buffer, so
+    ``setflags(write=True)`` raises (cheaper than a copy plus a flag).
+    """
+    if a.__class__ is np.ndarray and a.dtype is _F64 and a.ndim == 1:
+        return np.frombuffer(a.tobytes())
+    return locked(a)
 
 
 @dataclass(frozen=True, eq=False, init=False)
@@ -121,12 +133,17 @@ class Allocation:
         Solver iterations, -1 when not applicable.
     message : str
         Why the status is what it is (empty for a plain optimum).
+    fallback_reason : str
+        Empty when the allocator's first backend answered; otherwise why each backend
+        before ``backend`` in the fallback chain did not (one ``backend: reason`` per
+        backend, ``"; "``-separated).
 
     Notes
     -----
     ``achieved``, ``residual``, ``active`` and ``cdop`` are computed on first access,
-    so the control-loop hot path pays only for what it reads. The arrays given are
-    taken over (made read-only), not copied.
+    so the control-loop hot path pays only for what it reads. The arrays are private
+    read-only copies (views of immutable bytes: ``setflags(write=True)`` raises).
+    Allocations pickle and deep-copy.
     """
 
     thrusts: FloatArray
@@ -139,6 +156,7 @@ class Allocation:
     solve_time: float = float("nan")
     iterations: int = -1
     message: str = ""
+    fallback_reason: str = ""
 
     def __init__(
         self,
@@ -152,6 +170,7 @@ class Allocation:
         solve_time: float = float("nan"),
         iterations: int = -1,
         message: str = "",
+        fallback_reason: str = "",
     ) -> None:
         # Written straight into the instance dict: the frozen __setattr__ costs
         # microseconds per field on the hot path.
@@ -168,6 +187,26 @@ class Allocation:
             solve_time=solve_time,
             iterations=iterations,
             message=message,
+            fallback_reason=fallback_reason,
+        )
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        options = dict(self.options)
+        return (
+            _rebuild_allocation,
+            (
+                self.thrusts,
+                self.requested,
+                self.status,
+                self.allocator,
+                self.config,
+                options,
+                self.backend,
+                self.solve_time,
+                self.iterations,
+                self.message,
+                self.fallback_reason,
+            ),
         )
 
     @cached_property
@@ -223,3 +262,10 @@ class Allocation:
             f"Allocation({self.allocator}, {self.status.value}, fuel={self.fuel:.6g} N, "
             f"|residual|={np.linalg.norm(self.residual):.3g}, active={len(self.active)})"
         )
+
+
+def _rebuild_allocation(*args: Any) -> Allocation:
+    """Unpickle an :class:`Allocation` (options back to a read-only mapping)."""
+    values = list(args)
+    values[5] = MappingProxyType(dict(values[5]))
+    return Allocation(*values)

@@ -13,13 +13,14 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.errors import ConfigError, DemandError
 
-__all__ = ["UNIT_TOL", "WRENCH_LABELS", "ThrusterConfig"]
+__all__ = ["UNIT_TOL", "WRENCH_LABELS", "ThrusterConfig", "locked"]
 
 FloatArray = NDArray[np.float64]
 
@@ -30,15 +31,41 @@ UNIT_TOL = 1e-6
 WRENCH_LABELS = ("Tx", "Ty", "Tz", "Fx", "Fy", "Fz")
 
 
+_F64 = np.dtype(np.float64)
+
+
+def locked(a: ArrayLike, dtype: object = _F64) -> NDArray[Any]:
+    """A read-only copy of ``a`` that can never be made writeable again.
+
+    The result is a view of an immutable ``bytes`` object, so
+    ``setflags(write=True)`` raises ``ValueError``, for the view and for its base.
+
+    Parameters
+    ----------
+    a : array_like
+        Values (converted to ``dtype``).
+    dtype : dtype, default float64
+        Element type.
+    """
+    arr = np.asarray(a, dtype=dtype)
+    out = np.frombuffer(arr.tobytes(), dtype=arr.dtype)
+    return out if arr.ndim == 1 else out.reshape(arr.shape)
+
+
 def _readonly(a: ArrayLike, shape: tuple[int, ...], what: str) -> FloatArray:
     try:
         arr = np.array(a, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{what}: expected numbers, found {a!r}") from exc
+        raise ConfigError(f"{what}: expected numbers, found {_short(a)}") from exc
     if arr.shape != shape:
         raise ConfigError(f"{what}: expected shape {shape}, found {arr.shape}")
-    arr.setflags(write=False)
-    return arr
+    return locked(arr)
+
+
+def _short(value: object, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters."""
+    text = " ".join(repr(value).split())  # one line
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _label(names: Sequence[str], i: int) -> str:
@@ -71,8 +98,9 @@ class ThrusterConfig:
 
     Notes
     -----
-    All arrays are copied and made read-only. Derived matrices ``A``, ``B`` and ``D``
-    are computed once and cached.
+    All arrays are private copies that cannot be made writeable again (views of
+    immutable bytes). Derived matrices ``A``, ``B`` and ``D`` are computed once and
+    cached. A config pickles by its fields and is validated again when unpickled.
     """
 
     names: tuple[str, ...]
@@ -197,23 +225,17 @@ class ThrusterConfig:
     @cached_property
     def A(self) -> FloatArray:
         """Torque matrix, shape (3, n): column i is ``(d_i - com) x e_i``."""
-        a = np.cross(self.positions - self.com, self.directions).T + 0.0  # no -0.0
-        a.setflags(write=False)
-        return a
+        return locked(np.cross(self.positions - self.com, self.directions).T + 0.0)  # no -0.0
 
     @cached_property
     def B(self) -> FloatArray:
         """Force matrix, shape (3, n): column i is ``e_i``."""
-        b = self.directions.T + 0.0
-        b.setflags(write=False)
-        return b
+        return locked(self.directions.T + 0.0)
 
     @cached_property
     def D(self) -> FloatArray:
         """Allocation matrix ``[A; B]``, shape (6, n): wrench = ``D @ thrusts``."""
-        d = np.vstack([self.A, self.B])
-        d.setflags(write=False)
-        return d
+        return locked(np.vstack([self.A, self.B]))
 
     # ------------------------------------------------------------------ operations
     def index(self, thrusters: Iterable[str | int] | str | int) -> NDArray[np.intp]:
@@ -275,21 +297,127 @@ class ThrusterConfig:
         )
 
     def check_wrench(self, wrench: ArrayLike) -> FloatArray:
-        """Return ``wrench`` as a float vector of shape (6,), or raise ``DemandError``."""
-        w = np.array(wrench, dtype=float)  # a private copy: results keep it read-only
-        if w.shape != (6,):
-            raise DemandError(
-                f"wrench: expected shape (6,) ordered {', '.join(WRENCH_LABELS)}, "
-                f"found shape {w.shape}"
-            )
-        # w @ w is NaN/inf for any NaN/inf entry (a cheap test on the hot path); the
-        # exact test then rules out a mere overflow of huge finite values
-        if not math.isfinite(w @ w) and not np.isfinite(w).all():
-            raise DemandError(f"wrench: must be finite, found {w.tolist()}")
-        return w
+        """Return ``wrench`` as a private float vector of shape (6,), or raise.
+
+        Accepted: a sequence or real (integer or floating) array of six finite
+        numbers. Anything else (strings, bytes, booleans, complex or object values,
+        ragged lists, masked entries, values beyond the float range, NaN or inf)
+        raises; nothing is dropped or reinterpreted.
+
+        Raises
+        ------
+        DemandError
+            (a ``ValueError``) saying what was expected and what was found.
+        """
+        return as_wrench(wrench)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (
+            ThrusterConfig,
+            (self.names, self.positions, self.directions, self.f_max, self.f_min, self.com),
+        )
 
     def __repr__(self) -> str:
         return (
             f"ThrusterConfig(n={self.n}, names={list(self.names)!r}, "
             f"f_max=[{self.f_max.min():g}..{self.f_max.max():g}] N, com={self.com.tolist()})"
         )
+
+
+_EXPECTED = f"expected shape (6,), six real finite numbers ordered {', '.join(WRENCH_LABELS)}"
+_PLAIN = frozenset({float, int, np.float64})
+_REAL = frozenset("fiu")
+
+
+def _wrench_error(found: str) -> DemandError:
+    return DemandError(f"wrench: {_EXPECTED}; found {found}")
+
+
+def _element_kind(v: object) -> str:
+    """Why one element of a wrench sequence is not a real number, or ``""``."""
+    if isinstance(v, (bool, np.bool_)):
+        return f"a boolean ({v!r})"
+    if isinstance(v, np.ma.MaskedArray):
+        return "a masked entry" if np.ma.getmaskarray(v).any() else ""
+    if isinstance(v, (int, float, np.integer, np.floating)):
+        return ""
+    if isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind in _REAL:
+        return ""
+    return f"{type(v).__name__} {_short(v, 30)}"
+
+
+def as_wrench(wrench: object) -> FloatArray:
+    """Validate one wrench (see :meth:`ThrusterConfig.check_wrench`)."""
+    return wrench_and_size(wrench)[0]
+
+
+def wrench_and_size(wrench: object) -> tuple[FloatArray, float]:
+    """Validate one wrench; return it with its largest magnitude ``max |C_j|``."""
+    cls = wrench.__class__
+    if cls is np.ndarray and wrench.dtype is _F64:  # type: ignore[attr-defined]
+        if wrench.shape != (6,):  # type: ignore[attr-defined]
+            raise _wrench_error(f"shape {wrench.shape}")  # type: ignore[attr-defined]
+        w = wrench.copy()  # type: ignore[attr-defined]  # private: results keep it read-only
+    elif (cls is list or cls is tuple) and set(map(type, wrench)) <= _PLAIN:  # type: ignore[call-overload]
+        try:
+            w = np.array(wrench, dtype=float)
+        except OverflowError:
+            raise _wrench_error(f"an integer beyond the float range in {_short(wrench)}") from None
+        if w.shape != (6,):
+            raise _wrench_error(f"shape {w.shape}")
+    else:
+        w = _general_wrench(wrench)
+    size = float(np.abs(w).max())  # NaN or inf for any NaN/inf entry, and no overflow
+    if not math.isfinite(size):
+        raise _wrench_error(f"values that are not finite (must be finite) {w.tolist()}")
+    return w, size
+
+
+def _general_wrench(wrench: object) -> FloatArray:
+    """The slow path of :func:`as_wrench`: any other input, judged element by element."""
+    if isinstance(wrench, (list, tuple)):
+        for k, v in enumerate(wrench):
+            why = _element_kind(v)
+            if why:
+                raise _wrench_error(f"{why} at position {k + 1}")
+        try:
+            a = np.asarray(wrench)
+        except (ValueError, TypeError, OverflowError):
+            raise _wrench_error(f"a ragged or mixed sequence {_short(wrench)}") from None
+    elif isinstance(wrench, np.ma.MaskedArray):
+        if np.ma.getmaskarray(wrench).any():
+            raise _wrench_error(f"a masked array with masked entries {_short(wrench)}")
+        a = np.asarray(wrench.data)
+    elif isinstance(wrench, (str, bytes, bytearray, memoryview)) or not (
+        hasattr(wrench, "__len__") or hasattr(wrench, "__array__")
+    ):
+        raise _wrench_error(f"{type(wrench).__name__} {_short(wrench)}")
+    else:
+        try:
+            a = np.asarray(wrench)
+        except (ValueError, TypeError, OverflowError):
+            raise _wrench_error(f"{type(wrench).__name__} {_short(wrench)}") from None
+    kind = a.dtype.kind
+    if kind == "O" and a.shape == (6,):
+        for k, v in enumerate(a):
+            why = _element_kind(v)
+            if why:
+                raise _wrench_error(f"{why} at position {k + 1}")
+        try:
+            a = np.array(a.tolist(), dtype=float)
+        except OverflowError:
+            raise _wrench_error(f"an integer beyond the float range in {_short(wrench)}") from None
+        kind = "f"
+    if kind not in _REAL:
+        what = {
+            "b": "booleans",
+            "c": "complex numbers",
+            "U": "strings",
+            "S": "bytes",
+            "O": "objects",
+        }.get(kind, f"dtype {a.dtype}")
+        raise _wrench_error(f"{what} {_short(wrench)}")
+    if a.shape != (6,):
+        raise _wrench_error(f"shape {a.shape}")
+    with np.errstate(over="ignore"):  # a long double beyond float64 becomes inf: refused
+        return a.astype(np.float64)

@@ -24,9 +24,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from thrustalloc.allocation import Status
-from thrustalloc.allocators.base import Allocator, get_allocator_class
-from thrustalloc.config import ThrusterConfig
+from thrustalloc.allocators.base import Allocator, Answer, get_allocator_class
+from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.errors import ConfigError, OptionError
 
 __all__ = ["FailedAllocator", "FailedLayout", "apply_failures", "failed_allocator"]
@@ -35,9 +34,7 @@ FloatArray = NDArray[np.float64]
 
 
 def _readonly(a: ArrayLike, dtype: Any = float) -> NDArray[Any]:
-    arr = np.array(a, dtype=dtype)
-    arr.setflags(write=False)
-    return arr
+    return locked(a, np.dtype(dtype))
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,6 +65,19 @@ class FailedLayout:
     failed_index: NDArray[np.intp]
     stuck_index: NDArray[np.intp]
     stuck_thrust: FloatArray
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (
+            _rebuild_layout,
+            (
+                self.full,
+                self.working,
+                self.working_index,
+                self.failed_index,
+                self.stuck_index,
+                self.stuck_thrust,
+            ),
+        )
 
     @property
     def offset(self) -> FloatArray:
@@ -124,6 +134,25 @@ class FailedLayout:
                 "stuck on: " + ", ".join(f"{k} at {v:g} N" for k, v in self.stuck.items())
             )
         return "; ".join(parts) if parts else "no failures"
+
+
+def _rebuild_layout(
+    full: ThrusterConfig,
+    working: ThrusterConfig,
+    working_index: ArrayLike,
+    failed_index: ArrayLike,
+    stuck_index: ArrayLike,
+    stuck_thrust: ArrayLike,
+) -> FailedLayout:
+    """Unpickle a :class:`FailedLayout` with its arrays read-only again."""
+    return FailedLayout(
+        full=full,
+        working=working,
+        working_index=_readonly(working_index, np.intp),
+        failed_index=_readonly(failed_index, np.intp),
+        stuck_index=_readonly(stuck_index, np.intp),
+        stuck_thrust=_readonly(stuck_thrust),
+    )
 
 
 def _parse_stuck(
@@ -245,10 +274,20 @@ class FailedAllocator(Allocator):
         """The inner allocator's backend."""
         return self.inner.backend
 
-    def _allocate(self, wrench: FloatArray) -> tuple[FloatArray, Status, int, str]:
+    def _allocate(self, wrench: FloatArray) -> Answer:
         result = self.inner.allocate(wrench - self._offset)
         thrusts = self.layout.expand(result.thrusts)
-        return thrusts, result.status, result.iterations, result.message
+        return (
+            thrusts,
+            result.status,
+            result.iterations,
+            result.message,
+            result.backend,
+            result.fallback_reason,
+        )
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (FailedAllocator, (self.layout, self.inner))
 
     def __repr__(self) -> str:
         return f"FailedAllocator({self.inner!r}, {self.layout.describe()})"

@@ -1,21 +1,43 @@
-"""Shared pieces of the allocators that hand a neutral problem to a solver backend."""
+"""Shared pieces of the allocators that hand a neutral problem to solver backends.
+
+A :class:`SolvedAllocator` prepares its problems once on each backend of an ordered
+*fallback chain* (its chosen backend first, then the rest of the allocator's
+``default_chain``, skipping those not installed). Per call, the first backend's answer
+goes through the allocator's :class:`~thrustalloc.allocators.verdict.Verdict`; a
+backend that raises, returns no answer, NaN, a wrong length, thrusts outside the
+limits or a wrench that misses a demand not shown out of reach is followed by the next
+one, after its problems are reset (a backend that once saw a bad problem is not
+poisoned for the next call). When every backend fails the command is ``f_min`` (all
+thrusters at their minimum) with status ``failed`` and a message naming what each
+backend did.
+
+A demand with a component larger than :data:`~thrustalloc.allocators.base.HUGE_FACTOR`
+times the largest attainable one is certainly out of reach; it is solved for its
+direction scaled to that size, so no solver ever sees a huge number and the saturated
+answer of a huge demand is that of its direction.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from thrustalloc.allocators.base import Allocator
-from thrustalloc.config import ThrusterConfig
+from thrustalloc.allocation import Status
+from thrustalloc.allocators.base import HUGE_FACTOR, Allocator, Answer
+from thrustalloc.allocators.verdict import Check, ReachResult
+from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import resolve_length
-from thrustalloc.errors import OptionError
-from thrustalloc.solvers import LP, QP, Prepared, get_backend
+from thrustalloc.errors import OptionError, ThrustAllocError
+from thrustalloc.solvers import LP, Prepared, SolverStatus, available_backends, get_backend
 
 __all__ = ["SolvedAllocator", "as_weights", "wrench_weights"]
+
+FloatArray = NDArray[np.float64]
 
 
 def wrench_weights(config: ThrusterConfig, length: float | None = None) -> NDArray[np.float64]:
@@ -28,45 +50,254 @@ def wrench_weights(config: ThrusterConfig, length: float | None = None) -> NDArr
     return np.array([1 / L] * 3 + [1.0] * 3)
 
 
-class SolvedAllocator(Allocator):
-    """An allocator that prepares its problems once on one backend.
+def _family(backend: str) -> str:
+    """The solver implementation behind a backend name (``explicit`` falls back on HiGHS)."""
+    name = backend.split(":", 1)[-1].lower()
+    return "highs" if name in ("explicit", "highs", "scipy") else name
 
-    Subclasses set :attr:`default_backend` and build their problems in ``__init__``
-    with :meth:`_prepare`.
+
+@dataclass(eq=False)
+class _Stage:
+    """One backend of the chain and the problems prepared on it."""
+
+    backend: str
+    problems: tuple[Prepared, ...]
+    reach: Any = None  # the reach check of another family, or None
+
+    def reset(self) -> None:
+        for p in self.problems:
+            p.reset()
+
+
+class SolvedAllocator(Allocator):
+    """An allocator that prepares its problems on a chain of backends.
+
+    Subclasses set :attr:`default_backend` and :attr:`default_chain`, compute their
+    problem data in ``__init__`` and then call :meth:`_build_chain`; they implement
+    :meth:`_build` (the problems of one backend) and :meth:`_solve_stage`.
     """
 
     #: Backend used when the ``backend`` option is ``None``.
     default_backend: ClassVar[str] = ""
+    #: Backends tried, in order, after the chosen one (absent ones are skipped).
+    default_chain: ClassVar[tuple[str, ...]] = ()
+    #: Backends for the independent feasibility check (one of another family is used).
+    reach_backends: ClassVar[tuple[str, ...]] = ("highs", "clarabel", "daqp")
+
+    claims_limits = True
 
     def __init__(
         self,
         config: ThrusterConfig,
         backend: str | None,
         solver_settings: Mapping[str, Any] | None,
+        fallbacks: Sequence[str] | None,
+        length: float | None,
     ) -> None:
         super().__init__(config)
-        self._backend = get_backend(backend or self.default_backend)
         self.solver_settings = MappingProxyType(dict(solver_settings or {}))
+        if isinstance(fallbacks, str):
+            raise OptionError(f"{self.name}: fallbacks must be a sequence of backend names")
+        self.fallbacks = None if fallbacks is None else tuple(fallbacks)
+        self.length = length
+        self._primary = get_backend(backend or self.default_backend)
+        # Problems are solved in scaled units: u = F / f_scale (f_scale: the config's
+        # f_max), wrench rows weighted by Wv and divided by f_ref = max f_max, so every
+        # solver tolerance is relative to the thrust level.
+        self._wv = wrench_weights(config, length)
+        self._f_scale = np.array(config.f_max)
+        self._f_ref = float(config.f_max.max())
+        self._row_scale = self._wv / self._f_ref
+        self._M = self._row_scale[:, None] * config.D * self._f_scale
+        self._stages: list[_Stage] = []
+        self._reach_lps: list[tuple[str, Prepared]] = []
+        self._reach_for: dict[str, Prepared | None] = {}
+        self._found: tuple[str, FloatArray] | None = None
 
     @property
     def backend(self) -> str:
-        """Name of the backend in use."""
-        return self._backend.name
+        """Name of the chosen (first) backend."""
+        return self._primary.name
 
-    def _prepare(self, problem: LP | QP) -> Prepared:
-        kind = "lp" if isinstance(problem, LP) else "qp"
-        if kind not in self._backend.kinds:
-            raise OptionError(
-                f"{self.name}: backend {self._backend.name!r} does not solve {kind.upper()}s"
+    @property
+    def chain(self) -> tuple[str, ...]:
+        """The backends tried in order for each call (the chosen one first)."""
+        return tuple(s.backend for s in self._stages)
+
+    # ------------------------------------------------------------------ set-up
+    def _kind(self) -> str:
+        raise NotImplementedError
+
+    def _build(self, backend: str, settings: Mapping[str, Any]) -> tuple[Prepared, ...]:
+        """Prepare this allocator's problems on ``backend``."""
+        raise NotImplementedError
+
+    def _bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Bounds of the scaled thrusts ``u = F / f_scale`` for the limits in force."""
+        return self._f_min_now / self._f_scale, self._f_max_now / self._f_scale
+
+    def _reach_problem(self) -> LP:
+        """The feasibility LP of the reach check: least fuel with ``M u = b``, in bounds."""
+        lb, ub = self._bounds()
+        cost = self._f_scale / self._f_ref
+        return LP(cost, A_eq=self._M, b_eq=np.zeros(6), lb=lb, ub=ub)
+
+    def _build_chain(self) -> None:
+        """Prepare the problems on every backend of the chain and the reach check."""
+        kind = self._kind()
+        primary = self._primary.name
+        if kind not in self._primary.kinds:
+            raise OptionError(f"{self.name}: backend {primary!r} does not solve {kind.upper()}s")
+        chain = self.default_chain if self.fallbacks is None else self.fallbacks
+        installed = set(available_backends(kind))
+        names = [primary] + [b for b in dict.fromkeys(chain) if b != primary]
+        for k, name in enumerate(names):
+            if k and name not in installed:
+                if self.fallbacks is not None:
+                    raise OptionError(
+                        f"{self.name}: fallback backend {name!r} is not installed or does not "
+                        f"solve {kind.upper()}s; installed: {', '.join(sorted(installed))}"
+                    )
+                continue
+            settings = self.solver_settings if k == 0 else {}
+            self._stages.append(_Stage(name, self._build(name, settings)))
+        families = {_family(s.backend) for s in self._stages}
+        lp_installed = set(available_backends("lp"))
+        reach = self._reach_problem()
+        for family in sorted(families):
+            other = next(
+                (b for b in self.reach_backends if b in lp_installed and _family(b) != family),
+                None,
             )
-        return self._backend.prepare(problem, **self.solver_settings)
+            if other is None:
+                self._reach_for[family] = None
+                continue
+            known = dict(self._reach_lps)
+            if other not in known:
+                settings = {"lp_bound_margin": 0.0} if other == "daqp" else {}
+                known[other] = get_backend(other).prepare(reach, **settings)
+                self._reach_lps.append((other, known[other]))
+            self._reach_for[family] = known[other]
+        for stage in self._stages:
+            stage.reach = self._reach_check(stage.backend)
+
+    # ------------------------------------------------------------------ hot path
+    def _solve_stage(
+        self, stage: _Stage, wrench: FloatArray, huge: bool
+    ) -> tuple[FloatArray | None, bool, int, str]:
+        """Solve on one backend: ``(thrusts or None, claims_met, iterations, note)``.
+
+        ``claims_met`` is True when the backend's answer is meant to meet the demand
+        exactly (it is then rejected unless the verdict finds it met); ``note`` is the
+        message of a saturated answer, or what went wrong.
+        """
+        raise NotImplementedError
+
+    def _allocate(self, wrench: FloatArray) -> Answer:
+        huge = self._size > self._huge
+        # a huge demand is solved for its direction at the size HUGE_FACTOR * reach
+        target = wrench * (self._huge / self._size) if huge else wrench
+        reasons: list[str] = []
+        iterations = 0
+        self._found = None
+        for stage in self._stages:
+            try:
+                thrusts, claims_met, its, note = self._solve_stage(stage, target, huge)
+            except ThrustAllocError as exc:
+                reasons.append(f"{stage.backend}: {exc}")
+                stage.reset()
+                continue
+            except Exception as exc:  # a backend's own error, never the caller's
+                reasons.append(f"{stage.backend}: {type(exc).__name__}: {exc}")
+                stage.reset()
+                continue
+            iterations += max(its, 0)
+            if thrusts is None:
+                reasons.append(f"{stage.backend}: {note}")
+                stage.reset()
+                continue
+            check, detail = self._verdict.judge(
+                thrusts, target, None if claims_met else stage.reach
+            )
+            why = "; ".join(reasons)
+            if check is Check.MET:
+                return thrusts, Status.OPTIMAL, iterations, "", stage.backend, why
+            if check is Check.OUT_OF_REACH and not claims_met:
+                if huge:
+                    message = (
+                        f"demand far outside the attainable set (largest component "
+                        f"{self._size:.3g}, more than {HUGE_FACTOR:g} times the largest "
+                        "attainable): answered for its direction scaled to that size, "
+                        f"{note or detail}"
+                    )
+                else:
+                    message = f"demand outside the attainable set: {note or detail}"
+                return thrusts, Status.SATURATED, iterations, message, stage.backend, why
+            if check is Check.OUT_OF_REACH:
+                detail = "said optimal but the thrusts miss the demand"
+            reasons.append(f"{stage.backend}: {detail}")
+            stage.reset()
+        why = "; ".join(reasons)
+        if self._found is not None:
+            name, thrusts = self._found
+            return (
+                thrusts,
+                Status.OPTIMAL,
+                iterations,
+                f"answered by the feasibility check on {name}",
+                name,
+                why,
+            )
+        return (
+            np.array(self._f_min_now),
+            Status.FAILED,
+            iterations,
+            f"no backend gave a usable answer; the command is f_min. {why}",
+            "",
+            why,
+        )
+
+    # ------------------------------------------------------------------ reach check
+    def _reach_check(self, backend: str) -> Any:
+        prepared = self._reach_for.get(_family(backend))
+        if prepared is None:
+            return None
+
+        def reach(wrench: FloatArray) -> ReachResult:
+            return self._reach_solve(prepared, wrench)
+
+        return reach
+
+    def _reach_solve(self, prepared: Prepared, wrench: FloatArray) -> ReachResult:
+        """Independent feasibility LP: tell whether ``wrench`` is within reach."""
+        try:
+            sol = prepared.solve(b_eq=self._row_scale * wrench)
+        except ThrustAllocError:
+            prepared.reset()
+            return None
+        if sol.status is SolverStatus.INFEASIBLE:
+            return False, None, f"infeasible on {prepared.backend}"
+        if sol.status is not SolverStatus.OPTIMAL:
+            prepared.reset()
+            return None
+        thrusts = sol.x * self._f_scale
+        check, _ = self._verdict.judge(thrusts, wrench)
+        if check is not Check.MET:
+            return None
+        self._found = (prepared.backend, thrusts)
+        return True, thrusts, f"{prepared.backend} finds thrusts that meet it"
 
 
 def as_weights(values: ArrayLike | None, n: int, what: str) -> NDArray[np.float64]:
     """Validated positive weight vector of length ``n`` (ones when ``values`` is None)."""
     if values is None:
         return np.ones(n)
-    w = np.asarray(values, dtype=float)
+    try:
+        w = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise OptionError(
+            f"{what}: expected {n} positive finite numbers, found {values!r}"
+        ) from None
     if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
         raise OptionError(f"{what}: expected {n} positive finite numbers, found {values!r}")
-    return w
+    return locked(w)

@@ -2,27 +2,24 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from thrustalloc.allocation import Status
-from thrustalloc.allocators._solved import (
-    SolvedAllocator,
-    as_weights,
-    wrench_weights,
-)
+from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
 from thrustalloc.allocators.base import register
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.solvers import LP, SolverStatus
+from thrustalloc.solvers import LP, Prepared, SolverStatus, get_backend
 
 __all__ = ["LpAllocator"]
 
 #: Slack on the minimum wrench error when fuel is then minimised at that error:
-#: ``e <= e* (1 + ERROR_RTOL) + ERROR_ATOL * f_ref`` (solver tolerances are ~1e-9 too).
-ERROR_RTOL = 1e-9
+#: ``e <= e* (1 + ERROR_RTOL) + ERROR_ATOL * f_ref`` (solver tolerances are ~1e-9). The
+#: relative part is kept at round-off: a larger one lets the fuel step swap wrench for
+#: fuel on far demands (at ``e* = 1e8`` a relative 1e-9 is 0.1 N of slack).
+ERROR_RTOL = 1e-12
 ERROR_ATOL = 1e-9
 
 
@@ -39,9 +36,10 @@ class LpAllocator(SolvedAllocator):
     nearest attainable wrench, minimising the weighted L1 error
     :math:`e^* = \min \lVert W_v (D F - C) \rVert_1` with torque rows divided by
     ``length`` so N·m and N compare, then the least fuel with error at most
-    :math:`e^* (1 + 10^{-9}) + 10^{-9} f_{ref}` (``f_ref = max f_max``); the status is
-    ``saturated``. The problems are solved in thrusts scaled by ``f_max`` and wrench rows
-    divided by ``f_ref``, so solver tolerances are relative to the thrust level.
+    :math:`e^* (1 + 10^{-12}) + 10^{-9} f_{ref}` (``f_ref = max f_max``); the status is
+    ``saturated`` once the verdict confirms the demand is out of reach. The problems are
+    solved in thrusts scaled by ``f_max`` and wrench rows divided by ``f_ref``, so solver
+    tolerances are relative to the thrust level.
 
     The LP optimum is often not unique (many thruster sets cost the same fuel):
     compare fuel, limits and residual across backends, not the thrusts.
@@ -59,11 +57,16 @@ class LpAllocator(SolvedAllocator):
         Solver backend (default ``"explicit"``: exact, precomputed optimal bases with
         HiGHS as fallback); see ``thrustalloc.available_backends()``.
     solver_settings : mapping, optional
-        Passed to the backend's ``prepare``.
+        Passed to the chosen backend's ``prepare`` (not to the fallbacks).
+    fallbacks : sequence of str, optional
+        Backends tried in order when the chosen one gives no answer that passes the
+        verdict (default :attr:`default_chain`: ``explicit``, ``highs``, ``daqp``,
+        without the chosen one; ``()`` for none).
     """
 
     name = "lp"
     default_backend = "explicit"
+    default_chain = ("explicit", "highs", "daqp")
 
     def __init__(
         self,
@@ -73,32 +76,35 @@ class LpAllocator(SolvedAllocator):
         length: float | None = None,
         backend: str | None = None,
         solver_settings: Mapping[str, Any] | None = None,
+        fallbacks: Sequence[str] | None = None,
     ) -> None:
-        super().__init__(config, backend, solver_settings)
+        super().__init__(config, backend, solver_settings, fallbacks, length)
         n = config.n
         w = as_weights(weights, n, "weights")
-        self.weights = None if weights is None else tuple(w)
-        self.length = length
-        wv = wrench_weights(config, length)
-        # Solved in scaled units: u = F / f_max in [f_min/f_max, 1], wrench rows weighted
-        # by Wv and divided by f_ref, so every tolerance is relative to the thrust level.
-        f_ref = float(config.f_max.max())
-        self._f_max = np.array(config.f_max)
-        self._row_scale = wv / f_ref
-        M = self._row_scale[:, None] * config.D * self._f_max
-        cost = w * self._f_max / f_ref
-        lb_u, ub_u = config.f_min / self._f_max, np.ones(n)
+        self.weights = None if weights is None else tuple(w.tolist())
+        self._cost = w * self._f_scale / self._f_ref
+        self._n = n
+        self._build_chain()
+
+    def _kind(self) -> str:
+        return "lp"
+
+    def _build(self, backend: str, settings: Mapping[str, Any]) -> tuple[Prepared, ...]:
+        n = self._n
+        M, cost = self._M, self._cost
+        lb_u, ub_u = self._bounds()
         zero6 = np.zeros(6)
+        b = get_backend(backend)
         # phase 0: least fuel, exact wrench
-        self._exact = self._prepare(LP(cost, A_eq=M, b_eq=zero6, lb=lb_u, ub=ub_u))
+        exact = b.prepare(LP(cost, A_eq=M, b_eq=zero6, lb=lb_u, ub=ub_u), **settings)
         # phase 1: least L1 error; variables [u, s+, s-] with M u - s+ + s- = Wv C / f_ref
         A_err = np.hstack([M, -np.eye(6), np.eye(6)])
         lb = np.concatenate([lb_u, np.zeros(12)])
         ub = np.concatenate([ub_u, np.full(12, np.inf)])
         err_cost = np.concatenate([np.zeros(n), np.ones(12)])
-        self._nearest = self._prepare(LP(err_cost, A_eq=A_err, b_eq=zero6, lb=lb, ub=ub))
+        nearest = b.prepare(LP(err_cost, A_eq=A_err, b_eq=zero6, lb=lb, ub=ub), **settings)
         # phase 2: least fuel with error <= e*
-        self._fuel_at_error = self._prepare(
+        fuel = b.prepare(
             LP(
                 np.concatenate([cost, np.zeros(12)]),
                 A_eq=A_err,
@@ -107,56 +113,37 @@ class LpAllocator(SolvedAllocator):
                 b_ub=[0.0],
                 lb=lb,
                 ub=ub,
-            )
+            ),
+            **settings,
         )
-        self._n = n
-        self._f_ref = f_ref
+        return exact, nearest, fuel
 
-    def _allocate(
-        self, wrench: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], Status, int, str]:
-        sol = self._exact.solve(b_eq=self._row_scale * wrench)
-        if sol.status is SolverStatus.OPTIMAL:
-            thrusts = sol.x * self._f_max
-            message = self._limit_message(thrusts)
-            status = Status.OUT_OF_LIMITS if message else Status.OPTIMAL
-            return thrusts, status, sol.iterations, message
-        if sol.status is not SolverStatus.INFEASIBLE:
-            return (
-                sol.x * self._f_max,
-                Status.FAILED,
-                sol.iterations,
-                f"{sol.backend}: {sol.raw_status}",
-            )
-        return self._saturated(wrench, sol.iterations)
-
-    def _saturated(
-        self, wrench: NDArray[np.float64], iterations: int
-    ) -> tuple[NDArray[np.float64], Status, int, str]:
+    def _solve_stage(
+        self, stage: _Stage, wrench: NDArray[np.float64], huge: bool
+    ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
+        exact, nearest, fuel = stage.problems
         b = self._row_scale * wrench
-        near = self._nearest.solve(b_eq=b)
+        iterations = 0
+        if not huge:  # a huge demand is out of reach: straight to the nearest wrench
+            sol = exact.solve(b_eq=b)
+            if sol.status is SolverStatus.OPTIMAL:
+                return sol.x * self._f_scale, True, sol.iterations, ""
+            if sol.status is not SolverStatus.INFEASIBLE:
+                return None, True, sol.iterations, sol.raw_status
+            iterations = max(sol.iterations, 0)
+        near = nearest.solve(b_eq=b)
         iterations += max(near.iterations, 0)
-        if near.status is not SolverStatus.OPTIMAL:
-            return (
-                near.x[: self._n] * self._f_max,
-                Status.FAILED,
-                iterations,
-                (f"{near.backend}: nearest attainable wrench: {near.raw_status}"),
-            )
         e_star = near.objective
+        if near.status is not SolverStatus.OPTIMAL or not np.isfinite(e_star):
+            return None, False, iterations, f"nearest attainable wrench: {near.raw_status}"
         bound = e_star * (1 + ERROR_RTOL) + ERROR_ATOL
-        sol = self._fuel_at_error.solve(b_eq=b, b_ub=np.array([bound]))
+        sol = fuel.solve(b_eq=b, b_ub=np.array([bound]))
         iterations += max(sol.iterations, 0)
         if sol.status is not SolverStatus.OPTIMAL:  # fall back on the nearest-wrench answer
             sol = near
-        thrusts = sol.x[: self._n] * self._f_max
-        message = self._limit_message(thrusts)
-        if message:
-            return thrusts, Status.OUT_OF_LIMITS, iterations, message
         return (
-            thrusts,
-            Status.SATURATED,
+            sol.x[: self._n] * self._f_scale,
+            False,
             iterations,
-            "demand outside the attainable set: weighted L1 wrench error "
-            f"{e_star * self._f_ref:.6g} N",
+            f"weighted L1 wrench error {e_star * self._f_ref:.6g} N",
         )

@@ -6,8 +6,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from thrustalloc.allocation import Status
-from thrustalloc.allocators.base import Allocator, register
-from thrustalloc.config import ThrusterConfig
+from thrustalloc.allocators.base import Allocator, Answer, register
+from thrustalloc.allocators.verdict import Check
+from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import positive_null_vector, subset_rank
 
 __all__ = ["NullspaceAllocator"]
@@ -42,15 +43,17 @@ class NullspaceAllocator(Allocator):
         super().__init__(config)
         D = config.D
         self._pinv = np.linalg.pinv(D)
-        self.null_vector = positive_null_vector(D)
+        v = positive_null_vector(D)
+        self._v = None if v is None else locked(v)
         self._full_rank = bool(subset_rank(config, np.arange(config.n)[None, :])[0] == 6)
-        self._f_min = np.array(config.f_min)
 
-    def _allocate(
-        self, wrench: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], Status, int, str]:
-        f0 = self._pinv @ wrench
-        v = self.null_vector
+    @property
+    def null_vector(self) -> NDArray[np.float64] | None:
+        """The strictly positive null-space vector ``v`` (read-only), or None."""
+        return self._v
+
+    def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
+        v = self._v
         if v is None or not self._full_rank:
             why = (
                 "D has rank < 6"
@@ -58,13 +61,28 @@ class NullspaceAllocator(Allocator):
                 else "no strictly positive null-space vector"
             )
             return (
-                f0,
+                np.array(self._f_min_now),
                 Status.FAILED,
                 -1,
-                (f"{why}: the thrusters cannot make every wrench with push-only thrust"),
+                f"{why}: the thrusters cannot make every wrench with push-only thrust; "
+                "the command is f_min",
+                "",
+                "",
             )
-        thrusts = f0 + np.max((self._f_min - f0) / v) * v
-        message = self._limit_message(thrusts)
-        if message:
-            return thrusts, Status.OUT_OF_LIMITS, -1, message
-        return thrusts, Status.OPTIMAL, -1, ""
+        f0 = self._pinv @ wrench
+        thrusts = f0 + np.max((self._f_min_now - f0) / v) * v
+        check, detail = self._verdict.judge(thrusts, wrench)
+        if check is Check.MET:
+            return thrusts, Status.OPTIMAL, -1, "", "", ""
+        if check is Check.OUT_OF_LIMITS:
+            return thrusts, Status.OUT_OF_LIMITS, -1, detail, "", ""
+        if check is Check.NOT_FINITE:
+            detail = f"the pseudo-inverse overflows ({detail})"
+        return (
+            np.array(self._f_min_now),
+            Status.FAILED,
+            -1,
+            f"{detail}; the command is f_min",
+            "",
+            "",
+        )

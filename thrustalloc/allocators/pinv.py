@@ -9,8 +9,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from thrustalloc.allocation import Status
-from thrustalloc.allocators.base import Allocator, register
-from thrustalloc.config import ThrusterConfig
+from thrustalloc.allocators.base import Allocator, Answer, register
+from thrustalloc.allocators.verdict import Check
+from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import positive_span, smallest_cdop_subset, subset_rank
 from thrustalloc.errors import OptionError
 
@@ -68,37 +69,57 @@ class PinvAllocator(Allocator):
             idx = config.index(subset)
         else:
             idx = np.arange(config.n)
-        self.indices: NDArray[np.intp] = np.sort(idx)
-        D_S = config.D[:, self.indices]
-        self.rank = int(subset_rank(config, self.indices[None, :])[0])
-        if self.rank < 6:
+        self._indices = locked(np.sort(idx), np.intp)
+        D_S = config.D[:, self._indices]
+        self._rank = int(subset_rank(config, self._indices[None, :])[0])
+        if self._rank < 6:
             warnings.warn(
-                f"pinv: the {len(self.indices)} thrusters used give D rank {self.rank} < 6; "
+                f"pinv: the {len(self._indices)} thrusters used give D rank {self._rank} < 6; "
                 "demands outside its range are not reproduced",
                 stacklevel=2,
             )
         # full-length map wrench -> thrusts, zero rows for unused thrusters
         self._map = np.zeros((config.n, 6))
-        self._map[self.indices] = np.linalg.pinv(D_S)
-        self._resid_tol = 1e-9 * float(np.linalg.norm(config.D, 2) * config.f_max.max())
+        self._map[self._indices] = np.linalg.pinv(D_S)
 
-    def _allocate(
-        self, wrench: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], Status, int, str]:
+    @property
+    def indices(self) -> NDArray[np.intp]:
+        """Indices of the thrusters used (sorted, read-only)."""
+        return self._indices
+
+    @property
+    def rank(self) -> int:
+        """Rank of ``D`` over the thrusters used."""
+        return self._rank
+
+    def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
         thrusts = self._map @ wrench
+        check, detail = self._verdict.judge(thrusts, wrench)
+        if check is Check.MET:
+            return thrusts, Status.OPTIMAL, -1, "", "", ""
+        if check is Check.NOT_FINITE:
+            return (
+                np.array(self._f_min_now),
+                Status.FAILED,
+                -1,
+                f"the pseudo-inverse overflows ({detail}); the command is f_min",
+                "",
+                "",
+            )
         message = self._limit_message(thrusts)
         if message:
-            return thrusts, Status.OUT_OF_LIMITS, -1, message
-        if self.rank < 6:
-            err = float(np.linalg.norm(self.config.D @ thrusts - wrench))
-            if err > self._resid_tol:
-                return (
-                    thrusts,
-                    Status.FAILED,
-                    -1,
-                    (
-                        f"D of the thrusters used has rank {self.rank} < 6: "
-                        f"wrench error {err:.3g} (least-squares answer)"
-                    ),
-                )
-        return thrusts, Status.OPTIMAL, -1, ""
+            return thrusts, Status.OUT_OF_LIMITS, -1, message, "", ""
+        err = float(np.linalg.norm(self._config.D @ thrusts - wrench))
+        why = (
+            f"D of the thrusters used has rank {self.rank} < 6"
+            if self.rank < 6
+            else "the pseudo-inverse misses the demand"
+        )
+        return (
+            thrusts,
+            Status.FAILED,
+            -1,
+            f"{why}: wrench error {err:.3g} (least-squares answer)",
+            "",
+            "",
+        )

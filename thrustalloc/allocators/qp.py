@@ -2,22 +2,18 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from thrustalloc.allocation import Status
-from thrustalloc.allocators._solved import (
-    SolvedAllocator,
-    as_weights,
-    wrench_weights,
-)
+from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
 from thrustalloc.allocators.base import register
+from thrustalloc.allocators.verdict import Verdict
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError
-from thrustalloc.solvers import QP, SolverStatus
+from thrustalloc.solvers import QP, Prepared, SolverStatus, get_backend
 
 __all__ = ["QpAllocator"]
 
@@ -40,8 +36,8 @@ class QpAllocator(SolvedAllocator):
     low fuel) at the price of a wrench error of order ``eps``.
 
     Status: ``optimal`` when the weighted wrench error is at most
-    ``residual_tol * f_ref``, else ``saturated`` (the demand is out of reach and the
-    answer is the least-squares nearest attainable wrench).
+    ``residual_tol * f_ref``, else ``saturated`` once the verdict confirms the demand is
+    out of reach (the answer is then the least-squares nearest attainable wrench).
 
     The regularised problem is ill-conditioned (ten eigenvalues of order ``eps``):
     interior-point and ADMM solvers at their default tolerances can return thrusts far
@@ -61,16 +57,22 @@ class QpAllocator(SolvedAllocator):
     length : float, optional
         Characteristic length, m (default: the layout's RMS torque arm).
     residual_tol : float, default 1e-4
-        Weighted wrench error, relative to ``f_ref``, above which the answer is
-        ``saturated``.
+        Weighted wrench error, relative to ``f_ref``, above which the answer is not
+        ``optimal``; it is ``saturated`` once the verdict confirms the demand is out of
+        reach.
     backend : str, optional
         Solver backend (default ``"daqp"``).
     solver_settings : mapping, optional
-        Passed to the backend's ``prepare``.
+        Passed to the chosen backend's ``prepare`` (not to the fallbacks).
+    fallbacks : sequence of str, optional
+        Backends tried in order when the chosen one gives no answer that passes the
+        verdict (default :attr:`default_chain`: ``daqp``, ``qpsolvers:quadprog``,
+        ``highs``, without the chosen one; ``()`` for none).
     """
 
     name = "qp"
     default_backend = "daqp"
+    default_chain = ("daqp", "qpsolvers:quadprog", "highs")
 
     def __init__(
         self,
@@ -83,63 +85,62 @@ class QpAllocator(SolvedAllocator):
         residual_tol: float = 1e-4,
         backend: str | None = None,
         solver_settings: Mapping[str, Any] | None = None,
+        fallbacks: Sequence[str] | None = None,
     ) -> None:
-        super().__init__(config, backend, solver_settings)
-        if not (np.isfinite(eps) and eps > 0):
+        super().__init__(config, backend, solver_settings, fallbacks, length)
+        if not (isinstance(eps, (int, float)) and np.isfinite(eps) and eps > 0):
             raise OptionError(f"qp: eps must be a positive number, found {eps!r}")
-        if not (np.isfinite(residual_tol) and residual_tol > 0):
+        if not (
+            isinstance(residual_tol, (int, float))
+            and np.isfinite(residual_tol)
+            and residual_tol > 0
+        ):
             raise OptionError(f"qp: residual_tol must be positive, found {residual_tol!r}")
         n = config.n
         self.eps = float(eps)
         wu = as_weights(thrust_weights, n, "thrust_weights")
-        self.thrust_weights = None if thrust_weights is None else tuple(wu)
-        self.preferred = None if preferred is None else tuple(np.asarray(preferred, float))
-        self.length = length
-        self.residual_tol = float(residual_tol)
-        f_pref = np.zeros(n) if preferred is None else np.asarray(preferred, dtype=float)
+        self.thrust_weights = None if thrust_weights is None else tuple(wu.tolist())
+        try:
+            f_pref = np.zeros(n) if preferred is None else np.asarray(preferred, dtype=float)
+        except (TypeError, ValueError):
+            f_pref = np.full(1, np.nan)
         if f_pref.shape != (n,) or not np.all(np.isfinite(f_pref)):
             raise OptionError(f"qp: preferred must be {n} finite thrusts, found {preferred!r}")
+        self.preferred = None if preferred is None else tuple(f_pref.tolist())
+        self.residual_tol = float(residual_tol)
         wu2 = wu**2
-        wv = wrench_weights(config, length)
-        self._f_max = np.array(config.f_max)
-        f_ref = float(config.f_max.max())
-        # scaled variables u = F / f_max; residual r = Wv (D_s u - C) / f_ref
-        M = (wv[:, None] * (config.D * self._f_max)) / f_ref  # (6, n)
+        M = self._M  # (6, n): residual r = M u - Wv C / f_ref
         P = 2.0 * (M.T @ M + self.eps * np.diag(wu2))
-        P = 0.5 * (P + P.T)
+        self._P = 0.5 * (P + P.T)
         # q(C) = G @ C + q0
-        self._G = -2.0 * (M.T * wv) / f_ref
-        self._q0 = -2.0 * self.eps * wu2 * (f_pref / self._f_max)
-        self._tol2 = self.residual_tol**2  # on the residual divided by f_ref
-        self._M = M
-        self._Wf = wv / f_ref
-        self._f_ref = f_ref
-        self._qp = self._prepare(QP(P, self._q0, lb=config.f_min / self._f_max, ub=np.ones(n)))
+        self._G = -2.0 * (M.T * self._wv) / self._f_ref
+        self._q0 = -2.0 * self.eps * wu2 * (f_pref / self._f_scale)
+        self._verdict = self._make_verdict()
+        self._build_chain()
 
-    def _allocate(
-        self, wrench: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], Status, int, str]:
-        sol = self._qp.solve(q=self._G @ wrench + self._q0)
+    def _make_verdict(self) -> Verdict:
+        if not hasattr(self, "residual_tol"):  # during the base class's set-up
+            return super()._make_verdict()
+        return Verdict(
+            self._config,
+            self._f_min_now,
+            self._f_max_now,
+            row_weights=self._wv,
+            tol=self.residual_tol * self._f_ref,
+            norm="2",
+        )
+
+    def _kind(self) -> str:
+        return "qp"
+
+    def _build(self, backend: str, settings: Mapping[str, Any]) -> tuple[Prepared, ...]:
+        lb, ub = self._bounds()
+        return (get_backend(backend).prepare(QP(self._P, self._q0, lb=lb, ub=ub), **settings),)
+
+    def _solve_stage(
+        self, stage: _Stage, wrench: NDArray[np.float64], huge: bool
+    ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
+        sol = stage.problems[0].solve(q=self._G @ wrench + self._q0)
         if sol.status is not SolverStatus.OPTIMAL:
-            return (
-                sol.x * self._f_max,
-                Status.FAILED,
-                sol.iterations,
-                (f"{sol.backend}: {sol.raw_status}"),
-            )
-        thrusts = sol.x * self._f_max
-        message = self._limit_message(thrusts)
-        if message:
-            return thrusts, Status.OUT_OF_LIMITS, sol.iterations, message
-        r = self._M @ sol.x  # weighted, scaled wrench of the thrusts
-        r -= self._Wf * wrench
-        err2 = r @ r
-        if err2 > self._tol2:
-            err = float(np.sqrt(err2)) * self._f_ref
-            return (
-                thrusts,
-                Status.SATURATED,
-                sol.iterations,
-                (f"demand outside the attainable set: weighted wrench error {err:.6g} N"),
-            )
-        return thrusts, Status.OPTIMAL, sol.iterations, ""
+            return None, False, sol.iterations, sol.raw_status
+        return sol.x * self._f_scale, False, sol.iterations, ""

@@ -1,0 +1,263 @@
+r"""The allocator's own verdict on a command: the one check every answer goes through.
+
+Whatever produced a command (a closed form, a solver backend, a fallback), the
+allocator judges it here before it gets a status. :meth:`Verdict.judge` returns one of
+the :class:`Check` codes:
+
+``MET``
+    Finite, one value per thruster, every thrust inside the *current*
+    ``[f_min, f_max]`` (to ``LIMIT_RTOL * f_max``) and the achieved wrench equal to the
+    request to the allocator's stated tolerance (:data:`WRENCH_RTOL` times the
+    layout's wrench scale, unless the allocator states its own).
+``OUT_OF_REACH``
+    Finite and inside the limits, the wrench is not met, and an independent check
+    confirms that *no* thrusts inside the limits meet it: a separating direction
+    ``y`` with
+
+    .. math::
+
+        y \cdot C > h(y) = \sum_i \max(y \cdot d_i\, f_{min,i},\; y \cdot d_i\, f_{max,i})
+                    = \max_{f_{min} \le F \le f_{max}} y \cdot D F
+
+    by a margin above round-off. The candidates tried are the unit axes ``±e_j``,
+    ``W_v^2 (C - D F)`` (exact for the weighted least-squares nearest point),
+    ``W_v\,\mathrm{sign}(C - D F)`` (the L1 one) and ``W_v^2 C``. When none separates,
+    the caller's ``reach`` function (a small feasibility LP on a backend independent of
+    the one that answered) settles it.
+``MISSED``
+    Within limits but the wrench is not met and the demand is not shown out of reach.
+``OUT_OF_LIMITS``, ``NOT_FINITE``, ``WRONG_SHAPE``
+    What they say.
+
+Only ``MET`` (status ``optimal``) and ``OUT_OF_REACH`` (status ``saturated``) are
+answers an allocator that claims the limits may return.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from thrustalloc.allocation import LIMIT_RTOL, limit_violations
+from thrustalloc.config import ThrusterConfig
+
+__all__ = ["CERT_RTOL", "WRENCH_RTOL", "Check", "Verdict", "wrench_scale"]
+
+FloatArray = NDArray[np.float64]
+
+#: Demand met: ``max_j |(D F - C)_j| <= WRENCH_RTOL * wrench_scale(config)``.
+WRENCH_RTOL = 1e-8
+
+#: A separating direction certifies "out of reach" when ``y.C - h(y)`` exceeds
+#: ``CERT_RTOL`` times the sum of the magnitudes that make it up.
+CERT_RTOL = 1e-10
+
+
+class Check(enum.IntEnum):
+    """Outcome of :meth:`Verdict.judge` (see the module docstring)."""
+
+    MET = 0
+    OUT_OF_REACH = 1
+    MISSED = 2
+    OUT_OF_LIMITS = 3
+    NOT_FINITE = 4
+    WRONG_SHAPE = 5
+
+
+def wrench_scale(config: ThrusterConfig) -> float:
+    """The layout's wrench scale: ``max |D| * max f_max`` (N, N·m).
+
+    The largest wrench component one thruster at full thrust can make; tolerances on
+    the achieved wrench are relative to it.
+    """
+    return float(np.abs(config.D).max() * config.f_max.max())
+
+
+#: What ``reach`` returns: ``None`` when undecided, else (in_reach, thrusts or None, note).
+ReachResult = tuple[bool, "FloatArray | None", str] | None
+
+
+class Verdict:
+    """The check of one allocator, built from its layout, current limits and tolerance.
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The layout (``D`` and the names).
+    f_min, f_max : ndarray, shape (n,)
+        The allocator's current limits (read, not copied: the allocator owns them and
+        builds a new :class:`Verdict` when they change).
+    row_weights : ndarray, shape (6,), optional
+        ``W_v``: weights of the wrench rows in the certificate directions and in an
+        L2 tolerance (default 1).
+    tol : float, optional
+        Largest wrench error of a met demand. Default ``WRENCH_RTOL * wrench_scale``.
+    norm : {"inf", "2"}
+        ``"inf"``: ``max_j |(D F - C)_j| <= tol`` (default). ``"2"``:
+        ``||W_v (D F - C)||_2 <= tol`` (the ``qp`` allocator's stated tolerance).
+    """
+
+    def __init__(
+        self,
+        config: ThrusterConfig,
+        f_min: FloatArray,
+        f_max: FloatArray,
+        *,
+        row_weights: FloatArray | None = None,
+        tol: float | None = None,
+        norm: str = "inf",
+    ) -> None:
+        self.config = config
+        self.n = config.n
+        self.D = np.array(config.D)
+        self.f_min = f_min
+        self.f_max = f_max
+        slack = LIMIT_RTOL * f_max
+        self.lo = f_min - slack
+        self.hi = f_max + slack
+        self.wv = np.ones(6) if row_weights is None else np.asarray(row_weights, float)
+        self.scale = wrench_scale(config)
+        self.tol = WRENCH_RTOL * self.scale if tol is None else float(tol)
+        if norm not in ("inf", "2"):
+            raise ValueError(f"norm must be 'inf' or '2', not {norm!r}")
+        self.l2 = norm == "2"
+        self._tol2 = self.tol**2
+        self._shape = (self.n,)
+        self._2n = 2 * self.n
+        # h(+e_j) and -h(-e_j): the largest and smallest value of row j of D F
+        Dp, Dm = self.D * f_max, self.D * f_min
+        self.row_max = np.maximum(Dp, Dm).sum(axis=1)
+        self.row_min = np.minimum(Dp, Dm).sum(axis=1)
+        self.row_mag = np.abs(Dp).sum(axis=1) + np.abs(Dm).sum(axis=1)
+        #: Largest magnitude of any attainable wrench component, for scaling demands.
+        self.reach = float(np.maximum(np.abs(self.row_max), np.abs(self.row_min)).max())
+
+    # ------------------------------------------------------------------ hot path
+    def judge(
+        self,
+        x: FloatArray,
+        wrench: FloatArray,
+        reach: Callable[[FloatArray], ReachResult] | None = None,
+    ) -> tuple[Check, str]:
+        """Judge the command ``x`` (N) for the demand ``wrench``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,)
+            Thrusts.
+        wrench : ndarray, shape (6,)
+            The demand the thrusts answer (finite).
+        reach : callable, optional
+            ``reach(wrench)`` -> ``(in_reach, thrusts, note)`` or ``None``: the
+            independent feasibility check used when no cheap certificate settles a
+            wrench that is not met.
+
+        Returns
+        -------
+        check : Check
+        detail : str
+            Empty for ``MET``; otherwise what was found.
+        """
+        if x.__class__ is not np.ndarray or x.shape != self._shape:
+            shape = getattr(x, "shape", None)
+            return Check.WRONG_SHAPE, f"expected {self.n} thrusts, found shape {shape}"
+        # limits first (a comparison is False for NaN and never warns), then the wrench
+        # of bounded thrusts (no overflow, no inf * 0)
+        if (
+            np.count_nonzero(np.less_equal(self.lo, x))
+            + np.count_nonzero(np.less_equal(x, self.hi))
+            == self._2n
+        ):
+            r = self.D @ x
+            r -= wrench
+            if self.l2:
+                r *= self.wv
+                if r @ r <= self._tol2:
+                    return Check.MET, ""
+            else:
+                np.abs(r, out=r)
+                if not np.count_nonzero(r > self.tol):
+                    return Check.MET, ""
+        return self._not_met(x, wrench, reach)
+
+    # ------------------------------------------------------------------ slow path
+    def _not_met(
+        self,
+        x: FloatArray,
+        wrench: FloatArray,
+        reach: Callable[[FloatArray], ReachResult] | None,
+    ) -> tuple[Check, str]:
+        if not np.isfinite(x).all():
+            bad = int(np.count_nonzero(~np.isfinite(x)))
+            return Check.NOT_FINITE, f"{bad} of {self.n} thrusts are not finite"
+        if not ((x >= self.lo) & (x <= self.hi)).all():
+            return Check.OUT_OF_LIMITS, self.limit_message(x)
+        with np.errstate(all="ignore"):
+            return self._out_of_reach_or_missed(x, wrench, reach)
+
+    def _out_of_reach_or_missed(
+        self,
+        x: FloatArray,
+        wrench: FloatArray,
+        reach: Callable[[FloatArray], ReachResult] | None,
+    ) -> tuple[Check, str]:
+        residual = self.D @ x - wrench
+        err = self.error(residual)
+        what = f"weighted wrench error {err:.6g} N" if self.l2 else f"wrench error {err:.6g}"
+        if self.out_of_reach(wrench, residual):
+            return Check.OUT_OF_REACH, what
+        if reach is not None:
+            found = reach(wrench)
+            if found is not None:
+                in_reach, _, note = found
+                if not in_reach:
+                    return Check.OUT_OF_REACH, f"{what} ({note})"
+                return Check.MISSED, (
+                    f"wrench error {err:.3g} above the tolerance {self.tol:.3g}, "
+                    f"and the demand is within reach ({note})"
+                )
+        return Check.MISSED, (
+            f"wrench error {err:.3g} above the tolerance {self.tol:.3g}, "
+            "and no check shows the demand out of reach"
+        )
+
+    def error(self, residual: FloatArray) -> float:
+        """The wrench error in the norm of the tolerance."""
+        if self.l2:
+            return float(np.linalg.norm(self.wv * residual))
+        return float(np.abs(residual).max())
+
+    def limit_message(self, x: FloatArray) -> str:
+        """``""`` when every thrust is inside the current limits, else each breach."""
+        return limit_violations(self.config, x, self.f_min, self.f_max)
+
+    def separates(self, y: FloatArray, wrench: FloatArray) -> bool:
+        """True when ``y.C > h(y)`` by more than round-off: ``C`` is out of reach."""
+        p = y @ self.D
+        h = np.maximum(p * self.f_min, p * self.f_max)
+        margin = float(y @ wrench) - float(h.sum())
+        size = float(np.abs(y) @ np.abs(wrench)) + float(np.abs(h).sum())
+        return math.isfinite(margin) and margin > CERT_RTOL * size
+
+    def out_of_reach(self, wrench: FloatArray, residual: FloatArray | None = None) -> bool:
+        """Cheap certificates that no thrusts inside the limits make ``wrench``.
+
+        Parameters
+        ----------
+        wrench : ndarray, shape (6,)
+            The demand.
+        residual : ndarray, shape (6,), optional
+            ``D F - C`` of a candidate answer; its directions are tried too.
+        """
+        tol = CERT_RTOL * (self.row_mag + np.abs(wrench))
+        if np.any(wrench - self.row_max > tol) or np.any(self.row_min - wrench > tol):
+            return True
+        candidates = [self.wv**2 * wrench]
+        if residual is not None:
+            gap = -residual  # C - D F
+            candidates += [self.wv**2 * gap, self.wv * np.sign(gap)]
+        return any(self.separates(y, wrench) for y in candidates if np.any(y))
