@@ -122,7 +122,7 @@ def test_off_and_stuck_match_the_reduced_layout(name, backend):
 
 def test_limits_do_not_rebuild_the_tables(paper16, monkeypatch):
     alloc = ta.allocator("lp", paper16)
-    prepared = alloc._exact
+    prepared = alloc._stages[0].problems[0]  # explicit: least fuel, exact wrench
     import thrustalloc.solvers.explicit_ as explicit
 
     def no_rebuild(*args, **kwargs):
@@ -136,7 +136,8 @@ def test_limits_do_not_rebuild_the_tables(paper16, monkeypatch):
         w = paper16.D @ rng.uniform(0, f_max)
         a = alloc.allocate(w)
         assert a.status is ta.Status.OPTIMAL
-        assert alloc._exact is prepared
+        assert alloc._stages[0].problems[0] is prepared
+        assert a.backend == "explicit" and a.fallback_reason == ""
         # answered from the tables, not by the fallback solver
         sol = prepared.solve(b_eq=alloc._row_scale * w)
         assert sol.raw_status == "optimal (explicit basis)"

@@ -36,22 +36,9 @@ from thrustalloc.allocation import LIMIT_RTOL
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
 
-__all__ = [
-    "BoundedProblems",
-    "CurrentLimits",
-    "RateLimit",
-    "limit_message",
-    "parse_limits",
-    "rate_limit",
-]
+__all__ = ["RateLimit", "limit_tables", "parse_limits", "rate_limit"]
 
 FloatArray = NDArray[np.float64]
-
-
-def _readonly(a: FloatArray) -> FloatArray:
-    out = np.array(a, dtype=float)
-    out.flags.writeable = False
-    return out
 
 
 def _one(
@@ -186,116 +173,9 @@ def _explain(config: ThrusterConfig, lo: FloatArray, hi: FloatArray) -> None:
     raise OptionError("set_limits: invalid limits")  # not reached
 
 
-def limit_message(
-    names: tuple[str, ...],
-    f_min: FloatArray,
-    f_max: FloatArray,
-    thrusts: FloatArray,
-    slack: FloatArray,
-) -> str:
-    """``""`` when every thrust is within ``[f_min - slack, f_max + slack]``, else a message.
-
-    The message names each thrust outside its current limits.
-    """
-    low = thrusts < f_min - slack
-    high = thrusts > f_max + slack
-    if not (np.count_nonzero(low) or np.count_nonzero(high)):
-        return ""
-    parts = []
-    for i in np.flatnonzero(low | high):
-        if low[i]:
-            parts.append(f"{names[i]} = {thrusts[i]:.6g} N < f_min {f_min[i]:g} N")
-        else:
-            parts.append(f"{names[i]} = {thrusts[i]:.6g} N > f_max {f_max[i]:g} N")
-    return "thrust outside limits: " + "; ".join(parts)
-
-
-class CurrentLimits:
-    """The limits in force for one allocator (mutable; guarded by the allocator's lock).
-
-    Attributes
-    ----------
-    f_min, f_max : ndarray, shape (n,)
-        Current limits, N (read-only arrays, replaced as a whole on every change).
-    lo, hi : ndarray, shape (n,)
-        The same with the within-limits slack ``LIMIT_RTOL * rated f_max``.
-    fixed : ndarray of bool, shape (n,)
-        Thrusters whose thrust is fixed (``f_min == f_max``: off or stuck on).
-    version : int
-        Incremented on every change (so allocators can cache what depends on them).
-    """
-
-    def __init__(self, config: ThrusterConfig) -> None:
-        self.config = config
-        self._slack = LIMIT_RTOL * np.asarray(config.f_max, dtype=float)
-        self._lookup = {name: i for i, name in enumerate(config.names)}
-        self._rated = config.f_max * (1 + LIMIT_RTOL)
-        self.version = 0
-        self.f_min = self.f_max = None  # type: ignore[assignment]
-        self._assign(np.array(config.f_min, dtype=float), np.array(config.f_max, dtype=float))
-        self.version = 0
-
-    def _assign(self, f_min: FloatArray, f_max: FloatArray) -> None:
-        if f_min is not self.f_min:
-            f_min.flags.writeable = False
-            self.f_min = f_min
-            self.lo = f_min - self._slack
-        if f_max is not self.f_max:
-            f_max.flags.writeable = False
-            self.f_max = f_max
-            self.hi = f_max + self._slack
-        fixed = f_min == f_max
-        self.any_fixed = bool(fixed.any())
-        if self.any_fixed:
-            self._fixed_idx = np.flatnonzero(fixed)
-        fixed.flags.writeable = False
-        self.fixed = fixed
-        self.version += 1
-
-    def update(self, f_min: Any = None, f_max: Any = None) -> None:
-        """Validate and apply :meth:`set_limits` arguments (nothing changes on error)."""
-        lo, hi = parse_limits(
-            self.config,
-            f_min,
-            f_max,
-            self.f_min,
-            self.f_max,
-            lookup=self._lookup,
-            rated=self._rated,
-        )
-        self._assign(lo, hi)
-
-    def reset(self) -> None:
-        """Back to the layout's limits."""
-        self._assign(
-            np.array(self.config.f_min, dtype=float), np.array(self.config.f_max, dtype=float)
-        )
-
-    def snap(self, thrusts: FloatArray) -> None:
-        """Put fixed thrusters (off or stuck) exactly at their value, in place.
-
-        Only thrusts within the slack ``LIMIT_RTOL * f_max`` of the value (solver
-        round-off) are moved; anything farther is left for the limit check to report.
-        """
-        i = self._fixed_idx
-        value = self.f_min[i]
-        t = thrusts[i]
-        if np.array_equal(t, value):
-            return
-        close = np.abs(t - value) <= self._slack[i]
-        thrusts[i[close]] = value[close]
-
-    def message(self, thrusts: FloatArray) -> str:
-        """``""`` when ``thrusts`` are within the current limits, else what is outside."""
-        if np.count_nonzero(thrusts < self.lo) or np.count_nonzero(thrusts > self.hi):
-            return limit_message(self.config.names, self.f_min, self.f_max, thrusts, self._slack)
-        return ""
-
-
-def _readonly_bool(a: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    out = np.array(a, dtype=bool)
-    out.flags.writeable = False
-    return out
+def limit_tables(config: ThrusterConfig) -> tuple[dict[str, int], FloatArray]:
+    """What :func:`parse_limits` looks up on every call: index by name, rated limit."""
+    return {name: i for i, name in enumerate(config.names)}, config.f_max * (1 + LIMIT_RTOL)
 
 
 class RateLimit:
@@ -326,56 +206,30 @@ class RateLimit:
         if thrusts is None:
             self.previous = None
             return
-        f = np.array(thrusts, dtype=float)
+        try:
+            f = np.array(thrusts, dtype=float)
+        except (TypeError, ValueError):
+            f = np.full(1, np.nan)
         if f.shape != (config.n,) or not np.all(np.isfinite(f)):
             raise OptionError(
                 f"set_previous: expected {config.n} finite thrusts (N), found {thrusts!r}"
             )
         self.previous = f
 
-    def run(self, alloc: Any, wrench: FloatArray) -> tuple[FloatArray, Any, int, str]:
-        """One ``alloc._allocate(wrench)`` within the rate window; remembers the answer."""
-        from thrustalloc.allocation import Status  # no cycle: allocation imports no allocator
-
-        lim = alloc._limits
-        if self.previous is None:
-            if self._windowed:  # back to the plain limits
-                alloc._window_changed(lim.f_min, lim.f_max)
-                self._windowed = False
-            thrusts, status, iterations, message = alloc._allocate(wrench)
-        else:
-            lo, hi = self.window(lim.f_min, lim.f_max)
-            alloc._window_changed(lo, hi)
+    def open(self, alloc: Any) -> None:
+        """Before a call (under the lock): make the window the limits in force."""
+        if self.previous is not None:
+            lo, hi = self.window(alloc._f_min_set, alloc._f_max_set)
+            alloc._set_limit_arrays(lo, hi)
             self._windowed = True
-            thrusts, status, iterations, message = alloc._allocate(wrench)
-            if status is Status.OPTIMAL or status is Status.SATURATED:
-                slack = lim._slack
-                if np.count_nonzero(thrusts < lo - slack) or np.count_nonzero(
-                    thrusts > hi + slack
-                ):
-                    status = Status.OUT_OF_LIMITS
-                    message = self._breach(lim.config.names, thrusts, lo, hi, slack)
-        if status is Status.OPTIMAL or status is Status.SATURATED:
-            self.previous = np.array(thrusts)
-        return thrusts, status, iterations, message
+        elif self._windowed:  # back to the limits set
+            alloc._set_limit_arrays(alloc._f_min_set, alloc._f_max_set)
+            self._windowed = False
 
-    def _breach(
-        self,
-        names: tuple[str, ...],
-        thrusts: FloatArray,
-        lo: FloatArray,
-        hi: FloatArray,
-        slack: FloatArray,
-    ) -> str:
-        prev = self.previous
-        assert prev is not None
-        bad = np.flatnonzero((thrusts < lo - slack) | (thrusts > hi + slack))
-        parts = [
-            f"{names[i]} = {thrusts[i]:.6g} N outside [{lo[i]:.6g}, {hi[i]:.6g}] N "
-            f"(previous {prev[i]:.6g} N)"
-            for i in bad
-        ]
-        return "thrust outside the rate window: " + "; ".join(parts)
+    def close(self, thrusts: FloatArray, status: Any) -> None:
+        """After a call: an executable answer is the previous command of the next."""
+        if status.value in ("optimal", "saturated"):
+            self.previous = np.array(thrusts)
 
 
 def rate_limit(
@@ -439,27 +293,3 @@ def rate_limit(
             "N/s (inf for no limit)"
         )
     return RateLimit(rate * dt_f), stored, dt_f
-
-
-class BoundedProblems:
-    """The prepared problems of one allocator whose first ``n`` variables are thrusts.
-
-    Thrust variables are scaled, ``u = F / scale`` (``scale`` = the rated ``f_max``);
-    :meth:`push` hands new thrust limits to every problem as bounds on ``u``, keeping
-    the bounds of any other variable (slacks) as prepared.
-    """
-
-    def __init__(self, scale: FloatArray) -> None:
-        self.inv_scale = 1.0 / np.array(scale, dtype=float)
-        self._items: list[Any] = []
-
-    def add(self, prepared: Any) -> None:
-        """Register a prepared problem."""
-        self._items.append(prepared)
-
-    def push(self, f_lo: FloatArray, f_hi: FloatArray) -> None:
-        """Set the thrust bounds ``f_lo <= F <= f_hi`` (N) on every problem."""
-        lo = f_lo * self.inv_scale
-        hi = f_hi * self.inv_scale
-        for prepared in self._items:
-            prepared.set_bounds(lo, hi)

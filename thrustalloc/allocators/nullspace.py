@@ -8,8 +8,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from thrustalloc.allocation import Status
-from thrustalloc.allocators.base import Allocator, register
-from thrustalloc.config import ThrusterConfig
+from thrustalloc.allocators.base import Allocator, Answer, register
+from thrustalloc.allocators.verdict import Check
+from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import positive_null_vector, subset_rank
 
 __all__ = ["NullspaceAllocator"]
@@ -49,19 +50,22 @@ class NullspaceAllocator(Allocator):
         super().__init__(config)
         D = config.D
         self._pinv = np.linalg.pinv(D)
-        self.null_vector = positive_null_vector(D)
+        v = positive_null_vector(D)
+        self._v = None if v is None else locked(v)
         self._full_rank = bool(subset_rank(config, np.arange(config.n)[None, :])[0] == 6)
-        self._f_min = np.array(config.f_min)
-        self._base = (self._pinv, self.null_vector, self._full_rank)
+        self._base = (self._pinv, self._v, self._full_rank)
         self._maps: dict[bytes, tuple[Any, Any, bool]] = {}
-        self._t0: NDArray[np.float64] | None = None  # fixed thrusts minus their share
+        self._t0: NDArray[np.float64] | None = None  # fixed thrusts less their share
+        self._shift_min = self._f_min_now
+        self._limits_changed()
 
     def _limits_changed(self) -> None:
-        lim = self._limits
-        fixed = lim.fixed
-        self._f_min = np.array(lim.f_min)
-        if not fixed.any():
-            self._pinv, self.null_vector, self._full_rank = self._base
+        if "_base" not in self.__dict__:  # during the base class's set-up
+            return
+        fixed = self._fixed
+        self._shift_min = self._f_min_now
+        if not self._any_fixed:
+            self._pinv, self._v, self._full_rank = self._base
             self._t0 = None
             return
         key = fixed.tobytes()
@@ -71,14 +75,16 @@ class NullspaceAllocator(Allocator):
             if len(self._maps) >= 64:
                 self._maps.clear()
             self._maps[key] = entry
-        self._pinv, self.null_vector, self._full_rank = entry
-        f_fix = np.where(fixed, lim.f_min, 0.0)
-        self._t0 = f_fix - self._pinv @ (self.config.D @ f_fix)
-        self._f_min[fixed] = -np.inf  # a fixed thruster does not limit the shift
+        self._pinv, self._v, self._full_rank = entry
+        f_fix = np.where(fixed, self._f_min_now, 0.0)
+        self._t0 = f_fix - self._pinv @ (self._config.D @ f_fix)
+        shift_min = np.array(self._f_min_now)
+        shift_min[fixed] = -np.inf  # a fixed thruster does not limit the shift
+        self._shift_min = shift_min
 
     def _fixed_map(self, free: NDArray[np.intp]) -> tuple[Any, Any, bool]:
         """Pseudo-inverse, null vector (zero at fixed thrusters) and rank of ``free``."""
-        config = self.config
+        config = self._config
         n = config.n
         pinv = np.zeros((n, 6))
         v = None
@@ -89,17 +95,18 @@ class NullspaceAllocator(Allocator):
             full = bool(subset_rank(config, free[None, :])[0] == 6)
             v_free = positive_null_vector(D)
             if v_free is not None:
-                v = np.zeros(n)
-                v[free] = v_free
+                full_v = np.zeros(n)
+                full_v[free] = v_free
+                v = locked(full_v)
         return pinv, v, full
 
-    def _allocate(
-        self, wrench: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], Status, int, str]:
-        f0 = self._pinv @ wrench
-        if self._t0 is not None:
-            f0 += self._t0
-        v = self.null_vector
+    @property
+    def null_vector(self) -> NDArray[np.float64] | None:
+        """The strictly positive null-space vector ``v`` (read-only), or None."""
+        return self._v
+
+    def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
+        v = self._v
         if v is None or not self._full_rank:
             why = (
                 "D has rank < 6"
@@ -107,20 +114,36 @@ class NullspaceAllocator(Allocator):
                 else "no strictly positive null-space vector"
             )
             return (
-                f0,
+                np.array(self._f_min_now),
                 Status.FAILED,
                 -1,
-                (f"{why}: the thrusters cannot make every wrench with push-only thrust"),
+                f"{why}: the thrusters cannot make every wrench with push-only thrust; "
+                "the command is f_min",
+                "",
+                "",
             )
+        f0 = self._pinv @ wrench
         if self._t0 is None:
-            thrusts = f0 + np.max((self._f_min - f0) / v) * v
+            thrusts = f0 + np.max((self._f_min_now - f0) / v) * v
         else:
+            f0 += self._t0
             with np.errstate(divide="ignore", invalid="ignore"):
-                thrusts = f0 + _shift((self._f_min - f0) / v) * v
-        message = self._limit_message(thrusts)
-        if message:
-            return thrusts, Status.OUT_OF_LIMITS, -1, message
-        return thrusts, Status.OPTIMAL, -1, ""
+                thrusts = f0 + _shift((self._shift_min - f0) / v) * v
+        check, detail = self._verdict.judge(thrusts, wrench)
+        if check is Check.MET:
+            return thrusts, Status.OPTIMAL, -1, "", "", ""
+        if check is Check.OUT_OF_LIMITS:
+            return thrusts, Status.OUT_OF_LIMITS, -1, detail, "", ""
+        if check is Check.NOT_FINITE:
+            detail = f"the pseudo-inverse overflows ({detail})"
+        return (
+            np.array(self._f_min_now),
+            Status.FAILED,
+            -1,
+            f"{detail}; the command is f_min",
+            "",
+            "",
+        )
 
 
 def _shift(ratios: NDArray[np.float64]) -> float:
