@@ -36,38 +36,33 @@ from thrustalloc.allocation import LIMIT_RTOL
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
 
-__all__ = [
-    "BoundedProblems",
-    "CurrentLimits",
-    "RateLimit",
-    "limit_message",
-    "parse_limits",
-    "rate_limit",
-]
+__all__ = ["RateLimit", "limit_tables", "parse_limits", "rate_limit"]
 
 FloatArray = NDArray[np.float64]
 
 
-def _readonly(a: FloatArray) -> FloatArray:
-    out = np.array(a, dtype=float)
-    out.flags.writeable = False
-    return out
-
-
-def _one(config: ThrusterConfig, which: str, value: Any, current: FloatArray) -> FloatArray:
+def _one(
+    config: ThrusterConfig,
+    which: str,
+    value: Any,
+    current: FloatArray,
+    lookup: Mapping[Any, int],
+) -> FloatArray:
     """``current`` with the values given in ``value`` (array of shape (n,) or mapping)."""
     n = config.n
-    out = np.array(current, dtype=float)
     if value is None:
-        return out
+        return current
     if isinstance(value, Mapping):
+        out = current.copy()
         if not value:
             return out
-        try:
-            idx = config.index(list(value))
-        except ConfigError as exc:
-            raise OptionError(f"set_limits: {which}: {exc}") from None
-        for i, v in zip(idx, value.values()):
+        for key, v in value.items():
+            i = lookup.get(key) if isinstance(key, str) else None
+            if i is None:
+                try:
+                    (i,) = config.index([key])
+                except ConfigError as exc:
+                    raise OptionError(f"set_limits: {which}: {exc}") from None
             out[i] = _number(config.names[i], which, v)
         return out
     if isinstance(value, (str, bytes)):
@@ -76,7 +71,7 @@ def _one(config: ThrusterConfig, which: str, value: Any, current: FloatArray) ->
             f"mapping by thruster name, found {value!r}"
         )
     try:
-        arr = np.asarray(value, dtype=float)
+        arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
         raise OptionError(
             f"set_limits: {which}: expected {n} numbers (N) or a mapping by thruster "
@@ -88,12 +83,7 @@ def _one(config: ThrusterConfig, which: str, value: Any, current: FloatArray) ->
             f"({config.names[0]}..{config.names[-1]}), or a mapping by name; found shape "
             f"{arr.shape}"
         )
-    for i in np.flatnonzero(~np.isfinite(arr)):
-        raise OptionError(
-            f"set_limits: {config.names[i]}: {which} is {arr[i]}; give a finite thrust in N"
-        )
-    out[:] = arr
-    return out
+    return arr
 
 
 def _number(name: str, which: str, v: Any) -> float:
@@ -103,8 +93,6 @@ def _number(name: str, which: str, v: Any) -> float:
         raise OptionError(
             f"set_limits: {name}: {which} must be a number (N), found {v!r}"
         ) from None
-    if not np.isfinite(f):
-        raise OptionError(f"set_limits: {name}: {which} is {f}; give a finite thrust in N")
     return f
 
 
@@ -114,6 +102,9 @@ def parse_limits(
     f_max: ArrayLike | Mapping[str | int, float] | None,
     current_min: FloatArray,
     current_max: FloatArray,
+    *,
+    lookup: Mapping[Any, int] | None = None,
+    rated: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """New limits from :meth:`set_limits` arguments, validated.
 
@@ -126,11 +117,13 @@ def parse_limits(
         the thrusters it does not mention.
     current_min, current_max : ndarray, shape (n,)
         The limits in force.
+    lookup, rated : optional
+        Caches: index by name, and ``config.f_max * (1 + LIMIT_RTOL)``.
 
     Returns
     -------
     f_min, f_max : ndarray, shape (n,)
-        Fresh arrays.
+        Arrays the caller may keep (``current_*`` itself when unchanged).
 
     Raises
     ------
@@ -139,10 +132,28 @@ def parse_limits(
         ``f_max < f_min``, or ``f_max`` above the thruster's rated ``f_max``; the
         message names the thruster and the fix.
     """
-    lo = _one(config, "f_min", f_min, current_min)
-    hi = _one(config, "f_max", f_max, current_max)
+    if lookup is None:
+        lookup = {name: i for i, name in enumerate(config.names)}
+    if rated is None:
+        rated = config.f_max * (1 + LIMIT_RTOL)
+    lo = _one(config, "f_min", f_min, current_min, lookup)
+    hi = _one(config, "f_max", f_max, current_max, lookup)
+    # one test for every rule (NaN and inf fail it too); the details only on failure
+    ok = (lo >= 0) & (hi >= lo) & (hi <= rated)
+    if not ok.all():
+        _explain(config, lo, hi)
+    return lo, hi
+
+
+def _explain(config: ThrusterConfig, lo: FloatArray, hi: FloatArray) -> None:
+    """Raise the OptionError for the first thruster whose limits break a rule."""
     names = config.names
     rated = config.f_max
+    for which, arr in (("f_min", lo), ("f_max", hi)):
+        for i in np.flatnonzero(~np.isfinite(arr)):
+            raise OptionError(
+                f"set_limits: {names[i]}: {which} is {arr[i]}; give a finite thrust in N"
+            )
     for i in np.flatnonzero((lo < 0) | (hi < 0)):
         which, v = ("f_min", lo[i]) if lo[i] < 0 else ("f_max", hi[i])
         raise OptionError(
@@ -159,87 +170,12 @@ def parse_limits(
             f"set_limits: {names[i]}: f_max = {hi[i]:g} N is below f_min = {lo[i]:g} N; "
             "give f_max >= f_min (equal values hold the thrust fixed, 0 and 0 switch it off)"
         )
-    return lo, hi
+    raise OptionError("set_limits: invalid limits")  # not reached
 
 
-def limit_message(
-    names: tuple[str, ...],
-    f_min: FloatArray,
-    f_max: FloatArray,
-    thrusts: FloatArray,
-    slack: FloatArray,
-) -> str:
-    """``""`` when every thrust is within ``[f_min - slack, f_max + slack]``, else a message.
-
-    The message names each thrust outside its current limits.
-    """
-    low = thrusts < f_min - slack
-    high = thrusts > f_max + slack
-    if not (np.count_nonzero(low) or np.count_nonzero(high)):
-        return ""
-    parts = []
-    for i in np.flatnonzero(low | high):
-        if low[i]:
-            parts.append(f"{names[i]} = {thrusts[i]:.6g} N < f_min {f_min[i]:g} N")
-        else:
-            parts.append(f"{names[i]} = {thrusts[i]:.6g} N > f_max {f_max[i]:g} N")
-    return "thrust outside limits: " + "; ".join(parts)
-
-
-class CurrentLimits:
-    """The limits in force for one allocator (mutable; guarded by the allocator's lock).
-
-    Attributes
-    ----------
-    f_min, f_max : ndarray, shape (n,)
-        Current limits, N (read-only arrays, replaced as a whole on every change).
-    lo, hi : ndarray, shape (n,)
-        The same with the within-limits slack ``LIMIT_RTOL * rated f_max``.
-    fixed : ndarray of bool, shape (n,)
-        Thrusters whose thrust is fixed (``f_min == f_max``: off or stuck on).
-    version : int
-        Incremented on every change (so allocators can cache what depends on them).
-    """
-
-    def __init__(self, config: ThrusterConfig) -> None:
-        self.config = config
-        self._slack = LIMIT_RTOL * np.asarray(config.f_max, dtype=float)
-        self.version = 0
-        self._assign(np.asarray(config.f_min), np.asarray(config.f_max))
-        self.version = 0
-
-    def _assign(self, f_min: FloatArray, f_max: FloatArray) -> None:
-        self.f_min = _readonly(f_min)
-        self.f_max = _readonly(f_max)
-        self.lo = self.f_min - self._slack
-        self.hi = self.f_max + self._slack
-        self.fixed = _readonly_bool(f_min == f_max)
-        self.changed = bool(
-            not np.array_equal(self.f_min, self.config.f_min)
-            or not np.array_equal(self.f_max, self.config.f_max)
-        )
-        self.version += 1
-
-    def update(self, f_min: Any = None, f_max: Any = None) -> None:
-        """Validate and apply :meth:`set_limits` arguments (nothing changes on error)."""
-        lo, hi = parse_limits(self.config, f_min, f_max, self.f_min, self.f_max)
-        self._assign(lo, hi)
-
-    def reset(self) -> None:
-        """Back to the layout's limits."""
-        self._assign(np.asarray(self.config.f_min), np.asarray(self.config.f_max))
-
-    def message(self, thrusts: FloatArray) -> str:
-        """``""`` when ``thrusts`` are within the current limits, else what is outside."""
-        if np.count_nonzero(thrusts < self.lo) or np.count_nonzero(thrusts > self.hi):
-            return limit_message(self.config.names, self.f_min, self.f_max, thrusts, self._slack)
-        return ""
-
-
-def _readonly_bool(a: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    out = np.array(a, dtype=bool)
-    out.flags.writeable = False
-    return out
+def limit_tables(config: ThrusterConfig) -> tuple[dict[str, int], FloatArray]:
+    """What :func:`parse_limits` looks up on every call: index by name, rated limit."""
+    return {name: i for i, name in enumerate(config.names)}, config.f_max * (1 + LIMIT_RTOL)
 
 
 class RateLimit:
@@ -270,56 +206,30 @@ class RateLimit:
         if thrusts is None:
             self.previous = None
             return
-        f = np.array(thrusts, dtype=float)
+        try:
+            f = np.array(thrusts, dtype=float)
+        except (TypeError, ValueError):
+            f = np.full(1, np.nan)
         if f.shape != (config.n,) or not np.all(np.isfinite(f)):
             raise OptionError(
                 f"set_previous: expected {config.n} finite thrusts (N), found {thrusts!r}"
             )
         self.previous = f
 
-    def run(self, alloc: Any, wrench: FloatArray) -> tuple[FloatArray, Any, int, str]:
-        """One ``alloc._allocate(wrench)`` within the rate window; remembers the answer."""
-        from thrustalloc.allocation import Status  # no cycle: allocation imports no allocator
-
-        lim = alloc._limits
-        if self.previous is None:
-            if self._windowed:  # back to the plain limits
-                alloc._window_changed(lim.f_min, lim.f_max)
-                self._windowed = False
-            thrusts, status, iterations, message = alloc._allocate(wrench)
-        else:
-            lo, hi = self.window(lim.f_min, lim.f_max)
-            alloc._window_changed(lo, hi)
+    def open(self, alloc: Any) -> None:
+        """Before a call (under the lock): make the window the limits in force."""
+        if self.previous is not None:
+            lo, hi = self.window(alloc._f_min_set, alloc._f_max_set)
+            alloc._set_limit_arrays(lo, hi)
             self._windowed = True
-            thrusts, status, iterations, message = alloc._allocate(wrench)
-            if status is Status.OPTIMAL or status is Status.SATURATED:
-                slack = lim._slack
-                if np.count_nonzero(thrusts < lo - slack) or np.count_nonzero(
-                    thrusts > hi + slack
-                ):
-                    status = Status.OUT_OF_LIMITS
-                    message = self._breach(lim.config.names, thrusts, lo, hi, slack)
-        if status is Status.OPTIMAL or status is Status.SATURATED:
-            self.previous = np.array(thrusts)
-        return thrusts, status, iterations, message
+        elif self._windowed:  # back to the limits set
+            alloc._set_limit_arrays(alloc._f_min_set, alloc._f_max_set)
+            self._windowed = False
 
-    def _breach(
-        self,
-        names: tuple[str, ...],
-        thrusts: FloatArray,
-        lo: FloatArray,
-        hi: FloatArray,
-        slack: FloatArray,
-    ) -> str:
-        prev = self.previous
-        assert prev is not None
-        bad = np.flatnonzero((thrusts < lo - slack) | (thrusts > hi + slack))
-        parts = [
-            f"{names[i]} = {thrusts[i]:.6g} N outside [{lo[i]:.6g}, {hi[i]:.6g}] N "
-            f"(previous {prev[i]:.6g} N)"
-            for i in bad
-        ]
-        return "thrust outside the rate window: " + "; ".join(parts)
+    def close(self, thrusts: FloatArray, status: Any) -> None:
+        """After a call: an executable answer is the previous command of the next."""
+        if status.value in ("optimal", "saturated"):
+            self.previous = np.array(thrusts)
 
 
 def rate_limit(
@@ -383,31 +293,3 @@ def rate_limit(
             "N/s (inf for no limit)"
         )
     return RateLimit(rate * dt_f), stored, dt_f
-
-
-class BoundedProblems:
-    """The prepared problems of one allocator whose first ``n`` variables are thrusts.
-
-    Thrust variables are scaled, ``u = F / scale`` (``scale`` = the rated ``f_max``);
-    :meth:`push` hands new thrust limits to every problem as bounds on ``u``, keeping
-    the bounds of any other variable (slacks) as prepared.
-    """
-
-    def __init__(self, scale: FloatArray) -> None:
-        self.scale = np.array(scale, dtype=float)
-        self.n = self.scale.size
-        self._items: list[tuple[Any, FloatArray, FloatArray]] = []
-
-    def add(self, prepared: Any) -> None:
-        """Register a prepared problem (its current bounds are the templates)."""
-        self._items.append((prepared, np.array(prepared.lb), np.array(prepared.ub)))
-
-    def push(self, f_lo: FloatArray, f_hi: FloatArray) -> None:
-        """Set the thrust bounds ``f_lo <= F <= f_hi`` (N) on every problem."""
-        n = self.n
-        lo = f_lo / self.scale
-        hi = f_hi / self.scale
-        for prepared, lb, ub in self._items:
-            lb[:n] = lo
-            ub[:n] = hi
-            prepared.set_bounds(lb, ub)
