@@ -4,7 +4,9 @@ For each allocator and pulse mode, runs ``thrustalloc.sim.run`` (exact pulse edg
 ``thrustalloc.basilisk.run_scenario`` (Basilisk's spacecraft hub and thrusters, which
 switch where their RK4 stages fall) on the same scenario and prints final attitude and
 position error, fuel and settling time of both, and the largest difference of the error
-histories. Basilisk needs about 3 minutes per 600 s run on a quiet machine.
+histories, and the largest attitude error over the last 60 s (pulsed runs end in a small
+limit cycle, so the error at one instant depends on its phase). Basilisk needs about a
+minute per 600 s run at a 1 ms step (16 thrusters), the harness a few seconds.
 
     python benchmarks/basilisk_agreement.py                  # 600 s, lp and qp, 3 modes
     python benchmarks/basilisk_agreement.py --quick          # 60 s, lp, plain pulses
@@ -37,6 +39,7 @@ def compare(name: str, pulses: dict, duration: float, step: float) -> dict:
     t1 = time.perf_counter()
     b = run_scenario(sc, name)
     t2 = time.perf_counter()
+    tail = h.record.time >= duration - min(60.0, duration / 10)  # the last 60 s
     d_att = np.abs(h.record.attitude_error_deg - b.attitude_error_deg)
     d_pos = np.abs(h.record.position_error_m - b.position_error_m)
     return {
@@ -49,6 +52,7 @@ def compare(name: str, pulses: dict, duration: float, step: float) -> dict:
             "final_position_error_m": h.final_position_error_m,
             "fuel_Ns": h.fuel_Ns,
             "settling_time_s": h.settling_time_s,
+            "tail_max_attitude_error_deg": float(h.record.attitude_error_deg[tail].max()),
             "run_time_s": t1 - t0,
         },
         "basilisk": {
@@ -56,6 +60,7 @@ def compare(name: str, pulses: dict, duration: float, step: float) -> dict:
             "final_position_error_m": b.final_position_error_m,
             "fuel_Ns": b.fuel_Ns,
             "settling_time_s": b.settling_time_s,
+            "tail_max_attitude_error_deg": float(b.attitude_error_deg[tail].max()),
             "run_time_s": t2 - t1,
         },
         "max_diff_attitude_error_deg": float(d_att.max()),
@@ -85,7 +90,9 @@ def main() -> None:
                 print(
                     f"{name:5s} {mode:13s} h={step * 1e3:g}ms | final att "
                     f"{h['final_attitude_error_deg']:.4f} / "
-                    f"{b['final_attitude_error_deg']:.4f} deg"
+                    f"{b['final_attitude_error_deg']:.4f} deg | last 60 s max "
+                    f"{h['tail_max_attitude_error_deg']:.4f} / "
+                    f"{b['tail_max_attitude_error_deg']:.4f} deg"
                     f" | pos {h['final_position_error_m'] * 1e3:.3f} / "
                     f"{b['final_position_error_m'] * 1e3:.3f} mm | fuel {h['fuel_Ns']:.4f} / "
                     f"{b['fuel_Ns']:.4f} N·s ({r['fuel_rel_diff']:.2%}) | settle "
