@@ -59,11 +59,12 @@ __all__ = [
     "CdopGroup",
     "check_sizes",
     "deficient_subsets",
+    "iter_cdop_blocks",
     "iter_cdop_groups",
 ]
 
 #: Distinct CDOP values held in memory before sorted runs go to disk (16 bytes each).
-SPILL = 4_000_000
+SPILL = 2_000_000
 
 #: Largest number of rank-deficient subsets of one size listed from the zero sets; above
 #: it (very degenerate layouts) the rank is tested per subset by SVD instead.
@@ -260,43 +261,54 @@ def _unique_counts(
 
 
 class _Chain:
-    """Group sorted values as ``diagnostics._group`` does, fed bucket by bucket."""
+    """Group sorted values as ``diagnostics._group`` does, fed bucket by bucket.
 
-    def __init__(self, size: int) -> None:
-        self.size = size
+    A group is a run of sorted values, each within ``CDOP_GROUP_RTOL`` of the one
+    before; it is reported by its smallest value. The open group is carried across
+    buckets, so the groups do not depend on where the buckets are cut.
+    """
+
+    def __init__(self) -> None:
         self.first: float | None = None  # smallest value of the open group
         self.last = 0.0
         self.count = 0
 
-    def feed(self, v: NDArray[np.float64], c: NDArray[np.int64]) -> list[CdopGroup]:
-        out: list[CdopGroup] = []
+    def feed(self, v: NDArray[np.float64], c: NDArray[np.int64]) -> _Block:
+        """The groups that are complete once these values (above all before) are in."""
         if len(v) == 0:
-            return out
+            return _EMPTY
         gap = np.empty(len(v), dtype=bool)
         gap[1:] = np.diff(v) > CDOP_GROUP_RTOL * v[1:]
         gap[0] = self.first is None or v[0] - self.last > CDOP_GROUP_RTOL * v[0]
-        starts = np.flatnonzero(gap)
-        sums = np.add.reduceat(c, starts) if len(starts) else np.zeros(0, dtype=np.int64)
-        if not gap[0]:  # the open group continues
-            head = int(c[: starts[0]].sum()) if len(starts) else int(c.sum())
-            self.count += head
-        for s, total in zip(starts.tolist(), sums.tolist()):
-            if self.first is not None:
-                out.append(CdopGroup(self.size, self.first, self.count))
-            self.first, self.count = float(v[s]), int(total)
         self.last = float(v[-1])
-        return out
+        starts = np.flatnonzero(gap)
+        if len(starts) == 0:
+            self.count += int(c.sum())
+            return _EMPTY
+        sums = np.add.reduceat(c, starts)
+        values, counts = v[starts[:-1]], sums[:-1]
+        if self.first is not None:
+            head = self.count + int(c[: starts[0]].sum())
+            values = np.concatenate([[self.first], values])
+            counts = np.concatenate([[head], counts])
+        self.first, self.count = float(v[starts[-1]]), int(sums[-1])
+        return values, counts.astype(np.int64)
 
-    def close(self) -> list[CdopGroup]:
+    def close(self) -> _Block:
+        """The open group, if any."""
         if self.first is None:
-            return []
-        out = [CdopGroup(self.size, self.first, self.count)]
+            return _EMPTY
+        out = np.array([self.first]), np.array([self.count], dtype=np.int64)
         self.first = None
         return out
 
 
+_Block = tuple[NDArray[np.float64], NDArray[np.int64]]
+_EMPTY: _Block = (np.zeros(0), np.zeros(0, dtype=np.int64))
+
+
 # --------------------------------------------------------------------------- driver
-def iter_cdop_groups(
+def iter_cdop_blocks(
     config: ThrusterConfig,
     sizes: Iterable[int],
     *,
@@ -307,8 +319,8 @@ def iter_cdop_groups(
     progress: bool | None = None,
     spill: int = SPILL,
     tmpdir: str | None = None,
-) -> Iterator[CdopGroup]:
-    """Stream the CDOP groups of each subset size (see the module docstring).
+) -> Iterator[tuple[int, NDArray[np.float64], NDArray[np.int64]]]:
+    """Stream the CDOP groups of each subset size as arrays (see the module docstring).
 
     Parameters
     ----------
@@ -331,9 +343,12 @@ def iter_cdop_groups(
 
     Yields
     ------
-    CdopGroup
-        By size, then CDOP; identical to :func:`~thrustalloc.diagnostics.cdop_groups`
-        (or ``controllable_cdop_groups``).
+    size : int
+    cdop : ndarray, shape (m,)
+        CDOP of each group (its smallest value), ascending within the size.
+    subsets : ndarray of int64, shape (m,)
+        Subsets in each group. Blocks come by size, then CDOP; together they are
+        :func:`~thrustalloc.diagnostics.cdop_groups` (or ``controllable_cdop_groups``).
 
     Raises
     ------
@@ -350,6 +365,25 @@ def iter_cdop_groups(
     return _groups(config, sizes, rank, controllable, chunk, where, progress, spill, tmpdir)
 
 
+def iter_cdop_groups(
+    config: ThrusterConfig, sizes: Iterable[int], **kwargs: Any
+) -> Iterator[CdopGroup]:
+    """Stream the CDOP groups of each subset size, one :class:`CdopGroup` at a time.
+
+    Takes the arguments of :func:`iter_cdop_blocks` (checked before any work) and
+    yields its rows by size, then CDOP: the same groups as
+    :func:`~thrustalloc.diagnostics.cdop_groups`, without holding them all.
+    """
+    blocks = iter_cdop_blocks(config, sizes, **kwargs)
+
+    def rows() -> Iterator[CdopGroup]:
+        for size, values, counts in blocks:
+            for v, c in zip(values.tolist(), counts.tolist()):
+                yield CdopGroup(size, v, c)
+
+    return rows()
+
+
 def _groups(
     config: ThrusterConfig,
     sizes: list[int],
@@ -360,7 +394,7 @@ def _groups(
     progress: bool | None,
     spill: int,
     tmpdir: str | None,
-) -> Iterator[CdopGroup]:
+) -> Iterator[tuple[int, NDArray[np.float64], NDArray[np.int64]]]:
     n = config.n
     full_rank = int(subset_rank(config, np.arange(n)[None, :])[0])
     need = 7 if controllable else rank
@@ -401,9 +435,13 @@ def _groups(
                     unit="subset",
                 ):
                     runs.add(v, c)
-                chain = _Chain(k)
+                chain = _Chain()
                 for v, c in runs.buckets():
-                    yield from chain.feed(v, c)
-                yield from chain.close()
+                    values, counts = chain.feed(v, c)
+                    if len(values):
+                        yield k, values, counts
+                values, counts = chain.close()
+                if len(values):
+                    yield k, values, counts
             finally:
                 runs.close()
