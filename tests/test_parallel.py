@@ -6,6 +6,7 @@ from functools import partial
 import numpy as np
 import pytest
 
+import thrustalloc as ta
 from thrustalloc.errors import OptionError, SchedulerError, ThrustAllocError
 from thrustalloc.parallel import (
     ChunkRunner,
@@ -90,7 +91,10 @@ def test_positive_int_accepts_ints_and_digit_strings():
 
 
 def test_import_parallel_does_not_import_dask():
-    code = "import sys, thrustalloc.parallel; print('distributed' in sys.modules, 'dask' in sys.modules)"
+    code = (
+        "import sys, thrustalloc.parallel, thrustalloc.cli\n"
+        "print('distributed' in sys.modules, 'dask' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
 
@@ -125,3 +129,29 @@ def test_local_cluster_gives_the_in_process_answers_in_order(local_runner):
 def test_a_running_cluster_by_address(local_runner):
     address = local_runner._client.scheduler.address
     assert map_chunks(square_sum, [[1, 2], [3]], scheduler=address) == [5, 9]
+
+
+# ----------------------------------------------------------------- studies on the cluster
+def test_cdop_and_check_on_the_cluster_give_the_in_process_answers(local_runner, paper16):
+    from thrustalloc.sweeps import iter_cdop_groups
+
+    address = local_runner._client.scheduler.address
+    sizes = [7, 8, 9]
+    here = list(iter_cdop_groups(paper16, sizes, chunk=1500))
+    there = list(iter_cdop_groups(paper16, sizes, chunk=1500, scheduler=local_runner._client))
+    assert there == here
+    ctrl = list(iter_cdop_groups(paper16, [8], controllable=True, chunk=4000, scheduler=address))
+    assert ctrl == list(iter_cdop_groups(paper16, [8], controllable=True))
+    a = ta.check_layout(paper16, com_axis="x", chunk=700)
+    b = ta.check_layout(paper16, com_axis="x", chunk=700, scheduler=address)
+    assert a.to_dict() == b.to_dict()
+
+
+def test_cli_cdop_on_the_cluster(local_runner, capsys):
+    from thrustalloc.cli import main
+
+    address = local_runner._client.scheduler.address
+    assert main(["cdop", "--format", "csv", "--quiet"]) == 0
+    here = capsys.readouterr().out
+    assert main(["cdop", "--format", "csv", "--scheduler", address, "--chunk-size", "999"]) == 0
+    assert capsys.readouterr().out == here

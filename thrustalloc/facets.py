@@ -307,8 +307,10 @@ def facet_sweep(
     scheduler, progress
         Where the chunks run and whether to show progress (:mod:`thrustalloc.parallel`).
     """
-    from thrustalloc.parallel import ChunkRunner
+    from thrustalloc.parallel import ChunkRunner, parse_positive_int, resolve_scheduler
 
+    chunk = parse_positive_int(chunk, "chunk size")
+    scheduler = resolve_scheduler(scheduler)
     n = config.n
     D = config.D
     failed_tol = np.array(

@@ -80,19 +80,21 @@ def parse_positive_int(value: Any, what: str) -> int:
     Accepts ints and strings of digits (as given on the command line); refuses bools,
     floats, zero and negative numbers.
     """
+    given = value
+    bad = OptionError(f"{what} {given!r}: expected a positive integer")
     if isinstance(value, bool):
-        raise OptionError(f"{what} {value!r}: expected a positive integer")
+        raise bad
     if isinstance(value, str):
         text = value.strip().replace("_", "")
         if not text.isdigit():
-            raise OptionError(f"{what} {value!r}: expected a positive integer")
+            raise bad
         value = int(text)
     try:
         value = operator.index(value)  # ints and numpy integers, not floats
     except TypeError:
-        raise OptionError(f"{what} {value!r}: expected a positive integer") from None
+        raise bad from None
     if value < 1:
-        raise OptionError(f"{what} {value!r}: expected a positive integer")
+        raise bad
     return value
 
 

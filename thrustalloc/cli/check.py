@@ -11,8 +11,11 @@ import numpy as np
 
 from thrustalloc.analysis import CheckReport, check_layout
 from thrustalloc.cli._format import emit, to_table
+from thrustalloc.cli.cdop import add_run_options, scheduler_option
 from thrustalloc.errors import OptionError
+from thrustalloc.facets import FACET_CHUNK
 from thrustalloc.files import load_config
+from thrustalloc.parallel import parse_positive_int
 
 __all__ = ["add_parser", "parse_number", "parse_offsets", "run"]
 
@@ -82,6 +85,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         help="offsets of the sweep, m: START:STOP:COUNT or a,b,c (default: -0.1:0.1:11)",
     )
     p.add_argument("--output", help="write to this file instead of standard output")
+    add_run_options(p, chunk=False)
+    p.add_argument(
+        "--chunk-size",
+        default=str(FACET_CHUNK),
+        help=f"5-thruster sets per chunk of the facet pass (default {FACET_CHUNK})",
+    )
     p.set_defaults(run=run)
 
 
@@ -179,7 +188,17 @@ def run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     length = None if args.length is None else parse_number(args.length, "--length", positive=True)
     offsets = parse_offsets(args.com_offsets) if args.com_sweep else None
-    report = check_layout(config, length=length, com_axis=args.com_sweep, com_offsets=offsets)
+    chunk = parse_positive_int(args.chunk_size, "--chunk-size")
+    scheduler = scheduler_option(args.scheduler)
+    report = check_layout(
+        config,
+        length=length,
+        com_axis=args.com_sweep,
+        com_offsets=offsets,
+        scheduler=scheduler,
+        progress=False if args.quiet else None,
+        chunk=chunk,
+    )
     if args.format == "json":
         d = report.to_dict()
         d = {"config": str(args.config), **d}
