@@ -1,0 +1,70 @@
+"""Shared by the layout-analysis benchmarks: random controllable layouts and measured runs.
+
+Each measured run is a fresh Python process that runs one command of the ``thrustalloc``
+command line in-process and reports its wall time and its own peak resident memory
+(``resource.getrusage(RUSAGE_SELF).ru_maxrss``), so cases do not share memory peaks.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+import thrustalloc as ta
+
+_CHILD = r"""
+import json, resource, sys, time, contextlib, io, os
+argv = json.loads(sys.argv[1])
+from thrustalloc.cli import main
+t0 = time.perf_counter()
+with open(os.devnull, "w") as sink, contextlib.redirect_stdout(sink):
+    code = main(argv)
+elapsed = time.perf_counter() - t0
+peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({"code": code, "seconds": elapsed, "peak_mb": peak_kb / 1024}))
+"""
+
+
+def random_controllable_layout(n: int, seed: int = 0) -> ta.ThrusterConfig:
+    """Thrusters on a 1 m box with random unit directions, the first seed that positively spans."""
+    for s in range(seed, seed + 1000):
+        rng = np.random.default_rng([n, s])
+        dirs = rng.normal(size=(n, 3))
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        pos = rng.uniform(-1, 1, size=(n, 3))
+        cfg = ta.ThrusterConfig(
+            names=tuple(f"R{i}" for i in range(n)), positions=pos, directions=dirs, f_max=1.0
+        )
+        if n > 40 or ta.positive_span(cfg):
+            return cfg
+    raise RuntimeError(f"no positively spanning random layout of {n} thrusters")
+
+
+def layout_file(n: int, folder: Path, seed: int = 0) -> Path:
+    """Write the random layout of ``n`` thrusters to ``folder`` and return its path."""
+    path = folder / f"random{n}.toml"
+    ta.save_config(random_controllable_layout(n, seed), path)
+    return path
+
+
+def measure(argv: list[str]) -> dict:
+    """Run ``thrustalloc ARGV`` in a fresh process: exit code, seconds, peak MB."""
+    out = subprocess.run(
+        [sys.executable, "-c", _CHILD, json.dumps(argv)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if out.returncode != 0:
+        raise RuntimeError(f"thrustalloc {' '.join(argv)} failed:\n{out.stderr}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def scratch() -> tempfile.TemporaryDirectory:
+    """A temporary folder for layouts and outputs."""
+    return tempfile.TemporaryDirectory(prefix="thrustalloc-bench-")
