@@ -107,3 +107,39 @@ def test_the_sum_of_counts_is_the_number_of_full_rank_subsets():
 def test_bad_arguments_fail_before_any_work(paper16, kwargs, fragment):
     with pytest.raises(ta.OptionError, match=fragment):
         iter_cdop_groups(paper16, **kwargs)
+
+
+def reference_sampled(cfg, sizes, per_group, seed):
+    """Groups and drawn members as the study drew them with every subset in memory."""
+    chooser = np.random.default_rng(seed)
+    out = []
+    for k in sizes:
+        subs = np.concatenate([s[subset_rank(cfg, s) == 6] for s in iter_subsets(cfg.n, k)])
+        if len(subs) == 0:
+            continue
+        v = subset_cdop(cfg, subs)
+        spans = subset_positive_span(cfg, subs)
+        order = np.argsort(v, kind="stable")
+        subs, v, spans = subs[order], v[order], spans[order]
+        breaks = np.flatnonzero(np.diff(v) > 1e-9 * v[1:]) + 1
+        for i, g in zip(np.concatenate([[0], breaks]), np.split(v, breaks)):
+            out.append((k, float(g[0]), subs[i : i + len(g)], spans[i : i + len(g)]))
+    drawn = []
+    for k, value, subs, spans in out:
+        rows = np.sort(chooser.choice(len(subs), min(per_group, len(subs)), replace=False))
+        drawn.append((k, value, len(subs), int(spans.sum()), subs[rows]))
+    return drawn
+
+
+@pytest.mark.parametrize("chunk", [53, 100_000])
+def test_sampled_groups_draw_the_same_members_as_the_in_memory_study(paper16, chunk):
+    from thrustalloc.study_groups import sampled_groups
+
+    rng = np.random.default_rng(9)
+    for cfg, sizes in ((paper16, [7, 9]), (structured_layout(rng, 12), [6, 8])):
+        ref = reference_sampled(cfg, sizes, 7, 11)
+        got = sampled_groups(cfg, sizes, 7, np.random.default_rng(11), chunk=chunk)
+        assert len(got) == len(ref) > 0
+        for g, (k, value, total, ctrl, members) in zip(got, ref):
+            assert (g.size, g.cdop, g.subsets, g.controllable) == (k, value, total, ctrl)
+            assert np.array_equal(g.chosen, members)

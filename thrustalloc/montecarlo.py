@@ -52,15 +52,11 @@ from thrustalloc.allocation import Allocation
 from thrustalloc.allocators import Allocator, allocator, available_allocators
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.diagnostics import (
-    CDOP_GROUP_RTOL,
     column_norms_sq,
-    iter_subsets,
-    subset_cdop,
-    subset_positive_span,
-    subset_rank,
 )
 from thrustalloc.errors import DemandError, OptionError
 from thrustalloc.files import Demands
+from thrustalloc.study_groups import sampled_groups
 
 __all__ = [
     "ERROR_MODELS",
@@ -477,28 +473,6 @@ def _record(
 
 
 # --------------------------------------------------------------------------- Table 2
-def _rank6_groups(
-    config: ThrusterConfig, size: int
-) -> list[tuple[float, NDArray[np.intp], NDArray[np.bool_]]]:
-    """Rank-6 subsets of one size grouped by CDOP: (value, subsets, positively spanning)."""
-    subs, vals, spans = [], [], []
-    for s in iter_subsets(config.n, size):
-        ok = subset_rank(config, s) == 6
-        subs.append(s[ok])
-        vals.append(subset_cdop(config, s[ok]))
-        spans.append(subset_positive_span(config, s[ok]))
-    S, v, ps = np.concatenate(subs), np.concatenate(vals), np.concatenate(spans)
-    if v.size == 0:
-        return []
-    order = np.argsort(v, kind="stable")
-    S, v, ps = S[order], v[order], ps[order]
-    breaks = np.flatnonzero(np.diff(v) > CDOP_GROUP_RTOL * v[1:]) + 1
-    return [
-        (float(g[0]), S[i : i + len(g)], ps[i : i + len(g)])
-        for i, g in zip(np.concatenate([[0], breaks]), np.split(v, breaks))
-    ]
-
-
 def subset_study(
     config: ThrusterConfig,
     demands: Demands | ArrayLike,
@@ -511,6 +485,7 @@ def subset_study(
     subsets_per_group: int = 20,
     seed: int = 0,
     progress: bool = False,
+    scheduler: Any = None,
 ) -> list[SubsetGroupRecord]:
     """The paper's Table 2: pseudo-inverse over subsets grouped by size and CDOP.
 
@@ -529,6 +504,10 @@ def subset_study(
         Samples per subset and demand.
     subsets_per_group : int
         Subsets simulated per group (all of them when the group is smaller).
+    scheduler : optional
+        Where the subset enumeration runs (:func:`thrustalloc.parallel.map_chunks`). The
+        groups are found in chunks, holding only their distinct CDOP values
+        (:mod:`thrustalloc.study_groups`), not every subset.
 
     Returns
     -------
@@ -542,16 +521,21 @@ def subset_study(
     if isinstance(subsets_per_group, bool) or int(subsets_per_group) < 1:
         raise OptionError(f"subsets_per_group: must be >= 1, found {subsets_per_group!r}")
     names, wrenches = _as_demands(demands)
-    groups = [(k, g) for k in sorted(set(int(s) for s in sizes)) for g in _rank6_groups(config, k)]
     chooser = np.random.default_rng([seed, 2**31])
-    picked = []
-    for k, (value, subs, spans) in groups:
-        take = min(int(subsets_per_group), len(subs))
-        rows = np.sort(chooser.choice(len(subs), take, replace=False))
-        picked.append((k, value, subs, spans, subs[rows]))
+    picked = [
+        (g.size, g.cdop, g.subsets, g.controllable, g.chosen)
+        for g in sampled_groups(
+            config,
+            [int(s) for s in sizes],
+            int(subsets_per_group),
+            chooser,
+            scheduler=scheduler,
+            progress=progress if progress else False,
+        )
+    ]
     bar = _Progress(sum(len(p[4]) for p in picked), "table2", progress)
     out = []
-    for g, (k, value, subs, spans, chosen) in enumerate(picked):
+    for g, (k, value, total, controllable, chosen) in enumerate(picked):
         per_demand = [{"mean": [], "var": [], "pred": [], "cdop": [], "ool": 0} for _ in names]
         for j, s in enumerate(chosen):
             a = allocator("pinv", config, subset=s.tolist())
@@ -575,8 +559,8 @@ def subset_study(
                 SubsetGroupRecord(
                     size=k,
                     cdop=value,
-                    subsets=len(subs),
-                    controllable=int(spans.sum()),
+                    subsets=total,
+                    controllable=controllable,
                     sampled=len(chosen),
                     demand=name,
                     rms_error=rms,

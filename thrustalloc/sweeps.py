@@ -158,15 +158,7 @@ def _chunk_values(
     """Distinct CDOP values (sorted) of the subsets of one chunk that count, with counts."""
     s = chunk.indices()
     values = np.sqrt(ctx.sq[s].sum(axis=1))
-    if ctx.structural:
-        keep = np.ones(len(s), dtype=bool)
-        deficient = ctx.deficient.get(chunk.size)
-        if deficient is not None and len(deficient):
-            masks = bit_masks(s)
-            j = np.minimum(np.searchsorted(deficient, masks), len(deficient) - 1)
-            keep = deficient[j] != masks
-    else:
-        keep = subset_rank(ctx.config, s) >= ctx.rank
+    keep = _keep_rank6(ctx, chunk.size, s)
     if ctx.controllable:
         ok = np.zeros(len(s), dtype=bool)
         ok[keep] = subset_positive_span(
@@ -175,6 +167,52 @@ def _chunk_values(
         keep = ok
     v, c = np.unique(values[keep], return_counts=True)
     return v, c.astype(np.int64)
+
+
+def _keep_rank6(ctx: _Context, size: int, s: NDArray[np.intp]) -> NDArray[np.bool_]:
+    """Which subsets (rows) reach the context's rank: listed deficient ones out, or by SVD."""
+    if not ctx.structural:
+        return subset_rank(ctx.config, s) >= ctx.rank
+    keep = np.ones(len(s), dtype=bool)
+    deficient = ctx.deficient.get(size)
+    if deficient is not None and len(deficient):
+        masks = bit_masks(s)
+        j = np.minimum(np.searchsorted(deficient, masks), len(deficient) - 1)
+        keep = deficient[j] != masks
+    return keep
+
+
+def _rank6_context(
+    config: ThrusterConfig,
+    sizes: list[int],
+    *,
+    rank: int = 6,
+    controllable: bool = False,
+    table: HyperplaneTable | None = None,
+) -> _Context | None:
+    """The chunk context for these sizes (None when the layout's rank is below ``rank``)."""
+    n = config.n
+    if int(subset_rank(config, np.arange(n)[None, :])[0]) < rank:
+        return None
+    structural = rank == 6 and n <= 64
+    deficient: dict[int, NDArray[np.uint64]] = {}
+    if structural:
+        zero = _zero_sets(config)
+        for k in sizes:
+            d = None if zero is None else deficient_subsets(config, k, zero)
+            if d is None:
+                structural = False
+                break
+            deficient[k] = d
+    return _Context(
+        config=config,
+        sq=column_norms_sq(config),
+        rank=rank,
+        controllable=controllable,
+        structural=structural,
+        deficient=deficient if structural else {},
+        table=table,
+    )
 
 
 # --------------------------------------------------------------------------- grouping
@@ -396,30 +434,14 @@ def _groups(
     tmpdir: str | None,
 ) -> Iterator[tuple[int, NDArray[np.float64], NDArray[np.int64]]]:
     n = config.n
-    full_rank = int(subset_rank(config, np.arange(n)[None, :])[0])
     need = 7 if controllable else rank
-    sizes = [k for k in sizes if k >= need and full_rank >= rank]
+    sizes = [k for k in sizes if k >= need]
     if not sizes:
         return
-    structural = rank == 6 and n <= 64
-    deficient: dict[int, NDArray[np.uint64]] = {}
-    if structural:
-        zero = _zero_sets(config)
-        for k in sizes:
-            d = None if zero is None else deficient_subsets(config, k, zero)
-            if d is None:
-                structural = False
-                break
-            deficient[k] = d
-    ctx = _Context(
-        config=config,
-        sq=column_norms_sq(config),
-        rank=rank,
-        controllable=controllable,
-        structural=structural,
-        deficient=deficient if structural else {},
-        table=_table_or_none(config) if controllable else None,
-    )
+    table = _table_or_none(config) if controllable else None
+    ctx = _rank6_context(config, sizes, rank=rank, controllable=controllable, table=table)
+    if ctx is None:
+        return
     with ChunkRunner(scheduler) as runner:
         for k in sizes:
             runs = _Runs(spill, tmpdir)
