@@ -50,7 +50,7 @@ from thrustalloc.diagnostics import (
     subset_rank,
 )
 from thrustalloc.errors import OptionError
-from thrustalloc.parallel import ChunkRunner, parse_positive_int
+from thrustalloc.parallel import ChunkRunner, parse_positive_int, progress_bar
 from thrustalloc.subsets import DEFAULT_CHUNK, SubsetChunk, bit_masks, iter_subset_chunks
 
 __all__ = [
@@ -265,25 +265,31 @@ class _Runs:
                 yield v, c
             return
         self._flush()
-        runs = [(np.load(pv, mmap_mode="r"), np.load(pc, mmap_mode="r")) for pv, pc in self.files]
         # bucket edges from the runs' own quantiles: each bucket holds <= ~spill values
-        pieces = max(1, -(-sum(len(v) for v, _ in runs) // self.spill))
-        probes = np.concatenate(
-            [np.asarray(v[np.linspace(0, len(v) - 1, 64).astype(int)]) for v, _ in runs]
-        )
-        edges = np.unique(np.quantile(probes, np.linspace(0, 1, pieces + 1)[1:-1]))
+        sizes, probes = [], []
+        for v, _ in self._maps():
+            sizes.append(len(v))
+            probes.append(np.array(v[np.linspace(0, len(v) - 1, 64).astype(int)]))
+        pieces = max(1, -(-sum(sizes) // self.spill))
+        edges = np.unique(np.quantile(np.concatenate(probes), np.linspace(0, 1, pieces + 1)[1:-1]))
         lo = -np.inf
         for hi in [*edges.tolist(), np.inf]:
             vs, cs = [], []
-            for v, c in runs:
+            # mapped afresh per bucket, so pages read do not stay resident
+            for v, c in self._maps():
                 a, b = np.searchsorted(v, lo, "left"), np.searchsorted(v, hi, "left")
-                vs.append(np.asarray(v[a:b]))
-                cs.append(np.asarray(c[a:b]))
+                vs.append(np.array(v[a:b]))
+                cs.append(np.array(c[a:b]))
+                del v, c
             lo = hi
             bv, bc = _unique_counts(np.concatenate(vs), np.concatenate(cs))
+            del vs, cs
             if len(bv):
                 yield bv, bc
-        del runs
+
+    def _maps(self) -> Iterator[tuple[NDArray[np.float64], NDArray[np.int64]]]:
+        for pv, pc in self.files:
+            yield np.load(pv, mmap_mode="r"), np.load(pc, mmap_mode="r")
 
     def close(self) -> None:
         if self._dir is not None:
@@ -458,10 +464,15 @@ def _groups(
                 ):
                     runs.add(v, c)
                 chain = _Chain()
-                for v, c in runs.buckets():
-                    values, counts = chain.feed(v, c)
-                    if len(values):
-                        yield k, values, counts
+                bar = progress_bar(
+                    runs.total, f"{k}-subsets: grouping", progress=progress, unit="value"
+                )
+                with bar:
+                    for v, c in runs.buckets():
+                        values, counts = chain.feed(v, c)
+                        if len(values):
+                            yield k, values, counts
+                        bar.update(len(v))
                 values, counts = chain.close()
                 if len(values):
                     yield k, values, counts

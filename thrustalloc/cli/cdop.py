@@ -36,6 +36,9 @@ __all__ = [
 #: Groups collected before the table is written as a stream (fixed column widths).
 _BUFFERED = 100_000
 
+#: Rows formatted at a time when streaming.
+_SLICE = 20_000
+
 _COLUMNS = [("size", "thrusters", None), ("cdop", "CDOP", ".4f"), ("subsets", "subsets", None)]
 
 
@@ -243,10 +246,11 @@ def _write(
     header, fmt_block, footer = _stream_format(fmt, config, sizes)
     out.write(header)
     first = True
-    for b in _chain(held, blocks):
-        seen.add(b[0])
-        out.write(fmt_block(b, first))
-        first = False
+    for k, values, counts in _chain(held, blocks):
+        seen.add(k)
+        for i in range(0, len(values), _SLICE):  # bounded text in memory at once
+            out.write(fmt_block((k, values[i : i + _SLICE], counts[i : i + _SLICE]), first))
+            first = False
     out.write(footer)
     return seen
 
