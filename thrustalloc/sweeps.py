@@ -50,7 +50,7 @@ from thrustalloc.diagnostics import (
     subset_rank,
 )
 from thrustalloc.errors import OptionError
-from thrustalloc.parallel import ChunkRunner, parse_positive_int
+from thrustalloc.parallel import ChunkRunner, parse_positive_int, progress_bar
 from thrustalloc.subsets import DEFAULT_CHUNK, SubsetChunk, bit_masks, iter_subset_chunks
 
 __all__ = [
@@ -59,11 +59,12 @@ __all__ = [
     "CdopGroup",
     "check_sizes",
     "deficient_subsets",
+    "iter_cdop_blocks",
     "iter_cdop_groups",
 ]
 
 #: Distinct CDOP values held in memory before sorted runs go to disk (16 bytes each).
-SPILL = 4_000_000
+SPILL = 2_000_000
 
 #: Largest number of rank-deficient subsets of one size listed from the zero sets; above
 #: it (very degenerate layouts) the rank is tested per subset by SVD instead.
@@ -157,15 +158,7 @@ def _chunk_values(
     """Distinct CDOP values (sorted) of the subsets of one chunk that count, with counts."""
     s = chunk.indices()
     values = np.sqrt(ctx.sq[s].sum(axis=1))
-    if ctx.structural:
-        keep = np.ones(len(s), dtype=bool)
-        deficient = ctx.deficient.get(chunk.size)
-        if deficient is not None and len(deficient):
-            masks = bit_masks(s)
-            j = np.minimum(np.searchsorted(deficient, masks), len(deficient) - 1)
-            keep = deficient[j] != masks
-    else:
-        keep = subset_rank(ctx.config, s) >= ctx.rank
+    keep = _keep_rank6(ctx, chunk.size, s)
     if ctx.controllable:
         ok = np.zeros(len(s), dtype=bool)
         ok[keep] = subset_positive_span(
@@ -174,6 +167,52 @@ def _chunk_values(
         keep = ok
     v, c = np.unique(values[keep], return_counts=True)
     return v, c.astype(np.int64)
+
+
+def _keep_rank6(ctx: _Context, size: int, s: NDArray[np.intp]) -> NDArray[np.bool_]:
+    """Which subsets (rows) reach the context's rank: listed deficient ones out, or by SVD."""
+    if not ctx.structural:
+        return subset_rank(ctx.config, s) >= ctx.rank
+    keep = np.ones(len(s), dtype=bool)
+    deficient = ctx.deficient.get(size)
+    if deficient is not None and len(deficient):
+        masks = bit_masks(s)
+        j = np.minimum(np.searchsorted(deficient, masks), len(deficient) - 1)
+        keep = deficient[j] != masks
+    return keep
+
+
+def _rank6_context(
+    config: ThrusterConfig,
+    sizes: list[int],
+    *,
+    rank: int = 6,
+    controllable: bool = False,
+    table: HyperplaneTable | None = None,
+) -> _Context | None:
+    """The chunk context for these sizes (None when the layout's rank is below ``rank``)."""
+    n = config.n
+    if int(subset_rank(config, np.arange(n)[None, :])[0]) < rank:
+        return None
+    structural = rank == 6 and n <= 64
+    deficient: dict[int, NDArray[np.uint64]] = {}
+    if structural:
+        zero = _zero_sets(config)
+        for k in sizes:
+            d = None if zero is None else deficient_subsets(config, k, zero)
+            if d is None:
+                structural = False
+                break
+            deficient[k] = d
+    return _Context(
+        config=config,
+        sq=column_norms_sq(config),
+        rank=rank,
+        controllable=controllable,
+        structural=structural,
+        deficient=deficient if structural else {},
+        table=table,
+    )
 
 
 # --------------------------------------------------------------------------- grouping
@@ -226,25 +265,31 @@ class _Runs:
                 yield v, c
             return
         self._flush()
-        runs = [(np.load(pv, mmap_mode="r"), np.load(pc, mmap_mode="r")) for pv, pc in self.files]
         # bucket edges from the runs' own quantiles: each bucket holds <= ~spill values
-        pieces = max(1, -(-sum(len(v) for v, _ in runs) // self.spill))
-        probes = np.concatenate(
-            [np.asarray(v[np.linspace(0, len(v) - 1, 64).astype(int)]) for v, _ in runs]
-        )
-        edges = np.unique(np.quantile(probes, np.linspace(0, 1, pieces + 1)[1:-1]))
+        sizes, probes = [], []
+        for v, _ in self._maps():
+            sizes.append(len(v))
+            probes.append(np.array(v[np.linspace(0, len(v) - 1, 64).astype(int)]))
+        pieces = max(1, -(-sum(sizes) // self.spill))
+        edges = np.unique(np.quantile(np.concatenate(probes), np.linspace(0, 1, pieces + 1)[1:-1]))
         lo = -np.inf
         for hi in [*edges.tolist(), np.inf]:
             vs, cs = [], []
-            for v, c in runs:
+            # mapped afresh per bucket, so pages read do not stay resident
+            for v, c in self._maps():
                 a, b = np.searchsorted(v, lo, "left"), np.searchsorted(v, hi, "left")
-                vs.append(np.asarray(v[a:b]))
-                cs.append(np.asarray(c[a:b]))
+                vs.append(np.array(v[a:b]))
+                cs.append(np.array(c[a:b]))
+                del v, c
             lo = hi
             bv, bc = _unique_counts(np.concatenate(vs), np.concatenate(cs))
+            del vs, cs
             if len(bv):
                 yield bv, bc
-        del runs
+
+    def _maps(self) -> Iterator[tuple[NDArray[np.float64], NDArray[np.int64]]]:
+        for pv, pc in self.files:
+            yield np.load(pv, mmap_mode="r"), np.load(pc, mmap_mode="r")
 
     def close(self) -> None:
         if self._dir is not None:
@@ -260,43 +305,54 @@ def _unique_counts(
 
 
 class _Chain:
-    """Group sorted values as ``diagnostics._group`` does, fed bucket by bucket."""
+    """Group sorted values as ``diagnostics._group`` does, fed bucket by bucket.
 
-    def __init__(self, size: int) -> None:
-        self.size = size
+    A group is a run of sorted values, each within ``CDOP_GROUP_RTOL`` of the one
+    before; it is reported by its smallest value. The open group is carried across
+    buckets, so the groups do not depend on where the buckets are cut.
+    """
+
+    def __init__(self) -> None:
         self.first: float | None = None  # smallest value of the open group
         self.last = 0.0
         self.count = 0
 
-    def feed(self, v: NDArray[np.float64], c: NDArray[np.int64]) -> list[CdopGroup]:
-        out: list[CdopGroup] = []
+    def feed(self, v: NDArray[np.float64], c: NDArray[np.int64]) -> _Block:
+        """The groups that are complete once these values (above all before) are in."""
         if len(v) == 0:
-            return out
+            return _EMPTY
         gap = np.empty(len(v), dtype=bool)
         gap[1:] = np.diff(v) > CDOP_GROUP_RTOL * v[1:]
         gap[0] = self.first is None or v[0] - self.last > CDOP_GROUP_RTOL * v[0]
-        starts = np.flatnonzero(gap)
-        sums = np.add.reduceat(c, starts) if len(starts) else np.zeros(0, dtype=np.int64)
-        if not gap[0]:  # the open group continues
-            head = int(c[: starts[0]].sum()) if len(starts) else int(c.sum())
-            self.count += head
-        for s, total in zip(starts.tolist(), sums.tolist()):
-            if self.first is not None:
-                out.append(CdopGroup(self.size, self.first, self.count))
-            self.first, self.count = float(v[s]), int(total)
         self.last = float(v[-1])
-        return out
+        starts = np.flatnonzero(gap)
+        if len(starts) == 0:
+            self.count += int(c.sum())
+            return _EMPTY
+        sums = np.add.reduceat(c, starts)
+        values, counts = v[starts[:-1]], sums[:-1]
+        if self.first is not None:
+            head = self.count + int(c[: starts[0]].sum())
+            values = np.concatenate([[self.first], values])
+            counts = np.concatenate([[head], counts])
+        self.first, self.count = float(v[starts[-1]]), int(sums[-1])
+        return values, counts.astype(np.int64)
 
-    def close(self) -> list[CdopGroup]:
+    def close(self) -> _Block:
+        """The open group, if any."""
         if self.first is None:
-            return []
-        out = [CdopGroup(self.size, self.first, self.count)]
+            return _EMPTY
+        out = np.array([self.first]), np.array([self.count], dtype=np.int64)
         self.first = None
         return out
 
 
+_Block = tuple[NDArray[np.float64], NDArray[np.int64]]
+_EMPTY: _Block = (np.zeros(0), np.zeros(0, dtype=np.int64))
+
+
 # --------------------------------------------------------------------------- driver
-def iter_cdop_groups(
+def iter_cdop_blocks(
     config: ThrusterConfig,
     sizes: Iterable[int],
     *,
@@ -307,8 +363,8 @@ def iter_cdop_groups(
     progress: bool | None = None,
     spill: int = SPILL,
     tmpdir: str | None = None,
-) -> Iterator[CdopGroup]:
-    """Stream the CDOP groups of each subset size (see the module docstring).
+) -> Iterator[tuple[int, NDArray[np.float64], NDArray[np.int64]]]:
+    """Stream the CDOP groups of each subset size as arrays (see the module docstring).
 
     Parameters
     ----------
@@ -331,9 +387,12 @@ def iter_cdop_groups(
 
     Yields
     ------
-    CdopGroup
-        By size, then CDOP; identical to :func:`~thrustalloc.diagnostics.cdop_groups`
-        (or ``controllable_cdop_groups``).
+    size : int
+    cdop : ndarray, shape (m,)
+        CDOP of each group (its smallest value), ascending within the size.
+    subsets : ndarray of int64, shape (m,)
+        Subsets in each group. Blocks come by size, then CDOP; together they are
+        :func:`~thrustalloc.diagnostics.cdop_groups` (or ``controllable_cdop_groups``).
 
     Raises
     ------
@@ -350,6 +409,25 @@ def iter_cdop_groups(
     return _groups(config, sizes, rank, controllable, chunk, where, progress, spill, tmpdir)
 
 
+def iter_cdop_groups(
+    config: ThrusterConfig, sizes: Iterable[int], **kwargs: Any
+) -> Iterator[CdopGroup]:
+    """Stream the CDOP groups of each subset size, one :class:`CdopGroup` at a time.
+
+    Takes the arguments of :func:`iter_cdop_blocks` (checked before any work) and
+    yields its rows by size, then CDOP: the same groups as
+    :func:`~thrustalloc.diagnostics.cdop_groups`, without holding them all.
+    """
+    blocks = iter_cdop_blocks(config, sizes, **kwargs)
+
+    def rows() -> Iterator[CdopGroup]:
+        for size, values, counts in blocks:
+            for v, c in zip(values.tolist(), counts.tolist()):
+                yield CdopGroup(size, v, c)
+
+    return rows()
+
+
 def _groups(
     config: ThrusterConfig,
     sizes: list[int],
@@ -360,32 +438,16 @@ def _groups(
     progress: bool | None,
     spill: int,
     tmpdir: str | None,
-) -> Iterator[CdopGroup]:
+) -> Iterator[tuple[int, NDArray[np.float64], NDArray[np.int64]]]:
     n = config.n
-    full_rank = int(subset_rank(config, np.arange(n)[None, :])[0])
     need = 7 if controllable else rank
-    sizes = [k for k in sizes if k >= need and full_rank >= rank]
+    sizes = [k for k in sizes if k >= need]
     if not sizes:
         return
-    structural = rank == 6 and n <= 64
-    deficient: dict[int, NDArray[np.uint64]] = {}
-    if structural:
-        zero = _zero_sets(config)
-        for k in sizes:
-            d = None if zero is None else deficient_subsets(config, k, zero)
-            if d is None:
-                structural = False
-                break
-            deficient[k] = d
-    ctx = _Context(
-        config=config,
-        sq=column_norms_sq(config),
-        rank=rank,
-        controllable=controllable,
-        structural=structural,
-        deficient=deficient if structural else {},
-        table=_table_or_none(config) if controllable else None,
-    )
+    table = _table_or_none(config) if controllable else None
+    ctx = _rank6_context(config, sizes, rank=rank, controllable=controllable, table=table)
+    if ctx is None:
+        return
     with ChunkRunner(scheduler) as runner:
         for k in sizes:
             runs = _Runs(spill, tmpdir)
@@ -401,9 +463,18 @@ def _groups(
                     unit="subset",
                 ):
                     runs.add(v, c)
-                chain = _Chain(k)
-                for v, c in runs.buckets():
-                    yield from chain.feed(v, c)
-                yield from chain.close()
+                chain = _Chain()
+                bar = progress_bar(
+                    runs.total, f"{k}-subsets: grouping", progress=progress, unit="value"
+                )
+                with bar:
+                    for v, c in runs.buckets():
+                        values, counts = chain.feed(v, c)
+                        if len(values):
+                            yield k, values, counts
+                        bar.update(len(v))
+                values, counts = chain.close()
+                if len(values):
+                    yield k, values, counts
             finally:
                 runs.close()
