@@ -169,6 +169,7 @@ def test_bad_cli_arguments_exit_2_before_any_work(tmp_path, capsys):
         (["--plot", str(tmp_path / "fig.gif")], "unknown extension '.gif'"),
         (["--output", str(tmp_path / "no" / "out.txt")], "does not exist"),
         (["--output", str(tmp_path)], "is a directory"),
+        (["--plot", str(tmp_path / "no" / "fig.png")], "--plot"),
         (["--allocators", "lp,,qp"], "empty name"),
         (["--allocators", "nope"], "unknown allocator 'nope'"),
         (["--min-on-time", "0.02"], "needs --pulses"),

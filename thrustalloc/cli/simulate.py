@@ -198,14 +198,14 @@ def format_table(results: list[Any], scenario: Any) -> str:
     return "\n".join([*head, "", table, "", *wrap])
 
 
-def _check_output(path: str | None) -> None:
+def _check_output(path: str | None, flag: str = "--output") -> None:
     if path is None:
         return
     p = Path(path)
     if p.is_dir():
-        raise OptionError(f"--output {path!r}: is a directory; give a file name")
+        raise OptionError(f"{flag} {path!r}: is a directory; give a file name")
     if not p.parent.exists():
-        raise OptionError(f"--output {path!r}: folder {str(p.parent)!r} does not exist")
+        raise OptionError(f"{flag} {path!r}: folder {str(p.parent)!r} does not exist")
 
 
 def _allocator_list(text: str | None) -> list[str] | None:
@@ -348,6 +348,7 @@ def run(args: argparse.Namespace) -> int:
         from thrustalloc.plots.allocations import check_figure_path, require_matplotlib
 
         check_figure_path(args.plot)
+        _check_output(args.plot, "--plot")
         require_matplotlib()  # a missing matplotlib stops before any work
     if args.runs is None and (args.scheduler is not None):
         raise OptionError("--scheduler: only for campaigns; add --runs N")
