@@ -448,3 +448,60 @@ def test_events_keep_the_limits_the_allocator_started_with(paper16):
     run(sc, alloc)
     lo, hi = alloc.limits
     assert hi[0] == 0.03 and hi[2] == 0 and lo[2] == 0 and hi[1] == 0.04
+
+
+# ---------------------------------------------------------------------- fuzz and threads
+def test_random_scenarios_keep_the_invariants(paper16):
+    rng = np.random.default_rng(42)
+    mod_modes = [None, {"mode": "schmitt", "min_on_time": 0.02}, {"mode": "remainder"}]
+    for k in range(8):
+        q0 = quat_from_axis_angle(rng.normal(size=3), rng.uniform(0, math.pi))
+        sc = default_scenario(
+            duration=5.0,
+            control_period=float(rng.choice([0.05, 0.1, 0.2])),
+            dynamics_step=float(rng.choice([1e-3, 4e-3])),
+            initial=State(
+                rng.normal(size=3), 0.01 * rng.normal(size=3), q0, 0.05 * rng.normal(size=3)
+            ),
+            target_position=rng.normal(size=3) * 10,
+            gains=Gains(attitude_bandwidth=rng.uniform(0.01, 0.5), position_bandwidth=0.05),
+            pulses=mod_modes[k % 3],
+        )  # fmt: skip
+        for name in ("lp", "qp", "pinv", "nullspace"):
+            r = run(sc, ta.allocator(name, paper16))
+            rec = r.record
+            assert sum(r.statuses.values()) == sc.steps
+            assert np.all(np.isfinite(rec.states))
+            assert np.allclose(np.linalg.norm(rec.states[:, 6:10], axis=1), 1, atol=1e-12)
+            assert np.all(rec.impulse >= 0)
+            assert np.all(rec.impulse <= paper16.f_max * sc.control_period * (1 + 1e-12))
+            assert r.fuel_Ns == pytest.approx(rec.impulse.sum())
+            if rec.on_times is not None:
+                assert np.all((rec.on_times >= 0) & (rec.on_times <= sc.control_period))
+            valid = np.isin(rec.status, ["optimal", "saturated"])
+            assert r.clipped_steps <= np.count_nonzero(~valid)
+
+
+def test_saturated_slew_is_flown_within_limits(paper16):
+    sc = default_scenario(duration=60.0, gains=Gains(attitude_bandwidth=0.3))
+    for name in ("lp", "qp"):
+        r = run(sc, ta.allocator(name, paper16))
+        assert r.statuses["saturated"] > 10 and r.statuses["out_of_limits"] == 0
+        assert r.clipped_steps == 0
+        sat = r.record.status == "saturated"
+        # a saturated answer gives less than asked: the residual is real
+        achieved = r.record.thrusts[sat] @ paper16.D.T
+        assert np.linalg.norm(achieved - r.record.wrench[sat], axis=1).min() > 1e-6
+
+
+def test_runs_in_threads_match_serial_runs(paper16):
+    from concurrent.futures import ThreadPoolExecutor
+
+    sc = default_scenario(duration=20.0)
+    serial = [run(sc, ta.allocator(n, paper16)) for n in ("lp", "qp", "nullspace")]
+    with ThreadPoolExecutor(3) as pool:
+        threaded = list(
+            pool.map(lambda n: run(sc, ta.allocator(n, paper16)), ("lp", "qp", "nullspace"))
+        )
+    for a, b in zip(serial, threaded):
+        assert np.array_equal(a.record.states, b.record.states)
