@@ -1,10 +1,13 @@
 """Closed-loop harness timing: the default 600 s manoeuvre per allocator.
 
-Target (issue "In the loop"): 600 s at 10 Hz with 1 ms dynamics in under 10 s per
-allocator. Reports, per allocator, the wall time of the whole run, the part spent in
-allocate() and the rest (controller, plant, integration, recording), and the kernel's
-compile time: cold (an empty numba cache, in a fresh process) and warm (loaded from the
-on-disk cache, in a fresh process).
+Targets (issue "In the loop"): 600 s at 10 Hz with 1 ms dynamics in under 10 s per
+allocator; pulsed lp with a 20 ms minimum on-time settles to within 0.5° (the table at
+the end gives, per pulse mode, what it reaches).
+
+Reports, per allocator, the wall time of the whole run, the part spent in
+allocate() and the rest (controller, plant, integration, recording), and the
+kernel's compile time: cold (an empty numba cache, in a fresh process) and warm
+(loaded from the on-disk cache, in a fresh process).
 
     python benchmarks/bench_sim.py [--allocators lp,qp] [--repeat 3] [--quick]
 """
@@ -73,6 +76,20 @@ def main() -> None:
         print(f"{name:10} {wall:7.2f} {alloc_s:11.2f} {wall - alloc_s:7.2f} "
               f"{r.allocate_time_us_median:9.1f}")  # fmt: skip
     print("allocate s = median allocate() time x steps; rest = controller, plant, RK4, record")
+    print()
+    print("lp, pulsed, 20 ms minimum on-time (settled: within 0.5° and 0.05 m to the end)")
+    print(f"{'pulses':28} {'fuel N·s':>8} {'settled s':>9} {'final °':>9} {'max after °':>11}")
+    for label, pulses in [
+        ("continuous", None),
+        ("plain, no minimum on-time", {"mode": "plain"}),
+        ("plain 20 ms", {"mode": "plain", "min_on_time": 0.02}),
+        ("schmitt 20 ms", {"mode": "schmitt", "min_on_time": 0.02}),
+        ("remainder 20 ms", {"mode": "remainder", "min_on_time": 0.02}),
+    ]:
+        r = run(sc.replace(pulses=pulses), ta.allocator("lp", sc.layout))
+        settled = "never" if r.settling_time_s is None else f"{r.settling_time_s:.1f}"
+        print(f"{label:28} {r.fuel_Ns:8.3f} {settled:>9} {r.final_attitude_error_deg:9.3g} "
+              f"{r.max_attitude_error_deg:11.3g}")  # fmt: skip
     load = " ".join(f"{x:.1f}" for x in os.getloadavg())
     print(f"load average: {load} on {os.cpu_count()} cores")
 
