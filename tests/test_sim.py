@@ -388,6 +388,10 @@ def test_scenario_validation(paper16):
         Scenario(paper16, duration=10, events=(Event("off", "T1", 11.0),))
     with pytest.raises(ta.ConfigError, match="kind"):
         Event("broken", "T1", 1.0)
+    with pytest.raises(ta.ConfigError, match="initial rate"):
+        Scenario(paper16, initial=State(np.zeros(3), np.zeros(3), [1.0, 0, 0, 0], [0, np.nan, 0]))
+    with pytest.raises(ta.ConfigError, match="thrust_scale"):
+        Scenario(paper16, thrust_scale=np.ones(15))
 
 
 def test_import_sim_imports_no_numba_or_matplotlib():

@@ -301,6 +301,8 @@ class Plant:
 
         ``events`` are failures inside this period as ``(offset_s, index, thrust)``.
         """
+        if not events and not self.overrides and np.all(on_times >= period):
+            return np.array([period]), levels[None, :].copy()  # continuous: one piece
         levels = levels.copy()
         on = on_times.copy()
         for i, value in self.overrides.items():

@@ -227,7 +227,26 @@ class Scenario:
         object.__setattr__(
             self, "target_attitude", unit_quaternion(self.target_attitude, "target attitude")
         )
+        if not isinstance(self.body, RigidBody):
+            raise ConfigError(f"body: expected a RigidBody, found {type(self.body).__name__}")
+        if not isinstance(self.initial, State):
+            raise ConfigError(f"initial: expected a State, found {type(self.initial).__name__}")
+        for what in ("position", "velocity", "rate"):
+            v = np.asarray(getattr(self.initial, what), dtype=float)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise ConfigError(
+                    f"initial {what}: expected 3 finite numbers, found {np.asarray(v).tolist()}"
+                )
         unit_quaternion(self.initial.attitude, "initial attitude")
+        if self.thrust_scale is not None:
+            sc = np.array(self.thrust_scale, dtype=float)
+            if sc.shape != (self.layout.n,) or not np.all(np.isfinite(sc)) or sc.min() < 0:
+                raise ConfigError(
+                    f"thrust_scale: expected {self.layout.n} finite factors >= 0, found "
+                    f"{sc.tolist()}"
+                )
+            sc.setflags(write=False)
+            object.__setattr__(self, "thrust_scale", sc)
         tp = np.array(self.target_position, dtype=float)
         if tp.shape != (3,) or not np.all(np.isfinite(tp)):
             raise ConfigError(f"target position: expected 3 finite numbers, found {tp.tolist()}")
