@@ -72,11 +72,14 @@ def plot_simulation(
         pulsed = rec.on_times is not None
         values = rec.on_times * 1e3 if pulsed else rec.thrusts * 1e3  # type: ignore[operator]
         cmap = plt.get_cmap("tab20")
+        names = rec.names or tuple(f"#{i + 1}" for i in range(values.shape[1]))
         for i in range(values.shape[1]):
-            ax.step(t, values[:, i], where="post", lw=0.7, color=cmap(i % 20))
+            ax.step(t, values[:, i], where="post", lw=0.7, color=cmap(i % 20), label=names[i])
+        if values.shape[1] <= 20:
+            ax.legend(loc="upper right", fontsize="x-small", ncols=10, handlelength=1.0)
         ax.set_ylabel("on-time (ms)" if pulsed else "thrust (mN)")
         ax.set_title(
-            f"{label}: {'on-time' if pulsed else 'thrust'} of each of the "
+            f"{label}: {'on-time' if pulsed else 'commanded thrust'} of each of the "
             f"{values.shape[1]} thrusters",
             fontsize="small",
         )

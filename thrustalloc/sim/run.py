@@ -70,6 +70,8 @@ class SimRecord:
         Impulse each thruster really gave in each period, N·s (failures included).
     attitude_error_deg, position_error_m : ndarray, shape (K + 1,)
         Errors to the target at each time.
+    names : tuple of str
+        Thruster names, the order of the thrust columns.
     """
 
     time: FloatArray
@@ -81,6 +83,7 @@ class SimRecord:
     impulse: FloatArray
     attitude_error_deg: FloatArray
     position_error_m: FloatArray
+    names: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -323,7 +326,9 @@ def run(
     counts = {s: 0 for s in _STATUSES}
     vals, cnt = np.unique(status.astype(str), return_counts=True)
     counts.update({str(v): int(c) for v, c in zip(vals, cnt)})
-    record = SimRecord(tgrid, states, wrench, thrusts, status, on_times, impulse, att, pos)
+    record = SimRecord(
+        tgrid, states, wrench, thrusts, status, on_times, impulse, att, pos, cfg.names
+    )
     after = att[tgrid >= ts] if ts is not None else np.array([])
     return SimResult(
         allocator=alloc.name,
