@@ -509,3 +509,16 @@ def test_runs_in_threads_match_serial_runs(paper16):
         )
     for a, b in zip(serial, threaded):
         assert np.array_equal(a.record.states, b.record.states)
+
+
+def test_remainder_pulses_keep_the_impulse_and_settle(paper16):
+    pytest.importorskip("thrustalloc.pulses")
+    sc = default_scenario(pulses={"mode": "remainder", "min_on_time": 0.02})
+    r = run(sc, ta.allocator("lp", paper16))
+    rec = r.record
+    asked = rec.thrusts.sum(axis=0) * sc.control_period
+    fired = rec.impulse.sum(axis=0)
+    # what is not fired is held back, less than one minimum pulse per thruster
+    assert np.all(np.abs(asked - fired) <= 0.04 * 0.02 + 1e-12)
+    assert np.all((rec.on_times == 0) | (rec.on_times >= 0.02 - 1e-12))
+    assert r.settling_time_s is not None and r.max_attitude_error_deg < 0.5
