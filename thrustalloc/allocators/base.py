@@ -132,7 +132,12 @@ class Allocator(ABC, metaclass=_Sealed):
         slack = LIMIT_RTOL * self._f_max_now
         self._lo = self._f_min_now - slack
         self._hi = self._f_max_now + slack
-        self._verdict = self._make_verdict()
+        verdict = self.__dict__.get("_verdict")
+        self._verdict = (
+            self._make_verdict()
+            if verdict is None
+            else verdict.with_limits(self._f_min_now, self._f_max_now)
+        )
         #: demands with a component larger than this are certainly out of reach
         self._huge = HUGE_FACTOR * self._verdict.reach
         self._size = 0.0  # max |C_j| of the demand being allocated (set under the lock)

@@ -136,6 +136,34 @@ class Verdict:
         #: Largest magnitude of any attainable wrench component, for scaling demands.
         self.reach = float(np.maximum(np.abs(self.row_max), np.abs(self.row_min)).max())
 
+    def with_limits(self, f_min: FloatArray, f_max: FloatArray) -> Verdict:
+        """The same verdict for other limits (what depends on the layout is kept)."""
+        new = object.__new__(Verdict)
+        new.__dict__.update(self.__dict__)
+        new.f_min = f_min
+        new.f_max = f_max
+        slack = LIMIT_RTOL * f_max
+        new.lo = f_min - slack
+        new.hi = f_max + slack
+        parts = self.__dict__.get("_parts")
+        if parts is None:
+            D = self.D
+            parts = self._parts = new._parts = (np.maximum(D, 0), np.minimum(D, 0), np.abs(D))
+        if f_min.min() >= 0:  # push-only limits: the row sums are matrix products
+            Dpos, Dneg, Dabs = parts
+            new.row_max = Dpos @ f_max + Dneg @ f_min
+            new.row_min = Dneg @ f_max + Dpos @ f_min
+            new.row_mag = Dabs @ (f_max + f_min)
+        else:
+            Dp, Dm = self.D * f_max, self.D * f_min
+            new.row_max = np.maximum(Dp, Dm).sum(axis=1)
+            new.row_min = np.minimum(Dp, Dm).sum(axis=1)
+            new.row_mag = np.abs(Dp).sum(axis=1) + np.abs(Dm).sum(axis=1)
+        new.reach = float(
+            max(new.row_max.max(), -new.row_min.min(), -new.row_max.min(), new.row_min.max())
+        )
+        return new
+
     # ------------------------------------------------------------------ hot path
     def judge(
         self,
