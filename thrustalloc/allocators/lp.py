@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
 from thrustalloc.allocators.base import register
 from thrustalloc.allocators.limits import rate_limit
+from thrustalloc.allocators.saturation import check_policy, lp_problems, lp_saturated
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.solvers import LP, Prepared, SolverStatus, get_backend
 
@@ -54,6 +55,10 @@ class LpAllocator(SolvedAllocator):
     length : float, optional
         Characteristic length, m, dividing torque errors (default: the layout's RMS
         torque arm, :func:`~thrustalloc.diagnostics.characteristic_length`).
+    saturation : {"nearest", "direction", "torque_first"}, default "nearest"
+        What to answer for a demand out of reach: the nearest attainable wrench (as
+        above), the largest fraction of the demand along its own direction, or the
+        least torque error first (see :mod:`thrustalloc.allocators.saturation`).
     max_rate : float or array_like, shape (n,), optional
         Rate limit, N/s (``inf`` for none), with ``dt``: each thrust stays within
         ``max_rate * dt`` of the previous command, inside the current limits
@@ -81,6 +86,7 @@ class LpAllocator(SolvedAllocator):
         *,
         weights: ArrayLike | None = None,
         length: float | None = None,
+        saturation: str = "nearest",
         max_rate: ArrayLike | None = None,
         dt: float | None = None,
         backend: str | None = None,
@@ -89,6 +95,7 @@ class LpAllocator(SolvedAllocator):
     ) -> None:
         super().__init__(config, backend, solver_settings, fallbacks, length)
         self._rate, self.max_rate, self.dt = rate_limit(config, max_rate, dt, "lp")
+        self.saturation = check_policy(saturation, "lp")
         n = config.n
         w = as_weights(weights, n, "weights")
         self.weights = None if weights is None else tuple(w.tolist())
@@ -126,12 +133,13 @@ class LpAllocator(SolvedAllocator):
             ),
             **settings,
         )
-        return exact, nearest, fuel
+        policy = lp_problems(self.saturation, backend, M, cost, lb_u, ub_u, settings)
+        return (exact, nearest, fuel, *policy)
 
     def _solve_stage(
         self, stage: _Stage, wrench: NDArray[np.float64], huge: bool
     ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
-        exact, nearest, fuel = stage.problems
+        exact, nearest, fuel = stage.problems[:3]
         b = self._row_scale * wrench
         iterations = 0
         if not huge:  # a huge demand is out of reach: straight to the nearest wrench
@@ -141,6 +149,22 @@ class LpAllocator(SolvedAllocator):
             if sol.status is not SolverStatus.INFEASIBLE:
                 return None, True, sol.iterations, sol.raw_status
             iterations = max(sol.iterations, 0)
+        prefix = ""
+        if self.saturation != "nearest":
+            u, its, note = lp_saturated(
+                self.saturation,
+                stage.problems[3:],
+                exact,
+                stage.backend,
+                self._M,
+                b,
+                self._bounds(),
+                (self._f_ref / self._wv[0], self._f_ref),
+            )
+            iterations += its
+            if u is not None:
+                return u[: self._n] * self._f_scale, False, iterations, note
+            prefix = f"{note}; nearest instead: "
         near = nearest.solve(b_eq=b)
         iterations += max(near.iterations, 0)
         e_star = near.objective
@@ -155,5 +179,5 @@ class LpAllocator(SolvedAllocator):
             sol.x[: self._n] * self._f_scale,
             False,
             iterations,
-            f"weighted L1 wrench error {e_star * self._f_ref:.6g} N",
+            f"{prefix}weighted L1 wrench error {e_star * self._f_ref:.6g} N",
         )

@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
 from thrustalloc.allocators.base import register
 from thrustalloc.allocators.limits import rate_limit
+from thrustalloc.allocators.saturation import check_policy, qp_problems, qp_saturated
 from thrustalloc.allocators.verdict import Verdict
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError
@@ -61,6 +62,10 @@ class QpAllocator(SolvedAllocator):
         Weighted wrench error, relative to ``f_ref``, above which the answer is not
         ``optimal``; it is ``saturated`` once the verdict confirms the demand is out of
         reach.
+    saturation : {"nearest", "direction", "torque_first"}, default "nearest"
+        What to answer for a demand out of reach: the least-squares nearest wrench (as
+        above), the largest fraction of the demand along its own direction, or the
+        least torque error first (see :mod:`thrustalloc.allocators.saturation`).
     max_rate : float or array_like, shape (n,), optional
         Rate limit, N/s (``inf`` for none), with ``dt``: each thrust stays within
         ``max_rate * dt`` of the previous command, inside the current limits
@@ -90,6 +95,7 @@ class QpAllocator(SolvedAllocator):
         preferred: ArrayLike | None = None,
         length: float | None = None,
         residual_tol: float = 1e-4,
+        saturation: str = "nearest",
         max_rate: ArrayLike | None = None,
         dt: float | None = None,
         backend: str | None = None,
@@ -98,6 +104,7 @@ class QpAllocator(SolvedAllocator):
     ) -> None:
         super().__init__(config, backend, solver_settings, fallbacks, length)
         self._rate, self.max_rate, self.dt = rate_limit(config, max_rate, dt, "qp")
+        self.saturation = check_policy(saturation, "qp")
         if not (isinstance(eps, (int, float)) and np.isfinite(eps) and eps > 0):
             raise OptionError(f"qp: eps must be a positive number, found {eps!r}")
         if not (
@@ -125,6 +132,8 @@ class QpAllocator(SolvedAllocator):
         # q(C) = G @ C + q0
         self._G = -2.0 * (M.T * self._wv) / self._f_ref
         self._q0 = -2.0 * self.eps * wu2 * (f_pref / self._f_scale)
+        self._wu2 = wu2
+        self._q_norm = -2.0 * wu2 * (f_pref / self._f_scale)  # least-norm step (policies)
         self._verdict = self._make_verdict()
         self._build_chain()
 
@@ -145,7 +154,11 @@ class QpAllocator(SolvedAllocator):
 
     def _build(self, backend: str, settings: Mapping[str, Any]) -> tuple[Prepared, ...]:
         lb, ub = self._bounds()
-        return (get_backend(backend).prepare(QP(self._P, self._q0, lb=lb, ub=ub), **settings),)
+        main = get_backend(backend).prepare(QP(self._P, self._q0, lb=lb, ub=ub), **settings)
+        policy = qp_problems(
+            self.saturation, backend, self._M, self._wu2, self.eps, lb, ub, settings
+        )
+        return (main, *policy)
 
     def _solve_stage(
         self, stage: _Stage, wrench: NDArray[np.float64], huge: bool
@@ -153,4 +166,22 @@ class QpAllocator(SolvedAllocator):
         sol = stage.problems[0].solve(q=self._G @ wrench + self._q0)
         if sol.status is not SolverStatus.OPTIMAL:
             return None, False, sol.iterations, sol.raw_status
+        if self.saturation != "nearest":
+            b = self._row_scale * wrench
+            r = self._M @ sol.x - b
+            if r @ r > self.residual_tol**2:  # out of reach: the policy's answer
+                u, its, note = qp_saturated(
+                    self.saturation,
+                    stage.problems[1:],
+                    stage.backend,
+                    self._M,
+                    b,
+                    self._q_norm,
+                    self._q0,
+                    self._bounds(),
+                    (self._f_ref / self._wv[0], self._f_ref),
+                )
+                if u is not None:
+                    return u * self._f_scale, False, sol.iterations + its, note
+                return sol.x * self._f_scale, False, sol.iterations + its, f"{note}; nearest"
         return sol.x * self._f_scale, False, sol.iterations, ""
