@@ -52,6 +52,11 @@ POLICIES = ("nearest", "direction", "torque_first")
 HOLD_RTOL = 1e-9
 HOLD_ATOL = 1e-9
 
+#: The least-torque step of ``qp``'s ``torque_first`` is regularised this much less
+#: than qp's ``eps``: its minimiser fixes the torque the force step must keep, and a
+#: torque off the optimal one along the attainable set's boundary costs force error.
+TORQUE_EPS_FACTOR = 1e-4
+
 #: ``lambda`` is used shrunk by this much, so the least-fuel/least-norm step has a
 #: little room inside the attainable set (the direction is kept exactly).
 LAMBDA_SHRINK = 1e-9
@@ -98,7 +103,7 @@ def largest_lambda(
     sol = get_backend(_one_shot_backend(backend)).prepare(lp).solve()
     if sol.status is not SolverStatus.OPTIMAL:
         return None, None, max(sol.iterations, 0), sol.raw_status
-    lam = float(min(max(sol.x[-1], 0.0), 1.0))
+    lam = float(min(max(sol.x[-1], 0.0), 1.0)) + 0.0  # no -0
     return lam, sol.x[:n], max(sol.iterations, 0), ""
 
 
@@ -222,7 +227,7 @@ def qp_problems(
     if policy == "direction":
         return (norm,)
     MT, MF = M[:3], M[3:]
-    P1 = 2.0 * (MT.T @ MT + eps * W)
+    P1 = 2.0 * (MT.T @ MT + TORQUE_EPS_FACTOR * eps * W)
     first = b.prepare(QP(0.5 * (P1 + P1.T), np.zeros(n), lb=lb_u, ub=ub_u), **settings)
     P2 = 2.0 * (MF.T @ MF + eps * W)
     second = b.prepare(
@@ -262,7 +267,7 @@ def qp_saturated(
         return u, its, f"direction kept at lambda = {lam:.6g} of the demand"
     _, first, second = problems
     MT, MF = M[:3], M[3:]
-    s1 = first.solve(q=-2.0 * (MT.T @ b[:3]) + q_reg)
+    s1 = first.solve(q=-2.0 * (MT.T @ b[:3]) + TORQUE_EPS_FACTOR * q_reg)
     its = max(s1.iterations, 0)
     if s1.status is not SolverStatus.OPTIMAL:
         return None, its, f"least torque error: {s1.raw_status}"
