@@ -191,7 +191,9 @@ class Allocation:
         )
 
     def __reduce__(self) -> tuple[Any, ...]:
-        options = dict(self.options)
+        options = {
+            k: dict(v) if isinstance(v, MappingProxyType) else v for k, v in self.options.items()
+        }
         return (
             _rebuild_allocation,
             (
@@ -267,5 +269,7 @@ class Allocation:
 def _rebuild_allocation(*args: Any) -> Allocation:
     """Unpickle an :class:`Allocation` (options back to a read-only mapping)."""
     values = list(args)
-    values[5] = MappingProxyType(dict(values[5]))
+    values[5] = MappingProxyType(
+        {k: MappingProxyType(v) if isinstance(v, dict) else v for k, v in values[5].items()}
+    )
     return Allocation(*values)

@@ -127,6 +127,8 @@ class Verdict:
         self.l2 = norm == "2"
         self._tol2 = self.tol**2
         self._shape = (self.n,)
+        # thrusts larger than this could overflow a wrench or a sum: treated as not finite
+        self._safe = 1e300 / (self.n * max(1.0, float(np.abs(self.D).max())))
         self._2n = 2 * self.n
         # h(+e_j) and -h(-e_j): the largest and smallest value of row j of D F
         Dp, Dm = self.D * f_max, self.D * f_min
@@ -191,9 +193,12 @@ class Verdict:
         wrench: FloatArray,
         reach: Callable[[FloatArray], ReachResult] | None,
     ) -> tuple[Check, str]:
-        if not np.isfinite(x).all():
-            bad = int(np.count_nonzero(~np.isfinite(x)))
-            return Check.NOT_FINITE, f"{bad} of {self.n} thrusts are not finite"
+        with np.errstate(all="ignore"):
+            bad = int(np.count_nonzero(~(np.abs(x) <= self._safe)))
+        if bad:
+            return Check.NOT_FINITE, (
+                f"{bad} of {self.n} thrusts are not finite or beyond the float range"
+            )
         if not ((x >= self.lo) & (x <= self.hi)).all():
             return Check.OUT_OF_LIMITS, self.limit_message(x)
         with np.errstate(all="ignore"):
