@@ -66,12 +66,15 @@ class _Group:
     limit: FloatArray  # (m * count,) (hi - lo) / 2 + tol
     centre_of: FloatArray  # (count, m): the same per basis, contiguous
     limit_of: FloatArray  # (count, m)
+    ambiguous: np.ndarray  # (count,) bool: a nonbasic reduced cost is zero (ties)
 
 
-def _nonsingular_bases(A: FloatArray, cond_max: float) -> tuple[np.ndarray, FloatArray]:
-    """Column sets and inverses of every basis of ``A`` with condition below ``cond_max``."""
+def _nonsingular_bases(
+    A: FloatArray, cond_max: float
+) -> tuple[np.ndarray, FloatArray, FloatArray]:
+    """Column sets, inverses and condition numbers of every basis with cond < ``cond_max``."""
     m, n = A.shape
-    keep_cols, keep_inv = [], []
+    keep_cols, keep_inv, keep_cond = [], [], []
     it = combinations(range(n), m)
     remaining = comb(n, m)
     while remaining:
@@ -86,9 +89,10 @@ def _nonsingular_bases(A: FloatArray, cond_max: float) -> tuple[np.ndarray, Floa
         if ok.any():
             keep_cols.append(cols[ok])
             keep_inv.append(np.linalg.inv(B[ok]))
+            keep_cond.append(sv[ok, 0] / sv[ok, -1])
     if not keep_cols:
-        return np.empty((0, m), np.intp), np.empty((0, m, m))
-    return np.concatenate(keep_cols), np.concatenate(keep_inv)
+        return np.empty((0, m), np.intp), np.empty((0, m, m)), np.empty(0)
+    return np.concatenate(keep_cols), np.concatenate(keep_inv), np.concatenate(keep_cond)
 
 
 def _assignments(reduced: FloatArray, basic: np.ndarray, tol: float) -> list[np.ndarray]:
@@ -108,6 +112,13 @@ def _assignments(reduced: FloatArray, basic: np.ndarray, tol: float) -> list[np.
     return out
 
 
+def _has_free(reduced: FloatArray, basic: np.ndarray, tol: float) -> bool:
+    """True when a nonbasic variable of the basis has a zero reduced cost (a tie)."""
+    nonbasic = np.ones(reduced.size, bool)
+    nonbasic[basic] = False
+    return bool(np.any(nonbasic & (np.abs(reduced) <= tol)))
+
+
 def _group(
     A: FloatArray,
     lb: FloatArray,
@@ -116,6 +127,7 @@ def _group(
     inv: FloatArray,
     uppers: np.ndarray,
     tol: float,
+    ambiguous: np.ndarray,
 ) -> _Group:
     m = A.shape[0]
     count = len(cols)
@@ -137,6 +149,7 @@ def _group(
         limit_of.T.ravel(),
         centre_of,
         limit_of,
+        np.asarray(ambiguous, dtype=bool),
     )
 
 
@@ -167,17 +180,22 @@ class _ExplicitPrepared(Prepared):
             return False
         if m > n or comb(n, m) > max_bases or np.linalg.matrix_rank(A) < m:
             return False
-        cols, inv = _nonsingular_bases(A, cond_max)
+        cols, inv, cond = _nonsingular_bases(A, cond_max)
         if not len(cols):
             return False
         y = np.einsum("kji,kj->ki", inv, c[cols])  # B^{-T} c_B
         reduced = c[None, :] - y @ A
-        tol = dual_tol * max(1.0, float(np.abs(c).max()))
-        rows: list[tuple[int, np.ndarray]] = []
+        # a reduced cost within round-off of zero (which grows with the basis' condition)
+        # counts as zero: both bounds are then optimal for that variable
+        tols = np.maximum(dual_tol, 1e-15 * cond) * max(1.0, float(np.abs(c).max()))
+        rows: list[tuple[int, np.ndarray, bool]] = []
         for k in range(len(cols)):
-            rows += [(k, u) for u in _assignments(reduced[k], cols[k], tol)]
-        index = np.array([k for k, _ in rows], dtype=np.intp)
-        uppers = np.array([u for _, u in rows])
+            options = _assignments(reduced[k], cols[k], float(tols[k]))
+            tie = len(options) > 1 or _has_free(reduced[k], cols[k], float(tols[k]))
+            rows += [(k, u, tie) for u in options]
+        index = np.array([k for k, _, _ in rows], dtype=np.intp)
+        uppers = np.array([u for _, u, _ in rows])
+        ties = np.array([t for _, _, t in rows], dtype=bool)
         at_lower = ~uppers.any(axis=1)
         # bases with every nonbasic variable at its lower bound, grouped by dual vertex
         # y: a fitting one lies on a vertex maximising y.(b - A lb) (weak duality)
@@ -200,6 +218,7 @@ class _ExplicitPrepared(Prepared):
                     inv[low[facet == f]],
                     uppers[at_lower][facet == f],
                     self._tol,
+                    ties[at_lower][facet == f],
                 )
                 for f in range(len(first))
             ]
@@ -207,7 +226,9 @@ class _ExplicitPrepared(Prepared):
         if (~at_lower).any():
             sel = index[~at_lower]
             self._groups.append(
-                _group(A, lb, ub, cols[sel], inv[sel], uppers[~at_lower], self._tol)
+                _group(
+                    A, lb, ub, cols[sel], inv[sel], uppers[~at_lower], self._tol, ties[~at_lower]
+                )
             )
         self._ub0, self._lb0 = np.array(ub), np.array(lb)
         self._last = ((self._facets or self._groups)[0], 0)
@@ -244,7 +265,9 @@ class _ExplicitPrepared(Prepared):
         # consecutive control demands share a basis, unrelated ones rarely do
         miss = self._misses
         hit = False
-        if miss < 2 or miss % 16 == 0:
+        # a basis with ties may be one of several optimal vertices: then search, so the
+        # answer depends on b alone, never on the previous solve
+        if (miss < 2 or miss % 16 == 0) and not group.ambiguous[k]:
             w = group.inv[k] @ b
             hit = not np.count_nonzero(np.abs(w - group.centre_of[k]) > group.limit_of[k])
         self._misses = 0 if hit else miss + 1
@@ -300,8 +323,12 @@ class ExplicitBackend(Backend):
     ``"highs"``), so the results are those of an exact solver either way. Settings:
     ``fallback``, ``max_bases`` (largest number of bases to enumerate, default
     200,000), ``cond_max`` (bases with a larger condition number are skipped, 1e10),
-    ``dual_tol`` (1e-9, relative to ``max |c|``) and ``primal_tol`` (1e-12: how far a
-    basic value may lie outside its bounds); any other setting goes to the fallback.
+    ``dual_tol`` (1e-12, relative to ``max |c|``, raised to ``1e-15 cond(B)`` for an
+    ill-conditioned basis) and ``primal_tol`` (1e-12: how far a basic value may lie
+    outside its bounds); any other setting goes to the fallback. A solve reuses the
+    previous basis only when that basis has no zero reduced cost (so its vertex is the
+    only optimum); otherwise it searches the tables, so the answer is a function of
+    ``b`` alone, never of the order of solves.
     """
 
     name = "explicit"
@@ -313,7 +340,7 @@ class ExplicitBackend(Backend):
         "fallback": "highs",
         "max_bases": 200_000,
         "cond_max": 1e10,
-        "dual_tol": 1e-9,
+        "dual_tol": 1e-12,
         "primal_tol": 1e-12,
     }
 

@@ -57,6 +57,8 @@ class _HighsPrepared(Prepared):
         with _stdout_to_devnull():
             h = highspy.Highs()
         h.setOptionValue("output_flag", False)
+        settings = dict(settings)
+        self._warm = bool(settings.pop("warm_start", True))
         for k, v in settings.items():
             if h.setOptionValue(k, v) != highspy.HighsStatus.kOk:
                 raise BackendError(f"{backend}: cannot set option {k!r} to {v!r}")
@@ -113,6 +115,8 @@ class _HighsPrepared(Prepared):
         self._error = highspy.HighsStatus.kError
 
     def _run(self, h: Any) -> None:
+        if not self._warm:
+            h.clearSolver()
         if self._timed:
             h.setOptionValue("time_limit", self._time_limit + h.getRunTime())
         if h.run() == self._error:
@@ -183,7 +187,8 @@ class HighsBackend(Backend):
     ``qp_iteration_limit`` is capped and a solve that hits it is retried once cold.
     ``time_limit`` (s) and the iteration limits apply to each solve: HiGHS counts its
     time limit over the life of an instance, so the wrapper moves it forward by the
-    run time so far before every solve.
+    run time so far before every solve. ``warm_start=False`` starts every solve from
+    scratch: slower, but the answer then never depends on the previous solves.
     """
 
     name = "highs"

@@ -260,3 +260,27 @@ def test_verdict_uses_the_limits_it_was_given():
     tight = Verdict(cfg, cfg.f_min, cfg.f_max / 2)
     f = np.full(cfg.n, 0.03)
     assert tight.judge(f, cfg.D @ f)[0] is Check.OUT_OF_LIMITS
+
+
+# ---------------------------------------------------------------- no memory of past calls
+@pytest.mark.parametrize("name", ["lp", "qp"])
+def test_an_answer_depends_on_the_demand_alone(paper16, name):
+    """Warm starts never change an answer: same as a fresh solve, call after call."""
+    rng = np.random.default_rng(21)
+    f = rng.uniform(0, 0.3, paper16.n) * paper16.f_max
+    walk = []
+    for _ in range(300):  # a trajectory that crosses the attainable boundary
+        f = f + rng.normal(0, 0.05, paper16.n) * paper16.f_max
+        walk.append(paper16.D @ np.clip(f, -0.5 * paper16.f_max, 1.5 * paper16.f_max))
+    warm, cold = ta.allocator(name, paper16), ta.allocator(name, paper16)
+    atol = 1e-15 if name == "lp" else 1e-9 * paper16.f_max.max()
+    statuses = set()
+    for wrench in walk:
+        a = warm.allocate(wrench)
+        for stage in cold._stages:
+            stage.reset()
+        b = cold.allocate(wrench)
+        statuses.add(a.status)
+        assert a.status is b.status
+        np.testing.assert_allclose(a.thrusts, b.thrusts, rtol=0, atol=atol)
+    assert statuses == {ta.Status.OPTIMAL, ta.Status.SATURATED}

@@ -22,6 +22,12 @@ __all__ = ["LpAllocator"]
 ERROR_RTOL = 1e-12
 ERROR_ATOL = 1e-9
 
+#: Relative perturbation of the fuel weights that breaks ties between thruster sets of
+#: equal fuel: ``w_i (1 + TIE_BREAK g_i)``, ``g_i = frac((i + 1) phi)`` in (0, 1). The
+#: optimum is then one definite set for almost every demand, so an answer depends on
+#: the demand alone, never on earlier calls; fuel stays within 1e-9 of the least.
+TIE_BREAK = 1e-9
+
 
 @register
 class LpAllocator(SolvedAllocator):
@@ -41,8 +47,11 @@ class LpAllocator(SolvedAllocator):
     solved in thrusts scaled by ``f_max`` and wrench rows divided by ``f_ref``, so solver
     tolerances are relative to the thrust level.
 
-    The LP optimum is often not unique (many thruster sets cost the same fuel):
-    compare fuel, limits and residual across backends, not the thrusts.
+    The LP optimum is often not unique (many thruster sets cost the same fuel). Ties are
+    broken by a relative perturbation of ``1e-9`` of the fuel weights
+    (:data:`TIE_BREAK`) and HiGHS solves from scratch, so on one backend an answer
+    depends on the demand alone, not on earlier calls. Across backends compare fuel,
+    limits and residual, not the thrusts.
 
     Parameters
     ----------
@@ -82,7 +91,8 @@ class LpAllocator(SolvedAllocator):
         n = config.n
         w = as_weights(weights, n, "weights")
         self.weights = None if weights is None else tuple(w.tolist())
-        self._cost = w * self._f_scale / self._f_ref
+        g = np.modf(np.arange(1, n + 1) * 0.6180339887498949)[0]
+        self._cost = w * self._f_scale / self._f_ref * (1 + TIE_BREAK * g)
         self._n = n
         self._build_chain()
 
@@ -95,6 +105,10 @@ class LpAllocator(SolvedAllocator):
         lb_u, ub_u = self._bounds()
         zero6 = np.zeros(6)
         b = get_backend(backend)
+        if backend == "highs" or (backend == "explicit" and settings.get("fallback") is None):
+            # HiGHS answers from scratch each call: its warm start picks among equal
+            # optima by the history of solves
+            settings = {"warm_start": False, **settings}
         # phase 0: least fuel, exact wrench
         exact = b.prepare(LP(cost, A_eq=M, b_eq=zero6, lb=lb_u, ub=ub_u), **settings)
         # phase 1: least L1 error; variables [u, s+, s-] with M u - s+ + s- = Wv C / f_ref
