@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from thrustalloc.errors import OptionError
 from thrustalloc.solvers import LP, QP, Prepared, SolverStatus, available_backends, get_backend
 
-__all__ = ["POLICIES", "check_policy", "largest_lambda"]
+__all__ = ["POLICIES", "check_policy", "largest_lambda", "policy_sweep"]
 
 FloatArray = NDArray[np.float64]
 
@@ -284,3 +284,66 @@ def qp_saturated(
     e_t = float(np.linalg.norm(MT @ u - b[:3]))
     e_f = float(np.linalg.norm(MF @ u - b[3:]))
     return u, its, _torque_note("L2", e_t, e_f, units)
+
+
+# ---------------------------------------------------------------------- sweep
+def policy_sweep(
+    config: Any,
+    wrench: Any,
+    scales: Any,
+    allocators: tuple[str, ...] = ("lp", "qp"),
+    policies: tuple[str, ...] = POLICIES,
+    **options: Any,
+) -> list[dict[str, Any]]:
+    """Every policy of every allocator on ``wrench`` scaled by each of ``scales``.
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The layout.
+    wrench : array_like, shape (6,)
+        The demand ``C`` to scale.
+    scales : sequence of float
+        Factors ``k``; the demand is ``k C``.
+    allocators, policies : tuple of str
+        What to compare.
+    **options
+        Further options of every allocator (e.g. ``backend``).
+
+    Returns
+    -------
+    list of dict
+        One record per (allocator, policy, scale): ``allocator``, ``policy``,
+        ``scale``, ``status``, ``fuel`` (N), ``torque_error`` (N·m), ``force_error``
+        (N), ``angle_deg`` (between the achieved and the demanded wrench, torque rows
+        divided by the layout's characteristic length) and ``along`` (the achieved
+        wrench's component along the demand, as a fraction of it).
+    """
+    from thrustalloc.allocators.base import allocator
+    from thrustalloc.diagnostics import characteristic_length
+
+    C = np.asarray(wrench, dtype=float)
+    wv = np.array([1 / characteristic_length(config)] * 3 + [1.0] * 3)
+    out = []
+    for name in allocators:
+        for policy in policies:
+            alloc = allocator(name, config, saturation=policy, **options)
+            for k in scales:
+                a = alloc.allocate(k * C)
+                w, d = wv * a.achieved, wv * (k * C)
+                nw, nd = float(np.linalg.norm(w)), float(np.linalg.norm(d))
+                cos = float(w @ d) / (nw * nd) if nw > 0 and nd > 0 else 1.0
+                out.append(
+                    {
+                        "allocator": name,
+                        "policy": policy,
+                        "scale": float(k),
+                        "status": a.status.value,
+                        "fuel": a.fuel,
+                        "torque_error": a.residual_torque,
+                        "force_error": a.residual_force,
+                        "angle_deg": float(np.degrees(np.arccos(min(1.0, max(-1.0, cos))))),
+                        "along": float(w @ d) / nd**2 if nd > 0 else 1.0,
+                    }
+                )
+    return out

@@ -15,6 +15,7 @@ from thrustalloc.plots.allocations import (
 )
 from thrustalloc.plots.layout import plot_layout
 from thrustalloc.plots.montecarlo import plot_execution_error
+from thrustalloc.plots.saturation import plot_saturation
 
 __all__ = [
     "FIGURE_FORMATS",
@@ -22,6 +23,7 @@ __all__ = [
     "plot_cdop_error",
     "plot_execution_error",
     "plot_layout",
+    "plot_saturation",
     "plot_thrusts",
     "require_matplotlib",
     "save_figure",
