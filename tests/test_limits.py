@@ -336,3 +336,40 @@ def test_set_previous(paper16):
         alloc.set_previous([1.0])
     with pytest.raises(ta.OptionError, match="no rate limit"):
         ta.allocator("lp", paper16).set_previous(np.zeros(paper16.n))
+
+
+# ---------------------------------------------------------------------- copies
+@pytest.mark.parametrize("name", ["pinv", "lp", "qp", "nullspace"])
+def test_pickle_keeps_the_limits_set(paper16, name):
+    import pickle
+
+    alloc = ta.allocator(name, paper16)
+    alloc.set_limits({"T2": 0.0, "T9": 0.01}, {"T2": 0.0, "T9": 0.01, "T4": 0.02})
+    copy = pickle.loads(pickle.dumps(alloc))
+    for a, b in zip(copy.limits, alloc.limits):
+        np.testing.assert_array_equal(a, b)
+    w = np.array([0.003, 0.004, 0.005, 0.01, 0.02, 0.03])
+    x, y = alloc.allocate(w), copy.allocate(w)
+    assert x.status is y.status
+    np.testing.assert_allclose(x.thrusts, y.thrusts, atol=1e-12)
+
+
+def test_pickle_failed_allocator_keeps_the_failures(paper16):
+    import pickle
+
+    alloc = failed_allocator("lp", paper16, ["T1"], {"T3": 0.02})
+    copy = pickle.loads(pickle.dumps(alloc))
+    assert copy.layout.describe() == alloc.layout.describe()
+    w = np.array([0.003, 0.004, 0.005, 0.01, 0.02, 0.03])
+    assert copy.allocate(w).fuel == pytest.approx(alloc.allocate(w).fuel, rel=1e-12)
+    copy.set_failures()  # still switchable
+    assert copy.allocate(w).thrusts[0] >= 0
+
+
+def test_rate_window_is_in_force_and_limits_are_as_set(paper16):
+    alloc = ta.allocator("lp", paper16, max_rate=0.01, dt=0.1)
+    alloc.set_previous(np.full(paper16.n, 0.02))
+    alloc.allocate(np.zeros(6))
+    np.testing.assert_allclose(alloc.f_min, np.full(paper16.n, 0.019))
+    np.testing.assert_allclose(alloc.f_max, np.full(paper16.n, 0.021))
+    np.testing.assert_array_equal(alloc.limits[1], paper16.f_max)
