@@ -127,23 +127,29 @@ class Allocator(ABC, metaclass=_Sealed):
         verdict (:meth:`_make_verdict`). Subclasses that prepared solver problems
         push the new bounds into them in :meth:`_limits_changed`.
         """
-        self._f_min_now = locked(f_min)
-        self._f_max_now = locked(f_max)
-        slack = LIMIT_RTOL * self._f_max_now
-        self._lo = self._f_min_now - slack
-        self._hi = self._f_max_now + slack
+        f_min_now = locked(f_min)
+        f_max_now = locked(f_max)
+        slack = LIMIT_RTOL * f_max_now
         verdict = self.__dict__.get("_verdict")
-        self._verdict = (
-            self._make_verdict()
+        verdict = (
+            self._make_verdict_for(f_min_now, f_max_now)
             if verdict is None
-            else verdict.with_limits(self._f_min_now, self._f_max_now)
+            else verdict.with_limits(f_min_now, f_max_now)
         )
-        #: demands with a component larger than this are certainly out of reach
-        self._huge = HUGE_FACTOR * self._verdict.reach
-        self._size = 0.0  # max |C_j| of the demand being allocated (set under the lock)
-        fixed = self._f_min_now == self._f_max_now  # off or stuck on
-        self._any_fixed = bool(fixed.any())
-        self._fixed = fixed
+        fixed = f_min_now == f_max_now  # off or stuck on
+        # one update of the private state (the sealed __setattr__ costs per attribute)
+        self.__dict__.update(
+            _f_min_now=f_min_now,
+            _f_max_now=f_max_now,
+            _lo=f_min_now - slack,
+            _hi=f_max_now + slack,
+            _verdict=verdict,
+            # demands with a component larger than this are certainly out of reach
+            _huge=HUGE_FACTOR * verdict.reach,
+            _size=0.0,  # max |C_j| of the demand being allocated (set under the lock)
+            _any_fixed=bool(fixed.any()),
+            _fixed=fixed,
+        )
         self._limits_changed()
 
     def _snap(self, thrusts: FloatArray) -> None:
@@ -158,6 +164,11 @@ class Allocator(ABC, metaclass=_Sealed):
         if not np.array_equal(t, value):
             close = np.abs(t - value) <= LIMIT_RTOL * self._config.f_max[i]
             thrusts[i[close]] = value[close]
+
+    def _make_verdict_for(self, f_min: FloatArray, f_max: FloatArray) -> Verdict:
+        """:meth:`_make_verdict` for limits not installed yet (the first ones)."""
+        self.__dict__.update(_f_min_now=f_min, _f_max_now=f_max)
+        return self._make_verdict()
 
     def _make_verdict(self) -> Verdict:
         """The verdict for the current limits (subclasses state their own tolerance)."""

@@ -141,29 +141,35 @@ class Verdict:
     def with_limits(self, f_min: FloatArray, f_max: FloatArray) -> Verdict:
         """The same verdict for other limits (what depends on the layout is kept)."""
         new = object.__new__(Verdict)
-        new.__dict__.update(self.__dict__)
-        new.f_min = f_min
-        new.f_max = f_max
+        d = dict(self.__dict__)
         slack = LIMIT_RTOL * f_max
-        new.lo = f_min - slack
-        new.hi = f_max + slack
-        parts = self.__dict__.get("_parts")
-        if parts is None:
+        G = d.get("_parts")
+        if G is None:  # [max(D, 0); min(D, 0); |D|], for push-only limits
             D = self.D
-            parts = self._parts = new._parts = (np.maximum(D, 0), np.minimum(D, 0), np.abs(D))
-        if f_min.min() >= 0:  # push-only limits: the row sums are matrix products
-            Dpos, Dneg, Dabs = parts
-            new.row_max = Dpos @ f_max + Dneg @ f_min
-            new.row_min = Dneg @ f_max + Dpos @ f_min
-            new.row_mag = Dabs @ (f_max + f_min)
+            G = d["_parts"] = self.__dict__["_parts"] = np.vstack(
+                [np.maximum(D, 0), np.minimum(D, 0), np.abs(D)]
+            )
+        if f_min.min() >= 0:  # push-only limits: the row sums are one matrix product
+            hi_part, lo_part = np.dot(G, f_max), np.dot(G, f_min)  # (18,) each
+            row_max = hi_part[:6] + lo_part[6:12]
+            row_min = hi_part[6:12] + lo_part[:6]
+            row_mag = hi_part[12:] + lo_part[12:]
         else:
             Dp, Dm = self.D * f_max, self.D * f_min
-            new.row_max = np.maximum(Dp, Dm).sum(axis=1)
-            new.row_min = np.minimum(Dp, Dm).sum(axis=1)
-            new.row_mag = np.abs(Dp).sum(axis=1) + np.abs(Dm).sum(axis=1)
-        new.reach = float(
-            max(new.row_max.max(), -new.row_min.min(), -new.row_max.min(), new.row_min.max())
+            row_max = np.maximum(Dp, Dm).sum(axis=1)
+            row_min = np.minimum(Dp, Dm).sum(axis=1)
+            row_mag = np.abs(Dp).sum(axis=1) + np.abs(Dm).sum(axis=1)
+        d.update(
+            f_min=f_min,
+            f_max=f_max,
+            lo=f_min - slack,
+            hi=f_max + slack,
+            row_max=row_max,
+            row_min=row_min,
+            row_mag=row_mag,
+            reach=max(float(np.abs(row_max).max()), float(np.abs(row_min).max())),
         )
+        new.__dict__ = d
         return new
 
     # ------------------------------------------------------------------ hot path
