@@ -373,3 +373,44 @@ def test_rate_window_is_in_force_and_limits_are_as_set(paper16):
     np.testing.assert_allclose(alloc.f_min, np.full(paper16.n, 0.019))
     np.testing.assert_allclose(alloc.f_max, np.full(paper16.n, 0.021))
     np.testing.assert_array_equal(alloc.limits[1], paper16.f_max)
+
+
+# ---------------------------------------------------------------------- solvers
+@pytest.mark.parametrize(
+    ("backend", "kind"),
+    [("explicit", "lp"), ("highs", "lp"), ("daqp", "qp"), ("qpsolvers:quadprog", "qp")],
+)
+def test_set_bounds_equals_a_fresh_preparation(backend, kind):
+    """Prepared.set_bounds then solve: the answer of a problem prepared with those bounds."""
+    from thrustalloc.solvers import LP, QP, get_backend
+
+    rng = np.random.default_rng(8)
+    n = 10
+    A = rng.normal(size=(4, n))
+    lb0, ub0 = np.zeros(n), np.ones(n)
+    if kind == "lp":
+        make = lambda lb, ub: LP(rng_c, A_eq=A, b_eq=np.zeros(4), lb=lb, ub=ub)  # noqa: E731
+        rng_c = rng.uniform(0.5, 1.5, n)
+    else:
+        P = A.T @ A + 0.1 * np.eye(n)
+        make = lambda lb, ub: QP(P, np.zeros(n), lb=lb, ub=ub)  # noqa: E731
+    prepared = get_backend(backend).prepare(make(lb0, ub0))
+    for _ in range(15):
+        ub = rng.uniform(0.2, 1.0, n)
+        lb = ub * rng.uniform(0, 0.5, n)
+        k = rng.integers(0, n)
+        lb[k] = ub[k]  # a fixed variable
+        x = rng.uniform(lb, ub)
+        prepared.set_bounds(lb, ub)
+        if kind == "lp":
+            a, b = (
+                prepared.solve(b_eq=A @ x),
+                get_backend(backend).prepare(make(lb, ub)).solve(b_eq=A @ x),
+            )
+            assert a.status is b.status
+            assert a.objective == pytest.approx(b.objective, rel=1e-9)
+        else:
+            q = -2 * A.T @ (A @ x) + rng.normal(size=n)
+            a, b = prepared.solve(q=q), get_backend(backend).prepare(make(lb, ub)).solve(q=q)
+            np.testing.assert_allclose(a.x, b.x, atol=1e-7)
+        assert np.all(a.x >= lb - 1e-9) and np.all(a.x <= ub + 1e-9)

@@ -27,7 +27,13 @@ from thrustalloc.errors import (
     OptionError,
     ThrustAllocError,
 )
-from thrustalloc.failures import FailedAllocator, FailedLayout, apply_failures, failed_allocator
+from thrustalloc.failures import (
+    FailedAllocator,
+    FailedLayout,
+    apply_failures,
+    failed_allocator,
+    failure_limits,
+)
 from thrustalloc.files import Demands, load_config, load_demands, save_config, save_demands
 from thrustalloc.montecarlo import monte_carlo, subset_study
 from thrustalloc.solvers import available_backends
@@ -65,6 +71,7 @@ __all__ = [
     "com_sweep",
     "compare",
     "failed_allocator",
+    "failure_limits",
     "failure_tolerance",
     "inscribed_ball",
     "load_config",
