@@ -336,3 +336,81 @@ def test_set_previous(paper16):
         alloc.set_previous([1.0])
     with pytest.raises(ta.OptionError, match="no rate limit"):
         ta.allocator("lp", paper16).set_previous(np.zeros(paper16.n))
+
+
+# ---------------------------------------------------------------------- copies
+@pytest.mark.parametrize("name", ["pinv", "lp", "qp", "nullspace"])
+def test_pickle_keeps_the_limits_set(paper16, name):
+    import pickle
+
+    alloc = ta.allocator(name, paper16)
+    alloc.set_limits({"T2": 0.0, "T9": 0.01}, {"T2": 0.0, "T9": 0.01, "T4": 0.02})
+    copy = pickle.loads(pickle.dumps(alloc))
+    for a, b in zip(copy.limits, alloc.limits):
+        np.testing.assert_array_equal(a, b)
+    w = np.array([0.003, 0.004, 0.005, 0.01, 0.02, 0.03])
+    x, y = alloc.allocate(w), copy.allocate(w)
+    assert x.status is y.status
+    np.testing.assert_allclose(x.thrusts, y.thrusts, atol=1e-12)
+
+
+def test_pickle_failed_allocator_keeps_the_failures(paper16):
+    import pickle
+
+    alloc = failed_allocator("lp", paper16, ["T1"], {"T3": 0.02})
+    copy = pickle.loads(pickle.dumps(alloc))
+    assert copy.layout.describe() == alloc.layout.describe()
+    w = np.array([0.003, 0.004, 0.005, 0.01, 0.02, 0.03])
+    assert copy.allocate(w).fuel == pytest.approx(alloc.allocate(w).fuel, rel=1e-12)
+    copy.set_failures()  # still switchable
+    assert copy.allocate(w).thrusts[0] >= 0
+
+
+def test_rate_window_is_in_force_and_limits_are_as_set(paper16):
+    alloc = ta.allocator("lp", paper16, max_rate=0.01, dt=0.1)
+    alloc.set_previous(np.full(paper16.n, 0.02))
+    alloc.allocate(np.zeros(6))
+    np.testing.assert_allclose(alloc.f_min, np.full(paper16.n, 0.019))
+    np.testing.assert_allclose(alloc.f_max, np.full(paper16.n, 0.021))
+    np.testing.assert_array_equal(alloc.limits[1], paper16.f_max)
+
+
+# ---------------------------------------------------------------------- solvers
+@pytest.mark.parametrize(
+    ("backend", "kind"),
+    [("explicit", "lp"), ("highs", "lp"), ("daqp", "qp"), ("qpsolvers:quadprog", "qp")],
+)
+def test_set_bounds_equals_a_fresh_preparation(backend, kind):
+    """Prepared.set_bounds then solve: the answer of a problem prepared with those bounds."""
+    from thrustalloc.solvers import LP, QP, get_backend
+
+    rng = np.random.default_rng(8)
+    n = 10
+    A = rng.normal(size=(4, n))
+    lb0, ub0 = np.zeros(n), np.ones(n)
+    if kind == "lp":
+        make = lambda lb, ub: LP(rng_c, A_eq=A, b_eq=np.zeros(4), lb=lb, ub=ub)  # noqa: E731
+        rng_c = rng.uniform(0.5, 1.5, n)
+    else:
+        P = A.T @ A + 0.1 * np.eye(n)
+        make = lambda lb, ub: QP(P, np.zeros(n), lb=lb, ub=ub)  # noqa: E731
+    prepared = get_backend(backend).prepare(make(lb0, ub0))
+    for _ in range(15):
+        ub = rng.uniform(0.2, 1.0, n)
+        lb = ub * rng.uniform(0, 0.5, n)
+        k = rng.integers(0, n)
+        lb[k] = ub[k]  # a fixed variable
+        x = rng.uniform(lb, ub)
+        prepared.set_bounds(lb, ub)
+        if kind == "lp":
+            a, b = (
+                prepared.solve(b_eq=A @ x),
+                get_backend(backend).prepare(make(lb, ub)).solve(b_eq=A @ x),
+            )
+            assert a.status is b.status
+            assert a.objective == pytest.approx(b.objective, rel=1e-9)
+        else:
+            q = -2 * A.T @ (A @ x) + rng.normal(size=n)
+            a, b = prepared.solve(q=q), get_backend(backend).prepare(make(lb, ub)).solve(q=q)
+            np.testing.assert_allclose(a.x, b.x, atol=1e-7)
+        assert np.all(a.x >= lb - 1e-9) and np.all(a.x <= ub + 1e-9)

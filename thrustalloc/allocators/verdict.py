@@ -127,6 +127,8 @@ class Verdict:
         self.l2 = norm == "2"
         self._tol2 = self.tol**2
         self._shape = (self.n,)
+        # thrusts larger than this could overflow a wrench or a sum: treated as not finite
+        self._safe = 1e300 / (self.n * max(1.0, float(np.abs(self.D).max())))
         self._2n = 2 * self.n
         # h(+e_j) and -h(-e_j): the largest and smallest value of row j of D F
         Dp, Dm = self.D * f_max, self.D * f_min
@@ -135,6 +137,40 @@ class Verdict:
         self.row_mag = np.abs(Dp).sum(axis=1) + np.abs(Dm).sum(axis=1)
         #: Largest magnitude of any attainable wrench component, for scaling demands.
         self.reach = float(np.maximum(np.abs(self.row_max), np.abs(self.row_min)).max())
+
+    def with_limits(self, f_min: FloatArray, f_max: FloatArray) -> Verdict:
+        """The same verdict for other limits (what depends on the layout is kept)."""
+        new = object.__new__(Verdict)
+        d = dict(self.__dict__)
+        slack = LIMIT_RTOL * f_max
+        G = d.get("_parts")
+        if G is None:  # [max(D, 0); min(D, 0); |D|], for push-only limits
+            D = self.D
+            G = d["_parts"] = self.__dict__["_parts"] = np.vstack(
+                [np.maximum(D, 0), np.minimum(D, 0), np.abs(D)]
+            )
+        if f_min.min() >= 0:  # push-only limits: the row sums are one matrix product
+            hi_part, lo_part = np.dot(G, f_max), np.dot(G, f_min)  # (18,) each
+            row_max = hi_part[:6] + lo_part[6:12]
+            row_min = hi_part[6:12] + lo_part[:6]
+            row_mag = hi_part[12:] + lo_part[12:]
+        else:
+            Dp, Dm = self.D * f_max, self.D * f_min
+            row_max = np.maximum(Dp, Dm).sum(axis=1)
+            row_min = np.minimum(Dp, Dm).sum(axis=1)
+            row_mag = np.abs(Dp).sum(axis=1) + np.abs(Dm).sum(axis=1)
+        d.update(
+            f_min=f_min,
+            f_max=f_max,
+            lo=f_min - slack,
+            hi=f_max + slack,
+            row_max=row_max,
+            row_min=row_min,
+            row_mag=row_mag,
+            reach=max(float(np.abs(row_max).max()), float(np.abs(row_min).max())),
+        )
+        new.__dict__ = d
+        return new
 
     # ------------------------------------------------------------------ hot path
     def judge(
@@ -191,9 +227,12 @@ class Verdict:
         wrench: FloatArray,
         reach: Callable[[FloatArray], ReachResult] | None,
     ) -> tuple[Check, str]:
-        if not np.isfinite(x).all():
-            bad = int(np.count_nonzero(~np.isfinite(x)))
-            return Check.NOT_FINITE, f"{bad} of {self.n} thrusts are not finite"
+        with np.errstate(all="ignore"):
+            bad = int(np.count_nonzero(~(np.abs(x) <= self._safe)))
+        if bad:
+            return Check.NOT_FINITE, (
+                f"{bad} of {self.n} thrusts are not finite or beyond the float range"
+            )
         if not ((x >= self.lo) & (x <= self.hi)).all():
             return Check.OUT_OF_LIMITS, self.limit_message(x)
         with np.errstate(all="ignore"):
