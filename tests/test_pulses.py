@@ -234,3 +234,10 @@ def test_bad_thrusts_raise(thrusts, match):
         pm.on_times(thrusts)
     # a refused call leaves the state alone
     assert np.all(pm.remainder == 0)
+
+
+@pytest.mark.parametrize("mode", PULSE_MODES)
+def test_subnormal_minimum_on_time_does_not_overflow(mode):
+    # t / min_on_time is only formed below the minimum (warnings are errors here)
+    pm = PulseModulator([0.04, 0.5, 1.0, 2.0], 1.0, min_on_time=5e-324, mode=mode)
+    np.testing.assert_array_equal(pm.on_times([0.0, 1e-330, 0.0, 2.0]), [0.0, 0.0, 0.0, 1.0])

@@ -27,6 +27,7 @@ allocator's status to report, not the modulator's.
 
 from __future__ import annotations
 
+import math
 from typing import Any, Literal
 
 import numpy as np
@@ -163,12 +164,19 @@ class PulseModulator:
         self._level_on = on
         self._level_off = off
         # A thruster with f_max = 0 never fires: its thrust is scaled by 0.
-        self._live = (fmax > 0.0).astype(float)
+        # period * 0 for a thruster that cannot fire; period * 1 is exact
+        self._period_live = period_s * (fmax > 0.0)
         self._safe_f_max = np.where(fmax > 0.0, fmax, 1.0)
         self._safe_min = np.where(self._min_on_time > 0.0, self._min_on_time, 1.0)
         self._firing = np.zeros(n, dtype=bool)
         self._remainder = np.zeros(n)  # in minimum on-times, as Basilisk stores it
-        for a in (self._f_max, self._min_on_time, self._live, self._safe_f_max, self._safe_min):
+        for a in (
+            self._f_max,
+            self._min_on_time,
+            self._period_live,
+            self._safe_f_max,
+            self._safe_min,
+        ):
             a.setflags(write=False)
 
     # -- read-only description -------------------------------------------------------
@@ -249,23 +257,30 @@ class PulseModulator:
                 f"thrusts: expected shape {self._f_max.shape} (one per thruster), "
                 f"found shape {f.shape}"
             )
-        if not np.all(np.isfinite(f)):
+        if not math.isfinite(f.sum()) and not np.isfinite(f).all():
             raise OptionError(f"thrusts: expected finite numbers, found {f.tolist()}")
-        # The order of operations is Basilisk's, so that thresholds agree to the bit.
-        t = np.maximum(f, 0.0) / self._safe_f_max * self._period * self._live
+        # Basilisk's order of operations (F / f_max * period), so that every threshold
+        # decides as in Basilisk, to the bit.
+        t = np.maximum(f, 0.0)
+        t /= self._safe_f_max
+        t *= self._period_live
         t_min = self._min_on_time
         if self._mode == "remainder":
             t += self._remainder * t_min
             below = t < t_min
-            self._remainder = np.where(below, t / self._safe_min, 0.0)
+            # divided only where below the minimum (elsewhere t / t_min may overflow)
+            self._remainder = np.divide(t, self._safe_min, out=np.zeros_like(t), where=below)
             t[below] = 0.0
         elif self._mode == "schmitt":
             below = t < t_min
-            level = t / self._safe_min
-            turn_on = below & (level >= self._level_on)
-            turn_off = below & ~turn_on & (level <= self._level_off)
-            self._firing = np.where(below, (self._firing | turn_on) & ~turn_off, True)
-            t[below] = np.where(self._firing[below], t_min[below], 0.0)
+            if below.any():
+                level = np.divide(t, self._safe_min, out=np.zeros_like(t), where=below)
+                # level >= on: fire; level <= off: stop; in between: as last period
+                fire = (level >= self._level_on) | (self._firing & (level > self._level_off))
+                t = np.where(below, np.where(fire, t_min, 0.0), t)
+                self._firing = fire | ~below
+            else:
+                self._firing[:] = True
         else:
             t[t < t_min] = 0.0
         np.minimum(t, self._period, out=t)
