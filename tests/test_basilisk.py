@@ -293,6 +293,27 @@ def test_short_manoeuvre_agrees_with_harness():
     assert h.record.attitude_error_deg[0] - h.final_attitude_error_deg > 1.0
 
 
+def test_guidance_chain_asks_for_the_same_wrench():
+    # Basilisk's simpleNav + inertial3D + attTrackingError feeding guidance_module, against
+    # the true state feeding PDController: the same loop to round-off
+    from thrustalloc.sim import default_scenario
+
+    sc = default_scenario(duration=10.0, pulses={"mode": "remainder", "min_on_time": 0.02})
+    a = tb.run_scenario(sc, "lp")
+    b = tb.run_scenario(sc, "lp", guidance=True)
+    np.testing.assert_allclose(b.attitude_error_deg, a.attitude_error_deg, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.position_error_m, a.position_error_m, rtol=0, atol=1e-12)
+    assert b.fuel_Ns == pytest.approx(a.fuel_Ns, rel=1e-9)
+    assert a.attitude_error_deg[0] - a.attitude_error_deg[-1] > 0.01
+
+
+def test_guidance_module_checks_its_inputs():
+    from thrustalloc.sim import RigidBody
+
+    with pytest.raises(OptionError, match="target_position"):
+        tb.guidance_module(RigidBody(), [1.0, 2.0])
+
+
 def test_run_scenario_refuses_what_it_does_not_model():
     from thrustalloc.sim import Event, default_scenario
 

@@ -15,6 +15,8 @@ never by ``import thrustalloc``.
 - :func:`controller_module` wraps a controller callable ``(state, t) -> wrench`` (such
   as :class:`thrustalloc.sim.PDController`) as a module that reads the spacecraft state
   and writes the two wrench messages: attitude and translation guidance in one piece.
+- :func:`guidance_module` is the same PD law fed by Basilisk's guidance chain: it reads
+  ``AttGuidMsg`` (e.g. from ``attTrackingError``) and the navigation messages.
 - :func:`basilisk_on_times` runs Basilisk's own ``thrFiringSchmitt`` or
   ``thrFiringRemainder`` on a sequence of thrust commands, to check a modulator against.
 - :func:`run_scenario` flies a :class:`thrustalloc.sim.Scenario` in Basilisk (spacecraft
@@ -46,6 +48,7 @@ __all__ = [
     "allocator_module",
     "basilisk_on_times",
     "controller_module",
+    "guidance_module",
     "require_basilisk",
     "run_scenario",
     "thruster_config_message",
@@ -388,6 +391,104 @@ def controller_module(
     return module
 
 
+def guidance_module(
+    body: Any,
+    target_position: ArrayLike,
+    gains: Any = None,
+    *,
+    model_tag: str = "thrustalloc_guidance",
+) -> Any:
+    r"""A Basilisk module: PD control from attitude guidance and translational navigation.
+
+    The control law of :class:`thrustalloc.sim.PDController`, fed by Basilisk's own
+    guidance chain instead of the true state:
+
+    .. math::
+
+        \tau_B = -J \left(\omega_a^2 \, 2\,\mathrm{sgn}(q_w)\, q_v
+                 + 2 \zeta_a \omega_a \, \omega_{BR}\right), \qquad
+        f_B = [BN] \left(-m \left(\omega_p^2 (r - r_t) + 2 \zeta_p \omega_p v\right)\right)
+
+    with ``q`` the quaternion of ``sigma_BR`` (the attitude error, e.g. from
+    ``attTrackingError``), ``omega_BR_B`` the rate error, ``r, v`` from the translational
+    navigation message and ``[BN]`` from the attitude navigation message. For an
+    inertially fixed reference (``inertial3D``) and perfect navigation it asks for the
+    same wrench as ``PDController`` (tested).
+
+    Parameters
+    ----------
+    body : thrustalloc.sim.RigidBody
+        Mass and inertia the controller assumes.
+    target_position : array_like, shape (3,)
+        Inertial position to reach, m.
+    gains : thrustalloc.sim.Gains, optional
+        Bandwidths and damping ratios; default ``Gains()``.
+    model_tag : str
+        ``ModelTag`` of the module.
+
+    Returns
+    -------
+    Basilisk.architecture.sysModel.SysModel
+        With readers ``attGuidInMsg`` (``AttGuidMsg``), ``transNavInMsg``
+        (``NavTransMsg``) and ``attNavInMsg`` (``NavAttMsg``), and outputs
+        ``cmdTorqueOutMsg`` and ``cmdForceOutMsg`` for :func:`allocator_module`.
+    """
+    require_basilisk()
+    from Basilisk.architecture import messaging, sysModel
+    from Basilisk.utilities import RigidBodyKinematics
+
+    from thrustalloc.sim.controller import Gains
+
+    g = gains if gains is not None else Gains()
+    target = np.array(target_position, dtype=float)
+    if target.shape != (3,) or not np.all(np.isfinite(target)):
+        raise OptionError(f"target_position: expected 3 finite numbers, found {target_position!r}")
+    inertia = np.array(body.inertia, dtype=float)
+    kpa = g.attitude_bandwidth**2
+    kda = 2 * g.attitude_damping * g.attitude_bandwidth
+    kpp = body.mass * g.position_bandwidth**2
+    kdp = body.mass * 2 * g.position_damping * g.position_bandwidth
+
+    class GuidanceModule(sysModel.SysModel):  # type: ignore[misc, name-defined]
+        """Attitude guidance and navigation -> PD wrench command."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.attGuidInMsg = messaging.AttGuidMsgReader()
+            self.transNavInMsg = messaging.NavTransMsgReader()
+            self.attNavInMsg = messaging.NavAttMsgReader()
+            self.cmdTorqueOutMsg = messaging.CmdTorqueBodyMsg()
+            self.cmdForceOutMsg = messaging.CmdForceBodyMsg()
+            self._torque = messaging.CmdTorqueBodyMsgPayload()
+            self._force = messaging.CmdForceBodyMsgPayload()
+
+        def Reset(self, CurrentSimNanos: int) -> None:
+            for name in ("attGuidInMsg", "transNavInMsg", "attNavInMsg"):
+                if not getattr(self, name).isLinked():
+                    raise OptionError(f"guidance module: {name} is not linked")
+
+        def UpdateState(self, CurrentSimNanos: int) -> None:
+            guid = self.attGuidInMsg()
+            nav = self.transNavInMsg()
+            att = self.attNavInMsg()
+            q = np.asarray(RigidBodyKinematics.MRP2EP(guid.sigma_BR), dtype=float)
+            sign = 1.0 if q[0] >= 0 else -1.0
+            rate = np.array(guid.omega_BR_B, dtype=float)
+            torque = -inertia @ (kpa * 2 * sign * q[1:] + kda * rate)
+            f_n = -kpp * (np.array(nav.r_BN_N, dtype=float) - target) - kdp * np.array(
+                nav.v_BN_N, dtype=float
+            )
+            f_b = np.asarray(RigidBodyKinematics.MRP2C(att.sigma_BN), dtype=float) @ f_n
+            self._torque.torqueRequestBody = torque.tolist()
+            self._force.forceRequestBody = f_b.tolist()
+            self.cmdTorqueOutMsg.write(self._torque, CurrentSimNanos, self.moduleID)
+            self.cmdForceOutMsg.write(self._force, CurrentSimNanos, self.moduleID)
+
+    module = GuidanceModule()
+    module.ModelTag = model_tag
+    return module
+
+
 # ------------------------------------------------------------------------ firing modules
 def basilisk_on_times(
     f_max: ArrayLike,
@@ -543,6 +644,7 @@ def run_scenario(
     *,
     options: Mapping[str, Any] | None = None,
     dynamics_step: float | None = None,
+    guidance: bool = False,
 ) -> BasiliskRun:
     """Fly a harness scenario in Basilisk with one allocator.
 
@@ -566,6 +668,10 @@ def run_scenario(
         Allocator options; default ``scenario.options.get(allocator_name, {})``.
     dynamics_step : float, optional
         Basilisk's integration step, s; default the scenario's.
+    guidance : bool
+        Close the loop through Basilisk's own guidance chain instead: ``simpleNav`` (no
+        noise), ``inertial3D`` (the target attitude), ``attTrackingError`` and
+        :func:`guidance_module`, rather than :func:`controller_module` on the true state.
 
     Returns
     -------
@@ -630,8 +736,32 @@ def run_scenario(
     sc.addDynamicEffector(thrusters)
     sim.AddModelToTask("thrusters", thrusters)
 
-    ctrl = controller_module(controller)
-    ctrl.scStateInMsg.subscribeTo(sc.scStateOutMsg)
+    if guidance:
+        from Basilisk.fswAlgorithms import attTrackingError, inertial3D
+        from Basilisk.simulation import simpleNav
+
+        nav = simpleNav.SimpleNav()
+        nav.ModelTag = "navigation"
+        nav.scStateInMsg.subscribeTo(sc.scStateOutMsg)
+        reference = inertial3D.inertial3D()
+        reference.ModelTag = "reference"
+        reference.sigma_R0N = [
+            float(v) for v in RigidBodyKinematics.EP2MRP(scenario.target_attitude)
+        ]
+        tracking = attTrackingError.attTrackingError()
+        tracking.ModelTag = "tracking"
+        tracking.attNavInMsg.subscribeTo(nav.attOutMsg)
+        tracking.attRefInMsg.subscribeTo(reference.attRefOutMsg)
+        ctrl = guidance_module(body, scenario.target_position, scenario.gains)
+        ctrl.attGuidInMsg.subscribeTo(tracking.attGuidOutMsg)
+        ctrl.transNavInMsg.subscribeTo(nav.transOutMsg)
+        ctrl.attNavInMsg.subscribeTo(nav.attOutMsg)
+        sim.AddModelToTask("control", nav, None, 50)
+        sim.AddModelToTask("control", reference, None, 40)
+        sim.AddModelToTask("control", tracking, None, 30)
+    else:
+        ctrl = controller_module(controller)
+        ctrl.scStateInMsg.subscribeTo(sc.scStateOutMsg)
     amod = allocator_module(alloc, modulator, record=True)
     amod.cmdTorqueInMsg.subscribeTo(ctrl.cmdTorqueOutMsg)
     amod.cmdForceInMsg.subscribeTo(ctrl.cmdForceOutMsg)
