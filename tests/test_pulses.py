@@ -241,3 +241,20 @@ def test_subnormal_minimum_on_time_does_not_overflow(mode):
     # t / min_on_time is only formed below the minimum (warnings are errors here)
     pm = PulseModulator([0.04, 0.5, 1.0, 2.0], 1.0, min_on_time=5e-324, mode=mode)
     np.testing.assert_array_equal(pm.on_times([0.0, 1e-330, 0.0, 2.0]), [0.0, 0.0, 0.0, 1.0])
+
+
+def test_threads_sharing_one_modulator_keep_the_impulse():
+    # every call updates the remainders whole: nothing asked is lost or counted twice
+    from concurrent.futures import ThreadPoolExecutor
+
+    f_max = np.full(6, 0.04)
+    pm = PulseModulator(f_max, 0.1, min_on_time=0.03, mode="remainder")
+    rng = np.random.default_rng(11)
+    rows = rng.uniform(0.0, 0.5, (800, 6)) * f_max  # no period saturates
+
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        fired = sum(pool.map(pm.on_times, rows))
+    asked = (rows / f_max * 0.1).sum(axis=0)
+    np.testing.assert_allclose(fired + pm.remainder, asked, rtol=1e-9)
+    clone = pickle.loads(pickle.dumps(pm))
+    np.testing.assert_array_equal(clone.remainder, pm.remainder)

@@ -28,6 +28,7 @@ allocator's status to report, not the modulator's.
 from __future__ import annotations
 
 import math
+import threading
 from typing import Any, Literal
 
 import numpy as np
@@ -90,9 +91,10 @@ class PulseModulator:
     Notes
     -----
     The modulator keeps state between calls (the Schmitt trigger's last state, the
-    remainders); :meth:`reset` clears it. Use one modulator per control loop. It
-    pickles with its state. Everything is checked and allocated here; :meth:`on_times`
-    only checks the thrusts it is given.
+    remainders); :meth:`reset` clears it. Use one modulator per control loop; calls from
+    several threads are serialised by a lock, so the state stays whole (in the order the
+    calls happen to come). It pickles with its state. Everything is checked and
+    allocated here; :meth:`on_times` only checks the thrusts it is given.
 
     Differences from Basilisk's modules, on purpose: an on-time is never more than the
     period (Basilisk writes ``1.1 * period`` for a saturated thruster, so that it stays
@@ -170,6 +172,7 @@ class PulseModulator:
         self._safe_min = np.where(self._min_on_time > 0.0, self._min_on_time, 1.0)
         self._firing = np.zeros(n, dtype=bool)
         self._remainder = np.zeros(n)  # in minimum on-times, as Basilisk stores it
+        self._lock = threading.Lock()  # one call at a time updates the state
         for a in (
             self._f_max,
             self._min_on_time,
@@ -219,19 +222,22 @@ class PulseModulator:
     @property
     def remainder(self) -> FloatArray:
         """On-time carried to the next call by ``"remainder"`` mode, s (a copy)."""
-        return self._remainder * self._min_on_time
+        with self._lock:
+            return self._remainder * self._min_on_time
 
     @property
     def firing(self) -> NDArray[np.bool_]:
         """Last state of each Schmitt trigger, True if it fired (a copy)."""
-        return self._firing.copy()
+        with self._lock:
+            return self._firing.copy()
 
     # -- the per-cycle call -----------------------------------------------------------
 
     def reset(self) -> None:
         """Forget the state: triggers off, no remainders."""
-        self._firing[:] = False
-        self._remainder[:] = 0.0
+        with self._lock:
+            self._firing = np.zeros_like(self._firing)
+            self._remainder = np.zeros_like(self._remainder)
 
     def on_times(self, thrusts: ArrayLike) -> FloatArray:
         """On-time of each thruster for one control period.
@@ -265,26 +271,39 @@ class PulseModulator:
         t /= self._safe_f_max
         t *= self._period_live
         t_min = self._min_on_time
-        if self._mode == "remainder":
-            t += self._remainder * t_min
-            below = t < t_min
-            # divided only where below the minimum (elsewhere t / t_min may overflow)
-            self._remainder = np.divide(t, self._safe_min, out=np.zeros_like(t), where=below)
-            t[below] = 0.0
-        elif self._mode == "schmitt":
-            below = t < t_min
-            if below.any():
-                level = np.divide(t, self._safe_min, out=np.zeros_like(t), where=below)
-                # level >= on: fire; level <= off: stop; in between: as last period
-                fire = (level >= self._level_on) | (self._firing & (level > self._level_off))
-                t = np.where(below, np.where(fire, t_min, 0.0), t)
-                self._firing = fire | ~below
+        with self._lock:
+            if self._mode == "remainder":
+                t += self._remainder * t_min
+                below = t < t_min
+                # divided only where below the minimum (elsewhere t / t_min may overflow)
+                self._remainder = np.divide(t, self._safe_min, out=np.zeros_like(t), where=below)
+                t[below] = 0.0
+            elif self._mode == "schmitt":
+                below = t < t_min
+                if below.any():
+                    level = np.divide(t, self._safe_min, out=np.zeros_like(t), where=below)
+                    # level >= on: fire; level <= off: stop; in between: as last period
+                    fire = (level >= self._level_on) | (self._firing & (level > self._level_off))
+                    t = np.where(below, np.where(fire, t_min, 0.0), t)
+                    self._firing = fire | ~below
+                else:
+                    self._firing[:] = True
             else:
-                self._firing[:] = True
-        else:
-            t[t < t_min] = 0.0
+                t[t < t_min] = 0.0
         np.minimum(t, self._period, out=t)
         return t
+
+    def __getstate__(self) -> dict[str, Any]:
+        with self._lock:
+            state = self.__dict__.copy()
+            state["_firing"] = self._firing.copy()
+            state["_remainder"] = self._remainder.copy()
+        del state["_lock"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
 
     def mean_thrusts(self, on_times: ArrayLike) -> FloatArray:
         """The thrust, averaged over the period, that on-times deliver, N.
