@@ -143,3 +143,23 @@ def test_sampled_groups_draw_the_same_members_as_the_in_memory_study(paper16, ch
         for g, (k, value, total, ctrl, members) in zip(got, ref):
             assert (g.size, g.cdop, g.subsets, g.controllable) == (k, value, total, ctrl)
             assert np.array_equal(g.chosen, members)
+
+
+def test_smallest_subsets_match_a_brute_force_search():
+    rng = np.random.default_rng(17)
+    for cfg in (structured_layout(rng, 12), random_layout(rng, 10), ta.load_config("paper16")):
+        for size in (6, 7, 8):
+            rows = [s[subset_rank(cfg, s) == 6] for s in iter_subsets(cfg.n, size)]
+            subs = np.concatenate(rows)
+            if len(subs):
+                v = subset_cdop(cfg, subs)
+                best = subs[np.flatnonzero(v <= v.min() * (1 + 1e-9))[0]]
+                assert np.array_equal(ta.smallest_cdop_subset(cfg, size), best)
+            spans = subs[subset_positive_span(cfg, subs)] if len(subs) else subs
+            if len(spans):
+                v = subset_cdop(cfg, spans)
+                best = spans[np.flatnonzero(v <= v.min() * (1 + 1e-9))[0]]
+                assert np.array_equal(ta.smallest_cdop_controllable_subset(cfg, size), best)
+            else:
+                with pytest.raises(ta.ConfigError, match="no subset"):
+                    ta.smallest_cdop_controllable_subset(cfg, size)

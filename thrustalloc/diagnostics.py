@@ -253,9 +253,28 @@ def smallest_cdop_subset(config: ThrusterConfig, size: int, *, rank: int = 6) ->
     ConfigError
         If no subset of that size reaches the rank.
     """
-    return _smallest_cdop(
-        config, size, lambda s: subset_rank(config, s) >= rank, f"has rank {rank}"
-    )
+    keep = _rank_test(config, size, rank)
+    return _smallest_cdop(config, size, keep, f"has rank {rank}")
+
+
+def _rank_test(
+    config: ThrusterConfig, size: int, rank: int
+) -> Callable[[NDArray[np.intp]], NDArray[np.bool_]]:
+    """A batch test ``rank(D_S) >= rank``.
+
+    From the listed rank-deficient subsets when ``rank`` is 6 (:mod:`thrustalloc.sweeps`),
+    else by SVD.
+    """
+    from thrustalloc.sweeps import _keep_rank6, _rank6_context
+
+    if not 1 <= size <= config.n:
+        raise ConfigError(f"subset size {size}: must be between 1 and {config.n}")
+    if rank == 6 and size >= 6:
+        ctx = _rank6_context(config, [size])
+        if ctx is None:
+            return lambda s: np.zeros(len(s), dtype=bool)
+        return lambda s: _keep_rank6(ctx, size, s)
+    return lambda s: subset_rank(config, s) >= rank
 
 
 def _smallest_cdop(
@@ -269,8 +288,13 @@ def _smallest_cdop(
     ``keep`` maps a batch of subsets (rows of indices) to a boolean mask. Ties within
     ``CDOP_GROUP_RTOL`` go to the lexicographically first subset.
     """
+    from thrustalloc.subsets import subset_block
+
+    if not 1 <= size <= config.n:
+        raise ConfigError(f"subset size {size}: must be between 1 and {config.n}")
     best: tuple[float, NDArray[np.intp]] | None = None
-    for s in iter_subsets(config.n, size):
+    for start in range(0, comb(config.n, size), BATCH):
+        s = subset_block(config.n, size, start, start + BATCH)
         ok = keep(s)
         if not ok.any():
             continue
@@ -533,9 +557,9 @@ def smallest_cdop_controllable_subset(config: ThrusterConfig, size: int) -> NDAr
         If no subset of that size positively spans R^6 (none of fewer than 7 can).
     """
     table = _table_or_none(config)
-    return _smallest_cdop(
-        config,
-        size,
-        lambda s: subset_positive_span(config, s, table=table),
-        "positively spans R^6 (push-only 6-DOF control)",
-    )
+    full = _rank_test(config, size, 6)
+
+    def keep(s: NDArray[np.intp]) -> NDArray[np.bool_]:
+        return subset_positive_span(config, s, table=table, rank_ok=full(s))
+
+    return _smallest_cdop(config, size, keep, "positively spans R^6 (push-only 6-DOF control)")
