@@ -249,15 +249,16 @@ def run(
         modulator = _make_modulator(scenario)
     if modulator is not None and callable(getattr(modulator, "reset", None)):
         modulator.reset()
+    hardware = scenario.thrusters or cfg
     plant = Plant(
-        scenario.thrusters or cfg,
+        hardware,
         scenario.body,
         scenario.dynamics_step,
         scenario.thrust_scale,
         compiled=compiled,
     )
     K, period, n = scenario.steps, scenario.control_period, cfg.n
-    f_lo, f_hi = cfg.f_min.copy(), cfg.f_max.copy()  # hardware limits
+    f_lo, f_hi = hardware.f_min.copy(), hardware.f_max.copy()  # what the valves can do
     slack = LIMIT_RTOL * f_hi
     full = np.full(n, period)
 
