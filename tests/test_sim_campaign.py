@@ -152,3 +152,11 @@ def test_cli_campaign(tmp_path, capsys):
     assert main(["simulate", str(bad), "--runs", "2"]) == 2
     err = capsys.readouterr().err
     assert "bad.toml: dispersions: unknown key 'attitude'" in err
+
+
+def test_simulate_with_runs_is_a_campaign():
+    c = ta.simulate(SHORT, ["lp"], runs=2, seed=9)
+    ref = campaign(SHORT, ["lp"], runs=2, seed=9)
+    assert c.records(timings=False) == ref.records(timings=False)
+    with pytest.raises(ta.OptionError, match="only for campaigns"):
+        ta.simulate(SHORT, ["lp"], scheduler="local")

@@ -424,8 +424,14 @@ def simulate(
     controller: Controller | None = None,
     modulator: Any = None,
     compiled: bool = True,
-) -> list[SimResult]:
-    """Run one manoeuvre with each allocator.
+    runs: int | None = None,
+    seed: int = 0,
+    dispersions: Any = None,
+    scheduler: Any = None,
+    chunk_size: int = 4,
+    progress: bool | None = None,
+) -> Any:
+    """Run one manoeuvre with each allocator (or, with ``runs``, a campaign).
 
     Parameters
     ----------
@@ -441,11 +447,42 @@ def simulate(
     controller, modulator, compiled
         As in :func:`run`; a modulator object is reset before each run.
 
+    runs, seed, dispersions, scheduler, chunk_size, progress
+        With ``runs``: a campaign of that many dispersed runs per allocator, as
+        :func:`thrustalloc.sim.campaign` (``scheduler``: None in-process, ``"local"``,
+        ``"local:N"``, an address or a ``distributed.Client``). Without, ``scheduler``
+        must be None.
+
     Returns
     -------
-    list of SimResult
-        One per allocator, in order.
+    list of SimResult, or Campaign
+        One result per allocator, in order; a
+        :class:`~thrustalloc.sim.campaign.Campaign` when ``runs`` is given.
     """
+    if runs is not None:
+        if modulator is not None:
+            raise OptionError(
+                "modulator: a campaign builds its modulators from the scenario's pulses; "
+                "give pulses in the scenario instead"
+            )
+        from thrustalloc.sim.campaign import campaign
+
+        return campaign(
+            scenario,
+            allocators,
+            runs=runs,
+            seed=seed,
+            dispersions=dispersions,
+            backend=backend,
+            options=options,
+            controller=controller,
+            scheduler=scheduler,
+            chunk_size=chunk_size,
+            progress=progress,
+            compiled=compiled,
+        )
+    if scheduler is not None:
+        raise OptionError("scheduler: only for campaigns; give runs=N as well")
     from thrustalloc.allocators import allocator as build
     from thrustalloc.sim.scenario import default_scenario, load_scenario
 
