@@ -200,6 +200,18 @@ class Prepared(abc.ABC):
             x, status, lambda: x @ (half_p @ x + cost), iterations, elapsed, self.backend, raw
         )
 
+    def solve_x(
+        self, *, q: ArrayLike | None = None, b_eq: ArrayLike | None = None
+    ) -> FloatArray | None:
+        """Fast path of :meth:`solve` for a new QP cost ``q`` or a new ``b_eq``.
+
+        Returns the optimal ``x`` (as :meth:`solve` would), or ``None`` when the solve
+        is not optimal; call :meth:`solve` for the status. No :class:`Solution` is
+        built and nothing is timed. Backends with a cheaper way override it.
+        """
+        sol = self.solve(q=q, b_eq=b_eq)
+        return sol.x if sol.status is _OPTIMAL else None
+
     def reset(self) -> None:
         """Forget every warm start: the next solve starts cold.
 

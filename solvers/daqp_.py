@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from thrustalloc.errors import BackendError
 
@@ -62,6 +63,8 @@ class _DaqpPrepared(Prepared):
         self._settings = settings
         self._model = self._setup()
         self._reset = False
+        #: Iterations of the last :meth:`solve_x`.
+        self.iterations = -1
 
     def _setup(self) -> Any:
         """A fresh DAQP workspace for the problem and the current vectors."""
@@ -82,6 +85,23 @@ class _DaqpPrepared(Prepared):
         if self._settings:
             model.settings = self._settings
         return model
+
+    def solve_x(
+        self, *, q: ArrayLike | None = None, b_eq: ArrayLike | None = None
+    ) -> FloatArray | None:
+        """A new QP cost only: update DAQP's linear term and solve, nothing else."""
+        if q is None or b_eq is not None or self.kind != "qp" or self._reset:
+            return super().solve_x(q=q, b_eq=b_eq)
+        np.copyto(self.cost, q, casting="unsafe")
+        self._cost_now = None  # the snapshot of solve() is stale now
+        model = self._model
+        model.update(f=self.cost)
+        x, _, flag, info = model.solve()
+        self.iterations = info["iterations"]
+        if flag != 1 and flag != 2:
+            self._reset = flag < 0  # as solve() does: start the next one cold
+            return None
+        return x
 
     def reset(self) -> None:
         """Rebuild the workspace: nothing of a bad solve survives into the next one."""

@@ -33,6 +33,7 @@ from math import comb
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .base import Backend, Prepared
 from .problems import LP, QP, FloatArray, SolverStatus
@@ -232,6 +233,9 @@ class _ExplicitPrepared(Prepared):
             )
         self._ub0, self._lb0 = np.array(ub), np.array(lb)
         self._last = ((self._facets or self._groups)[0], 0)
+        self._prev: tuple[FloatArray, FloatArray] | bool | None = None
+        self._mid = (lb + ub) / 2
+        self._half = (ub - lb) / 2 + self._tol
         self._misses = 0
         self.bases = len(index)
         return True
@@ -251,36 +255,70 @@ class _ExplicitPrepared(Prepared):
         x = None if sol.status is not SolverStatus.OPTIMAL else sol.x
         return x, sol.status, sol.iterations, f"{sol.raw_status} ({self._fallback.backend})"
 
+    def solve_x(
+        self, *, q: ArrayLike | None = None, b_eq: ArrayLike | None = None
+    ) -> FloatArray | None:
+        """The optimal vertex from the tables for a new ``b_eq``, else the generic solve."""
+        if self._fast and q is None and b_eq is not None:
+            np.copyto(self.b_eq, b_eq, casting="unsafe")
+            x = self._vertex(self.b_eq)
+            if x is not None:
+                return x
+        return super().solve_x(q=q, b_eq=b_eq)
+
     def reset(self) -> None:
         """Forget the previous basis and reset the fallback."""
         if self._fast:
             self._last = ((self._facets or self._groups)[0], 0)
+            self._prev = None
             self._misses = 0
         self._fallback.reset()
 
     def _vertex(self, b: FloatArray) -> FloatArray | None:
         """The optimal vertex from the tables, or None when no tabulated basis fits."""
-        group, k = self._last
         # after two misses in a row the previous basis is tried only every 16th solve:
         # consecutive control demands share a basis, unrelated ones rarely do
         miss = self._misses
-        hit = False
-        # a basis with ties may be one of several optimal vertices: then search, so the
-        # answer depends on b alone, never on the previous solve
-        if (miss < 2 or miss % 16 == 0) and not group.ambiguous[k]:
-            w = group.inv[k] @ b
-            hit = not np.count_nonzero(np.abs(w - group.centre_of[k]) > group.limit_of[k])
-        self._misses = 0 if hit else miss + 1
-        if not hit:
-            found = self._search(b)
-            if found is None:
-                return None
-            group, k, w = found
-            self._last = (group, k)
+        if miss < 2 or miss % 16 == 0:
+            prev = self._prev
+            if prev is None:  # built on first reuse only
+                prev = self._prev = self._affine(*self._last)
+            if prev is not False:
+                # x = E b + t over all n variables; nonbasic ones sit at their bounds,
+                # so the basis fits when every variable is within its (slack) bounds
+                E, t = prev
+                x = E @ b
+                x += t
+                d = x - self._mid
+                np.abs(d, out=d)
+                if not np.count_nonzero(d > self._half):
+                    self._misses = 0
+                    return x
+        self._misses = miss + 1
+        found = self._search(b)
+        if found is None:
+            return None
+        group, k, w = found
+        self._last = (group, k)
+        self._prev = None
         z = w - group.off[k]
         x = group.template[k].copy()
         x[group.cols[k]] = z
         return x
+
+    def _affine(self, group: _Group, k: int) -> tuple[FloatArray, FloatArray] | bool:
+        """``(E, t)`` with ``x = E b + t`` at basis ``k`` of ``group``; False for ties.
+
+        A basis with ties may be one of several optimal vertices: it is then never
+        reused, so the answer depends on ``b`` alone, not on the previous solve.
+        """
+        if group.ambiguous[k]:
+            return False
+        E = np.zeros((self.n, group.inv.shape[1]))
+        E[group.cols[k]] = group.inv[k]
+        t = group.template[k].copy()
+        t[group.cols[k]] = -group.off[k]
+        return E, t
 
     @staticmethod
     def _fit(group: _Group, b: FloatArray) -> tuple[int, FloatArray] | None:

@@ -106,6 +106,7 @@ def _inject(alloc: ta.Allocator, stage: int, problem: int, make_x) -> list[int]:
         return Solution(x, SolverStatus.OPTIMAL, np.nan, 0, 0.0, prepared.backend, "optimal")
 
     prepared.solve = solve
+    prepared.solve_x = lambda **_: solve().x  # the fast path too
     return calls
 
 
@@ -156,7 +157,7 @@ def test_a_backend_that_raises_is_followed_by_the_next(paper16):
     def boom(**_: object) -> Solution:
         raise ta.BackendError("daqp: boom")
 
-    prepared.solve = boom
+    prepared.solve = prepared.solve_x = boom
     result = qp.allocate([0.003, 0.004, 0.005, 0.01, 0.02, 0.03])
     assert result.status is ta.Status.OPTIMAL
     assert result.backend == "qpsolvers:quadprog"

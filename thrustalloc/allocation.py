@@ -103,6 +103,8 @@ def _readonly(a: Any) -> FloatArray:
     ``setflags(write=True)`` raises (cheaper than a copy plus a flag).
     """
     if a.__class__ is np.ndarray and a.dtype is _F64 and a.ndim == 1:
+        if a.base.__class__ is bytes:  # already a view of immutable bytes
+            return a
         return np.frombuffer(a.tobytes())
     return locked(a)
 

@@ -300,7 +300,7 @@ class ThrusterConfig:
         """Return ``wrench`` as a private float vector of shape (6,), or raise.
 
         Accepted: a sequence or real (integer or floating) array of six finite
-        numbers. Anything else (strings, bytes, booleans, complex or object values,
+        numbers. The result is read-only (it can never be made writeable). Anything else (strings, bytes, booleans, complex or object values,
         ragged lists, masked entries, values beyond the float range, NaN or inf)
         raises; nothing is dropped or reinterpreted.
 
@@ -357,20 +357,21 @@ def wrench_and_size(wrench: object) -> tuple[FloatArray, float]:
     if cls is np.ndarray and wrench.dtype is _F64:  # type: ignore[attr-defined]
         if wrench.shape != (6,):  # type: ignore[attr-defined]
             raise _wrench_error(f"shape {wrench.shape}")  # type: ignore[attr-defined]
-        w = wrench.copy()  # type: ignore[attr-defined]  # private: results keep it read-only
+        # a private copy that can never be made writeable (results keep it)
+        w = np.frombuffer(wrench.tobytes())  # type: ignore[attr-defined]
     elif (cls is list or cls is tuple) and set(map(type, wrench)) <= _PLAIN:  # type: ignore[call-overload]
         try:
-            w = np.array(wrench, dtype=float)
+            w = np.frombuffer(np.array(wrench, dtype=float).tobytes())
         except OverflowError:
             raise _wrench_error(f"an integer beyond the float range in {_short(wrench)}") from None
         if w.shape != (6,):
             raise _wrench_error(f"shape {w.shape}")
     else:
-        w = _general_wrench(wrench)
-    size = float(np.abs(w).max())  # NaN or inf for any NaN/inf entry, and no overflow
+        w = locked(_general_wrench(wrench))
+    size = np.abs(w).max()  # NaN or inf for any NaN/inf entry, and no overflow
     if not math.isfinite(size):
         raise _wrench_error(f"values that are not finite (must be finite) {w.tolist()}")
-    return w, size
+    return w, float(size)
 
 
 def _general_wrench(wrench: object) -> FloatArray:

@@ -64,6 +64,10 @@ class _Stage:
     problems: tuple[Prepared, ...]
     reach: Any = None  # the reach check of another family, or None
 
+    def __post_init__(self) -> None:
+        # the first problem has a fast path (Prepared.solve_x) of its own
+        self.fast = type(self.problems[0]).solve_x is not Prepared.solve_x
+
     def reset(self) -> None:
         for p in self.problems:
             p.reset()
@@ -194,15 +198,39 @@ class SolvedAllocator(Allocator):
         raise NotImplementedError
 
     def _allocate(self, wrench: FloatArray) -> Answer:
-        huge = self._size > self._huge
+        if self._size <= self._huge:  # the hot path: first backend, demand met
+            stage = self._stages[0]
+            try:
+                first = self._solve_stage(stage, wrench, False)
+            except Exception:
+                return self._through_chain(wrench, False)
+            thrusts = first[0]
+            if thrusts is not None and self._verdict.met(thrusts, wrench):
+                return thrusts, Status.OPTIMAL, first[2], "", stage.backend, ""
+            return self._through_chain(wrench, False, first)
         # a huge demand is solved for its direction at the size HUGE_FACTOR * reach
-        target = wrench * (self._huge / self._size) if huge else wrench
+        return self._through_chain(wrench * (self._huge / self._size), True)
+
+    def _through_chain(
+        self,
+        target: FloatArray,
+        huge: bool,
+        first: tuple[FloatArray | None, bool, int, str] | None = None,
+    ) -> Answer:
+        """Every backend in turn until one gives an answer that passes the verdict.
+
+        ``first``: the first backend's result when the hot path already has it.
+        """
         reasons: list[str] = []
         iterations = 0
         self._found = None
         for stage in self._stages:
             try:
-                thrusts, claims_met, its, note = self._solve_stage(stage, target, huge)
+                if first is not None:
+                    thrusts, claims_met, its, note = first
+                    first = None
+                else:
+                    thrusts, claims_met, its, note = self._solve_stage(stage, target, huge)
             except ThrustAllocError as exc:
                 reasons.append(f"{stage.backend}: {exc}")
                 stage.reset()

@@ -23,7 +23,7 @@ ERROR_RTOL = 1e-12
 ERROR_ATOL = 1e-9
 
 #: Relative perturbation of the fuel weights that breaks ties between thruster sets of
-#: equal fuel: ``w_i (1 + TIE_BREAK g_i)``, ``g_i = frac((i + 1) phi)`` in (0, 1). The
+#: equal fuel: ``w_i (1 + TIE_BREAK g_i)``, fixed pseudo-random ``g_i`` in [0.25, 1]. The
 #: optimum is then one definite set for almost every demand, so an answer depends on
 #: the demand alone, never on earlier calls; fuel stays within 1e-9 of the least.
 TIE_BREAK = 1e-9
@@ -91,7 +91,8 @@ class LpAllocator(SolvedAllocator):
         n = config.n
         w = as_weights(weights, n, "weights")
         self.weights = None if weights is None else tuple(w.tolist())
-        g = np.modf(np.arange(1, n + 1) * 0.6180339887498949)[0]
+        # no small-integer relation between the g_i (a golden-ratio sequence has them)
+        g = np.random.default_rng(20110101).uniform(0.25, 1.0, n)
         self._cost = w * self._f_scale / self._f_ref * (1 + TIE_BREAK * g)
         self._n = n
         self._build_chain()
@@ -139,6 +140,10 @@ class LpAllocator(SolvedAllocator):
         b = self._row_scale * wrench
         iterations = 0
         if not huge:  # a huge demand is out of reach: straight to the nearest wrench
+            if stage.fast:
+                x = exact.solve_x(b_eq=b)
+                if x is not None:
+                    return x * self._f_scale, True, 0, ""
             sol = exact.solve(b_eq=b)
             if sol.status is SolverStatus.OPTIMAL:
                 return sol.x * self._f_scale, True, sol.iterations, ""

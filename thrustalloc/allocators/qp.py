@@ -140,7 +140,14 @@ class QpAllocator(SolvedAllocator):
     def _solve_stage(
         self, stage: _Stage, wrench: NDArray[np.float64], huge: bool
     ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
-        sol = stage.problems[0].solve(q=self._G @ wrench + self._q0)
+        q = self._G @ wrench
+        q += self._q0
+        if stage.fast:
+            prepared = stage.problems[0]
+            x = prepared.solve_x(q=q)
+            if x is not None:
+                return x * self._f_scale, False, getattr(prepared, "iterations", -1), ""
+        sol = stage.problems[0].solve(q=q)
         if sol.status is not SolverStatus.OPTIMAL:
             return None, False, sol.iterations, sol.raw_status
         return sol.x * self._f_scale, False, sol.iterations, ""

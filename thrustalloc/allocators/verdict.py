@@ -68,6 +68,9 @@ class Check(enum.IntEnum):
     WRONG_SHAPE = 5
 
 
+_MET = (Check.MET, "")
+
+
 def wrench_scale(config: ThrusterConfig) -> float:
     """The layout's wrench scale: ``max |D| * max f_max`` (N, N·m).
 
@@ -164,27 +167,32 @@ class Verdict:
         detail : str
             Empty for ``MET``; otherwise what was found.
         """
+        if self.met(x, wrench):
+            return _MET
         if x.__class__ is not np.ndarray or x.shape != self._shape:
             shape = getattr(x, "shape", None)
             return Check.WRONG_SHAPE, f"expected {self.n} thrusts, found shape {shape}"
+        return self._not_met(x, wrench, reach)
+
+    def met(self, x: FloatArray, wrench: FloatArray) -> bool:
+        """The hot-path test: True exactly when :meth:`judge` would return ``MET``."""
+        if x.__class__ is not np.ndarray or x.shape != self._shape:
+            return False
         # limits first (a comparison is False for NaN and never warns), then the wrench
         # of bounded thrusts (no overflow, no inf * 0)
         if (
             np.count_nonzero(np.less_equal(self.lo, x))
             + np.count_nonzero(np.less_equal(x, self.hi))
-            == self._2n
+            != self._2n
         ):
-            r = self.D @ x
-            r -= wrench
-            if self.l2:
-                r *= self.wv
-                if r @ r <= self._tol2:
-                    return Check.MET, ""
-            else:
-                np.abs(r, out=r)
-                if not np.count_nonzero(r > self.tol):
-                    return Check.MET, ""
-        return self._not_met(x, wrench, reach)
+            return False
+        r = self.D @ x
+        r -= wrench
+        if self.l2:
+            r *= self.wv
+            return bool(r @ r <= self._tol2)
+        np.abs(r, out=r)
+        return not np.count_nonzero(r > self.tol)
 
     # ------------------------------------------------------------------ slow path
     def _not_met(
