@@ -300,7 +300,8 @@ class ThrusterConfig:
         """Return ``wrench`` as a private float vector of shape (6,), or raise.
 
         Accepted: a sequence or real (integer or floating) array of six finite
-        numbers. The result is read-only (it can never be made writeable). Anything else (strings, bytes, booleans, complex or object values,
+        numbers. The result is read-only (it can never be made writeable).
+        Anything else (strings, bytes, booleans, complex or object values,
         ragged lists, masked entries, values beyond the float range, NaN or inf)
         raises; nothing is dropped or reinterpreted.
 

@@ -223,11 +223,32 @@ class Allocator(ABC, metaclass=_Sealed):
         )
 
     def allocate_many(self, wrenches: ArrayLike) -> list[Allocation]:
-        """Allocate each row of an array of shape (k, 6)."""
-        w = np.asarray(wrenches)
-        if w.ndim != 2 or w.shape[1] != 6:
-            raise DemandError(f"wrenches: expected shape (k, 6), found {w.shape}")
-        return [self.allocate(row) for row in w]
+        """Allocate each row of an array of shape (k, 6).
+
+        Raises
+        ------
+        DemandError
+            For anything but a (k, 6) array of real finite numbers (each row is
+            checked as :meth:`allocate` checks a wrench).
+        """
+        if isinstance(wrenches, np.ndarray) and not isinstance(wrenches, np.ma.MaskedArray):
+            if wrenches.ndim != 2 or wrenches.shape[1] != 6:
+                raise DemandError(f"wrenches: expected shape (k, 6), found {wrenches.shape}")
+            rows: Any = wrenches
+        elif isinstance(wrenches, (str, bytes, bytearray)) or not hasattr(wrenches, "__len__"):
+            raise DemandError(
+                "wrenches: expected shape (k, 6), a sequence of wrenches, found "
+                f"{type(wrenches).__name__}"
+            )
+        else:
+            rows = list(wrenches)  # type: ignore[call-overload]
+        out = []
+        for k, row in enumerate(rows):  # each row checked as allocate() checks a wrench
+            try:
+                out.append(self.allocate(row))
+            except DemandError as exc:
+                raise DemandError(f"wrenches: row {k + 1}: {exc}") from None
+        return out
 
     # ------------------------------------------------------------------ copies
     def __reduce__(self) -> tuple[Any, ...]:
