@@ -361,7 +361,8 @@ class ExplicitBackend(Backend):
     ``"highs"``), so the results are those of an exact solver either way. Settings:
     ``fallback``, ``max_bases`` (largest number of bases to enumerate, default
     20,000: a search of the tables then stays well under a millisecond; larger
-    problems go to the fallback), ``cond_max`` (bases with a larger condition number are skipped, 1e10),
+    problems go to the fallback), ``cond_max`` (bases with a larger condition number
+    are skipped, 1e10),
     ``dual_tol`` (1e-12, relative to ``max |c|``, raised to ``1e-15 cond(B)`` for an
     ill-conditioned basis) and ``primal_tol`` (1e-12: how far a basic value may lie
     outside its bounds); any other setting goes to the fallback. A solve reuses the
