@@ -212,6 +212,16 @@ class Prepared(abc.ABC):
         sol = self.solve(q=q, b_eq=b_eq)
         return sol.x if sol.status is _OPTIMAL else None
 
+    def farkas(self) -> FloatArray | None:
+        """After an infeasible solve, a certificate over the rows, if the backend has one.
+
+        A vector ``y`` (one value per row, equality rows first) with
+        ``y . b > max over the bounds of y . A x`` for some sign of ``y``: proof that
+        no ``x`` within the bounds meets the rows. It is the caller's to check. The
+        default has none (``None``).
+        """
+        return None
+
     def reset(self) -> None:
         """Forget every warm start: the next solve starts cold.
 

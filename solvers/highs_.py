@@ -122,6 +122,14 @@ class _HighsPrepared(Prepared):
         if h.run() == self._error:
             raise BackendError(f"{self.backend}: Highs.run returned an error")
 
+    def farkas(self) -> FloatArray | None:
+        """HiGHS' dual ray after an infeasible LP solve (checked by the caller)."""
+        try:
+            _, has_ray, ray = self._h.getDualRay()
+        except Exception:
+            return None
+        return np.array(ray, dtype=float) if has_ray and len(ray) == self._m else None
+
     def reset(self) -> None:
         """Drop the basis of the previous solve (the next one starts cold)."""
         self._h.clearSolver()

@@ -285,3 +285,67 @@ def test_an_answer_depends_on_the_demand_alone(paper16, name):
         assert a.status is b.status
         np.testing.assert_allclose(a.thrusts, b.thrusts, rtol=0, atol=atol)
     assert statuses == {ta.Status.OPTIMAL, ta.Status.SATURATED}
+
+
+# ---------------------------------------------------------------- at the boundary
+def _boundary_layout() -> ta.ThrusterConfig:
+    rng = np.random.default_rng(27)
+    dirs = rng.normal(size=(12, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    pos = rng.uniform(-1, 1, size=(12, 3))
+    f_min = np.where(rng.random(12) < 0.5, 0.3, 0.0)
+    return ta.ThrusterConfig(
+        names=[f"R{i}" for i in range(12)], positions=pos, directions=dirs, f_max=1.0, f_min=f_min
+    )
+
+
+def _boundary_point(cfg: ta.ThrusterConfig, d: np.ndarray) -> tuple[np.ndarray, float]:
+    """Centre of the attainable set and how far along ``d`` its boundary is."""
+    c0 = cfg.D @ (0.5 * (cfg.f_min + cfg.f_max))
+    res = linprog(
+        np.r_[np.zeros(cfg.n), -1],
+        A_eq=np.hstack([cfg.D, -d[:, None]]),
+        b_eq=c0,
+        bounds=[*zip(cfg.f_min, cfg.f_max), (0, None)],
+        method="highs",
+    )
+    assert res.status == 0
+    return c0, float(res.x[-1])
+
+
+@pytest.mark.parametrize("name", ["lp", "qp"])
+def test_demands_at_the_boundary_get_true_statuses(name):
+    cfg = _boundary_layout()
+    alloc = ta.allocator(name, cfg)
+    rng = np.random.default_rng(27)
+    seen = set()
+    for _ in range(12):
+        d = rng.normal(size=6)
+        d /= np.linalg.norm(d)
+        c0, t = _boundary_point(cfg, d)
+        for factor in (1 - 1e-5, 1 - 1e-9, 1 + 1e-7, 1 + 1e-4):
+            wrench = c0 + factor * t * d
+            result = alloc.allocate(wrench)
+            seen.add(result.status)
+            assert result.valid, (factor, result.message, result.fallback_reason)
+            assert _in_limits(cfg, result.thrusts)
+            if factor < 1:  # strictly inside: an exact answer exists
+                assert result.status is ta.Status.OPTIMAL, (factor, result.message)
+            if result.status is ta.Status.SATURATED:
+                assert not _reachable(cfg, wrench)
+    assert seen == {ta.Status.OPTIMAL, ta.Status.SATURATED}
+
+
+def test_a_farkas_ray_from_highs_is_checked_not_believed():
+    cfg = _boundary_layout()
+    lp = ta.allocator("lp", cfg)
+    d = np.ones(6) / np.sqrt(6)
+    c0, t = _boundary_point(cfg, d)
+    outside = c0 + (1 + 1e-7) * t * d
+    found = lp._reach_solve(outside)
+    assert found is not None and found[0] is False
+    assert found[2] == (None, "Farkas certificate from highs, checked")
+    inside = c0 + (1 - 1e-7) * t * d
+    found = lp._reach_solve(inside)
+    assert found is not None and found[0] is True
+    assert lp._verdict.met(found[1], inside)

@@ -115,7 +115,7 @@ class SolvedAllocator(Allocator):
         self._M = self._row_scale[:, None] * config.D * self._f_scale
         self._stages: list[_Stage] = []
         self._reach_lps: list[tuple[str, Prepared]] = []
-        self._reach_for: dict[str, Prepared | None] = {}
+        self._memo = None
         self._found: tuple[str, FloatArray] | None = None
 
     @property
@@ -165,23 +165,18 @@ class SolvedAllocator(Allocator):
                 continue
             settings = self.solver_settings if k == 0 else {}
             self._stages.append(_Stage(name, self._build(name, settings)))
-        families = {_family(s.backend) for s in self._stages}
+        # the reach check: HiGHS first (its Farkas ray is checked here, so its word is
+        # not needed), then one backend of another family, whose status is trusted
+        # only for answers from a family other than its own
         lp_installed = set(available_backends("lp"))
         reach = self._reach_problem()
-        for family in sorted(families):
-            other = next(
-                (b for b in self.reach_backends if b in lp_installed and _family(b) != family),
-                None,
-            )
-            if other is None:
-                self._reach_for[family] = None
+        for name in self.reach_backends:
+            if name not in lp_installed or len(self._reach_lps) == 2:
                 continue
-            known = dict(self._reach_lps)
-            if other not in known:
-                settings = {"lp_bound_margin": 0.0} if other == "daqp" else {}
-                known[other] = get_backend(other).prepare(reach, **settings)
-                self._reach_lps.append((other, known[other]))
-            self._reach_for[family] = known[other]
+            if self._reach_lps and _family(name) == _family(self._reach_lps[0][0]):
+                continue
+            settings = {"lp_bound_margin": 0.0} if name == "daqp" else {}
+            self._reach_lps.append((name, get_backend(name).prepare(reach, **settings)))
         for stage in self._stages:
             stage.reach = self._reach_check(stage.backend)
 
@@ -224,6 +219,7 @@ class SolvedAllocator(Allocator):
         reasons: list[str] = []
         iterations = 0
         self._found = None
+        self._memo: tuple[Any] | None = None
         for stage in self._stages:
             try:
                 if first is not None:
@@ -287,33 +283,56 @@ class SolvedAllocator(Allocator):
 
     # ------------------------------------------------------------------ reach check
     def _reach_check(self, backend: str) -> Any:
-        prepared = self._reach_for.get(_family(backend))
-        if prepared is None:
+        """The reach function for answers of ``backend`` (None without reach LPs)."""
+        if not self._reach_lps:
             return None
+        family = _family(backend)
 
         def reach(wrench: FloatArray) -> ReachResult:
-            return self._reach_solve(prepared, wrench)
+            if self._memo is None:  # one check per demand, whatever the backends
+                self._memo = (self._reach_solve(wrench),)
+            found = self._memo[0]
+            if found is not None and found[0] is False and found[2][0] is not None:
+                if found[2][0] == family:  # only its status, and the same family
+                    return None
+            return None if found is None else (found[0], found[1], found[2][1])
 
         return reach
 
-    def _reach_solve(self, prepared: Prepared, wrench: FloatArray) -> ReachResult:
-        """Independent feasibility LP: tell whether ``wrench`` is within reach."""
-        try:
-            sol = prepared.solve(b_eq=self._row_scale * wrench)
-        except ThrustAllocError:
-            prepared.reset()
-            return None
-        if sol.status is SolverStatus.INFEASIBLE:
-            return False, None, f"infeasible on {prepared.backend}"
-        if sol.status is not SolverStatus.OPTIMAL:
-            prepared.reset()
-            return None
-        thrusts = sol.x * self._f_scale
-        check, _ = self._verdict.judge(thrusts, wrench)
-        if check is not Check.MET:
-            return None
-        self._found = (prepared.backend, thrusts)
-        return True, thrusts, f"{prepared.backend} finds thrusts that meet it"
+    def _reach_solve(
+        self, wrench: FloatArray
+    ) -> tuple[bool, FloatArray | None, tuple[str | None, str]] | None:
+        """Feasibility LPs: tell whether ``wrench`` is within reach.
+
+        Returns ``(in_reach, thrusts, (family, note))``: ``family`` is None for a
+        verified Farkas certificate, else the family whose status is the only evidence.
+        """
+        b = self._row_scale * wrench
+        trusted: tuple[bool, None, tuple[str | None, str]] | None = None
+        for name, prepared in self._reach_lps:
+            try:
+                sol = prepared.solve(b_eq=b)
+            except ThrustAllocError:
+                prepared.reset()
+                continue
+            if sol.status is SolverStatus.INFEASIBLE:
+                ray = prepared.farkas()
+                if ray is not None:
+                    y = self._row_scale * ray[:6]
+                    if self._verdict.separates(y, wrench) or self._verdict.separates(-y, wrench):
+                        return False, None, (None, f"Farkas certificate from {name}, checked")
+                if trusted is None:
+                    trusted = (False, None, (_family(name), f"infeasible on {name}"))
+                continue
+            if sol.status is not SolverStatus.OPTIMAL:
+                prepared.reset()
+                continue
+            thrusts = sol.x * self._f_scale
+            if self._verdict.met(thrusts, wrench):
+                if self._found is None:
+                    self._found = (name, thrusts)
+                return True, thrusts, (None, f"{name} finds thrusts that meet it")
+        return trusted
 
 
 def as_weights(values: ArrayLike | None, n: int, what: str) -> NDArray[np.float64]:
