@@ -41,6 +41,7 @@ from math import comb
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .base import Backend, Prepared
 from .problems import LP, QP, FloatArray, SolverStatus
@@ -241,6 +242,17 @@ class _ExplicitPrepared(Prepared):
             self._misses = 0
         self._fallback.reset()
 
+    def solve_x(
+        self, *, q: ArrayLike | None = None, b_eq: ArrayLike | None = None
+    ) -> FloatArray | None:
+        """The optimal vertex from the tables for a new ``b_eq``, else the generic solve."""
+        if self._fast and self._finite and not self._pending and q is None and b_eq is not None:
+            np.copyto(self.b_eq, b_eq, casting="unsafe")
+            x = self._vertex(self.b_eq)
+            if x is not None:
+                return x
+        return super().solve_x(q=q, b_eq=b_eq)
+
     def _vertex(self, b: FloatArray) -> FloatArray | None:
         """The optimal vertex from the table, or None when no tabulated basis fits."""
         k = self._last
@@ -340,7 +352,9 @@ class ExplicitBackend(Backend):
     or solves the tables cannot answer go to the ``fallback`` backend (default
     ``"highs"``), so the results are those of an exact solver either way. Settings:
     ``fallback``, ``max_bases`` (largest number of bases to enumerate, default
-    200,000), ``cond_max`` (bases with a larger condition number are skipped, 1e10),
+    20,000: a search of the tables then stays well under a millisecond; larger
+    problems go to the fallback), ``cond_max`` (bases with a larger condition number
+    are skipped, 1e10),
     ``dual_tol`` (1e-12, relative to ``max |c|``, raised to ``1e-15 cond(B)`` for an
     ill-conditioned basis) and ``primal_tol`` (1e-12: how far a basic value may lie
     outside its bounds); any other setting goes to the fallback. A solve reuses the
@@ -356,7 +370,7 @@ class ExplicitBackend(Backend):
     install = "pip install highspy"
     defaults: ClassVar[dict[str, Any]] = {
         "fallback": "highs",
-        "max_bases": 200_000,
+        "max_bases": 20_000,
         "cond_max": 1e10,
         "dual_tol": 1e-12,
         "primal_tol": 1e-12,

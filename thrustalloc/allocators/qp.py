@@ -163,12 +163,21 @@ class QpAllocator(SolvedAllocator):
     def _solve_stage(
         self, stage: _Stage, wrench: NDArray[np.float64], huge: bool
     ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
-        sol = stage.problems[0].solve(q=self._G @ wrench + self._q0)
-        if sol.status is not SolverStatus.OPTIMAL:
-            return None, False, sol.iterations, sol.raw_status
+        q = self._G @ wrench
+        q += self._q0
+        x = None
+        if stage.fast:
+            prepared = stage.problems[0]
+            x = prepared.solve_x(q=q)
+            iterations = getattr(prepared, "iterations", -1)
+        if x is None:
+            sol = stage.problems[0].solve(q=q)
+            if sol.status is not SolverStatus.OPTIMAL:
+                return None, False, sol.iterations, sol.raw_status
+            x, iterations = sol.x, sol.iterations
         if self.saturation != "nearest":
             b = self._row_scale * wrench
-            r = self._M @ sol.x - b
+            r = self._M @ x - b
             if r @ r > self.residual_tol**2:  # out of reach: the policy's answer
                 u, its, note = qp_saturated(
                     self.saturation,
@@ -181,7 +190,8 @@ class QpAllocator(SolvedAllocator):
                     self._bounds(),
                     (self._f_ref / self._wv[0], self._f_ref),
                 )
+                its += max(iterations, 0)
                 if u is not None:
-                    return u * self._f_scale, False, sol.iterations + its, note
-                return sol.x * self._f_scale, False, sol.iterations + its, f"{note}; nearest"
-        return sol.x * self._f_scale, False, sol.iterations, ""
+                    return u * self._f_scale, False, its, note
+                return x * self._f_scale, False, its, f"{note}; nearest"
+        return x * self._f_scale, False, iterations, ""
