@@ -65,6 +65,10 @@ class _Stage:
     reach: Any = None  # the reach check of another family, or None
     bounds: int = 0  # version of the limits its problems hold
 
+    def __post_init__(self) -> None:
+        # the first problem has a fast path (Prepared.solve_x) of its own
+        self.fast = type(self.problems[0]).solve_x is not Prepared.solve_x
+
     def reset(self) -> None:
         for p in self.problems:
             p.reset()
@@ -112,10 +116,10 @@ class SolvedAllocator(Allocator):
         self._M = self._row_scale[:, None] * config.D * self._f_scale
         self._stages: list[_Stage] = []
         self._reach_lps: list[tuple[str, Prepared]] = []
-        self._reach_for: dict[str, Prepared | None] = {}
+        self._memo = None
         self._found: tuple[str, FloatArray] | None = None
         self._bounds_version = 0  # bumped by every change of the limits in force
-        self._reach_bounds: dict[int, int] = {}
+        self._reach_bounds = 0  # version of the limits the reach LPs hold
 
     @property
     def backend(self) -> str:
@@ -136,15 +140,21 @@ class SolvedAllocator(Allocator):
         raise NotImplementedError
 
     def _limits_changed(self) -> None:
-        # problems take the new bounds when next solved (see _sync): a change costs
-        # nothing until then, and only the stage that solves pays
+        # problems take the new bounds when next solved (_sync): a change costs nothing
+        # until then, and only the stages that solve pay
         self._bounds_version = self.__dict__.get("_bounds_version", -1) + 1
 
-    def _sync(self, problems: tuple[Prepared, ...]) -> None:
+    def _sync(self, problems: Sequence[Prepared]) -> None:
         """Hand the bounds in force to ``problems`` (thrusts are their first variables)."""
         lb, ub = self._bounds()
         for p in problems:
             p.set_bounds(lb, ub)
+
+    def _synced(self, stage: _Stage) -> _Stage:
+        if stage.bounds != self._bounds_version:
+            self._sync(stage.problems)
+            stage.bounds = self._bounds_version
+        return stage
 
     def _bounds(self) -> tuple[FloatArray, FloatArray]:
         """Bounds of the scaled thrusts ``u = F / f_scale`` for the limits in force."""
@@ -175,23 +185,18 @@ class SolvedAllocator(Allocator):
                 continue
             settings = self.solver_settings if k == 0 else {}
             self._stages.append(_Stage(name, self._build(name, settings)))
-        families = {_family(s.backend) for s in self._stages}
+        # the reach check: HiGHS first (its Farkas ray is checked here, so its word is
+        # not needed), then one backend of another family, whose status is trusted
+        # only for answers from a family other than its own
         lp_installed = set(available_backends("lp"))
         reach = self._reach_problem()
-        for family in sorted(families):
-            other = next(
-                (b for b in self.reach_backends if b in lp_installed and _family(b) != family),
-                None,
-            )
-            if other is None:
-                self._reach_for[family] = None
+        for name in self.reach_backends:
+            if name not in lp_installed or len(self._reach_lps) == 2:
                 continue
-            known = dict(self._reach_lps)
-            if other not in known:
-                settings = {"lp_bound_margin": 0.0} if other == "daqp" else {}
-                known[other] = get_backend(other).prepare(reach, **settings)
-                self._reach_lps.append((other, known[other]))
-            self._reach_for[family] = known[other]
+            if self._reach_lps and _family(name) == _family(self._reach_lps[0][0]):
+                continue
+            settings = {"lp_bound_margin": 0.0} if name == "daqp" else {}
+            self._reach_lps.append((name, get_backend(name).prepare(reach, **settings)))
         for stage in self._stages:
             stage.reach = self._reach_check(stage.backend)
 
@@ -208,19 +213,41 @@ class SolvedAllocator(Allocator):
         raise NotImplementedError
 
     def _allocate(self, wrench: FloatArray) -> Answer:
-        huge = self._size > self._huge
+        if self._size <= self._huge:  # the hot path: first backend, demand met
+            stage = self._synced(self._stages[0])
+            try:
+                first = self._solve_stage(stage, wrench, False)
+            except Exception:
+                return self._through_chain(wrench, False)
+            thrusts = first[0]
+            if thrusts is not None and self._verdict.met(thrusts, wrench):
+                return thrusts, Status.OPTIMAL, first[2], "", stage.backend, ""
+            return self._through_chain(wrench, False, first)
         # a huge demand is solved for its direction at the size HUGE_FACTOR * reach
-        target = wrench * (self._huge / self._size) if huge else wrench
+        return self._through_chain(wrench * (self._huge / self._size), True)
+
+    def _through_chain(
+        self,
+        target: FloatArray,
+        huge: bool,
+        first: tuple[FloatArray | None, bool, int, str] | None = None,
+    ) -> Answer:
+        """Every backend in turn until one gives an answer that passes the verdict.
+
+        ``first``: the first backend's result when the hot path already has it.
+        """
         reasons: list[str] = []
         iterations = 0
         self._found = None
-        version = self._bounds_version
+        self._memo: tuple[Any] | None = None
         for stage in self._stages:
-            if stage.bounds != version:
-                self._sync(stage.problems)
-                stage.bounds = version
+            self._synced(stage)
             try:
-                thrusts, claims_met, its, note = self._solve_stage(stage, target, huge)
+                if first is not None:
+                    thrusts, claims_met, its, note = first
+                    first = None
+                else:
+                    thrusts, claims_met, its, note = self._solve_stage(stage, target, huge)
             except ThrustAllocError as exc:
                 reasons.append(f"{stage.backend}: {exc}")
                 stage.reset()
@@ -277,36 +304,59 @@ class SolvedAllocator(Allocator):
 
     # ------------------------------------------------------------------ reach check
     def _reach_check(self, backend: str) -> Any:
-        prepared = self._reach_for.get(_family(backend))
-        if prepared is None:
+        """The reach function for answers of ``backend`` (None without reach LPs)."""
+        if not self._reach_lps:
             return None
+        family = _family(backend)
 
         def reach(wrench: FloatArray) -> ReachResult:
-            return self._reach_solve(prepared, wrench)
+            if self._memo is None:  # one check per demand, whatever the backends
+                self._memo = (self._reach_solve(wrench),)
+            found = self._memo[0]
+            if found is not None and found[0] is False and found[2][0] is not None:
+                if found[2][0] == family:  # only its status, and the same family
+                    return None
+            return None if found is None else (found[0], found[1], found[2][1])
 
         return reach
 
-    def _reach_solve(self, prepared: Prepared, wrench: FloatArray) -> ReachResult:
-        """Independent feasibility LP: tell whether ``wrench`` is within reach."""
-        if self._reach_bounds.get(id(prepared)) != self._bounds_version:
-            self._sync((prepared,))
-            self._reach_bounds[id(prepared)] = self._bounds_version
-        try:
-            sol = prepared.solve(b_eq=self._row_scale * wrench)
-        except ThrustAllocError:
-            prepared.reset()
-            return None
-        if sol.status is SolverStatus.INFEASIBLE:
-            return False, None, f"infeasible on {prepared.backend}"
-        if sol.status is not SolverStatus.OPTIMAL:
-            prepared.reset()
-            return None
-        thrusts = sol.x * self._f_scale
-        check, _ = self._verdict.judge(thrusts, wrench)
-        if check is not Check.MET:
-            return None
-        self._found = (prepared.backend, thrusts)
-        return True, thrusts, f"{prepared.backend} finds thrusts that meet it"
+    def _reach_solve(
+        self, wrench: FloatArray
+    ) -> tuple[bool, FloatArray | None, tuple[str | None, str]] | None:
+        """Feasibility LPs: tell whether ``wrench`` is within reach.
+
+        Returns ``(in_reach, thrusts, (family, note))``: ``family`` is None for a
+        verified Farkas certificate, else the family whose status is the only evidence.
+        """
+        b = self._row_scale * wrench
+        if self._reach_bounds != self._bounds_version:
+            self._sync([p for _, p in self._reach_lps])
+            self._reach_bounds = self._bounds_version
+        trusted: tuple[bool, None, tuple[str | None, str]] | None = None
+        for name, prepared in self._reach_lps:
+            try:
+                sol = prepared.solve(b_eq=b)
+            except ThrustAllocError:
+                prepared.reset()
+                continue
+            if sol.status is SolverStatus.INFEASIBLE:
+                ray = prepared.farkas()
+                if ray is not None:
+                    y = self._row_scale * ray[:6]
+                    if self._verdict.separates(y, wrench) or self._verdict.separates(-y, wrench):
+                        return False, None, (None, f"Farkas certificate from {name}, checked")
+                if trusted is None:
+                    trusted = (False, None, (_family(name), f"infeasible on {name}"))
+                continue
+            if sol.status is not SolverStatus.OPTIMAL:
+                prepared.reset()
+                continue
+            thrusts = sol.x * self._f_scale
+            if self._verdict.met(thrusts, wrench):
+                if self._found is None:
+                    self._found = (name, thrusts)
+                return True, thrusts, (None, f"{name} finds thrusts that meet it")
+        return trusted
 
 
 def as_weights(values: ArrayLike | None, n: int, what: str) -> NDArray[np.float64]:
