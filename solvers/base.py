@@ -117,6 +117,29 @@ class Prepared(abc.ABC):
         self._halfP: FloatArray | None = None if self._P is None else 0.5 * self._P
         self._nan = np.full(problem.n, np.nan)
         self._nan.setflags(write=False)
+        self._cost_now: FloatArray | None = None
+        self._pending = 0  # flags of vectors changed outside solve() (set_bounds)
+
+    def set_bounds(self, lb: ArrayLike | None = None, ub: ArrayLike | None = None) -> None:
+        """Change the variable bounds for the following solves.
+
+        Cheap: the vectors are copied into the buffers and handed to the backend with
+        the next :meth:`solve` (as if given to it); nothing is prepared again. Values
+        are not validated (``lb <= ub`` is the caller's to keep); equal bounds fix a
+        variable.
+
+        Parameters
+        ----------
+        lb, ub : array_like, shape (k,) with k <= n, optional
+            New bounds of the first ``k`` variables (all of them when ``k = n``);
+            ``None`` keeps the current ones.
+        """
+        if lb is not None:
+            self.lb[: len(lb)] = lb
+            self._pending |= 8
+        if ub is not None:
+            self.ub[: len(ub)] = ub
+            self._pending |= 16
 
     # -- hot path -------------------------------------------------------------------------
     def solve(
@@ -155,14 +178,14 @@ class Prepared(abc.ABC):
         BackendError
             The backend raised an error of its own.
         """
-        flags = 0
+        flags = self._pending
         if c is not None or q is not None:
             if (c if self.kind == "lp" else q) is None or (c is not None and q is not None):
                 raise ValueError(
                     f"a {self.kind.upper()} takes {'c' if self.kind == 'lp' else 'q'} as cost"
                 )
             np.copyto(self.cost, c if q is None else q, casting="unsafe")
-            flags = 1
+            flags |= 1
         if b_eq is not None:
             if self.b_eq is None:
                 raise ValueError("the problem has no equality rows")
@@ -179,9 +202,12 @@ class Prepared(abc.ABC):
         if ub is not None:
             np.copyto(self.ub, ub, casting="unsafe")
             flags |= 16
+        if flags & 1 or self._cost_now is None:
+            self._cost_now = self.cost.copy()  # the buffer changes with a later solve
         t0 = perf_counter()
         try:
             x, status, iterations, raw = self._solve(flags)
+            self._pending = 0  # kept after an error: the next solve pushes the bounds again
         except ThrustAllocError:
             raise
         except Exception as exc:
@@ -189,13 +215,45 @@ class Prepared(abc.ABC):
         elapsed = perf_counter() - t0
         if x is None:
             return Solution(self._nan, status, np.nan, iterations, elapsed, self.backend, raw)
-        cost = self.cost.copy()  # the buffer changes with the next solve
+        cost = self._cost_now
         half_p = self._halfP
         if half_p is None:
-            return Solution(x, status, lambda: cost @ x, iterations, elapsed, self.backend, raw)
+            return Solution(x, status, (cost, x), iterations, elapsed, self.backend, raw)
         return Solution(
             x, status, lambda: x @ (half_p @ x + cost), iterations, elapsed, self.backend, raw
         )
+
+    def solve_x(
+        self, *, q: ArrayLike | None = None, b_eq: ArrayLike | None = None
+    ) -> FloatArray | None:
+        """Fast path of :meth:`solve` for a new QP cost ``q`` or a new ``b_eq``.
+
+        Returns the optimal ``x`` (as :meth:`solve` would), or ``None`` when the solve
+        is not optimal; call :meth:`solve` for the status. No :class:`Solution` is
+        built and nothing is timed. Backends with a cheaper way override it.
+        """
+        sol = self.solve(q=q, b_eq=b_eq)
+        return sol.x if sol.status is _OPTIMAL else None
+
+    def farkas(self) -> FloatArray | None:
+        """After an infeasible solve, a certificate over the rows, if the backend has one.
+
+        A vector ``y`` (one value per row, equality rows first) with
+        ``y . b > max over the bounds of y . A x`` for some sign of ``y``: proof that
+        no ``x`` within the bounds meets the rows. It is the caller's to check. The
+        default has none (``None``).
+        """
+        return None
+
+    def reset(self) -> None:
+        """Forget every warm start: the next solve starts cold.
+
+        Called by allocators after a solve whose answer they rejected, so that a
+        backend that once saw a bad problem is not poisoned for the next one. The
+        default only drops the cost snapshot (for backends that keep no state
+        between solves); backends with a workspace override it.
+        """
+        self._cost_now = None
 
     @abc.abstractmethod
     def _solve(self, changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:

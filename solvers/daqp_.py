@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from thrustalloc.errors import BackendError
 
@@ -45,8 +46,6 @@ _LP_BOUND_MARGIN = 1e-9
 
 class _DaqpPrepared(Prepared):
     def __init__(self, backend: str, problem: LP | QP, settings: dict[str, Any]) -> None:
-        import daqp
-
         super().__init__(backend, problem)
         n = problem.n
         A, m_eq, m_ub = stack_rows(problem)
@@ -59,18 +58,55 @@ class _DaqpPrepared(Prepared):
         self._fill_bounds()
         self._sense0 = np.zeros(n + m_eq + m_ub, dtype=np.int32)
         self._sense0[n : n + m_eq] = _SENSE_EQ
-        H = np.zeros((n, n)) if isinstance(problem, LP) else np.array(problem.P)
+        self._H = np.zeros((n, n)) if isinstance(problem, LP) else np.array(problem.P)
+        self._A = A
+        self._settings = settings
+        self._model = self._setup()
+        self._reset = False
+        #: Iterations of the last :meth:`solve_x`.
+        self.iterations = -1
+
+    def _setup(self) -> Any:
+        """A fresh DAQP workspace for the problem and the current vectors."""
+        import daqp
+
         model = daqp.Model()
         known = set(model.settings)
-        unknown = sorted(set(settings) - known)
+        unknown = sorted(set(self._settings) - known)
         if unknown:
-            raise BackendError(f"{backend}: unknown settings {unknown}; known: {sorted(known)}")
-        flag, _ = model.setup(H, self.cost.copy(), A, self._bu, self._bl, self._sense0.copy())
+            raise BackendError(
+                f"{self.backend}: unknown settings {unknown}; known: {sorted(known)}"
+            )
+        flag, _ = model.setup(
+            self._H, self.cost.copy(), self._A, self._bu, self._bl, self._sense0.copy()
+        )
         if flag < 0:
-            raise BackendError(f"{backend}: setup failed with exit flag {flag}")
-        if settings:
-            model.settings = settings
-        self._model = model
+            raise BackendError(f"{self.backend}: setup failed with exit flag {flag}")
+        if self._settings:
+            model.settings = self._settings
+        return model
+
+    def solve_x(
+        self, *, q: ArrayLike | None = None, b_eq: ArrayLike | None = None
+    ) -> FloatArray | None:
+        """A new QP cost only: update DAQP's linear term and solve, nothing else."""
+        if q is None or b_eq is not None or self.kind != "qp" or self._reset or self._pending:
+            return super().solve_x(q=q, b_eq=b_eq)
+        np.copyto(self.cost, q, casting="unsafe")
+        self._cost_now = None  # the snapshot of solve() is stale now
+        model = self._model
+        model.update(f=self.cost)
+        x, _, flag, info = model.solve()
+        self.iterations = info["iterations"]
+        if flag != 1 and flag != 2:
+            self._reset = flag < 0  # as solve() does: start the next one cold
+            return None
+        return x
+
+    def reset(self) -> None:
+        """Rebuild the workspace: nothing of a bad solve survives into the next one."""
+        self._fill_bounds()
+        self._model = self._setup()
         self._reset = False
 
     def _fill_bounds(self, changed: int = 30) -> None:

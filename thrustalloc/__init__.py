@@ -27,9 +27,17 @@ from thrustalloc.errors import (
     OptionError,
     ThrustAllocError,
 )
-from thrustalloc.failures import FailedAllocator, FailedLayout, apply_failures, failed_allocator
+from thrustalloc.failures import (
+    FailedAllocator,
+    FailedLayout,
+    apply_failures,
+    failed_allocator,
+    failure_limits,
+)
 from thrustalloc.files import Demands, load_config, load_demands, save_config, save_demands
 from thrustalloc.montecarlo import monte_carlo, subset_study
+from thrustalloc.pulses import PulseModulator
+from thrustalloc.sim import simulate
 from thrustalloc.solvers import available_backends
 
 __version__ = "0.1.0"
@@ -51,6 +59,7 @@ __all__ = [
     "FailedAllocator",
     "FailedLayout",
     "OptionError",
+    "PulseModulator",
     "Status",
     "ThrustAllocError",
     "ThrusterConfig",
@@ -65,6 +74,7 @@ __all__ = [
     "com_sweep",
     "compare",
     "failed_allocator",
+    "failure_limits",
     "failure_tolerance",
     "inscribed_ball",
     "load_config",
@@ -74,6 +84,7 @@ __all__ = [
     "positive_span",
     "save_config",
     "save_demands",
+    "simulate",
     "smallest_cdop_controllable_subset",
     "smallest_cdop_subset",
     "subset_study",

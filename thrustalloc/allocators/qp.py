@@ -2,22 +2,20 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from thrustalloc.allocation import Status
-from thrustalloc.allocators._solved import (
-    SolvedAllocator,
-    as_weights,
-    wrench_weights,
-)
+from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
 from thrustalloc.allocators.base import register
+from thrustalloc.allocators.limits import rate_limit
+from thrustalloc.allocators.saturation import check_policy, qp_problems, qp_saturated
+from thrustalloc.allocators.verdict import Verdict
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError
-from thrustalloc.solvers import QP, SolverStatus
+from thrustalloc.solvers import QP, Prepared, SolverStatus, get_backend
 
 __all__ = ["QpAllocator"]
 
@@ -40,8 +38,8 @@ class QpAllocator(SolvedAllocator):
     low fuel) at the price of a wrench error of order ``eps``.
 
     Status: ``optimal`` when the weighted wrench error is at most
-    ``residual_tol * f_ref``, else ``saturated`` (the demand is out of reach and the
-    answer is the least-squares nearest attainable wrench).
+    ``residual_tol * f_ref``, else ``saturated`` once the verdict confirms the demand is
+    out of reach (the answer is then the least-squares nearest attainable wrench).
 
     The regularised problem is ill-conditioned (ten eigenvalues of order ``eps``):
     interior-point and ADMM solvers at their default tolerances can return thrusts far
@@ -61,16 +59,32 @@ class QpAllocator(SolvedAllocator):
     length : float, optional
         Characteristic length, m (default: the layout's RMS torque arm).
     residual_tol : float, default 1e-4
-        Weighted wrench error, relative to ``f_ref``, above which the answer is
-        ``saturated``.
+        Weighted wrench error, relative to ``f_ref``, above which the answer is not
+        ``optimal``; it is ``saturated`` once the verdict confirms the demand is out of
+        reach.
+    saturation : {"nearest", "direction", "torque_first"}, default "nearest"
+        What to answer for a demand out of reach: the least-squares nearest wrench (as
+        above), the largest fraction of the demand along its own direction, or the
+        least torque error first (see :mod:`thrustalloc.allocators.saturation`).
+    max_rate : float or array_like, shape (n,), optional
+        Rate limit, N/s (``inf`` for none), with ``dt``: each thrust stays within
+        ``max_rate * dt`` of the previous command, inside the current limits
+        (see :mod:`thrustalloc.allocators.limits`).
+    dt : float, optional
+        Control period, s, of the rate limit (required with ``max_rate``).
     backend : str, optional
         Solver backend (default ``"daqp"``).
     solver_settings : mapping, optional
-        Passed to the backend's ``prepare``.
+        Passed to the chosen backend's ``prepare`` (not to the fallbacks).
+    fallbacks : sequence of str, optional
+        Backends tried in order when the chosen one gives no answer that passes the
+        verdict (default :attr:`default_chain`: ``daqp``, ``qpsolvers:quadprog``,
+        ``highs``, without the chosen one; ``()`` for none).
     """
 
     name = "qp"
     default_backend = "daqp"
+    default_chain = ("daqp", "qpsolvers:quadprog", "highs")
 
     def __init__(
         self,
@@ -81,65 +95,103 @@ class QpAllocator(SolvedAllocator):
         preferred: ArrayLike | None = None,
         length: float | None = None,
         residual_tol: float = 1e-4,
+        saturation: str = "nearest",
+        max_rate: ArrayLike | None = None,
+        dt: float | None = None,
         backend: str | None = None,
         solver_settings: Mapping[str, Any] | None = None,
+        fallbacks: Sequence[str] | None = None,
     ) -> None:
-        super().__init__(config, backend, solver_settings)
-        if not (np.isfinite(eps) and eps > 0):
+        super().__init__(config, backend, solver_settings, fallbacks, length)
+        self._rate, self.max_rate, self.dt = rate_limit(config, max_rate, dt, "qp")
+        self.saturation = check_policy(saturation, "qp")
+        if not (isinstance(eps, (int, float)) and np.isfinite(eps) and eps > 0):
             raise OptionError(f"qp: eps must be a positive number, found {eps!r}")
-        if not (np.isfinite(residual_tol) and residual_tol > 0):
+        if not (
+            isinstance(residual_tol, (int, float))
+            and np.isfinite(residual_tol)
+            and residual_tol > 0
+        ):
             raise OptionError(f"qp: residual_tol must be positive, found {residual_tol!r}")
         n = config.n
         self.eps = float(eps)
         wu = as_weights(thrust_weights, n, "thrust_weights")
-        self.thrust_weights = None if thrust_weights is None else tuple(wu)
-        self.preferred = None if preferred is None else tuple(np.asarray(preferred, float))
-        self.length = length
-        self.residual_tol = float(residual_tol)
-        f_pref = np.zeros(n) if preferred is None else np.asarray(preferred, dtype=float)
+        self.thrust_weights = None if thrust_weights is None else tuple(wu.tolist())
+        try:
+            f_pref = np.zeros(n) if preferred is None else np.asarray(preferred, dtype=float)
+        except (TypeError, ValueError):
+            f_pref = np.full(1, np.nan)
         if f_pref.shape != (n,) or not np.all(np.isfinite(f_pref)):
             raise OptionError(f"qp: preferred must be {n} finite thrusts, found {preferred!r}")
+        self.preferred = None if preferred is None else tuple(f_pref.tolist())
+        self.residual_tol = float(residual_tol)
         wu2 = wu**2
-        wv = wrench_weights(config, length)
-        self._f_max = np.array(config.f_max)
-        f_ref = float(config.f_max.max())
-        # scaled variables u = F / f_max; residual r = Wv (D_s u - C) / f_ref
-        M = (wv[:, None] * (config.D * self._f_max)) / f_ref  # (6, n)
+        M = self._M  # (6, n): residual r = M u - Wv C / f_ref
         P = 2.0 * (M.T @ M + self.eps * np.diag(wu2))
-        P = 0.5 * (P + P.T)
+        self._P = 0.5 * (P + P.T)
         # q(C) = G @ C + q0
-        self._G = -2.0 * (M.T * wv) / f_ref
-        self._q0 = -2.0 * self.eps * wu2 * (f_pref / self._f_max)
-        self._tol2 = self.residual_tol**2  # on the residual divided by f_ref
-        self._M = M
-        self._Wf = wv / f_ref
-        self._f_ref = f_ref
-        self._qp = self._prepare(QP(P, self._q0, lb=config.f_min / self._f_max, ub=np.ones(n)))
+        self._G = -2.0 * (M.T * self._wv) / self._f_ref
+        self._q0 = -2.0 * self.eps * wu2 * (f_pref / self._f_scale)
+        self._wu2 = wu2
+        self._q_norm = -2.0 * wu2 * (f_pref / self._f_scale)  # least-norm step (policies)
+        self._verdict = self._make_verdict()
+        self._build_chain()
 
-    def _allocate(
-        self, wrench: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], Status, int, str]:
-        sol = self._qp.solve(q=self._G @ wrench + self._q0)
-        if sol.status is not SolverStatus.OPTIMAL:
-            return (
-                sol.x * self._f_max,
-                Status.FAILED,
-                sol.iterations,
-                (f"{sol.backend}: {sol.raw_status}"),
-            )
-        thrusts = sol.x * self._f_max
-        message = self._limit_message(thrusts)
-        if message:
-            return thrusts, Status.OUT_OF_LIMITS, sol.iterations, message
-        r = self._M @ sol.x  # weighted, scaled wrench of the thrusts
-        r -= self._Wf * wrench
-        err2 = r @ r
-        if err2 > self._tol2:
-            err = float(np.sqrt(err2)) * self._f_ref
-            return (
-                thrusts,
-                Status.SATURATED,
-                sol.iterations,
-                (f"demand outside the attainable set: weighted wrench error {err:.6g} N"),
-            )
-        return thrusts, Status.OPTIMAL, sol.iterations, ""
+    def _make_verdict(self) -> Verdict:
+        if not hasattr(self, "residual_tol"):  # during the base class's set-up
+            return super()._make_verdict()
+        return Verdict(
+            self._config,
+            self._f_min_now,
+            self._f_max_now,
+            row_weights=self._wv,
+            tol=self.residual_tol * self._f_ref,
+            norm="2",
+        )
+
+    def _kind(self) -> str:
+        return "qp"
+
+    def _build(self, backend: str, settings: Mapping[str, Any]) -> tuple[Prepared, ...]:
+        lb, ub = self._bounds()
+        main = get_backend(backend).prepare(QP(self._P, self._q0, lb=lb, ub=ub), **settings)
+        policy = qp_problems(
+            self.saturation, backend, self._M, self._wu2, self.eps, lb, ub, settings
+        )
+        return (main, *policy)
+
+    def _solve_stage(
+        self, stage: _Stage, wrench: NDArray[np.float64], huge: bool
+    ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
+        q = self._G @ wrench
+        q += self._q0
+        x = None
+        if stage.fast:
+            prepared = stage.problems[0]
+            x = prepared.solve_x(q=q)
+            iterations = getattr(prepared, "iterations", -1)
+        if x is None:
+            sol = stage.problems[0].solve(q=q)
+            if sol.status is not SolverStatus.OPTIMAL:
+                return None, False, sol.iterations, sol.raw_status
+            x, iterations = sol.x, sol.iterations
+        if self.saturation != "nearest":
+            b = self._row_scale * wrench
+            r = self._M @ x - b
+            if r @ r > self.residual_tol**2:  # out of reach: the policy's answer
+                u, its, note = qp_saturated(
+                    self.saturation,
+                    stage.problems[1:],
+                    stage.backend,
+                    self._M,
+                    b,
+                    self._q_norm,
+                    self._q0,
+                    self._bounds(),
+                    (self._f_ref / self._wv[0], self._f_ref),
+                )
+                its += max(iterations, 0)
+                if u is not None:
+                    return u * self._f_scale, False, its, note
+                return x * self._f_scale, False, its, f"{note}; nearest"
+        return x * self._f_scale, False, iterations, ""

@@ -1,0 +1,295 @@
+r"""Per-cycle thrust limits: parsing, validation, the current limits and the rate limit.
+
+An allocator starts with the layout's limits ``config.f_min``, ``config.f_max``.
+:meth:`Allocator.set_limits <thrustalloc.allocators.base.Allocator.set_limits>`
+replaces some or all of them for every following call, without rebuilding anything:
+
+* a thruster with ``f_min = f_max = 0`` is *off*;
+* a thruster with ``f_min = f_max = F_s > 0`` is *stuck on* at ``F_s``;
+* otherwise ``0 <= f_min <= f_max <= rated f_max`` (the layout's ``config.f_max``):
+  limits narrow the rated range, they never widen it; ``f_min`` may go below the
+  layout's ``f_min`` (down to 0).
+
+A rate limit (allocator options ``max_rate`` and ``dt``) keeps each thrust within
+``max_rate * dt`` of the previous command:
+
+.. math::
+
+    \max(f_{min}, F_{prev} - r\,\Delta t) \le F \le \min(f_{max}, F_{prev} + r\,\Delta t)
+
+clamped into ``[f_min, f_max]`` where the two ranges do not overlap: the limits are
+hard, the rate is not (a thruster switched off goes to 0 N at once).
+
+Nothing here knows about solvers; the allocators push the bounds to their prepared
+problems.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from thrustalloc.allocation import LIMIT_RTOL
+from thrustalloc.config import ThrusterConfig
+from thrustalloc.errors import ConfigError, OptionError
+
+__all__ = ["RateLimit", "limit_tables", "parse_limits", "rate_limit"]
+
+FloatArray = NDArray[np.float64]
+
+
+def _one(
+    config: ThrusterConfig,
+    which: str,
+    value: Any,
+    current: FloatArray,
+    lookup: Mapping[Any, int],
+) -> FloatArray:
+    """``current`` with the values given in ``value`` (array of shape (n,) or mapping)."""
+    n = config.n
+    if value is None:
+        return current
+    if isinstance(value, Mapping):
+        out = current.copy()
+        if not value:
+            return out
+        for key, v in value.items():
+            i = lookup.get(key) if isinstance(key, str) else None
+            if i is None:
+                try:
+                    (i,) = config.index([key])
+                except ConfigError as exc:
+                    raise OptionError(f"set_limits: {which}: {exc}") from None
+            out[i] = _number(config.names[i], which, v)
+        return out
+    if isinstance(value, (str, bytes)):
+        raise OptionError(
+            f"set_limits: {which}: expected {n} thrusts in N (one per thruster) or a "
+            f"mapping by thruster name, found {value!r}"
+        )
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise OptionError(
+            f"set_limits: {which}: expected {n} numbers (N) or a mapping by thruster "
+            f"name, found {value!r}"
+        ) from None
+    if arr.shape != (n,):
+        raise OptionError(
+            f"set_limits: {which}: expected shape ({n},), one thrust per thruster "
+            f"({config.names[0]}..{config.names[-1]}), or a mapping by name; found shape "
+            f"{arr.shape}"
+        )
+    return arr
+
+
+def _number(name: str, which: str, v: Any) -> float:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise OptionError(
+            f"set_limits: {name}: {which} must be a number (N), found {v!r}"
+        ) from None
+    return f
+
+
+def parse_limits(
+    config: ThrusterConfig,
+    f_min: ArrayLike | Mapping[str | int, float] | None,
+    f_max: ArrayLike | Mapping[str | int, float] | None,
+    current_min: FloatArray,
+    current_max: FloatArray,
+    *,
+    lookup: Mapping[Any, int] | None = None,
+    rated: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """New limits from :meth:`set_limits` arguments, validated.
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The layout (names, rated ``f_max``).
+    f_min, f_max : array_like of shape (n,), mapping or None
+        New values; ``None`` keeps all, a mapping (name or 0-based index to N) keeps
+        the thrusters it does not mention.
+    current_min, current_max : ndarray, shape (n,)
+        The limits in force.
+    lookup, rated : optional
+        Caches: index by name, and ``config.f_max * (1 + LIMIT_RTOL)``.
+
+    Returns
+    -------
+    f_min, f_max : ndarray, shape (n,)
+        Arrays the caller may keep (``current_*`` itself when unchanged).
+
+    Raises
+    ------
+    OptionError
+        Wrong shape or type, unknown thruster, a non-finite or negative limit,
+        ``f_max < f_min``, or ``f_max`` above the thruster's rated ``f_max``; the
+        message names the thruster and the fix.
+    """
+    if lookup is None:
+        lookup = {name: i for i, name in enumerate(config.names)}
+    if rated is None:
+        rated = config.f_max * (1 + LIMIT_RTOL)
+    lo = _one(config, "f_min", f_min, current_min, lookup)
+    hi = _one(config, "f_max", f_max, current_max, lookup)
+    # one test for every rule (NaN and inf fail it too); the details only on failure
+    ok = (lo >= 0) & (hi >= lo) & (hi <= rated)
+    if not ok.all():
+        _explain(config, lo, hi)
+    return lo, hi
+
+
+def _explain(config: ThrusterConfig, lo: FloatArray, hi: FloatArray) -> None:
+    """Raise the OptionError for the first thruster whose limits break a rule."""
+    names = config.names
+    rated = config.f_max
+    for which, arr in (("f_min", lo), ("f_max", hi)):
+        for i in np.flatnonzero(~np.isfinite(arr)):
+            raise OptionError(
+                f"set_limits: {names[i]}: {which} is {arr[i]}; give a finite thrust in N"
+            )
+    for i in np.flatnonzero((lo < 0) | (hi < 0)):
+        which, v = ("f_min", lo[i]) if lo[i] < 0 else ("f_max", hi[i])
+        raise OptionError(
+            f"set_limits: {names[i]}: {which} = {v:g} N is negative; thrusters only push, "
+            "use limits >= 0 (f_min = f_max = 0 switches a thruster off)"
+        )
+    for i in np.flatnonzero(hi > rated * (1 + LIMIT_RTOL)):
+        raise OptionError(
+            f"set_limits: {names[i]}: f_max = {hi[i]:g} N is above its rated "
+            f"{rated[i]:g} N from the layout; limits can narrow the rated range, not widen it"
+        )
+    for i in np.flatnonzero(hi < lo):
+        raise OptionError(
+            f"set_limits: {names[i]}: f_max = {hi[i]:g} N is below f_min = {lo[i]:g} N; "
+            "give f_max >= f_min (equal values hold the thrust fixed, 0 and 0 switch it off)"
+        )
+    raise OptionError("set_limits: invalid limits")  # not reached
+
+
+def limit_tables(config: ThrusterConfig) -> tuple[dict[str, int], FloatArray]:
+    """What :func:`parse_limits` looks up on every call: index by name, rated limit."""
+    return {name: i for i, name in enumerate(config.names)}, config.f_max * (1 + LIMIT_RTOL)
+
+
+class RateLimit:
+    """A thrust rate limit: each thrust within ``step = max_rate * dt`` of the previous.
+
+    Parameters
+    ----------
+    step : ndarray, shape (n,)
+        Largest change per call, N (``inf`` where unlimited).
+    """
+
+    def __init__(self, step: FloatArray) -> None:
+        self.step = step
+        self.previous: FloatArray | None = None
+        self._windowed = False
+
+    def window(self, f_min: FloatArray, f_max: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Bounds for the next call: the rate window clamped into ``[f_min, f_max]``."""
+        prev = self.previous
+        if prev is None:
+            return f_min, f_max
+        lo = np.minimum(np.maximum(f_min, prev - self.step), f_max)
+        hi = np.maximum(np.minimum(f_max, prev + self.step), f_min)
+        return lo, hi
+
+    def set_previous(self, config: ThrusterConfig, thrusts: ArrayLike | None) -> None:
+        """Validate and store the previous command (``None`` clears it)."""
+        if thrusts is None:
+            self.previous = None
+            return
+        try:
+            f = np.array(thrusts, dtype=float)
+        except (TypeError, ValueError):
+            f = np.full(1, np.nan)
+        if f.shape != (config.n,) or not np.all(np.isfinite(f)):
+            raise OptionError(
+                f"set_previous: expected {config.n} finite thrusts (N), found {thrusts!r}"
+            )
+        self.previous = f
+
+    def open(self, alloc: Any) -> None:
+        """Before a call (under the lock): make the window the limits in force."""
+        if self.previous is not None:
+            lo, hi = self.window(alloc._f_min_set, alloc._f_max_set)
+            alloc._set_limit_arrays(lo, hi)
+            self._windowed = True
+        elif self._windowed:  # back to the limits set
+            alloc._set_limit_arrays(alloc._f_min_set, alloc._f_max_set)
+            self._windowed = False
+
+    def close(self, thrusts: FloatArray, status: Any) -> None:
+        """After a call: an executable answer is the previous command of the next."""
+        if status.value in ("optimal", "saturated"):
+            self.previous = np.array(thrusts)
+
+
+def rate_limit(
+    config: ThrusterConfig, max_rate: ArrayLike | None, dt: float | None, who: str
+) -> tuple[RateLimit | None, Any, float | None]:
+    """Validate the ``max_rate`` and ``dt`` options.
+
+    Returns
+    -------
+    rate : RateLimit or None
+        None when there is no rate limit.
+    max_rate : float, tuple of float or None
+        The option as stored on the allocator.
+    dt : float or None
+        The option as stored.
+
+    Raises
+    ------
+    OptionError
+        ``max_rate`` without ``dt`` or the reverse, a non-positive or NaN rate, a
+        rate of the wrong shape, or a non-positive or non-finite ``dt``.
+    """
+    if max_rate is None and dt is None:
+        return None, None, None
+    if max_rate is None:
+        raise OptionError(
+            f"{who}: dt = {dt!r} given without max_rate; dt is the control period of the "
+            "rate limit: give max_rate (N/s) too, or drop dt"
+        )
+    if dt is None:
+        raise OptionError(
+            f"{who}: max_rate given without dt; give the control period dt (s) with it, "
+            "e.g. dt=0.1"
+        )
+    try:
+        dt_f = float(dt)
+    except (TypeError, ValueError):
+        raise OptionError(f"{who}: dt must be a number of seconds, found {dt!r}") from None
+    if not (np.isfinite(dt_f) and dt_f > 0):
+        raise OptionError(f"{who}: dt must be a positive finite number of seconds, found {dt!r}")
+    n = config.n
+    try:
+        r = np.asarray(max_rate, dtype=float)
+    except (TypeError, ValueError):
+        raise OptionError(
+            f"{who}: max_rate must be a number or {n} numbers (N/s), found {max_rate!r}"
+        ) from None
+    if r.ndim == 0:
+        rate = np.full(n, float(r))
+        stored: Any = float(r)
+    elif r.shape == (n,):
+        rate = np.array(r)
+        stored = tuple(float(x) for x in r)
+    else:
+        raise OptionError(
+            f"{who}: max_rate: expected a number or shape ({n},), found shape {r.shape}"
+        )
+    for i in np.flatnonzero(~(rate > 0)):  # catches NaN too
+        raise OptionError(
+            f"{who}: max_rate of {config.names[i]} is {rate[i]}; give a positive rate in "
+            "N/s (inf for no limit)"
+        )
+    return RateLimit(rate * dt_f), stored, dt_f
