@@ -24,7 +24,10 @@ def random_lp(seed: int, n: int = 14, m: int = 6, degenerate: bool = False):
 @pytest.mark.parametrize("seed", range(4))
 def test_explicit_matches_highs_on_random_right_hand_sides(seed, degenerate):
     A, c, lb, ub, rng = random_lp(seed, degenerate=degenerate)
-    prepared = get_backend("explicit").prepare(LP(c, A_eq=A, b_eq=np.zeros(6), lb=lb, ub=ub))
+    # 21 variables: C(21, 6) = 54264 bases, above the default max_bases
+    prepared = get_backend("explicit").prepare(
+        LP(c, A_eq=A, b_eq=np.zeros(6), lb=lb, ub=ub), max_bases=60_000
+    )
     fast = 0
     for scale in [0.1] * 40 + [0.9] * 40 + [3.0] * 20:  # interior, near the bounds, outside
         x0 = lb + scale * rng.uniform(0, 1, len(c)) * (ub - lb)
