@@ -185,6 +185,9 @@ class _ExplicitPrepared(Prepared):
         self._RL = np.where(uppers, 0.0, r)  # reduced costs of variables at the lower bound
         self._RU = np.where(uppers, r, 0.0)  # ... at the upper bound
         self._YT = np.ascontiguousarray(self._Y.T)
+        nonbasic = np.ones(uppers.shape)
+        np.put_along_axis(nonbasic, self._cols, 0.0, axis=1)
+        self._nonbasic = nonbasic  # (R, n): 1 at nonbasic variables, 0 at basic ones
         self._scale = max(1.0, float(np.abs(c).max()))
         # rows with every nonbasic variable at its lower bound, grouped by dual vertex:
         # a fitting one maximises y.(b - A lb) among them (weak duality, any bounds)
@@ -218,7 +221,33 @@ class _ExplicitPrepared(Prepared):
             self._A_lb = self._A @ self.lb
             self._span = self.ub - self.lb
             self._FY_off = self._FY @ self._A_lb
-            self._offset: FloatArray | None = None  # of every row: computed when needed
+        # the dual objective offsets of every row follow in _search_all, when needed
+
+    def _offsets(self) -> FloatArray:
+        """``r_k . x_N`` of every row for the current bounds.
+
+        Updated by the columns whose bounds changed since they were last computed
+        (a failure changes one), recomputed in full when many changed and every 64
+        updates (round-off).
+        """
+        at = self.__dict__.get("_offset_at")
+        if at is not None and at[0] == self._version:
+            return self._offset
+        if at is not None and at[3] < 64:
+            dlb = self.lb - at[1]
+            dub = self.ub - at[2]
+            idx = np.flatnonzero((dlb != 0) | (dub != 0))
+            if idx.size <= 4:
+                if idx.size:
+                    self._offset += self._RL[:, idx] @ dlb[idx]
+                    self._offset += self._RU[:, idx] @ dub[idx]
+                self._offset_at = (self._version, self.lb.copy(), self.ub.copy(), at[3] + 1)
+                return self._offset
+        offset = self._RL @ self.lb
+        offset += self._RU @ self.ub
+        self._offset = offset
+        self._offset_at = (self._version, self.lb.copy(), self.ub.copy(), 0)
+        return offset
 
     def _solve(self, changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:
         if self._fast and changed & (self.COST | self.B_UB):
@@ -320,16 +349,13 @@ class _ExplicitPrepared(Prepared):
         values); no row exceeds the optimum, and a primal-feasible row attains it. So
         only the rows tied with the largest value are checked.
         """
-        if self._offset is None:
-            self._offset = self._RL @ self.lb
-            self._offset += self._RU @ self.ub
         g = b @ self._YT
-        g += self._offset
+        g += self._offsets()
         best = float(g.max())
         cand = np.flatnonzero(g >= best - 1e-9 * max(self._scale, abs(best)))
         cols = self._cols[cand]
         xn = np.where(self._uppers[cand], self.ub, self.lb)
-        np.put_along_axis(xn, cols, 0.0, axis=1)
+        xn *= self._nonbasic[cand]
         rhs = b - xn @ self._A.T  # (c, m)
         z = np.einsum("kij,kj->ki", self._inv[cand], rhs)
         lo, hi = self.lb[cols], self.ub[cols]
