@@ -414,3 +414,33 @@ def test_set_bounds_equals_a_fresh_preparation(backend, kind):
             a, b = prepared.solve(q=q), get_backend(backend).prepare(make(lb, ub)).solve(q=q)
             np.testing.assert_allclose(a.x, b.x, atol=1e-7)
         assert np.all(a.x >= lb - 1e-9) and np.all(a.x <= ub + 1e-9)
+
+
+def test_explicit_through_many_small_bound_changes(paper16):
+    """One or two bounds changed per solve (failures, recoveries), 300 solves: the
+    tables' bound terms are updated, not rebuilt, and stay exact (scipy HiGHS)."""
+    from thrustalloc.solvers import LP, get_backend
+
+    rng = np.random.default_rng(9)
+    n, D = paper16.n, paper16.D
+    lb, ub = np.zeros(n), np.full(n, 0.04)
+    prepared = get_backend("explicit").prepare(
+        LP(np.ones(n), A_eq=D, b_eq=np.zeros(6), lb=lb, ub=ub)
+    )
+    fast = 0
+    for _ in range(300):
+        for i in rng.choice(n, size=int(rng.integers(1, 3)), replace=False):
+            if rng.random() < 0.5:
+                lb[i] = ub[i] = 0.0  # off
+            else:
+                ub[i] = rng.uniform(0.01, 0.04)
+                lb[i] = rng.uniform(0, 0.3) * ub[i]
+        prepared.set_bounds(lb, ub)
+        b = D @ rng.uniform(lb, ub)
+        sol = prepared.solve(b_eq=b)
+        ref = linprog(np.ones(n), A_eq=D, b_eq=b, bounds=list(zip(lb, ub)), method="highs")
+        assert ref.status == 0 and sol.status.value == "optimal"
+        assert sol.objective == pytest.approx(ref.fun, rel=1e-9, abs=1e-15)
+        assert np.all(sol.x >= lb - 1e-12) and np.all(sol.x <= ub + 1e-12)
+        fast += sol.raw_status == "optimal (explicit basis)"
+    assert fast == 300
