@@ -259,12 +259,23 @@ class _ExplicitPrepared(Prepared):
         self, *, q: ArrayLike | None = None, b_eq: ArrayLike | None = None
     ) -> FloatArray | None:
         """The optimal vertex from the tables for a new ``b_eq``, else the generic solve."""
-        if self._fast and q is None and b_eq is not None:
-            np.copyto(self.b_eq, b_eq, casting="unsafe")
-            x = self._vertex(self.b_eq)
+        if q is None and b_eq is not None:
+            x = self.vertex(b_eq)  # type: ignore[arg-type]
             if x is not None:
                 return x
         return super().solve_x(q=q, b_eq=b_eq)
+
+    def vertex(self, b_eq: FloatArray) -> FloatArray | None:
+        """The optimal vertex for a new ``b_eq`` from the tables only (None: not there).
+
+        ``b_eq`` must be a float array of the right length (it is kept as the current
+        right-hand side); a ``None`` answer leaves the fallback untouched, so
+        :meth:`~thrustalloc.solvers.Prepared.solve` can then be called for the status.
+        """
+        if not self._fast:
+            return None
+        self.b_eq[...] = b_eq
+        return self._vertex(b_eq)
 
     def reset(self) -> None:
         """Forget the previous basis and reset the fallback."""

@@ -65,8 +65,11 @@ class _Stage:
     reach: Any = None  # the reach check of another family, or None
 
     def __post_init__(self) -> None:
-        # the first problem has a fast path (Prepared.solve_x) of its own
-        self.fast = type(self.problems[0]).solve_x is not Prepared.solve_x
+        first = self.problems[0]
+        #: the tables-only solve of an explicit backend, else None
+        self.vertex = getattr(first, "vertex", None)
+        # the first problem has another fast path (Prepared.solve_x) of its own
+        self.fast = self.vertex is None and type(first).solve_x is not Prepared.solve_x
 
     def reset(self) -> None:
         for p in self.problems:

@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
-from thrustalloc.allocators.base import register
+from thrustalloc.allocators.base import Answer, register
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.solvers import LP, Prepared, SolverStatus, get_backend
 
@@ -96,6 +97,9 @@ class LpAllocator(SolvedAllocator):
         self._cost = w * self._f_scale / self._f_ref * (1 + TIE_BREAK * g)
         self._n = n
         self._build_chain()
+        first = self._stages[0]
+        self._vertex0 = first.vertex
+        self._backend0 = first.backend
 
     def _kind(self) -> str:
         return "lp"
@@ -133,8 +137,29 @@ class LpAllocator(SolvedAllocator):
         )
         return exact, nearest, fuel
 
+    def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
+        # the control-loop case, inlined: the explicit tables of the first backend
+        # answer and the verdict finds the demand met; anything else takes the chain
+        vertex = self._vertex0
+        if vertex is not None and self._size <= self._huge:
+            try:
+                x = vertex(self._row_scale * wrench)
+                thrusts = None if x is None else x * self._f_scale
+            except Exception:  # a backend's own error: the chain takes it
+                return self._through_chain(wrench, False)
+            if thrusts is not None:
+                if self._verdict.met(thrusts, wrench):
+                    return thrusts, Status.OPTIMAL, 0, "", self._backend0, ""
+                return self._through_chain(wrench, False, (thrusts, True, 0, ""))
+            try:  # not in the tables: the rest of the first backend's solve
+                first = self._solve_stage(self._stages[0], wrench, False, tables=False)
+            except Exception:
+                return self._through_chain(wrench, False)
+            return self._through_chain(wrench, False, first)
+        return super()._allocate(wrench)
+
     def _solve_stage(
-        self, stage: _Stage, wrench: NDArray[np.float64], huge: bool
+        self, stage: _Stage, wrench: NDArray[np.float64], huge: bool, tables: bool = True
     ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
         exact, nearest, fuel = stage.problems
         b = self._row_scale * wrench
@@ -142,6 +167,10 @@ class LpAllocator(SolvedAllocator):
         if not huge:  # a huge demand is out of reach: straight to the nearest wrench
             if stage.fast:
                 x = exact.solve_x(b_eq=b)
+                if x is not None:
+                    return x * self._f_scale, True, 0, ""
+            elif tables and stage.vertex is not None:
+                x = stage.vertex(b)
                 if x is not None:
                     return x * self._f_scale, True, 0, ""
             sol = exact.solve(b_eq=b)

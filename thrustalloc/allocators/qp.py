@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
-from thrustalloc.allocators.base import register
+from thrustalloc.allocators.base import Answer, register
 from thrustalloc.allocators.verdict import Verdict
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError
@@ -117,6 +118,7 @@ class QpAllocator(SolvedAllocator):
         self._q0 = -2.0 * self.eps * wu2 * (f_pref / self._f_scale)
         self._verdict = self._make_verdict()
         self._build_chain()
+        self._first = self._stages[0]
 
     def _make_verdict(self) -> Verdict:
         if not hasattr(self, "residual_tol"):  # during the base class's set-up
@@ -136,6 +138,26 @@ class QpAllocator(SolvedAllocator):
     def _build(self, backend: str, settings: Mapping[str, Any]) -> tuple[Prepared, ...]:
         lb, ub = self._bounds()
         return (get_backend(backend).prepare(QP(self._P, self._q0, lb=lb, ub=ub), **settings),)
+
+    def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
+        # the control-loop case, inlined: the first backend's fast path answers and the
+        # verdict finds the demand met; anything else takes the chain
+        first = self._first
+        if first.fast and self._size <= self._huge:
+            q = self._G @ wrench
+            q += self._q0
+            prepared = first.problems[0]
+            try:
+                x = prepared.solve_x(q=q)
+                thrusts = None if x is None else x * self._f_scale
+            except Exception:  # a backend's own error: the chain takes it
+                return self._through_chain(wrench, False)
+            if thrusts is not None:
+                its = getattr(prepared, "iterations", -1)
+                if self._verdict.met(thrusts, wrench):
+                    return thrusts, Status.OPTIMAL, its, "", first.backend, ""
+                return self._through_chain(wrench, False, (thrusts, False, its, ""))
+        return super()._allocate(wrench)
 
     def _solve_stage(
         self, stage: _Stage, wrench: NDArray[np.float64], huge: bool
