@@ -275,12 +275,29 @@ class _ExplicitPrepared(Prepared):
         self, *, q: ArrayLike | None = None, b_eq: ArrayLike | None = None
     ) -> FloatArray | None:
         """The optimal vertex from the tables for a new ``b_eq``, else the generic solve."""
-        if self._fast and self._finite and not self._pending and q is None and b_eq is not None:
-            np.copyto(self.b_eq, b_eq, casting="unsafe")
-            x = self._vertex(self.b_eq)
+        if q is None and b_eq is not None:
+            x = self.vertex(b_eq)  # type: ignore[arg-type]
             if x is not None:
                 return x
         return super().solve_x(q=q, b_eq=b_eq)
+
+    def vertex(self, b_eq: FloatArray) -> FloatArray | None:
+        """The optimal vertex for a new ``b_eq`` from the tables only (None: not there).
+
+        ``b_eq`` must be a float array of the right length (it is kept as the current
+        right-hand side); a ``None`` answer leaves the fallback untouched, so
+        :meth:`~thrustalloc.solvers.Prepared.solve` can then be called for the status.
+        Bounds given to :meth:`set_bounds` since the last solve are taken here.
+        """
+        if not self._fast:
+            return None
+        if self._pending & (self.LB | self.UB):  # the fallback gets them with every solve
+            self._bounds_changed()
+            self._pending &= ~(self.LB | self.UB)
+        if not self._finite:
+            return None
+        self.b_eq[...] = b_eq
+        return self._vertex(self.b_eq)
 
     def _vertex(self, b: FloatArray) -> FloatArray | None:
         """The optimal vertex from the table, or None when no tabulated basis fits."""
