@@ -145,23 +145,26 @@ class Verdict:
         """The same verdict for other limits (what depends on the layout is kept)."""
         new = object.__new__(Verdict)
         d = dict(self.__dict__)
-        slack = LIMIT_RTOL * f_max
         G = d.get("_parts")
-        if G is None:  # [max(D, 0); min(D, 0); |D|], for push-only limits
+        if G is None:  # [max(D, 0); min(D, 0); |D|] and a buffer for [f_max, f_min]
             D = self.D
-            G = d["_parts"] = self.__dict__["_parts"] = np.vstack(
-                [np.maximum(D, 0), np.minimum(D, 0), np.abs(D)]
-            )
-        if f_min.min() >= 0:  # push-only limits: the row sums are one matrix product
-            hi_part, lo_part = np.dot(G, f_max), np.dot(G, f_min)  # (18,) each
-            row_max = hi_part[:6] + lo_part[6:12]
-            row_min = hi_part[6:12] + lo_part[:6]
-            row_mag = hi_part[12:] + lo_part[12:]
+            G = np.vstack([np.maximum(D, 0), np.minimum(D, 0), np.abs(D)])
+            d["_parts"] = self.__dict__["_parts"] = G
+            d["_f2"] = self.__dict__["_f2"] = np.empty((self.n, 2))
+        F = d["_f2"]
+        F[:, 0] = f_max
+        F[:, 1] = f_min
+        if F[:, 1].min() >= 0:  # push-only limits: the row sums are one matrix product
+            P = np.dot(G, F)  # (18, 2)
+            row_max = P[:6, 0] + P[6:12, 1]
+            row_min = P[6:12, 0] + P[:6, 1]
+            row_mag = P[12:, 0] + P[12:, 1]
         else:
             Dp, Dm = self.D * f_max, self.D * f_min
             row_max = np.maximum(Dp, Dm).sum(axis=1)
             row_min = np.minimum(Dp, Dm).sum(axis=1)
             row_mag = np.abs(Dp).sum(axis=1) + np.abs(Dm).sum(axis=1)
+        slack = LIMIT_RTOL * f_max
         d.update(
             f_min=f_min,
             f_max=f_max,
@@ -170,7 +173,8 @@ class Verdict:
             row_max=row_max,
             row_min=row_min,
             row_mag=row_mag,
-            reach=max(float(np.abs(row_max).max()), float(np.abs(row_min).max())),
+            # row_max >= row_min, so the largest magnitude is at one of their ends
+            reach=max(float(row_max.max()), -float(row_min.min())),
         )
         new.__dict__ = d
         return new
