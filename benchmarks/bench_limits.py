@@ -18,7 +18,8 @@ machine's load hits both alike:
 * ``rebuild``: building a new allocator for a layout with the new limits, which is
   what limits cost before ``set_limits``.
 
-The ratio column is ``set+allocate / allocate`` (median over the calls, best of
+``set`` is ``set_limits`` alone (of the ``failure`` change). The ratio column is
+``set+allocate / allocate`` (median over the calls, best of
 ``--repeat`` runs). Target (issue 9): at most 2 on paper16.
 
 Run: ``python benchmarks/bench_limits.py [--calls 2000] [--repeat 3] [--quick]``.
@@ -86,7 +87,7 @@ def timings(
     changes = {k: limit_changes(config, k, calls) for k in ("failure", "derate")}
     best: dict[str, float] = {}
     for _ in range(repeat):
-        t = {k: np.empty(calls) for k in ("allocate", "failure", "derate", "rate")}
+        t = {k: np.empty(calls) for k in ("allocate", "failure", "derate", "rate", "set")}
         for alloc in filter(None, (plain, changed, rated)):  # warm up
             for w in demands[:20]:
                 alloc.allocate(w)
@@ -99,8 +100,11 @@ def timings(
                 lo, hi = changes[kind][i]
                 t0 = time.perf_counter()
                 changed.set_limits(lo, hi)
+                t1 = time.perf_counter()
                 changed.allocate(w)
                 t[kind][i] = time.perf_counter() - t0
+                if kind == "failure":
+                    t["set"][i] = t1 - t0
             changed.reset_limits()
             if rated is not None:
                 t0 = time.perf_counter()
@@ -139,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         f"(best of {repeat}); ratio = set+allocate / allocate"
     )
     head = (
-        f"{'allocator':10} {'backend':9} {'allocate':>9} {'failure':>9} {'x':>5} "
+        f"{'allocator':10} {'backend':9} {'allocate':>9} {'set':>7} {'failure':>9} {'x':>5} "
         f"{'derate':>9} {'x':>5} {'rate':>9} {'x':>5} {'rebuild':>10}"
     )
     print(head)
@@ -148,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         base = t["allocate"]
         rate = f"{t['rate']:9.1f} {t['rate'] / base:5.2f}" if "rate" in t else f"{'-':>9} {'-':>5}"
         print(
-            f"{name:10} {backend or '-':9} {base:9.1f} {t['failure']:9.1f} "
+            f"{name:10} {backend or '-':9} {base:9.1f} {t['set']:7.1f} {t['failure']:9.1f} "
             f"{t['failure'] / base:5.2f} {t['derate']:9.1f} {t['derate'] / base:5.2f} "
             f"{rate} {t['rebuild']:10.0f}"
         )
