@@ -257,3 +257,26 @@ def test_direction_without_any_lambda_falls_back_to_nearest(paper16):
     assert a.status is ta.Status.SATURATED
     assert "no thrusts make a wrench along the demand" in a.message
     assert "nearest instead" in a.message
+
+
+def test_policy_sweep_and_its_figure(paper16, table1, tmp_path):
+    from thrustalloc.allocators.saturation import policy_sweep
+
+    plots = pytest.importorskip("thrustalloc.plots")
+    records = policy_sweep(paper16, table1.wrenches[4], [0.5, 1.0, 2.0, 3.0])
+    assert len(records) == 2 * 3 * 4
+    for r in records:
+        if r["scale"] <= 1.0:
+            assert r["status"] == "optimal" and r["angle_deg"] < 1e-3  # qp: eps-regularised
+        else:
+            assert r["status"] == "saturated"
+        if r["policy"] == "direction" and r["scale"] > 1.0:
+            assert r["angle_deg"] < 1e-6  # the direction is kept
+            assert r["along"] == pytest.approx(1.0 / r["scale"], rel=1e-6)
+    fig = plots.plot_saturation(records, reach=1.0)
+    assert len(fig.axes) == 3
+    assert all(len(ax.get_lines()) == 6 + 1 for ax in fig.axes)  # 6 curves + the reach line
+    path = plots.save_figure(fig, tmp_path / "saturation.png")
+    assert path.stat().st_size > 0
+    with pytest.raises(ValueError, match="no records"):
+        plots.plot_saturation([])
