@@ -444,3 +444,18 @@ def test_explicit_through_many_small_bound_changes(paper16):
         assert np.all(sol.x >= lb - 1e-12) and np.all(sol.x <= ub + 1e-12)
         fast += sol.raw_status == "optimal (explicit basis)"
     assert fast == 300
+
+
+@pytest.mark.parametrize("name", ["lp", "qp"])
+@pytest.mark.parametrize("policy", ["nearest", "direction", "torque_first"])
+def test_every_thruster_off(paper16, name, policy):
+    """Nothing attainable but zero: a demand is saturated at zero thrust, zero is met."""
+    alloc = ta.allocator(name, paper16, saturation=policy)
+    alloc.set_limits(np.zeros(paper16.n), np.zeros(paper16.n))
+    a = alloc.allocate([0.003, 0.004, 0.005, 0.01, 0.02, 0.03])
+    assert a.status is ta.Status.SATURATED
+    assert np.all(a.thrusts == 0.0)
+    b = alloc.allocate(np.zeros(6))
+    assert b.status is ta.Status.OPTIMAL and np.all(b.thrusts == 0.0)
+    # a huge demand too: out of reach, never scaled down to nothing
+    assert alloc.allocate([1e9, 0, 0, 0, 0, 0]).status is ta.Status.SATURATED

@@ -144,8 +144,10 @@ class Allocator(ABC, metaclass=_Sealed):
             _lo=f_min_now - slack,
             _hi=f_max_now + slack,
             _verdict=verdict,
-            # demands with a component larger than this are certainly out of reach
-            _huge=HUGE_FACTOR * verdict.reach,
+            # demands with a component larger than this are certainly out of reach;
+            # measured on the rated limits (the first ones), so that narrowed limits
+            # (all thrusters off: reach 0) never scale a demand down to nothing
+            _huge=self.__dict__.get("_huge", HUGE_FACTOR * verdict.reach),
             _size=0.0,  # max |C_j| of the demand being allocated (set under the lock)
             _any_fixed=bool(fixed.any()),
             _fixed=fixed,
