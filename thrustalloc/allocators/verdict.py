@@ -123,6 +123,7 @@ class Verdict:
         self.lo = f_min - slack
         self.hi = f_max + slack
         self.wv = np.ones(6) if row_weights is None else np.asarray(row_weights, float)
+        self.wv2 = self.wv**2
         self.scale = wrench_scale(config)
         self.tol = WRENCH_RTOL * self.scale if tol is None else float(tol)
         if norm not in ("inf", "2"):
@@ -203,13 +204,12 @@ class Verdict:
     ) -> tuple[Check, str]:
         with np.errstate(all="ignore"):
             bad = int(np.count_nonzero(~(np.abs(x) <= self._safe)))
-        if bad:
-            return Check.NOT_FINITE, (
-                f"{bad} of {self.n} thrusts are not finite or beyond the float range"
-            )
-        if not ((x >= self.lo) & (x <= self.hi)).all():
-            return Check.OUT_OF_LIMITS, self.limit_message(x)
-        with np.errstate(all="ignore"):
+            if bad:
+                return Check.NOT_FINITE, (
+                    f"{bad} of {self.n} thrusts are not finite or beyond the float range"
+                )
+            if not ((x >= self.lo) & (x <= self.hi)).all():
+                return Check.OUT_OF_LIMITS, self.limit_message(x)
             return self._out_of_reach_or_missed(x, wrench, reach)
 
     def _out_of_reach_or_missed(
@@ -269,8 +269,9 @@ class Verdict:
         tol = CERT_RTOL * (self.row_mag + np.abs(wrench))
         if np.any(wrench - self.row_max > tol) or np.any(self.row_min - wrench > tol):
             return True
-        candidates = [self.wv**2 * wrench]
-        if residual is not None:
+        candidates = []
+        if residual is not None:  # the nearest point's own directions first
             gap = -residual  # C - D F
-            candidates += [self.wv**2 * gap, self.wv * np.sign(gap)]
+            candidates += [self.wv2 * gap, self.wv * np.sign(gap)]
+        candidates.append(self.wv2 * wrench)
         return any(self.separates(y, wrench) for y in candidates if np.any(y))
