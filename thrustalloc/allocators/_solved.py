@@ -253,8 +253,9 @@ class SolvedAllocator(Allocator):
                 if huge:
                     message = (
                         f"demand far outside the attainable set (largest component "
-                        f"{self._size:.3g}, more than {HUGE_FACTOR:g} times the largest "
-                        "attainable): answered for its direction scaled to that size, "
+                        f"{self._size:.3g}, more than {HUGE_FACTOR:g} times what the rated "
+                        "thrusts make in any component): answered for its direction "
+                        "scaled to that size, "
                         f"{note or detail}"
                     )
                 else:

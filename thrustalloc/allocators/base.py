@@ -33,8 +33,9 @@ A = TypeVar("A", bound="type[Allocator]")
 
 FloatArray = NDArray[np.float64]
 
-#: A demand with a component larger than ``HUGE_FACTOR`` times the largest attainable
-#: one is *huge*: certainly out of reach, and solved for its direction at that size.
+#: A demand with a component larger than ``HUGE_FACTOR`` times the largest one the
+#: rated thrusts can make (``max_j sum_i |D_ji| f_max_i``) is *huge*: certainly out of
+#: reach, and solved for its direction at that size.
 HUGE_FACTOR = 1e3
 
 #: What :meth:`Allocator._allocate` returns: thrusts, status, iterations, message,
@@ -129,8 +130,11 @@ class Allocator(ABC, metaclass=_Sealed):
         self._lo = self._f_min_now - slack
         self._hi = self._f_max_now + slack
         self._verdict = self._make_verdict()
-        #: demands with a component larger than this are certainly out of reach
-        self._huge = HUGE_FACTOR * self._verdict.reach
+        if not hasattr(self, "_huge"):
+            # demands with a component larger than this are certainly out of reach for
+            # any limits within [0, rated f_max]: sum_i |D_ji| f_max_i bounds component j
+            rated = np.abs(self._config.D) @ self._config.f_max
+            self._huge = HUGE_FACTOR * float(rated.max())
         self._size = 0.0  # max |C_j| of the demand being allocated (set under the lock)
         self._limits_changed()
 
