@@ -24,7 +24,8 @@ def random_lp(seed: int, n: int = 14, m: int = 6, degenerate: bool = False):
 @pytest.mark.parametrize("seed", range(4))
 def test_explicit_matches_highs_on_random_right_hand_sides(seed, degenerate):
     A, c, lb, ub, rng = random_lp(seed, degenerate=degenerate)
-    prepared = get_backend("explicit").prepare(LP(c, A_eq=A, b_eq=np.zeros(6), lb=lb, ub=ub))
+    problem = LP(c, A_eq=A, b_eq=np.zeros(6), lb=lb, ub=ub)
+    prepared = get_backend("explicit").prepare(problem, max_bases=60_000)  # 54,264 bases
     fast = 0
     for scale in [0.1] * 40 + [0.9] * 40 + [3.0] * 20:  # interior, near the bounds, outside
         x0 = lb + scale * rng.uniform(0, 1, len(c)) * (ub - lb)
@@ -45,7 +46,8 @@ def test_explicit_matches_highs_on_random_right_hand_sides(seed, degenerate):
 
 def test_explicit_stays_exact_after_a_cost_change_and_with_inequalities():
     A, c, lb, ub, _ = random_lp(7)
-    prepared = get_backend("explicit").prepare(LP(c, A_eq=A, b_eq=np.zeros(6), lb=lb, ub=ub))
+    problem = LP(c, A_eq=A, b_eq=np.zeros(6), lb=lb, ub=ub)
+    prepared = get_backend("explicit").prepare(problem, max_bases=60_000)  # 54,264 bases
     b = A @ (lb + 0.3 * (ub - lb))
     c2 = c[::-1].copy()
     sol = prepared.solve(c=c2, b_eq=b)
