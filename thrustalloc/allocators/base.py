@@ -36,7 +36,7 @@ FloatArray = NDArray[np.float64]
 #: A demand with a component larger than ``HUGE_FACTOR`` times the largest one the
 #: rated thrusts can make (``max_j sum_i |D_ji| f_max_i``) is *huge*: certainly out of
 #: reach, and solved for its direction at that size.
-HUGE_FACTOR = 1e3
+HUGE_FACTOR = 10.0
 
 #: What :meth:`Allocator._allocate` returns: thrusts, status, iterations, message,
 #: backend that answered ("" for closed forms), why earlier backends did not ("").

@@ -137,6 +137,10 @@ class QpAllocator(SolvedAllocator):
 
     def _build(self, backend: str, settings: Mapping[str, Any]) -> tuple[Prepared, ...]:
         lb, ub = self._bounds()
+        if backend == "daqp":
+            # bounds held to 1e-11 of f_max: the minimiser is then the same to round-off
+            # whatever the warm start (at 1e-9 it moves by ~2e-9 of f_max)
+            settings = {"primal_tol": 1e-11, **settings}
         return (get_backend(backend).prepare(QP(self._P, self._q0, lb=lb, ub=ub), **settings),)
 
     def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
