@@ -272,6 +272,11 @@ class Verdict:
         candidates = []
         if residual is not None:  # the nearest point's own directions first
             gap = -residual  # C - D F
-            candidates += [self.wv2 * gap, self.wv * np.sign(gap)]
+            sign = np.sign(gap)
+            candidates += [self.wv2 * gap, self.wv * sign]
+            # the L1 dual lives on the rows the nearest point misses
+            big = np.abs(gap) > 1e-3 * np.abs(gap).max()
+            if not big.all():
+                candidates.append(self.wv * sign * big)
         candidates.append(self.wv2 * wrench)
         return any(self.separates(y, wrench) for y in candidates if np.any(y))
