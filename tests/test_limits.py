@@ -414,3 +414,48 @@ def test_set_bounds_equals_a_fresh_preparation(backend, kind):
             a, b = prepared.solve(q=q), get_backend(backend).prepare(make(lb, ub)).solve(q=q)
             np.testing.assert_allclose(a.x, b.x, atol=1e-7)
         assert np.all(a.x >= lb - 1e-9) and np.all(a.x <= ub + 1e-9)
+
+
+def test_explicit_through_many_small_bound_changes(paper16):
+    """One or two bounds changed per solve (failures, recoveries), 300 solves: the
+    tables' bound terms are updated, not rebuilt, and stay exact (scipy HiGHS)."""
+    from thrustalloc.solvers import LP, get_backend
+
+    rng = np.random.default_rng(9)
+    n, D = paper16.n, paper16.D
+    lb, ub = np.zeros(n), np.full(n, 0.04)
+    prepared = get_backend("explicit").prepare(
+        LP(np.ones(n), A_eq=D, b_eq=np.zeros(6), lb=lb, ub=ub)
+    )
+    fast = 0
+    for _ in range(300):
+        for i in rng.choice(n, size=int(rng.integers(1, 3)), replace=False):
+            if rng.random() < 0.5:
+                lb[i] = ub[i] = 0.0  # off
+            else:
+                ub[i] = rng.uniform(0.01, 0.04)
+                lb[i] = rng.uniform(0, 0.3) * ub[i]
+        prepared.set_bounds(lb, ub)
+        b = D @ rng.uniform(lb, ub)
+        sol = prepared.solve(b_eq=b)
+        ref = linprog(np.ones(n), A_eq=D, b_eq=b, bounds=list(zip(lb, ub)), method="highs")
+        assert ref.status == 0 and sol.status.value == "optimal"
+        assert sol.objective == pytest.approx(ref.fun, rel=1e-9, abs=1e-15)
+        assert np.all(sol.x >= lb - 1e-12) and np.all(sol.x <= ub + 1e-12)
+        fast += sol.raw_status == "optimal (explicit basis)"
+    assert fast == 300
+
+
+@pytest.mark.parametrize("name", ["lp", "qp"])
+@pytest.mark.parametrize("policy", ["nearest", "direction", "torque_first"])
+def test_every_thruster_off(paper16, name, policy):
+    """Nothing attainable but zero: a demand is saturated at zero thrust, zero is met."""
+    alloc = ta.allocator(name, paper16, saturation=policy)
+    alloc.set_limits(np.zeros(paper16.n), np.zeros(paper16.n))
+    a = alloc.allocate([0.003, 0.004, 0.005, 0.01, 0.02, 0.03])
+    assert a.status is ta.Status.SATURATED
+    assert np.all(a.thrusts == 0.0)
+    b = alloc.allocate(np.zeros(6))
+    assert b.status is ta.Status.OPTIMAL and np.all(b.thrusts == 0.0)
+    # a huge demand too: out of reach, never scaled down to nothing
+    assert alloc.allocate([1e9, 0, 0, 0, 0, 0]).status is ta.Status.SATURATED

@@ -66,8 +66,11 @@ class _Stage:
     bounds: int = 0  # version of the limits its problems hold
 
     def __post_init__(self) -> None:
-        # the first problem has a fast path (Prepared.solve_x) of its own
-        self.fast = type(self.problems[0]).solve_x is not Prepared.solve_x
+        first = self.problems[0]
+        #: the tables-only solve of an explicit backend, else None
+        self.vertex = getattr(first, "vertex", None)
+        # the first problem has another fast path (Prepared.solve_x) of its own
+        self.fast = self.vertex is None and type(first).solve_x is not Prepared.solve_x
 
     def reset(self) -> None:
         for p in self.problems:
@@ -271,8 +274,9 @@ class SolvedAllocator(Allocator):
                 if huge:
                     message = (
                         f"demand far outside the attainable set (largest component "
-                        f"{self._size:.3g}, more than {HUGE_FACTOR:g} times the largest "
-                        "attainable): answered for its direction scaled to that size, "
+                        f"{self._size:.3g}, more than {HUGE_FACTOR:g} times what the rated "
+                        "thrusts make in any component): answered for its direction "
+                        "scaled to that size, "
                         f"{note or detail}"
                     )
                 else:

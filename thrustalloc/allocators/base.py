@@ -34,9 +34,10 @@ A = TypeVar("A", bound="type[Allocator]")
 
 FloatArray = NDArray[np.float64]
 
-#: A demand with a component larger than ``HUGE_FACTOR`` times the largest attainable
-#: one is *huge*: certainly out of reach, and solved for its direction at that size.
-HUGE_FACTOR = 1e3
+#: A demand with a component larger than ``HUGE_FACTOR`` times the largest one the
+#: rated thrusts can make (``max_j sum_i |D_ji| f_max_i``) is *huge*: certainly out of
+#: reach, and solved for its direction at that size.
+HUGE_FACTOR = 10.0
 
 #: What :meth:`Allocator._allocate` returns: thrusts, status, iterations, message,
 #: backend that answered ("" for closed forms), why earlier backends did not ("").
@@ -137,6 +138,12 @@ class Allocator(ABC, metaclass=_Sealed):
             else verdict.with_limits(f_min_now, f_max_now)
         )
         fixed = f_min_now == f_max_now  # off or stuck on
+        huge = self.__dict__.get("_huge")
+        if huge is None:
+            # demands with a component larger than this are certainly out of reach for
+            # any limits within [0, rated f_max]: sum_i |D_ji| f_max_i bounds component j
+            rated = np.abs(self._config.D) @ self._config.f_max
+            huge = HUGE_FACTOR * float(rated.max())
         # one update of the private state (the sealed __setattr__ costs per attribute)
         self.__dict__.update(
             _f_min_now=f_min_now,
@@ -144,8 +151,7 @@ class Allocator(ABC, metaclass=_Sealed):
             _lo=f_min_now - slack,
             _hi=f_max_now + slack,
             _verdict=verdict,
-            # demands with a component larger than this are certainly out of reach
-            _huge=HUGE_FACTOR * verdict.reach,
+            _huge=huge,
             _size=0.0,  # max |C_j| of the demand being allocated (set under the lock)
             _any_fixed=bool(fixed.any()),
             _fixed=fixed,
