@@ -353,3 +353,17 @@ def test_a_farkas_ray_from_highs_is_checked_not_believed():
     found = lp._reach_solve(inside)
     assert found is not None and found[0] is True
     assert lp._verdict.met(found[1], inside)
+
+
+@pytest.mark.parametrize("name", ["lp", "qp", "pinv", "nullspace"])
+def test_an_error_inside_an_allocator_gives_a_safe_failed_command(paper16, name, monkeypatch):
+    alloc = ta.allocator(name, paper16)
+
+    def broken(wrench):
+        raise ZeroDivisionError("inside")
+
+    monkeypatch.setattr(type(alloc), "_allocate", lambda self, w: broken(w))
+    result = alloc.allocate([0.0, 0.0, 0.0, 0.01, 0.0, 0.0])
+    assert result.status is ta.Status.FAILED
+    np.testing.assert_array_equal(result.thrusts, paper16.f_min)
+    assert "ZeroDivisionError: inside" in result.message

@@ -38,6 +38,8 @@ FloatArray = NDArray[np.float64]
 #: reach, and solved for its direction at that size.
 HUGE_FACTOR = 10.0
 
+_FAILED = Status.FAILED
+
 #: What :meth:`Allocator._allocate` returns: thrusts, status, iterations, message,
 #: backend that answered ("" for closed forms), why earlier backends did not ("").
 Answer = tuple[FloatArray, Status, int, str, str, str]
@@ -206,11 +208,15 @@ class Allocator(ABC, metaclass=_Sealed):
         w, size = wrench_and_size(wrench)
         with self._lock:
             self._size = size
-            if size <= self._huge:
-                thrusts, status, iterations, message, backend, why = self._allocate(w)
-            else:  # beyond any attainable wrench: closed forms may overflow, quietly
-                with np.errstate(all="ignore"):
+            try:
+                if size <= self._huge:
                     thrusts, status, iterations, message, backend, why = self._allocate(w)
+                else:  # beyond any attainable wrench: closed forms may overflow, quietly
+                    with np.errstate(all="ignore"):
+                        thrusts, status, iterations, message, backend, why = self._allocate(w)
+            except Exception as exc:  # whatever happens inside, a safe command
+                thrusts, status, iterations, backend = np.array(self._f_min_now), _FAILED, -1, ""
+                message = why = f"{type(exc).__name__}: {exc}"[:300] + "; the command is f_min"
         # positional: keyword passing costs a microsecond on this hot path
         return Allocation(
             thrusts,
