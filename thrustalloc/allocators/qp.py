@@ -38,7 +38,9 @@ class QpAllocator(SolvedAllocator):
 
     Status: ``optimal`` when the weighted wrench error is at most
     ``residual_tol * f_ref``, else ``saturated`` once the verdict confirms the demand is
-    out of reach (the answer is then the least-squares nearest attainable wrench).
+    out of reach (the answer is then the least-squares nearest attainable wrench). A
+    demand with a component beyond ``HUGE_FACTOR`` (10) times
+    ``max_j sum_i |D_ji| f_max_i`` is answered for its direction scaled to that size.
 
     The regularised problem is ill-conditioned (ten eigenvalues of order ``eps``):
     interior-point and ADMM solvers at their default tolerances can return thrusts far
