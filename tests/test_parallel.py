@@ -108,8 +108,19 @@ def test_progress_bar_off_when_not_a_terminal(capsys):
 
 @pytest.fixture(scope="module")
 def local_runner():
-    with ChunkRunner("local:2") as runner:
-        yield runner
+    # with Dask's default dashboard port taken (another cluster on this machine), the
+    # cluster must still start without a warning (warnings are errors in this suite)
+    holder = socket.socket()
+    try:
+        holder.bind(("0.0.0.0", 8787))
+        holder.listen()
+    except OSError:
+        pass  # already taken by someone else: the same situation
+    try:
+        with ChunkRunner("local:2") as runner:
+            yield runner
+    finally:
+        holder.close()
 
 
 def test_local_cluster_gives_the_in_process_answers_in_order(local_runner):
