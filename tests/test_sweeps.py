@@ -9,7 +9,7 @@ from test_facets import structured_layout
 
 import thrustalloc as ta
 from thrustalloc.diagnostics import (
-    _group,
+    CdopGroup,
     _table_or_none,
     iter_subsets,
     subset_cdop,
@@ -18,6 +18,17 @@ from thrustalloc.diagnostics import (
 )
 from thrustalloc.sweeps import _zero_sets as zero_sets
 from thrustalloc.sweeps import deficient_subsets, iter_cdop_groups
+
+
+def _group(values, size):
+    """Group sorted values all at once (the grouping before streaming)."""
+    if values.size == 0:
+        return []
+    v = np.sort(values)
+    breaks = np.flatnonzero(np.diff(v) > 1e-9 * v[1:]) + 1
+    starts = np.concatenate([[0], breaks])
+    counts = np.diff(np.concatenate([starts, [v.size]]))
+    return [CdopGroup(size, float(v[s]), int(c)) for s, c in zip(starts, counts)]
 
 
 def reference_groups(cfg, sizes, controllable=False):

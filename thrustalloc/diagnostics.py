@@ -204,16 +204,6 @@ class CdopGroup:
     subsets: int
 
 
-def _group(values: NDArray[np.float64], size: int) -> list[CdopGroup]:
-    if values.size == 0:
-        return []
-    v = np.sort(values)
-    breaks = np.flatnonzero(np.diff(v) > CDOP_GROUP_RTOL * v[1:]) + 1
-    starts = np.concatenate([[0], breaks])
-    counts = np.diff(np.concatenate([starts, [v.size]]))
-    return [CdopGroup(size, float(v[s]), int(c)) for s, c in zip(starts, counts)]
-
-
 def cdop_groups(
     config: ThrusterConfig, sizes: Iterable[int], *, rank: int = 6, **kwargs: Any
 ) -> list[CdopGroup]:
