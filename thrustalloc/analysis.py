@@ -292,10 +292,6 @@ def failure_tolerance(
 
 
 def _sweep(config: ThrusterConfig, L: float, **kwargs: Any) -> FacetSweep:
-    if config.n < 5:
-        n = config.n
-        blocked = {"blocked1": np.zeros(n, bool), "blocked2": np.zeros((n, n), bool)}
-        return FacetSweep(n, **blocked)
     return facet_sweep(config, length=L, **kwargs)
 
 
@@ -303,9 +299,10 @@ def _tolerance(config: ThrusterConfig, sweep: FacetSweep) -> FailureTolerance:
     names, n = config.names, config.n
     single, double = failure_spans(config, sweep)
     pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
+    lost = range(n) if n > 1 else range(0)  # losing the only thruster is not listed
     return FailureTolerance(
-        [names[t] for t in range(n) if single[t]],
-        [names[t] for t in range(n) if not single[t]],
+        [names[t] for t in lost if single[t]],
+        [names[t] for t in lost if not single[t]],
         [(names[a], names[b]) for a, b in pairs if double[a, b]],
         [(names[a], names[b]) for a, b in pairs if not double[a, b]],
     )
