@@ -47,6 +47,8 @@ def structured_layout(rng, n):
 
 def layouts():
     rng = np.random.default_rng(20)
+    yield random_layout(rng, 4)  # fewer than 5: no facet at all
+    yield random_layout(rng, 6)
     yield random_layout(rng, 9)
     yield random_layout(rng, 11)
     yield structured_layout(rng, 12)
