@@ -25,6 +25,7 @@ from thrustalloc.errors import (
     ConfigError,
     DemandError,
     OptionError,
+    SchedulerError,
     ThrustAllocError,
 )
 from thrustalloc.failures import FailedAllocator, FailedLayout, apply_failures, failed_allocator
@@ -51,6 +52,7 @@ __all__ = [
     "FailedAllocator",
     "FailedLayout",
     "OptionError",
+    "SchedulerError",
     "Status",
     "ThrustAllocError",
     "ThrusterConfig",
