@@ -25,8 +25,12 @@ t0 = time.perf_counter()
 with open(os.devnull, "w") as sink, contextlib.redirect_stdout(sink):
     code = main(argv)
 elapsed = time.perf_counter() - t0
-peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"code": code, "seconds": elapsed, "peak_mb": peak_kb / 1024}))
+time.sleep(0.5)  # let worker processes of a local cluster be reaped
+me = resource.getrusage(resource.RUSAGE_SELF)
+kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+cpu = me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+print(json.dumps({"code": code, "seconds": elapsed, "peak_mb": me.ru_maxrss / 1024,
+                  "cpu_s": cpu}))
 """
 
 
@@ -53,7 +57,11 @@ def layout_file(n: int, folder: Path, seed: int = 0) -> Path:
 
 
 def measure(argv: list[str]) -> dict:
-    """Run ``thrustalloc ARGV`` in a fresh process: exit code, seconds, peak MB."""
+    """Run ``thrustalloc ARGV`` in a fresh process: exit code, seconds, peak MB, CPU seconds.
+
+    The CPU time adds the process's own and that of its reaped children (the worker
+    processes of a local Dask cluster), imports included.
+    """
     out = subprocess.run(
         [sys.executable, "-c", _CHILD, json.dumps(argv)],
         capture_output=True,

@@ -91,9 +91,10 @@ def main() -> None:
                 there = measure([*argv, "--output", out, "--quiet", "--scheduler", "local:2"])
                 print(
                     f"cdop {n} thrusters --sizes {args.sizes} {' '.join(mode)}: in-process "
-                    f"{here['seconds']:.1f} s, LocalCluster of 2 workers {there['seconds']:.1f} s "
-                    f"(start-up included): {here['seconds'] / there['seconds']:.2f}x "
-                    "(target >= 1.6x)"
+                    f"{here['seconds']:.1f} s ({here['cpu_s']:.1f} s CPU), LocalCluster of 2 "
+                    f"workers {there['seconds']:.1f} s ({there['cpu_s']:.1f} s CPU, all "
+                    f"processes; start-up included): {here['seconds'] / there['seconds']:.2f}x "
+                    "(target >= 1.6x; wall time less than CPU time / 2 needs two idle cores)"
                 )
 
 
