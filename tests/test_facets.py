@@ -113,3 +113,14 @@ def test_chunking_does_not_change_the_answers(paper16):
     assert np.array_equal(a.failed_depth, b.failed_depth)
     assert np.array_equal(a.blocked2, b.blocked2)
     assert a.ball.facets == b.ball.facets
+
+
+def test_large_layouts_take_the_lp_path_for_failures_and_it_agrees(paper16, monkeypatch):
+    from thrustalloc import analysis
+
+    rng = np.random.default_rng(31)
+    for cfg in (paper16, structured_layout(rng, 11)):
+        by_facets = ta.failure_tolerance(cfg)
+        monkeypatch.setattr(analysis, "MAX_HYPERPLANES", 0)  # as for > 48 thrusters
+        assert ta.failure_tolerance(cfg) == by_facets
+        monkeypatch.undo()

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from math import comb
 from typing import Any
 
 import numpy as np
@@ -25,8 +26,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.config import WRENCH_LABELS, ThrusterConfig
 from thrustalloc.diagnostics import (
+    MAX_HYPERPLANES,
     cdop,
     characteristic_length,
+    positive_span_lp,
     resolve_length,
     subset_rank,
 )
@@ -36,6 +39,7 @@ from thrustalloc.facets import (
     FacetSweep,
     facet_sweep,
     failure_spans,
+    survivors,
 )
 
 __all__ = [
@@ -285,10 +289,25 @@ def failure_tolerance(
     """Test positive span after every single and every double thruster failure.
 
     All of them come from one pass over the layout's facet table
-    (:func:`thrustalloc.facets.failure_spans`) and one batched rank test.
+    (:func:`thrustalloc.facets.failure_spans`) and one batched rank test. Past
+    ``MAX_HYPERPLANES`` facets (more than 48 thrusters) one linear programme per
+    failure set is faster, and is used instead.
     """
+    if comb(config.n, 5) > MAX_HYPERPLANES:
+        return _tolerance_by_lp(config)
     sweep = _sweep(config, 1.0, spans=True, scheduler=scheduler, progress=progress)
     return _tolerance(config, sweep)
+
+
+def _tolerance_by_lp(config: ThrusterConfig) -> FailureTolerance:
+    names, n = config.names, config.n
+    out: list[list[Any]] = []
+    for failed in (1, 2):
+        lost, keep = survivors(n, failed)
+        ok = [positive_span_lp(config, k) for k in keep] if n - failed >= 1 else []
+        label = [names[r[0]] if failed == 1 else (names[r[0]], names[r[1]]) for r in lost]
+        out += [[x for x, o in zip(label, ok) if o], [x for x, o in zip(label, ok) if not o]]
+    return FailureTolerance(*out)
 
 
 def _sweep(config: ThrusterConfig, L: float, **kwargs: Any) -> FacetSweep:
