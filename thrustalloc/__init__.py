@@ -25,6 +25,7 @@ from thrustalloc.errors import (
     ConfigError,
     DemandError,
     OptionError,
+    SchedulerError,
     ThrustAllocError,
 )
 from thrustalloc.failures import (
@@ -60,6 +61,7 @@ __all__ = [
     "FailedLayout",
     "OptionError",
     "PulseModulator",
+    "SchedulerError",
     "Status",
     "ThrustAllocError",
     "ThrusterConfig",
