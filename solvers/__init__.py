@@ -10,7 +10,8 @@ Backend order
 :func:`all_backends` and :func:`available_backends` list backends in this fixed order,
 fastest exact ones first:
 
-0. ``explicit`` (precomputed optimal bases, LP only; exact, HiGHS as fallback),
+0. ``simplex`` (compiled warm-started dual simplex, LP only; exact, HiGHS as fallback),
+   ``explicit`` (precomputed optimal bases, LP only; exact, HiGHS as fallback),
 1. ``daqp`` (dual active set, LP and QP),
 2. ``highs`` (highspy: dual simplex for LPs, active-set QP),
 3. ``clarabel`` (interior point, LP and QP),
@@ -34,7 +35,7 @@ from typing import Any
 
 from thrustalloc.errors import BackendNotFound
 
-from . import clarabel_, cvxpy_, daqp_, explicit_, highs_, osqp_, qpsolvers_
+from . import clarabel_, cvxpy_, daqp_, dualsimplex_, explicit_, highs_, osqp_, qpsolvers_
 from .base import Backend, Prepared
 from .problems import LP, QP, Solution, SolverStatus
 
@@ -47,6 +48,7 @@ __all__ = [
     "SolverStatus",
     "all_backends",
     "available_backends",
+    "elastic_chain",
     "get_backend",
     "solve",
 ]
@@ -58,6 +60,7 @@ _AVAILABLE: list[Backend] | None = None
 def _registry() -> dict[str, Backend]:
     if not _REGISTRY:
         for b in (
+            dualsimplex_.SimplexBackend(),
             explicit_.ExplicitBackend(),
             daqp_.DaqpBackend(),
             highs_.HighsBackend(),
@@ -145,6 +148,32 @@ def get_backend(name: str) -> Backend:
             f"solver backend {name!r} is not installed; install it with: {backend.install}"
         )
     return backend
+
+
+def elastic_chain(
+    exact: Prepared,
+    nearest: Prepared,
+    at_error: Prepared,
+    rs: Any,
+    cs: Any,
+    rtol: float,
+    atol: float,
+) -> dualsimplex_.ElasticChain | None:
+    """One compiled call for an LP and its elastic forms, when their backend has one.
+
+    See :class:`~thrustalloc.solvers.dualsimplex_.ElasticChain` for the problems and
+    the arguments.
+
+    Returns
+    -------
+    ElasticChain or None
+        None unless all three problems are prepared on the ``simplex`` kernel with the
+        elastic shapes.
+    """
+    try:
+        return dualsimplex_.ElasticChain(exact, nearest, at_error, rs, cs, rtol, atol)
+    except ValueError:
+        return None
 
 
 def solve(problem: LP | QP, backend: str, **settings: Any) -> Solution:

@@ -16,6 +16,8 @@ HEAVY = (
     "scipy.optimize",
     "matplotlib",
     "yaml",
+    "numba",
+    "llvmlite",
 )
 
 

@@ -307,7 +307,7 @@ def test_import_loads_no_solver_package():
         "import sys, thrustalloc.solvers as s\n"
         "s.available_backends(); s.all_backends()\n"
         "bad = [m for m in ('cvxpy', 'osqp', 'clarabel', 'daqp', 'highspy', 'qpsolvers',"
-        " 'scipy.optimize', 'quadprog', 'scs') if m in sys.modules]\n"
+        " 'scipy.optimize', 'quadprog', 'scs', 'numba', 'llvmlite') if m in sys.modules]\n"
         "print(','.join(bad))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -16,7 +16,7 @@ from thrustalloc.allocators._solved import (
 )
 from thrustalloc.allocators.base import register
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.solvers import LP, SolverStatus
+from thrustalloc.solvers import LP, SolverStatus, elastic_chain
 
 __all__ = ["LpAllocator"]
 
@@ -56,14 +56,16 @@ class LpAllocator(SolvedAllocator):
         Characteristic length, m, dividing torque errors (default: the layout's RMS
         torque arm, :func:`~thrustalloc.diagnostics.characteristic_length`).
     backend : str, optional
-        Solver backend (default ``"explicit"``: exact, precomputed optimal bases with
-        HiGHS as fallback); see ``thrustalloc.available_backends()``.
+        Solver backend (default ``"simplex"``: exact, a compiled dual simplex
+        warm-started from the previous cycle's basis, which also runs the saturated
+        case's two LPs in the same compiled call, with HiGHS as fallback); see
+        ``thrustalloc.available_backends()``.
     solver_settings : mapping, optional
         Passed to the backend's ``prepare``.
     """
 
     name = "lp"
-    default_backend = "explicit"
+    default_backend = "simplex"
 
     def __init__(
         self,
@@ -111,10 +113,30 @@ class LpAllocator(SolvedAllocator):
         )
         self._n = n
         self._f_ref = f_ref
+        # all three phases in one compiled call when the backend offers it (else None)
+        self._chain = elastic_chain(
+            self._exact,
+            self._nearest,
+            self._fuel_at_error,
+            self._row_scale,
+            self._f_max,
+            ERROR_RTOL,
+            ERROR_ATOL,
+        )
 
     def _allocate(
         self, wrench: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], Status, int, str]:
+        if self._chain is not None:
+            thrusts, phase, code, iterations, e_star = self._chain.solve(wrench)
+            if code == 0:
+                message = self._limit_message(thrusts)
+                if message:
+                    return thrusts, Status.OUT_OF_LIMITS, iterations, message
+                if phase == 0:
+                    return thrusts, Status.OPTIMAL, iterations, ""
+                return thrusts, Status.SATURATED, iterations, self._saturation_message(e_star)
+            # not settled by the kernel: the phases one by one, with their fallbacks
         sol = self._exact.solve(b_eq=self._row_scale * wrench)
         if sol.status is SolverStatus.OPTIMAL:
             thrusts = sol.x * self._f_max
@@ -153,10 +175,10 @@ class LpAllocator(SolvedAllocator):
         message = self._limit_message(thrusts)
         if message:
             return thrusts, Status.OUT_OF_LIMITS, iterations, message
+        return thrusts, Status.SATURATED, iterations, self._saturation_message(e_star)
+
+    def _saturation_message(self, e_star: float) -> str:
         return (
-            thrusts,
-            Status.SATURATED,
-            iterations,
             "demand outside the attainable set: weighted L1 wrench error "
-            f"{e_star * self._f_ref:.6g} N",
+            f"{e_star * self._f_ref:.6g} N"
         )
