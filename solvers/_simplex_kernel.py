@@ -14,10 +14,11 @@ from Python unboxes few arguments:
 ``F`` (float64)
     header ``primal_tol, dual_tol, objective, spare`` | ``c`` (N) | ``lb`` (N) |
     ``ub`` (N) | ``b`` (m) | ``x`` (N) | ``B^{-1}`` (m*m) | ``d`` (N, reduced costs) |
-    ``A`` (m*N, row-major)
+    ``A`` (m*N, row-major) | scratch (N + 5m)
 ``iw`` (int64)
-    header ``m, N, max_iter, basis valid, status, iterations, duals valid, spare`` |
-    ``basis`` (m) | ``state`` (N) | ``cold`` (m, the crash basis)
+    header ``m, N, max_iter, basis valid, status, iterations, duals valid, pivots
+    since the last refactorisation`` |
+    ``basis`` (m) | ``state`` (N) | ``cold`` (m, the crash basis) | scratch (2N)
 
 ``state[j]``: 0 basic, 1 at its lower bound, 2 at its upper bound, 3 at an artificial
 lower bound (``ub - big``, when ``lb = -inf``), 4 at an artificial upper bound
@@ -62,6 +63,8 @@ UNCERTAIN = 4
 REFACTOR = 24
 #: Pivots in one call after which the pivoting rules become Bland's.
 BLAND_AFTER = 200
+#: Pivots after which the final basis of a solve is refactorised before the check.
+POLISH_REFACTOR = 8
 #: Polishing rounds (recompute, flip wrong-signed reduced costs, resume) per call.
 POLISH_ROUNDS = 6
 
@@ -93,12 +96,18 @@ def layout(m: int, N: int) -> dict[str, tuple[int, int]]:
         ("Binv", m * m),
         ("d", N),
         ("A", m * N),
+        ("alpha", N),
+        ("rho", m),
+        ("col", m),
+        ("w", m),
+        ("r", m),
+        ("y", m),
     ):
         out[name] = (at, at + size)
         at += size
     out["F"] = (0, at)
     at = HI
-    for name, size in (("basis", m), ("state", N), ("cold", m)):
+    for name, size in (("basis", m), ("state", N), ("cold", m), ("cand", N), ("flips", N)):
         out[name] = (at, at + size)
         at += size
     out["iw"] = (0, at)
@@ -143,9 +152,10 @@ def _factor(A, basis, m, Binv):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _duals(A, c, Binv, basis, state, d, m, N):  # pragma: no cover - compiled
-    """Reduced costs ``d = c - A' B^{-T} c_B`` (zero on basic columns)."""
-    y = np.zeros(m)
+def _duals(A, c, Binv, basis, state, d, m, N, y):  # pragma: no cover - compiled
+    """Reduced costs ``d = c - A' B^{-T} c_B`` (zero on basic columns); ``y`` is scratch."""
+    for i in range(m):
+        y[i] = 0.0
     for k in range(m):
         cb = c[basis[k]]
         if cb != 0.0:
@@ -174,9 +184,10 @@ def _nonbasic_value(j, state, lb, ub, big):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N):  # pragma: no cover - compiled
-    """Nonbasic values from their states, then ``x_B = B^{-1} (b - A_N x_N)``."""
-    r = b.copy()
+def _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N, r):  # pragma: no cover - compiled
+    """Nonbasic values from their states, then ``x_B = B^{-1} (b - A_N x_N)`` (``r`` scratch)."""
+    for i in range(m):
+        r[i] = b[i]
     for j in range(N):
         if state[j] != 0:
             v = _nonbasic_value(j, state, lb, ub, big)
@@ -256,9 +267,19 @@ def simplex(F, iw):  # pragma: no cover - compiled
     d = F[at : at + N]
     at += N
     A = F[at : at + m * N].reshape((m, N))
+    at += m * N
+    alpha = F[at : at + N]
+    at += N
+    rho = F[at : at + m]
+    col = F[at + m : at + 2 * m]
+    w = F[at + 2 * m : at + 3 * m]
+    rsc = F[at + 3 * m : at + 4 * m]
+    y = F[at + 4 * m : at + 5 * m]
     basis = iw[HI : HI + m]
     state = iw[HI + m : HI + m + N]
     cold = iw[HI + m + N : HI + 2 * m + N]
+    cand = iw[HI + 2 * m + N : HI + 2 * m + 2 * N]
+    flips = iw[HI + 2 * m + 2 * N : HI + 2 * m + 3 * N]
 
     big = 1.0
     cmax = 1.0
@@ -283,20 +304,15 @@ def simplex(F, iw):  # pragma: no cover - compiled
             return SINGULAR
         iw[3] = 1
         iw[6] = 0
+        iw[7] = 0
     if iw[6] == 0:
-        _duals(A, c, Binv, basis, state, d, m, N)
+        _duals(A, c, Binv, basis, state, d, m, N, y)
         iw[6] = 1
     _assign(state, d, lb, ub, N, dfix)
-    _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N)
+    _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N, rsc)
 
-    alpha = np.empty(N)
-    rho = np.empty(m)
-    col = np.empty(m)
-    w = np.empty(m)
-    cand = np.empty(N, np.int64)
-    flips = np.empty(N, np.int64)
     it = 0
-    since = 0
+    since = iw[7]  # pivots since B^{-1} was last refactorised
     rounds = 0
     fresh = True  # B^{-1}, d and x computed from scratch, no pivot since
     status = OPTIMAL
@@ -328,11 +344,14 @@ def simplex(F, iw):  # pragma: no cover - compiled
         if r < 0:
             # ---- candidate optimum: recompute from scratch and polish -------------
             if not fresh:
-                if not _factor(A, basis, m, Binv):
-                    status = SINGULAR
-                    break
-                since = 0
-                _duals(A, c, Binv, basis, state, d, m, N)
+                # B^{-1} is refactorised once POLISH_REFACTOR pivots have updated it
+                # (over calls); the reduced costs are recomputed from c either way
+                if since >= POLISH_REFACTOR:
+                    if not _factor(A, basis, m, Binv):
+                        status = SINGULAR
+                        break
+                    since = 0
+                _duals(A, c, Binv, basis, state, d, m, N, y)
             changed = False
             for j in range(N):
                 s = state[j]
@@ -360,7 +379,7 @@ def simplex(F, iw):  # pragma: no cover - compiled
                 break
             if fresh and not changed:
                 break
-            _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N)
+            _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N, rsc)
             fresh = True
             clean = True
             for k in range(m):
@@ -511,8 +530,8 @@ def simplex(F, iw):  # pragma: no cover - compiled
             if not _factor(A, basis, m, Binv):
                 status = SINGULAR
                 break
-            _duals(A, c, Binv, basis, state, d, m, N)
-            _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N)
+            _duals(A, c, Binv, basis, state, d, m, N, y)
+            _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N, rsc)
     if status == OPTIMAL:
         obj = 0.0
         for j in range(N):
@@ -522,13 +541,15 @@ def simplex(F, iw):  # pragma: no cover - compiled
         # the basis is still dual feasible: keep it for the next call, refactorised
         if not fresh:
             if _factor(A, basis, m, Binv):
-                _duals(A, c, Binv, basis, state, d, m, N)
+                since = 0
+                _duals(A, c, Binv, basis, state, d, m, N, y)
             else:
                 iw[3] = 0
     else:
         iw[3] = 0  # the next call starts from the crash basis
     iw[4] = status
     iw[5] = it
+    iw[7] = since
     return status
 
 
@@ -586,3 +607,16 @@ def chain(F0, I0, F1, I1, F2, I2, S, w, out):  # pragma: no cover - compiled
     for j in range(n):
         out[j] = F1[o_x + j] * S[m0 + j]
     return 1, OPTIMAL, iters, e
+
+
+@njit(cache=True, nogil=True)
+def chain_batch(
+    F0, iw0, F1, iw1, F2, iw2, S, W, out, phase, status, iters, errors
+):  # pragma: no cover - compiled
+    """:func:`chain` for each row of ``W`` in turn (each warm-started by the previous)."""
+    for k in range(W.shape[0]):
+        ph, st, it, e = chain(F0, iw0, F1, iw1, F2, iw2, S, W[k], out[k])
+        phase[k] = ph
+        status[k] = st
+        iters[k] = it
+        errors[k] = e

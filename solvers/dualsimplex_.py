@@ -227,6 +227,7 @@ class ElasticChain:
         self._S = np.concatenate([rs, cs, [self.rtol, self.atol]])
         self._args = (e._F, e._I, ne._F, ne._I, ae._F, ae._I, self._S)
         self._chain = kernel.chain
+        self._chain_batch = kernel.chain_batch
         self.solve(np.zeros(e.m))  # compiles or loads the chain now
 
     def solve(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float]:
@@ -250,6 +251,25 @@ class ElasticChain:
         out = np.empty(self.n)
         phase, st, it, err = self._chain(*self._args, w, out)
         return out, phase, st, it, err
+
+    def solve_many(
+        self, W: FloatArray
+    ) -> tuple[FloatArray, np.ndarray, np.ndarray, np.ndarray, FloatArray]:
+        """:meth:`solve` for each row of ``W`` (k, m), in order, in one compiled loop.
+
+        Returns the same five values as :meth:`solve`, one row (or entry) per row of
+        ``W``; the answers are those of ``k`` calls of :meth:`solve` in turn.
+        """
+        k = W.shape[0]
+        out = np.empty((k, self.n))
+        phase = np.empty(k, dtype=np.int64)
+        status = np.empty(k, dtype=np.int64)
+        iters = np.empty(k, dtype=np.int64)
+        errors = np.empty(k)
+        self._chain_batch(
+            *self._args, np.ascontiguousarray(W, dtype=float), out, phase, status, iters, errors
+        )
+        return out, phase, status, iters, errors
 
 
 class SimplexBackend(Backend):

@@ -121,7 +121,7 @@ def results(name: str, backend: str | None, layout: str) -> list[ta.Allocation]:
     cfg = layouts()[layout]
     opts = {} if backend is None else {"backend": backend}
     alloc = ta.allocator(name, cfg, **opts)
-    return alloc.allocate_many(demands(layout))
+    return [alloc.allocate(w) for w in demands(layout)]
 
 
 CASES = _cases()

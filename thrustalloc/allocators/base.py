@@ -13,8 +13,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import LIMIT_RTOL, Allocation, Status, limit_violations
+from thrustalloc.allocators.batch import AllocationBatch, loop_batch, run_batch
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.errors import DemandError, OptionError
+from thrustalloc.errors import OptionError
 
 __all__ = ["Allocator", "allocator", "available_allocators", "get_allocator_class", "register"]
 
@@ -103,12 +104,29 @@ class Allocator(ABC):
             message,
         )
 
-    def allocate_many(self, wrenches: ArrayLike) -> list[Allocation]:
-        """Allocate each row of an array of shape (k, 6)."""
-        w = np.asarray(wrenches, dtype=float)
-        if w.ndim != 2 or w.shape[1] != 6:
-            raise DemandError(f"wrenches: expected shape (k, 6), found {w.shape}")
-        return [self.allocate(row) for row in w]
+    def allocate_batch(self, wrenches: ArrayLike) -> AllocationBatch:
+        """Allocate each row of an array of shape (k, 6): one :class:`AllocationBatch`.
+
+        The answers are those of ``k`` calls of :meth:`allocate` in turn, computed
+        without a Python loop per wrench where the allocator offers it (see
+        :mod:`thrustalloc.allocators.batch`).
+
+        Raises
+        ------
+        DemandError
+            At once for an array of the wrong shape or a row with NaN/inf.
+        """
+        return run_batch(self, wrenches)
+
+    def _allocate_batch(
+        self, wrenches: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int8], NDArray[np.int64], dict[int, str]]:
+        """``(thrusts, status codes, iterations, messages by row)`` for validated rows.
+
+        The default loops over :meth:`_allocate`; allocators override it with a
+        vectorised or compiled form giving the same answers.
+        """
+        return loop_batch(self, wrenches)
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in self.options.items())

@@ -15,6 +15,13 @@ from thrustalloc.allocators._solved import (
     wrench_weights,
 )
 from thrustalloc.allocators.base import register
+from thrustalloc.allocators.batch import (
+    FAILED,
+    OUT_OF_LIMITS,
+    SATURATED,
+    loop_batch,
+    within_limits,
+)
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.solvers import LP, SolverStatus, elastic_chain
 
@@ -182,3 +189,31 @@ class LpAllocator(SolvedAllocator):
             "demand outside the attainable set: weighted L1 wrench error "
             f"{e_star * self._f_ref:.6g} N"
         )
+
+    def _allocate_batch(
+        self, wrenches: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int8], NDArray[np.int64], dict[int, str]]:
+        if self._chain is None:
+            return loop_batch(self, wrenches)
+        thrusts, phase, code, iters, errors = self._chain.solve_many(wrenches)
+        codes = np.where(phase == 0, 0, SATURATED).astype(np.int8)
+        messages: dict[int, str] = {}
+        for i in np.flatnonzero(code != 0):  # not settled by the kernel: the slow path
+            x, status, it, message = self._allocate(wrenches[i])[:4]
+            thrusts[i] = x
+            codes[i] = _CODES[status]
+            iters[i] = it
+            if message:
+                messages[int(i)] = message
+        settled = code == 0
+        bad = settled & ~within_limits(self, thrusts)
+        codes[bad] = OUT_OF_LIMITS
+        for i in np.flatnonzero(settled & (codes == SATURATED)):
+            messages[int(i)] = self._saturation_message(float(errors[i]))
+        for i in np.flatnonzero(bad):
+            messages[int(i)] = self._limit_message(thrusts[i])
+        return thrusts, codes, iters, messages
+
+
+_CODES = {Status.OPTIMAL: 0, Status.SATURATED: SATURATED, Status.OUT_OF_LIMITS: OUT_OF_LIMITS}
+_CODES[Status.FAILED] = FAILED

@@ -7,6 +7,7 @@ from numpy.typing import NDArray
 
 from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import Allocator, register
+from thrustalloc.allocators.batch import FAILED, OPTIMAL, OUT_OF_LIMITS, within_limits
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.diagnostics import positive_null_vector, subset_rank
 
@@ -68,3 +69,19 @@ class NullspaceAllocator(Allocator):
         if message:
             return thrusts, Status.OUT_OF_LIMITS, -1, message
         return thrusts, Status.OPTIMAL, -1, ""
+
+    def _allocate_batch(
+        self, wrenches: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int8], NDArray[np.int64], dict[int, str]]:
+        k = len(wrenches)
+        f0 = np.dot(self._pinv, wrenches.T)  # (n, k): every step runs along the long axis
+        v = self.null_vector
+        if v is None or not self._full_rank:
+            message = self._allocate(wrenches[0])[3] if k else ""
+            failed = np.full(k, FAILED, np.int8)
+            return f0.T, failed, np.full(k, -1), dict.fromkeys(range(k), message)
+        shift = np.max((self._f_min[:, None] - f0) / v[:, None], axis=0)
+        f0 += shift * v[:, None]
+        thrusts = f0.T
+        codes = np.where(within_limits(self, thrusts), OPTIMAL, OUT_OF_LIMITS).astype(np.int8)
+        return thrusts, codes, np.full(k, -1), {}

@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 
 from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import Allocator, register
+from thrustalloc.allocators.batch import FAILED, OPTIMAL, OUT_OF_LIMITS, within_limits
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.diagnostics import positive_span, smallest_cdop_subset, subset_rank
 from thrustalloc.errors import OptionError
@@ -102,3 +103,20 @@ class PinvAllocator(Allocator):
                     ),
                 )
         return thrusts, Status.OPTIMAL, -1, ""
+
+    def _allocate_batch(
+        self, wrenches: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int8], NDArray[np.int64], dict[int, str]]:
+        thrusts = np.dot(self._map, wrenches.T).T  # (k, n), BLAS on the long axis
+        codes = np.where(within_limits(self, thrusts), OPTIMAL, OUT_OF_LIMITS).astype(np.int8)
+        messages: dict[int, str] = {}
+        if self.rank < 6:
+            err = np.linalg.norm(thrusts @ self.config.D.T - wrenches, axis=1)
+            missed = (codes == OPTIMAL) & (err > self._resid_tol)
+            codes[missed] = FAILED
+            for i in np.flatnonzero(missed):
+                messages[int(i)] = (
+                    f"D of the thrusters used has rank {self.rank} < 6: "
+                    f"wrench error {err[i]:.3g} (least-squares answer)"
+                )
+        return thrusts, codes, np.full(len(wrenches), -1), messages
