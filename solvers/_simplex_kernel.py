@@ -610,13 +610,39 @@ def chain(F0, I0, F1, I1, F2, I2, S, w, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def row_duals(F, iw, y):  # pragma: no cover - compiled
+    """Dual values ``y = B^{-T} c_B`` of the rows at the basis left in ``F``/``iw``."""
+    m = iw[0]
+    N = iw[1]
+    o_c = HF
+    o_binv = HF + 4 * N + m
+    for i in range(m):
+        y[i] = 0.0
+    for k in range(m):
+        cb = F[o_c + iw[HI + k]]
+        if cb != 0.0:
+            for i in range(m):
+                y[i] += cb * F[o_binv + k * m + i]
+
+
+@njit(cache=True, nogil=True)
 def chain_batch(
-    F0, iw0, F1, iw1, F2, iw2, S, W, out, phase, status, iters, errors
+    F0, iw0, F1, iw1, F2, iw2, S, W, out, phase, status, iters, errors, duals
 ):  # pragma: no cover - compiled
-    """:func:`chain` for each row of ``W`` in turn (each warm-started by the previous)."""
+    """:func:`chain` for each row of ``W`` in turn (each warm-started by the previous).
+
+    ``duals[k]`` gets the row duals of problem 1 at its optimum (zero when problem 0
+    was feasible): a direction separating the demand from what ``A0`` can make.
+    """
+    m0 = iw0[0]
     for k in range(W.shape[0]):
         ph, st, it, e = chain(F0, iw0, F1, iw1, F2, iw2, S, W[k], out[k])
         phase[k] = ph
         status[k] = st
         iters[k] = it
         errors[k] = e
+        if ph != 0 and e == e:
+            row_duals(F1, iw1, duals[k])
+        else:
+            for i in range(m0):
+                duals[k, i] = 0.0

@@ -254,11 +254,14 @@ class ElasticChain:
 
     def solve_many(
         self, W: FloatArray
-    ) -> tuple[FloatArray, np.ndarray, np.ndarray, np.ndarray, FloatArray]:
+    ) -> tuple[FloatArray, np.ndarray, np.ndarray, np.ndarray, FloatArray, FloatArray]:
         """:meth:`solve` for each row of ``W`` (k, m), in order, in one compiled loop.
 
         Returns the same five values as :meth:`solve`, one row (or entry) per row of
-        ``W``; the answers are those of ``k`` calls of :meth:`solve` in turn.
+        ``W`` (the answers are those of ``k`` calls of :meth:`solve` in turn), and the
+        row duals ``y`` (k, m) of ``nearest`` at its optimum where ``exact`` was
+        infeasible (zero elsewhere): ``(rs * y) . w`` exceeds what ``A x`` can make
+        in that direction by ``e*``, a certificate the caller can check on its own.
         """
         k = W.shape[0]
         out = np.empty((k, self.n))
@@ -266,10 +269,18 @@ class ElasticChain:
         status = np.empty(k, dtype=np.int64)
         iters = np.empty(k, dtype=np.int64)
         errors = np.empty(k)
+        duals = np.empty((k, self.parts[0].m))
         self._chain_batch(
-            *self._args, np.ascontiguousarray(W, dtype=float), out, phase, status, iters, errors
+            *self._args,
+            np.ascontiguousarray(W, dtype=float),
+            out,
+            phase,
+            status,
+            iters,
+            errors,
+            duals,
         )
-        return out, phase, status, iters, errors
+        return out, phase, status, iters, errors, duals
 
 
 class SimplexBackend(Backend):

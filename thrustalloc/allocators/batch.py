@@ -12,7 +12,8 @@ served by a loop over its own per-call method, with the same result type.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from functools import cached_property
 from time import perf_counter
 from types import MappingProxyType
@@ -22,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import ACTIVE_RTOL, Allocation, Status, limit_violations
+from thrustalloc.allocators.verdict import CERT_RTOL, Check, Verdict
 from thrustalloc.config import WRENCH_LABELS, ThrusterConfig
 from thrustalloc.diagnostics import cdop
 from thrustalloc.errors import DemandError
@@ -29,7 +31,7 @@ from thrustalloc.errors import DemandError
 if TYPE_CHECKING:
     from thrustalloc.allocators.base import Allocator
 
-__all__ = ["STATUS_CODES", "AllocationBatch", "run_batch"]
+__all__ = ["STATUS_CODES", "AllocationBatch", "BatchRows", "check_wrenches", "run_batch"]
 
 FloatArray = NDArray[np.float64]
 
@@ -80,6 +82,8 @@ class AllocationBatch:
         The allocator's options.
     solve_time : float
         Wall-clock seconds of the whole batch call.
+    f_min, f_max : ndarray, shape (n,)
+        The limits in force for this batch.
 
     Notes
     -----
@@ -101,6 +105,10 @@ class AllocationBatch:
         solve_time: float = float("nan"),
         iterations: np.ndarray | None = None,
         messages: Mapping[int, str] | None = None,
+        backends: Mapping[int, str] | None = None,
+        lazy: Callable[[int], str] | None = None,
+        f_min: FloatArray | None = None,
+        f_max: FloatArray | None = None,
     ) -> None:
         thrusts = _locked(thrusts)
         requested = _locked(requested)
@@ -120,6 +128,10 @@ class AllocationBatch:
         self.backend = backend
         self.solve_time = solve_time
         self._messages = dict(messages or {})
+        self._backends = dict(backends or {})
+        self._lazy = lazy
+        self.f_min = _locked(config.f_min if f_min is None else np.array(f_min))
+        self.f_max = _locked(config.f_max if f_max is None else np.array(f_max))
 
     def __len__(self) -> int:
         return self.requested.shape[0]
@@ -166,9 +178,13 @@ class AllocationBatch:
         i = range(len(self))[i]
         if i in self._messages:
             return self._messages[i]
+        if self._lazy is not None:
+            text = self._lazy(i)
+            if text:
+                return text
         code = int(self.codes[i])
         if code == OUT_OF_LIMITS:
-            return limit_violations(self.config, self.thrusts[i])
+            return limit_violations(self.config, self.thrusts[i], self.f_min, self.f_max)
         if code == SATURATED:
             return "demand outside the attainable set"
         return ""
@@ -182,7 +198,7 @@ class AllocationBatch:
             self.allocator,
             self.config,
             self.options,
-            self.backend,
+            self._backends.get(i, self.backend),
             float("nan"),
             int(self.iterations[i]),
             self.message(i),
@@ -194,6 +210,10 @@ class AllocationBatch:
         return {s.value: int(c[i]) for i, s in enumerate(STATUS_CODES)}
 
     def __reduce__(self) -> tuple[Any, ...]:
+        messages = dict(self._messages)
+        if self._lazy is not None:  # a closure does not pickle: its messages are written out
+            for i in np.flatnonzero(self.codes != OPTIMAL):
+                messages.setdefault(int(i), self.message(int(i)))
         return (
             _rebuild_batch,
             (
@@ -202,11 +222,18 @@ class AllocationBatch:
                 self.codes,
                 self.allocator,
                 self.config,
-                dict(self.options),
+                {
+                    k: dict(v) if isinstance(v, MappingProxyType) else v
+                    for k, v in self.options.items()
+                },
                 self.backend,
                 self.solve_time,
                 self.iterations,
-                self._messages,
+                messages,
+                self._backends,
+                None,
+                self.f_min,
+                self.f_max,
             ),
         )
 
@@ -224,73 +251,253 @@ def _rebuild_batch(*args: Any) -> AllocationBatch:
 def check_wrenches(wrenches: ArrayLike) -> FloatArray:
     """Return ``wrenches`` as a private float array of shape (k, 6), or raise.
 
+    The same rules as one wrench of ``allocate()``: real numbers only (no booleans,
+    strings, complex numbers or masked entries), finite.
+
     Raises
     ------
     DemandError
-        Wrong shape, or a row with NaN/inf (the message names the first such row).
+        Wrong shape or element type, or a row with NaN/inf (the message names the
+        first such row).
     """
+    expected = f"expected an array of shape (k, 6) ordered {', '.join(WRENCH_LABELS)}"
+    if isinstance(wrenches, np.ma.MaskedArray):
+        if np.ma.getmaskarray(wrenches).any():
+            raise DemandError(f"wrenches: {expected}; found masked entries")
+        wrenches = np.asarray(wrenches.data)
     try:
-        w = np.array(wrenches, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise DemandError(f"wrenches: expected an array of shape (k, 6) numbers: {exc}") from None
-    if w.ndim != 2 or w.shape[1] != 6:
+        a = np.asarray(wrenches)
+    except (TypeError, ValueError, OverflowError):
+        raise DemandError(f"wrenches: {expected}; found a ragged or mixed sequence") from None
+    if a.dtype.kind == "O" and a.ndim == 2:
+        bad = [v for v in a.ravel() if isinstance(v, (bool, np.bool_))]
+        if bad or not all(isinstance(v, (int, float, np.integer, np.floating)) for v in a.flat):
+            raise DemandError(f"wrenches: {expected}; found non-numbers in an object array")
+        a = np.array(a.tolist(), dtype=float)
+    if a.dtype.kind not in "fiu":
+        what = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes"}
         raise DemandError(
-            f"wrenches: expected shape (k, 6) ordered {', '.join(WRENCH_LABELS)}, "
-            f"found shape {w.shape}"
+            f"wrenches: {expected}; found {what.get(a.dtype.kind, f'dtype {a.dtype}')}"
         )
-    bad = ~np.isfinite(w).all(axis=1)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
+    if a.ndim != 2 or a.shape[1] != 6:
+        raise DemandError(f"wrenches: {expected}; found shape {a.shape}")
+    with np.errstate(over="ignore"):
+        w = np.array(a, dtype=np.float64)
+    bad_rows = ~np.isfinite(w).all(axis=1)
+    if bad_rows.any():
+        i = int(np.flatnonzero(bad_rows)[0])
         raise DemandError(
-            f"wrenches: row {i} must be finite, found {w[i].tolist()} ({int(bad.sum())} such rows)"
+            f"wrenches: row {i} must be finite, found {w[i].tolist()} "
+            f"({int(bad_rows.sum())} such rows)"
         )
     return w
 
 
-def within_limits(alloc: Allocator, thrusts: FloatArray) -> np.ndarray:
-    """Rows of ``thrusts`` (k, n) whose every thrust is inside the allocator's limits.
+@dataclass
+class BatchRows:
+    """What an allocator's ``_allocate_batch`` returns (arrays become the batch's own)."""
 
-    The limits carry the allocator's slack (``LIMIT_RTOL * f_max``); NaN is outside.
+    thrusts: FloatArray
+    codes: np.ndarray
+    iterations: np.ndarray
+    messages: dict[int, str] = field(default_factory=dict)
+    backends: dict[int, str] = field(default_factory=dict)
+    lazy: Callable[[int], str] | None = None
+
+
+def targets(alloc: Any, W: FloatArray) -> FloatArray:
+    """The rows as ``allocate()`` hands them to the solvers: a huge demand scaled down.
+
+    A demand whose largest component exceeds the allocator's ``_huge`` is solved for
+    its direction at that size (see :mod:`thrustalloc.allocators._solved`); the rows
+    are then answered in full by the per-call path, this only keeps the solvers' warm
+    starts in step with a loop of ``allocate()``.
     """
-    t = thrusts.T  # (n, k): the reduction runs along the long axis
-    ok = np.logical_and.reduce(t >= alloc._lo[:, None], axis=0)
-    ok &= np.logical_and.reduce(t <= alloc._hi[:, None], axis=0)
-    return ok
+    size = np.abs(W).max(axis=1, initial=0.0)
+    huge = size > alloc._huge
+    if not huge.any():
+        return W
+    T = W.copy()
+    T[huge] *= (alloc._huge / size[huge])[:, None]
+    return T
 
 
-def loop_batch(
-    alloc: Allocator, W: FloatArray
-) -> tuple[FloatArray, np.ndarray, np.ndarray, dict[int, str]]:
-    """The generic batch: the allocator's per-call method over the rows."""
+def answer_one(alloc: Allocator, w: FloatArray) -> tuple[Any, ...]:
+    """One row as ``allocate()`` computes it, without the ``Allocation`` (lock held)."""
+    size = float(np.abs(w).max())
+    alloc._size = size
+    if size <= alloc._huge:
+        return alloc._allocate(w)
+    with np.errstate(all="ignore"):
+        return alloc._allocate(w)
+
+
+def _slow_rows(alloc: Allocator, W: FloatArray, rows: np.ndarray, out: BatchRows) -> None:
+    """Answer ``rows`` one by one through the allocator's per-call path."""
+    if not len(rows):
+        return
+    with alloc._lock:
+        for i in rows:
+            x, status, it, message, backend = answer_one(alloc, W[i])[:5]
+            i = int(i)
+            out.thrusts[i] = x
+            out.codes[i] = _CODE[status]
+            out.iterations[i] = it
+            if message:
+                out.messages[i] = message
+            if backend and backend != alloc.backend:
+                out.backends[i] = backend
+
+
+def loop_batch(alloc: Allocator, W: FloatArray) -> BatchRows:
+    """The generic batch: the allocator's per-call path over the rows."""
     k = W.shape[0]
-    thrusts = np.empty((k, alloc.config.n))
-    codes = np.empty(k, dtype=np.int8)
-    iters = np.empty(k, dtype=np.int64)
-    messages: dict[int, str] = {}
-    for i in range(k):
-        x, status, it, message = alloc._allocate(W[i])[:4]
-        thrusts[i] = x
-        codes[i] = _CODE[status]
-        iters[i] = it
-        if message:
-            messages[i] = message
-    return thrusts, codes, iters, messages
+    out = BatchRows(
+        np.empty((k, alloc.config.n)), np.empty(k, dtype=np.int8), np.empty(k, dtype=np.int64)
+    )
+    _slow_rows(alloc, W, np.arange(k), out)
+    return out
+
+
+def _met(v: Verdict, T: FloatArray, W: FloatArray) -> tuple[np.ndarray, np.ndarray, FloatArray]:
+    """Rows met, rows inside the limits (finite), residual ``D F - C`` (6, k) (vectorised)."""
+    Tt = T.T
+    inside = np.logical_and.reduce(Tt >= v.lo[:, None], axis=0)
+    inside &= np.logical_and.reduce(Tt <= v.hi[:, None], axis=0)
+    with np.errstate(all="ignore"):
+        R = np.dot(v.D, Tt) - W.T
+        if v.l2:
+            Rw = R * v.wv[:, None]
+            ok = np.einsum("ij,ij->j", Rw, Rw) <= v._tol2
+        else:
+            ok = np.logical_and.reduce(np.abs(R) <= v.tol, axis=0)
+    return inside & ok, inside, R
+
+
+def _out_of_reach(
+    v: Verdict, W: FloatArray, R: FloatArray, extra: FloatArray | None = None
+) -> np.ndarray:
+    """:meth:`Verdict.out_of_reach` (cheap certificates) for rows of ``W``, vectorised.
+
+    ``extra`` (rows, 6) are more candidate directions (a solver's dual values), held to
+    the same test: ``y . C`` above the most the thrusters make along ``y``.
+    """
+    tol = CERT_RTOL * (v.row_mag + np.abs(W))
+    found = np.any(W - v.row_max > tol, axis=1) | np.any(v.row_min - W > tol, axis=1)
+    gap = -R.T  # C - D F
+    candidates = [v.wv**2 * W, v.wv**2 * gap, v.wv * np.sign(gap)]
+    if extra is not None:
+        candidates.append(extra)
+    for Y in candidates:
+        P = Y @ v.D
+        h = np.maximum(P * v.f_min, P * v.f_max)
+        margin = np.einsum("ij,ij->i", Y, W) - h.sum(axis=1)
+        size = np.einsum("ij,ij->i", np.abs(Y), np.abs(W)) + np.abs(h).sum(axis=1)
+        found |= np.isfinite(margin) & (margin > CERT_RTOL * size) & np.any(Y != 0, axis=1)
+    return found
+
+
+def closed_form_batch(alloc: Allocator, W: FloatArray, thrusts: FloatArray) -> BatchRows:
+    """Statuses of closed-form thrusts (``pinv``, ``nullspace``) by the vectorised verdict.
+
+    Met rows are ``optimal``, finite rows outside the limits ``out_of_limits``; any
+    other row (not finite, wrench missed, huge demand) goes through ``allocate()``'s
+    own path.
+    """
+    k = W.shape[0]
+    met, inside, _ = _met(alloc._verdict, thrusts, W)
+    finite = np.isfinite(thrusts).all(axis=1)
+    codes = np.where(met, OPTIMAL, OUT_OF_LIMITS).astype(np.int8)
+    out = BatchRows(np.ascontiguousarray(thrusts), codes, np.full(k, -1, dtype=np.int64))
+    slow = ~met & ~(finite & ~inside)
+    slow |= np.abs(W).max(axis=1, initial=0.0) > alloc._huge
+    _slow_rows(alloc, W, np.flatnonzero(slow), out)
+    return out
+
+
+def solved_batch(
+    alloc: Any,
+    W: FloatArray,
+    first: tuple[FloatArray, np.ndarray, np.ndarray, np.ndarray] | None,
+    note: Callable[[int], str] | None = None,
+    directions: FloatArray | None = None,
+) -> BatchRows:
+    """Statuses of a solver allocator's first-backend answers, by the vectorised verdict.
+
+    ``first`` is ``(thrusts, claims_met, settled, iterations)`` for every row, from
+    the first backend of the chain run over the rows; rows it did not settle, huge
+    demands and any answer the verdict does not accept at once go through
+    ``allocate()``'s own path (the rest of the chain, the feasibility check).
+    ``note(i)`` is the allocator's note on a saturated row (else the verdict's);
+    ``directions`` (k, 6), optional, are more candidate separating directions per row.
+    """
+    k = W.shape[0]
+    n = alloc.config.n
+    if first is None:
+        return loop_batch(alloc, W)
+    thrusts, claims, settled, iters = first
+    v = alloc._verdict
+    met, inside, R = _met(v, thrusts, W)
+    codes = np.full(k, FAILED, dtype=np.int8)
+    codes[met & settled] = OPTIMAL
+    maybe = settled & ~met & ~claims & inside
+    sat = np.zeros(k, dtype=bool)
+    if maybe.any():
+        rows = np.flatnonzero(maybe)
+        extra = None if directions is None else directions[rows]
+        sat[rows] = _out_of_reach(v, W[rows], R[:, rows], extra)
+    out = BatchRows(thrusts if thrusts.shape == (k, n) else np.empty((k, n)), codes, iters)
+    # rows no cheap certificate settles: the allocator's own verdict, with its
+    # independent feasibility check, on the same answer (as allocate() does)
+    reach = alloc._stages[0].reach
+    for i in np.flatnonzero(maybe & ~sat):
+        check, detail = v.judge(thrusts[i], W[i], reach)
+        if check is Check.MET:
+            codes[i] = OPTIMAL
+        elif check is Check.OUT_OF_REACH:
+            sat[i] = True
+            what = note(i) if note is not None else ""
+            out.messages[int(i)] = f"demand outside the attainable set: {what or detail}"
+    codes[sat] = SATURATED
+    if sat.any():
+        l2 = v.l2
+        wv = v.wv
+
+        def lazy(i: int) -> str:
+            if not sat[i]:
+                return ""
+            what = note(i) if note is not None else ""
+            if not what:
+                err = R[:, i]
+                err = float(np.linalg.norm(wv * err)) if l2 else float(np.abs(err).max())
+                what = f"weighted wrench error {err:.6g} N" if l2 else f"wrench error {err:.6g}"
+            return f"demand outside the attainable set: {what}"
+
+        out.lazy = lazy
+    slow = ~(codes == OPTIMAL) & ~sat
+    slow |= np.abs(W).max(axis=1, initial=0.0) > alloc._huge
+    _slow_rows(alloc, W, np.flatnonzero(slow), out)
+    return out
 
 
 def run_batch(alloc: Allocator, wrenches: ArrayLike) -> AllocationBatch:
     """Validate ``wrenches`` and allocate every row (see :meth:`Allocator.allocate_batch`)."""
     t0 = perf_counter()
     W = check_wrenches(wrenches)
-    thrusts, codes, iters, messages = alloc._allocate_batch(W)
+    rows = alloc._allocate_batch(W)
     return AllocationBatch(
-        thrusts,
+        rows.thrusts,
         W,
-        codes,
+        rows.codes,
         alloc.name,
         alloc.config,
         alloc.options,
         alloc.backend,
         perf_counter() - t0,
-        iters,
-        messages,
+        rows.iterations,
+        rows.messages,
+        rows.backends,
+        rows.lazy,
+        alloc.f_min,
+        alloc.f_max,
     )
