@@ -13,9 +13,23 @@ once, DPP, re-solved per demand), the way one would prototype it, and prints rat
 Each timing is the best median of ``--repeat`` runs (the machine's noise only ever adds
 time).
 
-Run: ``python benchmarks/bench_allocators.py [--calls 2000] [--slow-calls 100]``.
-Targets: the default backend of each allocator at <= 15 us median per call and
->= 50x faster than the cvxpy path.
+Every row is also given as a ratio to raw ``daqp.Model`` update+solve of the ``qp``
+problem on the same layout, measured in the same run (``x daqp``), so the numbers mean
+the same on any machine. Further sections:
+
+* per-call cost against layout size: random controllable layouts of 8 to 64 thrusters,
+  trajectory and random demands, ``lp`` and ``qp`` defaults, and the ``lp`` build time;
+* saturated demands (all out of reach) against attainable ones;
+* ``set_limits`` + ``allocate`` per call, when allocators have ``set_limits``;
+* ``allocate_batch`` throughput (allocations per second) on paper16.
+
+Run: ``python benchmarks/bench_allocators.py [--quick] [--calls 2000]``; ``--quick``
+skips the millisecond backends (cvxpy:*, qpsolvers:*) and shortens the streams.
+Targets (issue "Speed that scales"): ``lp`` paper16 trajectory <= 0.5x and random
+<= 1.0x raw daqp, saturated <= 3x the attainable cost; ``lp`` per call at 28 and 64
+thrusters <= 2x and <= 4x its paper16 cost; ``lp`` build <= 0.5 s up to 64
+thrusters; ``qp`` <= 1.3x raw daqp; ``allocate_batch`` on paper16 >= 1e6 lp/s
+(attainable), >= 3e5/s (20 % out of reach), >= 2e5 qp/s, >= 5e6 pinv and nullspace/s.
 """
 
 from __future__ import annotations
@@ -29,6 +43,8 @@ import numpy as np
 
 import thrustalloc as ta
 from thrustalloc.allocators import get_allocator_class
+from thrustalloc.diagnostics import positive_span_lp
+from thrustalloc.solvers import get_backend
 
 
 def random_stream(config: ta.ThrusterConfig, calls: int, seed: int = 0) -> np.ndarray:
@@ -48,6 +64,54 @@ def trajectory_stream(config: ta.ThrusterConfig, calls: int, seed: int = 1) -> n
         f = np.clip(f + rng.normal(0, 0.002, config.n) * config.f_max, 0, 0.6 * config.f_max)
         out[k] = config.D @ f
     return out
+
+
+def raw_daqp(config: ta.ThrusterConfig) -> Callable[[np.ndarray], object]:
+    """``daqp.Model`` update+solve of the ``qp`` allocator's problem, nothing around it.
+
+    The model is set up directly with daqp from the allocator's matrices; each call
+    computes the linear cost of the demand and calls ``update`` then ``solve``.
+    """
+    import daqp
+
+    qp = ta.allocator("qp", config)
+    n = config.n
+    P, G, q0 = qp._P, qp._G, qp._q0
+    lb, ub = config.f_min / config.f_max, np.ones(n)
+    model = daqp.Model()
+    flag, _ = model.setup(
+        P, q0.copy(), np.zeros((0, n)), ub.copy(), lb.copy(), np.zeros(n, np.int32)
+    )
+    if flag < 0:
+        raise RuntimeError(f"daqp setup failed ({flag})")
+
+    def solve(w: np.ndarray) -> object:
+        model.update(f=G @ w + q0)
+        return model.solve()
+
+    return solve
+
+
+def saturated_stream(config: ta.ThrusterConfig, calls: int, seed: int = 2) -> np.ndarray:
+    """Demands all out of reach (attainable ones times 6), as a slow walk."""
+    return 6.0 * trajectory_stream(config, calls, seed)
+
+
+def controllable_layout(n: int, seed: int) -> ta.ThrusterConfig:
+    """A random layout of ``n`` thrusters that positively spans the wrench space."""
+    rng = np.random.default_rng(seed)
+    for _ in range(200):
+        dirs = rng.normal(size=(n, 3))
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        cfg = ta.ThrusterConfig(
+            names=tuple(f"R{i}" for i in range(n)),
+            positions=rng.uniform(-1, 1, size=(n, 3)),
+            directions=dirs,
+            f_max=1.0,
+        )
+        if positive_span_lp(cfg):
+            return cfg
+    raise RuntimeError(f"no controllable random layout of {n} thrusters found")
 
 
 def median_us(fn: Callable[[np.ndarray], object], wrenches: np.ndarray, repeat: int) -> float:
@@ -82,6 +146,175 @@ def cvxpy_lp(config: ta.ThrusterConfig, solver: str | None) -> Callable[[np.ndar
     return solve
 
 
+def backend_table(args: argparse.Namespace, config: ta.ThrusterConfig, ref: dict) -> None:
+    """Every backend of lp and qp on one layout (the original table), with x daqp."""
+    streams = {
+        "random": random_stream(config, args.calls),
+        "trajectory": trajectory_stream(config, args.calls),
+    }
+    rows: list[tuple[str, str, dict[str, float]]] = []
+    for name in ("lp", "qp"):
+        default = get_allocator_class(name).default_backend
+        for backend in ta.available_backends(name):
+            slow = backend.startswith(("cvxpy", "qpsolvers"))
+            if slow and args.quick:
+                continue
+            alloc = ta.allocator(name, config, backend=backend)
+            times = {
+                s: median_us(
+                    alloc.allocate, w[: args.slow_calls] if slow else w, 1 if slow else args.repeat
+                )
+                for s, w in streams.items()
+            }
+            label = backend + (" (default)" if backend == default else "")
+            if get_backend(backend).is_approximate(name):
+                label += " [approximate]"
+            rows.append((name, label, times))
+    cvx: dict[str, float] = {}
+    if not args.quick:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            import cvxpy as cp
+
+            for solver in (None, "CLARABEL", "HIGHS"):
+                if solver is not None and solver not in cp.installed_solvers():
+                    continue
+                fn = cvxpy_lp(config, solver)
+                times = {s: median_us(fn, w[: args.slow_calls], 1) for s, w in streams.items()}
+                rows.append(("lp", f"plain cvxpy + Parameters ({solver or 'its choice'})", times))
+                for s in streams:
+                    cvx[s] = min(cvx.get(s, np.inf), times[s])
+    print(
+        f"\n{args.config}: {config.n} thrusters; microseconds per allocate() call, best median "
+        f"of {args.repeat} runs of {args.calls} calls; x daqp = ratio to raw daqp.Model "
+        f"update+solve of the qp problem ({ref['random']:.1f} / {ref['trajectory']:.1f} us)"
+    )
+    print(
+        f"{'':5s}  {'backend':46s} {'random':>9s} {'x daqp':>7s} {'trajectory':>11s} "
+        f"{'x daqp':>7s}"
+    )
+    for name, label, t in rows:
+        print(
+            f"{name:5s}  {label:46s} {t['random']:9.1f} {t['random'] / ref['random']:7.2f} "
+            f"{t['trajectory']:11.1f} {t['trajectory'] / ref['trajectory']:7.2f}"
+        )
+    if cvx:
+        lp = next(t for n, lab, t in rows if n == "lp" and "(default)" in lab)
+        print(
+            f"lp default vs the fastest plain-cvxpy LP: {cvx['random'] / lp['random']:.0f}x "
+            f"(random) / {cvx['trajectory'] / lp['trajectory']:.0f}x (trajectory) faster"
+        )
+
+
+def size_table(args: argparse.Namespace, paper16_lp: dict) -> None:
+    """Per-call cost against layout size, lp and qp defaults, ratio to raw daqp."""
+    sizes = (8, 16, 28, 64) if args.quick else (8, 12, 16, 20, 28, 40, 48, 64)
+    calls = max(200, args.calls // 2)
+    print(
+        f"\nper call against layout size (random controllable layouts, {calls} calls, "
+        "microseconds; x daqp: ratio to raw daqp.Model on the same layout; "
+        "x p16: lp's cost over its paper16 cost)"
+    )
+    print(
+        f"{'n':>3s} {'lp build s':>10s} {'daqp traj':>9s} {'lp traj':>8s} {'x daqp':>6s} "
+        f"{'x p16':>6s} {'daqp rand':>9s} {'lp rand':>8s} {'x daqp':>6s} {'x p16':>6s} "
+        f"{'qp rand':>8s} {'x daqp':>6s}"
+    )
+    for n in sizes:
+        cfg = controllable_layout(n, seed=n)
+        t0 = time.perf_counter()
+        lp = ta.allocator("lp", cfg)
+        build = time.perf_counter() - t0
+        qp = ta.allocator("qp", cfg)
+        daqp = raw_daqp(cfg)
+        traj, rand = trajectory_stream(cfg, calls), random_stream(cfg, calls)
+        d_t, d_r = median_us(daqp, traj, args.repeat), median_us(daqp, rand, args.repeat)
+        l_t, l_r = (
+            median_us(lp.allocate, traj, args.repeat),
+            median_us(lp.allocate, rand, args.repeat),
+        )
+        q_r = median_us(qp.allocate, rand, args.repeat)
+        print(
+            f"{n:3d} {build:10.3f} {d_t:9.1f} {l_t:8.1f} {l_t / d_t:6.2f} "
+            f"{l_t / paper16_lp['trajectory']:6.2f} {d_r:9.1f} {l_r:8.1f} {l_r / d_r:6.2f} "
+            f"{l_r / paper16_lp['random']:6.2f} {q_r:8.1f} {q_r / d_r:6.2f}"
+        )
+
+
+def saturated_table(args: argparse.Namespace, config: ta.ThrusterConfig, ref: dict) -> None:
+    """Saturated demands against attainable ones, lp and qp defaults."""
+    calls = args.calls
+    att, sat = trajectory_stream(config, calls), saturated_stream(config, calls)
+    rnd = random_stream(config, calls)
+    print(f"\nsaturated demands ({args.config}, microseconds per call, {calls} calls)")
+    print(f"{'':4s} {'attainable':>11s} {'saturated':>10s} {'x attain':>9s} {'x daqp':>7s}")
+    for name in ("lp", "qp"):
+        alloc = ta.allocator(name, config)
+        a = median_us(alloc.allocate, att, args.repeat)
+        s_ = median_us(alloc.allocate, sat, args.repeat)
+        print(f"{name:4s} {a:11.1f} {s_:10.1f} {s_ / a:9.2f} {s_ / ref['trajectory']:7.2f}")
+    lp = ta.allocator("lp", config)
+    out = rnd[np.linalg.norm(rnd, axis=1) > np.median(np.linalg.norm(rnd, axis=1)) * 3]
+    if len(out) > 20:
+        print(
+            "lp, random out-of-reach demands only: "
+            f"{median_us(lp.allocate, out, args.repeat):.1f} us"
+        )
+
+
+def limits_table(args: argparse.Namespace, config: ta.ThrusterConfig, ref: dict) -> None:
+    """set_limits then allocate, per call, when the allocators have set_limits."""
+    probe = ta.allocator("lp", config)
+    if not hasattr(probe, "set_limits"):
+        print("\nset_limits: not available in this version (skipped)")
+        return
+    rng = np.random.default_rng(4)
+    traj = trajectory_stream(config, args.calls)
+    highs = [config.f_max * rng.uniform(0.7, 1.0, config.n) for _ in range(len(traj))]
+    print(f"\nset_limits(f_max=...) + allocate() per call ({args.config}, microseconds)")
+    for name in ("lp", "qp"):
+        alloc = ta.allocator(name, config)
+        it = iter(range(10**9))
+
+        def step(w: np.ndarray, alloc=alloc, it=it) -> object:
+            alloc.set_limits(f_max=highs[next(it) % len(highs)])
+            return alloc.allocate(w)
+
+        t = median_us(step, traj, args.repeat)
+        print(f"{name:4s} {t:8.1f}  x daqp {t / ref['trajectory']:.2f}")
+
+
+def batch_table(args: argparse.Namespace, config: ta.ThrusterConfig) -> None:
+    """allocate_batch throughput, allocations per second (best of --repeat runs)."""
+    k = 20_000 if args.quick else 100_000
+    rng = np.random.default_rng(7)
+    streams = {
+        "attainable (random)": (
+            config.D @ (rng.uniform(0, 0.6, (config.n, k)) * config.f_max[:, None])
+        ).T,
+        "attainable (trajectory)": trajectory_stream(config, k, seed=8),
+        "20 % out of reach": random_stream(config, k, seed=9),
+    }
+    streams["attainable (random)"] = (
+        config.D
+        @ (np.random.default_rng(7).uniform(0, 0.6, (config.n, k)) * config.f_max[:, None])
+    ).T
+    print(f"\nallocate_batch throughput ({args.config}, {k} wrenches, allocations per second)")
+    print(f"{'':10s} " + " ".join(f"{s:>24s}" for s in streams))
+    for name in ("lp", "qp", "pinv", "nullspace"):
+        alloc = ta.allocator(name, config)
+        alloc.allocate_batch(streams["20 % out of reach"][:50])  # compiles the batch loop
+        rates = []
+        for W in streams.values():
+            best = np.inf
+            for _ in range(args.repeat):
+                t0 = time.perf_counter()
+                alloc.allocate_batch(W)
+                best = min(best, time.perf_counter() - t0)
+            rates.append(k / best)
+        print(f"{name:10s} " + " ".join(f"{r:24,.0f}" for r in rates))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=2000)
@@ -93,68 +326,51 @@ def main() -> None:
     )
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--config", default="paper16")
+    parser.add_argument(
+        "--quick", action="store_true", help="skip the slow backends, shorter runs"
+    )
+    parser.add_argument(
+        "--only",
+        default="backends,sizes,saturated,limits,batch",
+        help="comma-separated sections to run",
+    )
     args = parser.parse_args()
+    if args.quick:
+        args.calls = min(args.calls, 1000)
     config = ta.load_config(args.config)
-    streams = {
-        "random": random_stream(config, args.calls),
-        "trajectory": trajectory_stream(config, args.calls),
+    t0 = time.perf_counter()
+    ta.allocator("lp", config)
+    print(
+        f"first lp build in this process (imports numba, loads or compiles the kernel): "
+        f"{time.perf_counter() - t0:.2f} s"
+    )
+    daqp = raw_daqp(config)
+    ref = {
+        "random": median_us(daqp, random_stream(config, args.calls), args.repeat),
+        "trajectory": median_us(daqp, trajectory_stream(config, args.calls), args.repeat),
     }
-    rows: list[tuple[str, str, dict[str, float]]] = []
-    base: dict[str, dict[str, float]] = {}
-    for name in ("lp", "qp"):
-        default = get_allocator_class(name).default_backend
-        for backend in ta.available_backends(name):
-            alloc = ta.allocator(name, config, backend=backend)
-            slow = backend.startswith(("cvxpy", "qpsolvers"))
-            times = {
-                s: median_us(
-                    alloc.allocate, w[: args.slow_calls] if slow else w, 1 if slow else args.repeat
-                )
-                for s, w in streams.items()
-            }
-            label = backend + (" (default)" if backend == default else "")
-            if get_backend_approximate(backend, name):
-                label += " [approximate]"
-            rows.append((name, label, times))
-            if backend == default:
-                base[name] = times
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        import cvxpy as cp
-
-        for solver in (None, "CLARABEL", "HIGHS"):
-            if solver is not None and solver not in cp.installed_solvers():
-                continue
-            fn = cvxpy_lp(config, solver)
-            times = {s: median_us(fn, w[: args.slow_calls], 1) for s, w in streams.items()}
-            rows.append(("lp", f"plain cvxpy + Parameters ({solver or 'its choice'})", times))
-    cvx = {s: min(r[2][s] for r in rows if r[1].startswith("plain cvxpy")) for s in streams}
+    lp = ta.allocator("lp", config)
+    lp16 = {
+        "random": median_us(lp.allocate, random_stream(config, args.calls), args.repeat),
+        "trajectory": median_us(lp.allocate, trajectory_stream(config, args.calls), args.repeat),
+    }
     print(
-        f"{args.config}: {config.n} thrusters; microseconds per allocate() call, "
-        f"best median of {args.repeat} runs of {args.calls} calls"
+        f"raw daqp.Model update+solve ({args.config}): {ref['random']:.1f} us (random), "
+        f"{ref['trajectory']:.1f} us (trajectory); lp default: {lp16['random']:.1f} us "
+        f"({lp16['random'] / ref['random']:.2f}x), {lp16['trajectory']:.1f} us "
+        f"({lp16['trajectory'] / ref['trajectory']:.2f}x)"
     )
-    print(
-        f"{'':5s}  {'backend':46s} {'random':>9s} {'x dflt':>7s} {'trajectory':>11s} "
-        f"{'x dflt':>7s}"
-    )
-    for name, label, t in rows:
-        b = base[name]
-        print(
-            f"{name:5s}  {label:46s} {t['random']:9.1f} {t['random'] / b['random']:7.1f} "
-            f"{t['trajectory']:11.1f} {t['trajectory'] / b['trajectory']:7.1f}"
-        )
-    for name, t in base.items():
-        print(
-            f"{name} default: {t['random']:.1f} us (random), {t['trajectory']:.1f} us "
-            f"(trajectory); the fastest plain-cvxpy LP is {cvx['random'] / t['random']:.0f}x "
-            f"/ {cvx['trajectory'] / t['trajectory']:.0f}x slower"
-        )
-
-
-def get_backend_approximate(backend: str, kind: str) -> bool:
-    from thrustalloc.solvers import get_backend
-
-    return get_backend(backend).is_approximate(kind)
+    only = set(args.only.split(","))
+    if "backends" in only:
+        backend_table(args, config, ref)
+    if "sizes" in only:
+        size_table(args, lp16)
+    if "saturated" in only:
+        saturated_table(args, config, ref)
+    if "limits" in only:
+        limits_table(args, config, ref)
+    if "batch" in only:
+        batch_table(args, config)
 
 
 if __name__ == "__main__":

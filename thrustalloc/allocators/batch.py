@@ -47,6 +47,16 @@ _NAMES = np.array([s.value for s in STATUS_CODES])
 OPTIMAL, SATURATED, OUT_OF_LIMITS, FAILED = range(4)
 
 
+def rows_times(X: FloatArray, A: FloatArray) -> FloatArray:
+    """``X @ A.T`` for many short rows ``X`` (k, p) and a small ``A`` (q, p).
+
+    By ``einsum``'s own loops rather than BLAS: for such skinny products a threaded
+    BLAS spends more time waking its threads than computing (10x slower measured on a
+    loaded 2-core machine).
+    """
+    return np.einsum("kj,ij->ki", X, A)
+
+
 def _locked(a: Any, dtype: Any = float) -> np.ndarray:
     """``a`` made read-only: taken over when it is an array of ``dtype``, else copied.
 
@@ -149,7 +159,7 @@ class AllocationBatch:
     @cached_property
     def achieved(self) -> FloatArray:
         """Wrench each row's thrusts produce, shape (k, 6)."""
-        return _locked(self.thrusts @ self.config.D.T)
+        return _locked(rows_times(self.thrusts, self.config.D))
 
     @cached_property
     def residual(self) -> FloatArray:
@@ -365,7 +375,7 @@ def _met(v: Verdict, T: FloatArray, W: FloatArray) -> tuple[np.ndarray, np.ndarr
     inside = np.logical_and.reduce(Tt >= v.lo[:, None], axis=0)
     inside &= np.logical_and.reduce(Tt <= v.hi[:, None], axis=0)
     with np.errstate(all="ignore"):
-        R = np.dot(v.D, Tt) - W.T
+        R = np.einsum("ij,kj->ik", v.D, T) - W.T
         if v.l2:
             Rw = R * v.wv[:, None]
             ok = np.einsum("ij,ij->j", Rw, Rw) <= v._tol2
@@ -389,7 +399,7 @@ def _out_of_reach(
     if extra is not None:
         candidates.append(extra)
     for Y in candidates:
-        P = Y @ v.D
+        P = np.einsum("kj,ji->ki", Y, v.D)
         h = np.maximum(P * v.f_min, P * v.f_max)
         margin = np.einsum("ij,ij->i", Y, W) - h.sum(axis=1)
         size = np.einsum("ij,ij->i", np.abs(Y), np.abs(W)) + np.abs(h).sum(axis=1)

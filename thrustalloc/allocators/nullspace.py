@@ -93,7 +93,7 @@ class NullspaceAllocator(Allocator):
         if v is None or not self._full_rank:
             return loop_batch(self, wrenches)
         with np.errstate(all="ignore"):
-            f0 = np.dot(self._pinv, wrenches.T)  # (n, k): every step along the long axis
+            f0 = np.einsum("ij,kj->ik", self._pinv, wrenches)  # (n, k): steps on the long axis
             shift = np.max((self._f_min_now[:, None] - f0) / v[:, None], axis=0)
             f0 += shift * v[:, None]
         return closed_form_batch(self, wrenches, f0.T)

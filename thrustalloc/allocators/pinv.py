@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import Allocator, Answer, register
-from thrustalloc.allocators.batch import BatchRows, closed_form_batch
+from thrustalloc.allocators.batch import BatchRows, closed_form_batch, rows_times
 from thrustalloc.allocators.verdict import Check
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import positive_span, smallest_cdop_subset, subset_rank
@@ -127,5 +127,5 @@ class PinvAllocator(Allocator):
 
     def _allocate_batch(self, wrenches: NDArray[np.float64]) -> BatchRows:
         with np.errstate(all="ignore"):
-            thrusts = np.dot(self._map, wrenches.T).T  # (k, n), BLAS on the long axis
+            thrusts = rows_times(wrenches, self._map)
         return closed_form_batch(self, wrenches, thrusts)

@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
 from thrustalloc.allocators.base import register
-from thrustalloc.allocators.batch import BatchRows, solved_batch, targets
+from thrustalloc.allocators.batch import BatchRows, rows_times, solved_batch, targets
 from thrustalloc.allocators.verdict import Verdict
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError
@@ -148,7 +148,7 @@ class QpAllocator(SolvedAllocator):
 
     def _allocate_batch(self, wrenches: NDArray[np.float64]) -> BatchRows:
         k, n = wrenches.shape[0], self._config.n
-        Q = targets(self, wrenches) @ self._G.T + self._q0  # every row's linear cost at once
+        Q = rows_times(targets(self, wrenches), self._G) + self._q0  # every row's cost
         thrusts = np.empty((k, n))
         settled = np.zeros(k, dtype=bool)
         iters = np.empty(k, dtype=np.int64)
