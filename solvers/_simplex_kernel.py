@@ -397,7 +397,6 @@ def simplex(F, iw):  # pragma: no cover - compiled
             status = ITERATION_LIMIT
             break
         it += 1
-        fresh = False
         p = basis[r]
         if x[p] < lb[p]:
             delta = x[p] - lb[p]
@@ -468,6 +467,24 @@ def simplex(F, iw):  # pragma: no cover - compiled
                 continue
             q = j
             break
+        if q < 0 and nf > 0 and slope <= ptol:
+            # every candidate flipped and the row is then within tolerance: the last
+            # breakpoint's variable enters (no infeasibility claim on round-off)
+            nf -= 1
+            q = flips[nf]
+        if q < 0 and not fresh:
+            # recompute before a verdict: the values may carry round-off of earlier
+            # steps (an artificial bound is ``big`` away), then price again
+            if since > 0:
+                if not _factor(A, basis, m, Binv):
+                    status = SINGULAR
+                    break
+                since = 0
+                _duals(A, c, Binv, basis, state, d, m, N, y)
+            _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N, rsc)
+            fresh = True
+            it -= 1
+            continue
         if q < 0:
             # every candidate flipped (or none): the row cannot be repaired
             for j in range(N):
@@ -476,6 +493,7 @@ def simplex(F, iw):  # pragma: no cover - compiled
             if status == OPTIMAL:
                 status = INFEASIBLE
             break
+        fresh = False
         # ---- bound flips ----------------------------------------------------------
         if nf > 0:
             for i in range(m):
@@ -507,6 +525,7 @@ def simplex(F, iw):  # pragma: no cover - compiled
         x[p] = target
         # a reduced cost of the wrong sign (within Harris' tolerance) counts as zero
         td = d[q] / alpha[q] if _dd(q, state, d) > 0.0 else 0.0
+        from_artificial = state[q] >= 3
         for j in range(N):
             if state[j] != 0:
                 d[j] -= td * alpha[j]
@@ -525,6 +544,9 @@ def simplex(F, iw):  # pragma: no cover - compiled
                     for i in range(m):
                         Binv[k, i] -= f * Binv[r, i]
         since += 1
+        if from_artificial:
+            # a variable left its artificial bound: values from scratch, without ``big``
+            _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N, rsc)
         if since >= REFACTOR:
             since = 0
             if not _factor(A, basis, m, Binv):
@@ -562,8 +584,9 @@ def chain(F0, I0, F1, I1, F2, I2, S, w, out):  # pragma: no cover - compiled
     bound, set here to ``e* (1 + rtol) + atol``). ``S`` holds ``rs`` (m0), ``cs`` (n),
     ``rtol``, ``atol``. The first ``n = len(out)`` values of the answer, times the
     column scales ``cs``, go to ``out``. Returns ``(phase, status, iterations, e*)``:
-    the phase whose answer is in ``out`` (0 or, when problem 0 is infeasible, 2; 1
-    when problem 2 failed and the answer is problem 1's) and that phase's status.
+    the phase last solved (0 or, when problem 0 is infeasible, 1 when problem 1 was
+    not solved to optimality, else 2) and its status; ``out`` holds an answer only when
+    that status is optimal.
     """
     m0 = I0[0]
     N0 = I0[1]
@@ -581,7 +604,6 @@ def chain(F0, I0, F1, I1, F2, I2, S, w, out):  # pragma: no cover - compiled
             for j in range(n):
                 out[j] = F0[o_x + j] * S[m0 + j]
         return 0, st, iters, 0.0
-    m1 = I1[0]
     N1 = I1[1]
     m2 = I2[0]
     N2 = I2[1]
@@ -602,11 +624,9 @@ def chain(F0, I0, F1, I1, F2, I2, S, w, out):  # pragma: no cover - compiled
         o_x = HF + 3 * N2 + m2
         for j in range(n):
             out[j] = F2[o_x + j] * S[m0 + j]
-        return 2, st, iters, e
-    o_x = HF + 3 * N1 + m1
-    for j in range(n):
-        out[j] = F1[o_x + j] * S[m0 + j]
-    return 1, OPTIMAL, iters, e
+    # problem 2 is feasible (problem 1's answer meets its bound): anything but an
+    # optimum is left for the caller to settle
+    return 2, st, iters, e
 
 
 @njit(cache=True, nogil=True)

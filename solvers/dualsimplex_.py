@@ -238,8 +238,8 @@ class ElasticChain:
         x : ndarray, shape (n,)
             ``cs * x`` of the phase answered (undefined unless ``status == 0``).
         phase : int
-            0: ``exact`` was feasible; 2: ``at_error``'s answer; 1: ``nearest``'s
-            (``at_error`` failed, or ``nearest`` failed: see ``status``).
+            The phase last solved: 0 ``exact``, 1 ``nearest`` (not solved to
+            optimality), 2 ``at_error``.
         status : int
             Kernel status of that phase (0 optimal, 1 infeasible, >1 not settled: the
             caller should solve the phases one by one, with their fallbacks).
@@ -290,7 +290,7 @@ class SimplexBackend(Backend):
     bounds (``m`` rows of a few, any number of columns). Settings: ``fallback``
     (backend for what the kernel cannot settle, default ``"highs"``), ``max_iter``
     (pivots per call, default 5,000), ``primal_tol`` (how far a basic value may lie
-    outside its bounds, 1e-10, absolute), ``dual_tol`` (Harris' tolerance on reduced
+    outside its bounds, 1e-12, absolute), ``dual_tol`` (Harris' tolerance on reduced
     costs, 1e-9 relative to ``max |c|``; the final basis is polished to 1e-12); any
     other setting goes to the fallback.
     """
@@ -303,7 +303,7 @@ class SimplexBackend(Backend):
     defaults: ClassVar[dict[str, Any]] = {
         "fallback": "highs",
         "max_iter": 5000,
-        "primal_tol": 1e-10,
+        "primal_tol": 1e-12,
         "dual_tol": 1e-9,
     }
 

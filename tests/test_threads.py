@@ -39,7 +39,12 @@ def test_four_threads_give_the_serial_answers(paper16, name, backend):
     statuses = {r.status for r in threaded}
     assert statuses <= {ta.Status.OPTIMAL, ta.Status.SATURATED}
     assert {ta.Status.OPTIMAL, ta.Status.SATURATED} <= statuses
-    atol = 1e-9 * paper16.f_max.max() if name == "qp" else 1e-15
+    # the warm-started simplex (lp default) settles ties within its tolerances by
+    # history: thrusts agree to round-off of the saturated phases' error band
+    if name == "qp":
+        atol = 1e-9 * paper16.f_max.max()
+    else:
+        atol = 1e-15 if backend is not None else 1e-8 * paper16.f_max.max()
     for k, (a, b) in enumerate(zip(threaded, serial)):
         np.testing.assert_array_equal(a.requested, demands[k])
         assert a.status is b.status, k
@@ -60,4 +65,5 @@ def test_threads_on_pinv_and_a_failed_layout(paper16):
         threaded = _run_threaded(make(), demands)
         for a, b in zip(threaded, serial):
             assert a.status is b.status
-            np.testing.assert_allclose(a.thrusts, b.thrusts, rtol=0, atol=1e-15)
+            # lp: the warm-started simplex agrees to round-off (see above)
+            np.testing.assert_allclose(a.thrusts, b.thrusts, rtol=0, atol=1e-8 * 0.04)

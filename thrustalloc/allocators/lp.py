@@ -94,7 +94,7 @@ class LpAllocator(SolvedAllocator):
         n = config.n
         w = as_weights(weights, n, "weights")
         self.weights = None if weights is None else tuple(w.tolist())
-        g = np.modf(np.arange(1, n + 1) * 0.6180339887498949)[0]
+        g = np.modf(np.sqrt(np.arange(2, n + 2)) * 1e3)[0]
         self._cost = w * self._f_scale / self._f_ref * (1 + TIE_BREAK * g)
         self._n = n
         self._elastic: dict[str, Any] = {}  # backend -> its one-call form of the phases
