@@ -93,8 +93,11 @@ def raw_daqp(config: ta.ThrusterConfig) -> Callable[[np.ndarray], object]:
 
 
 def saturated_stream(config: ta.ThrusterConfig, calls: int, seed: int = 2) -> np.ndarray:
-    """Demands all out of reach (attainable ones times 6), as a slow walk."""
-    return 6.0 * trajectory_stream(config, calls, seed)
+    """A slow walk of demands all out of reach: largest component 3x the attainable one."""
+    w = trajectory_stream(config, calls, seed)
+    D = config.D
+    reach = np.maximum(D * config.f_max, D * config.f_min).sum(axis=1).max()
+    return w * (3.0 * reach / np.abs(w).max(axis=1, keepdims=True))
 
 
 def controllable_layout(n: int, seed: int) -> ta.ThrusterConfig:

@@ -249,3 +249,20 @@ def test_import_thrustalloc_compiles_nothing():
     )
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_lp_fuel_matches_highs_in_and_out_of_reach_whatever_the_history(paper16, seed):
+    """Warm-started from whatever came before: fuel equal to HiGHS, every status equal."""
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(0, 0.6, (300, paper16.n)) * paper16.f_max
+    W = u @ paper16.D.T
+    W[rng.random(300) < 0.5] *= 6.0
+    W[::37] *= 1e6
+    fast = ta.allocator("lp", paper16)
+    ref = ta.allocator("lp", paper16, backend="highs")
+    for w in W:
+        a, b = fast.allocate(w), ref.allocate(w)
+        assert a.status is b.status
+        assert a.backend == "simplex", a.fallback_reason
+        assert same_objective(a.fuel, b.fuel, 1e-6)
