@@ -124,7 +124,9 @@ def test_batch_arrays_are_read_only_and_batches_pickle():
         (np.ones((2, 6), dtype=bool), "booleans"),
         (np.array([["1"] * 6]), "strings"),
         (np.ones((2, 6), dtype=complex), "complex"),
-        ([[0, 0, 0, 0, 0, 0], [0, 0, 0]], "ragged"),
+        ([[0, 0, 0, 0, 0, 0], [0, 0, 0]], "row 2"),
+        ([[0] * 6, [True] * 6], "row 2.*boolean"),
+        ("abcdef", "str"),
     ],
 )
 def test_bad_batches_are_refused_with_one_clear_error(bad, what):
@@ -137,7 +139,7 @@ def test_a_non_finite_row_is_named():
     alloc = ta.allocator("pinv", ta.load_config("paper16"))
     W = np.zeros((5, 6))
     W[3, 2] = np.nan
-    with pytest.raises(ta.errors.DemandError, match="row 3"):
+    with pytest.raises(ta.errors.DemandError, match="row 4"):
         alloc.allocate_batch(W)
 
 

@@ -233,9 +233,15 @@ class Allocator(ABC, metaclass=_Sealed):
         Raises
         ------
         DemandError
-            At once for an array of the wrong shape or type, or a row with NaN/inf.
+            For anything but a (k, 6) array of real finite numbers (each row is
+            checked as :meth:`allocate` checks a wrench; the message names the row).
         """
         return run_batch(self, wrenches)
+
+    def allocate_many(self, wrenches: ArrayLike) -> list[Allocation]:
+        """The rows of :meth:`allocate_batch` as a list of :class:`Allocation` objects."""
+        batch = self.allocate_batch(wrenches)
+        return [batch[i] for i in range(len(batch))]
 
     def _allocate_batch(self, wrenches: FloatArray) -> BatchRows:
         """The rows' answers for validated wrenches (k, 6); takes the lock itself.

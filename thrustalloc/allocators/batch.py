@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import ACTIVE_RTOL, Allocation, Status, limit_violations
 from thrustalloc.allocators.verdict import CERT_RTOL, Check, Verdict
-from thrustalloc.config import WRENCH_LABELS, ThrusterConfig
+from thrustalloc.config import WRENCH_LABELS, ThrusterConfig, wrench_and_size
 from thrustalloc.diagnostics import cdop
 from thrustalloc.errors import DemandError
 
@@ -261,45 +261,44 @@ def _rebuild_batch(*args: Any) -> AllocationBatch:
 def check_wrenches(wrenches: ArrayLike) -> FloatArray:
     """Return ``wrenches`` as a private float array of shape (k, 6), or raise.
 
-    The same rules as one wrench of ``allocate()``: real numbers only (no booleans,
-    strings, complex numbers or masked entries), finite.
+    Each row is checked as ``allocate()`` checks one wrench (six real finite numbers:
+    no booleans, strings, complex numbers or masked entries); a real numeric array is
+    checked all at once, any other sequence row by row.
 
     Raises
     ------
     DemandError
-        Wrong shape or element type, or a row with NaN/inf (the message names the
-        first such row).
+        Wrong shape or element type, or a row with NaN/inf; the message names the first
+        bad row (counted from 1).
     """
-    expected = f"expected an array of shape (k, 6) ordered {', '.join(WRENCH_LABELS)}"
-    if isinstance(wrenches, np.ma.MaskedArray):
-        if np.ma.getmaskarray(wrenches).any():
-            raise DemandError(f"wrenches: {expected}; found masked entries")
-        wrenches = np.asarray(wrenches.data)
-    try:
-        a = np.asarray(wrenches)
-    except (TypeError, ValueError, OverflowError):
-        raise DemandError(f"wrenches: {expected}; found a ragged or mixed sequence") from None
-    if a.dtype.kind == "O" and a.ndim == 2:
-        bad = [v for v in a.ravel() if isinstance(v, (bool, np.bool_))]
-        if bad or not all(isinstance(v, (int, float, np.integer, np.floating)) for v in a.flat):
-            raise DemandError(f"wrenches: {expected}; found non-numbers in an object array")
-        a = np.array(a.tolist(), dtype=float)
-    if a.dtype.kind not in "fiu":
-        what = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes"}
+    expected = f"expected shape (k, 6) ordered {', '.join(WRENCH_LABELS)}"
+    if isinstance(wrenches, np.ndarray) and not isinstance(wrenches, np.ma.MaskedArray):
+        if wrenches.ndim != 2 or wrenches.shape[1] != 6:
+            raise DemandError(f"wrenches: {expected}, found shape {wrenches.shape}")
+        if wrenches.dtype.kind in "fiu":
+            with np.errstate(over="ignore"):  # a long double beyond float64 becomes inf
+                w = np.array(wrenches, dtype=np.float64)
+            bad = ~np.isfinite(w).all(axis=1)
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise DemandError(
+                    f"wrenches: row {i + 1}: must be finite, found {w[i].tolist()} "
+                    f"({int(bad.sum())} such rows)"
+                )
+            return w
+        rows: Any = list(wrenches)
+    elif isinstance(wrenches, (str, bytes, bytearray)) or not hasattr(wrenches, "__len__"):
         raise DemandError(
-            f"wrenches: {expected}; found {what.get(a.dtype.kind, f'dtype {a.dtype}')}"
+            f"wrenches: {expected}, a sequence of wrenches; found {type(wrenches).__name__}"
         )
-    if a.ndim != 2 or a.shape[1] != 6:
-        raise DemandError(f"wrenches: {expected}; found shape {a.shape}")
-    with np.errstate(over="ignore"):
-        w = np.array(a, dtype=np.float64)
-    bad_rows = ~np.isfinite(w).all(axis=1)
-    if bad_rows.any():
-        i = int(np.flatnonzero(bad_rows)[0])
-        raise DemandError(
-            f"wrenches: row {i} must be finite, found {w[i].tolist()} "
-            f"({int(bad_rows.sum())} such rows)"
-        )
+    else:
+        rows = list(wrenches)  # type: ignore[call-overload]
+    w = np.empty((len(rows), 6))
+    for k, row in enumerate(rows):  # each row checked as allocate() checks a wrench
+        try:
+            w[k] = wrench_and_size(row)[0]
+        except DemandError as exc:
+            raise DemandError(f"wrenches: row {k + 1}: {exc}") from None
     return w
 
 

@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
-from thrustalloc.allocators.base import register
+from thrustalloc.allocators.base import Answer, register
 from thrustalloc.allocators.batch import BatchRows, solved_batch, targets
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.solvers import LP, Prepared, SolverStatus, elastic_chain, get_backend
@@ -24,7 +25,7 @@ ERROR_RTOL = 1e-12
 ERROR_ATOL = 1e-9
 
 #: Relative perturbation of the fuel weights that breaks ties between thruster sets of
-#: equal fuel: ``w_i (1 + TIE_BREAK g_i)``, ``g_i = frac((i + 1) phi)`` in (0, 1). The
+#: equal fuel: ``w_i (1 + TIE_BREAK g_i)``, fixed pseudo-random ``g_i`` in [0.25, 1]. The
 #: optimum is then one definite set for almost every demand, so an answer depends on
 #: the demand alone, never on earlier calls; fuel stays within 1e-9 of the least.
 TIE_BREAK = 1e-9
@@ -94,11 +95,15 @@ class LpAllocator(SolvedAllocator):
         n = config.n
         w = as_weights(weights, n, "weights")
         self.weights = None if weights is None else tuple(w.tolist())
-        g = np.modf(np.sqrt(np.arange(2, n + 2)) * 1e3)[0]
+        # no small-integer relation between the g_i (a golden-ratio sequence has them)
+        g = np.random.default_rng(20110101).uniform(0.25, 1.0, n)
         self._cost = w * self._f_scale / self._f_ref * (1 + TIE_BREAK * g)
         self._n = n
         self._elastic: dict[str, Any] = {}  # backend -> its one-call form of the phases
         self._build_chain()
+        first = self._stages[0]
+        self._vertex0 = first.vertex
+        self._backend0 = first.backend
 
     def _kind(self) -> str:
         return "lp"
@@ -142,8 +147,29 @@ class LpAllocator(SolvedAllocator):
             self._elastic[backend] = chain
         return exact, nearest, fuel
 
+    def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
+        # the control-loop case, inlined: the explicit tables of the first backend
+        # answer and the verdict finds the demand met; anything else takes the chain
+        vertex = self._vertex0
+        if vertex is not None and self._size <= self._huge:
+            try:
+                x = vertex(self._row_scale * wrench)
+                thrusts = None if x is None else x * self._f_scale
+            except Exception:  # a backend's own error: the chain takes it
+                return self._through_chain(wrench, False)
+            if thrusts is not None:
+                if self._verdict.met(thrusts, wrench):
+                    return thrusts, Status.OPTIMAL, 0, "", self._backend0, ""
+                return self._through_chain(wrench, False, (thrusts, True, 0, ""))
+            try:  # not in the tables: the rest of the first backend's solve
+                first = self._solve_stage(self._stages[0], wrench, False, tables=False)
+            except Exception:
+                return self._through_chain(wrench, False)
+            return self._through_chain(wrench, False, first)
+        return super()._allocate(wrench)
+
     def _solve_stage(
-        self, stage: _Stage, wrench: NDArray[np.float64], huge: bool
+        self, stage: _Stage, wrench: NDArray[np.float64], huge: bool, tables: bool = True
     ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
         chain = self._elastic.get(stage.backend)
         if chain is not None:
@@ -157,6 +183,14 @@ class LpAllocator(SolvedAllocator):
         b = self._row_scale * wrench
         iterations = 0
         if not huge:  # a huge demand is out of reach: straight to the nearest wrench
+            if stage.fast:
+                x = exact.solve_x(b_eq=b)
+                if x is not None:
+                    return x * self._f_scale, True, 0, ""
+            elif tables and stage.vertex is not None:
+                x = stage.vertex(b)
+                if x is not None:
+                    return x * self._f_scale, True, 0, ""
             sol = exact.solve(b_eq=b)
             if sol.status is SolverStatus.OPTIMAL:
                 return sol.x * self._f_scale, True, sol.iterations, ""

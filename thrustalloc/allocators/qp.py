@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
-from thrustalloc.allocators.base import register
+from thrustalloc.allocators.base import Answer, register
 from thrustalloc.allocators.batch import BatchRows, rows_times, solved_batch, targets
 from thrustalloc.allocators.verdict import Verdict
 from thrustalloc.config import ThrusterConfig
@@ -118,6 +119,7 @@ class QpAllocator(SolvedAllocator):
         self._q0 = -2.0 * self.eps * wu2 * (f_pref / self._f_scale)
         self._verdict = self._make_verdict()
         self._build_chain()
+        self._first = self._stages[0]
 
     def _make_verdict(self) -> Verdict:
         if not hasattr(self, "residual_tol"):  # during the base class's set-up
@@ -138,10 +140,37 @@ class QpAllocator(SolvedAllocator):
         lb, ub = self._bounds()
         return (get_backend(backend).prepare(QP(self._P, self._q0, lb=lb, ub=ub), **settings),)
 
+    def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
+        # the control-loop case, inlined: the first backend's fast path answers and the
+        # verdict finds the demand met; anything else takes the chain
+        first = self._first
+        if first.fast and self._size <= self._huge:
+            q = self._G @ wrench
+            q += self._q0
+            prepared = first.problems[0]
+            try:
+                x = prepared.solve_x(q=q)
+                thrusts = None if x is None else x * self._f_scale
+            except Exception:  # a backend's own error: the chain takes it
+                return self._through_chain(wrench, False)
+            if thrusts is not None:
+                its = getattr(prepared, "iterations", -1)
+                if self._verdict.met(thrusts, wrench):
+                    return thrusts, Status.OPTIMAL, its, "", first.backend, ""
+                return self._through_chain(wrench, False, (thrusts, False, its, ""))
+        return super()._allocate(wrench)
+
     def _solve_stage(
         self, stage: _Stage, wrench: NDArray[np.float64], huge: bool
     ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
-        sol = stage.problems[0].solve(q=self._G @ wrench + self._q0)
+        q = self._G @ wrench
+        q += self._q0
+        if stage.fast:
+            prepared = stage.problems[0]
+            x = prepared.solve_x(q=q)
+            if x is not None:
+                return x * self._f_scale, False, getattr(prepared, "iterations", -1), ""
+        sol = stage.problems[0].solve(q=q)
         if sol.status is not SolverStatus.OPTIMAL:
             return None, False, sol.iterations, sol.raw_status
         return sol.x * self._f_scale, False, sol.iterations, ""
@@ -151,21 +180,30 @@ class QpAllocator(SolvedAllocator):
         Q = rows_times(targets(self, wrenches), self._G) + self._q0  # every row's cost
         thrusts = np.empty((k, n))
         settled = np.zeros(k, dtype=bool)
-        iters = np.empty(k, dtype=np.int64)
-        solve = self._stages[0].problems[0].solve
+        iters = np.full(k, -1, dtype=np.int64)
+        stage = self._stages[0]
+        prepared = stage.problems[0]
+        fast = prepared.solve_x if stage.fast else None
+        solve = prepared.solve
         optimal = SolverStatus.OPTIMAL
         with self._lock:
-            for i in range(k):
+            for i in range(k):  # one solver call per row, nothing else
                 try:
+                    if fast is not None:
+                        x = fast(q=Q[i])
+                        if x is not None:
+                            thrusts[i] = x
+                            settled[i] = True
+                            continue
                     sol = solve(q=Q[i])
                 except Exception:  # the per-call path retries this row on the chain
-                    self._stages[0].reset()
+                    stage.reset()
                     continue
                 iters[i] = sol.iterations
                 if sol.status is optimal:
                     thrusts[i] = sol.x
                     settled[i] = True
                 else:
-                    self._stages[0].reset()
+                    stage.reset()
         thrusts *= self._f_scale
         return solved_batch(self, wrenches, (thrusts, np.zeros(k, dtype=bool), settled, iters))
