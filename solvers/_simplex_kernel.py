@@ -666,3 +666,33 @@ def chain_batch(
         else:
             for i in range(m0):
                 duals[k, i] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def meets(x, w, C):  # pragma: no cover - compiled
+    """``lo <= x <= hi`` and ``max_i |(D x - w)_i| <= tol``, with ``C`` = lo | hi | D | tol.
+
+    ``D`` is row-major (len(w), len(x)); a NaN in ``x`` fails the bound test.
+    """
+    n = x.shape[0]
+    m = w.shape[0]
+    for j in range(n):
+        if not (C[j] <= x[j] and x[j] <= C[n + j]):
+            return False
+    tol = C[2 * n + m * n]
+    o = 2 * n
+    for i in range(m):
+        r = -w[i]
+        for j in range(n):
+            r += C[o + i * n + j] * x[j]
+        if abs(r) > tol:
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def chain_checked(F0, I0, F1, I1, F2, I2, S, w, out, C):  # pragma: no cover - compiled
+    """:func:`chain`, then :func:`meets` on a phase-0 answer: ``(..., met)``."""
+    ph, st, it, e = chain(F0, I0, F1, I1, F2, I2, S, w, out)
+    met = ph == 0 and st == OPTIMAL and meets(out, w, C)
+    return ph, st, it, e, met

@@ -228,6 +228,8 @@ class ElasticChain:
         self._args = (e._F, e._I, ne._F, ne._I, ae._F, ae._I, self._S)
         self._chain = kernel.chain
         self._chain_batch = kernel.chain_batch
+        self._chain_checked = kernel.chain_checked
+        self._check: FloatArray | None = None
         self.solve(np.zeros(e.m))  # compiles or loads the chain now
 
     def solve(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float]:
@@ -251,6 +253,28 @@ class ElasticChain:
         out = np.empty(self.n)
         phase, st, it, err = self._chain(*self._args, w, out)
         return out, phase, st, it, err
+
+    def set_check(self, lo: FloatArray, hi: FloatArray, D: FloatArray, tol: float) -> None:
+        """Install the acceptance test of :meth:`solve_checked`.
+
+        ``lo <= out <= hi`` and ``max_i |(D out - w)_i| <= tol`` (``D``: (m, n)).
+        """
+        D = np.asarray(D, dtype=float)
+        if D.shape != (self.parts[0].m, self.n):
+            raise ValueError(f"set_check: D must be {(self.parts[0].m, self.n)}")
+        self._check = np.concatenate([lo, hi, D.ravel(), [tol]]).astype(float)
+        if self._check.shape != (2 * self.n + D.size + 1,):
+            raise ValueError("set_check: lo and hi must have one entry per column")
+
+    def solve_checked(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float, bool]:
+        """:meth:`solve` and, on a phase-0 answer, the test of :meth:`set_check` (compiled).
+
+        Returns the values of :meth:`solve` and ``met``: True when phase 0 answered and
+        the answer passes the test.
+        """
+        out = np.empty(self.n)
+        phase, st, it, err, met = self._chain_checked(*self._args, w, out, self._check)
+        return out, phase, st, it, err, met
 
     def solve_many(
         self, W: FloatArray

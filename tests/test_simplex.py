@@ -266,3 +266,25 @@ def test_lp_fuel_matches_highs_in_and_out_of_reach_whatever_the_history(paper16,
         assert a.status is b.status
         assert a.backend == "simplex", a.fallback_reason
         assert same_objective(a.fuel, b.fuel, 1e-6)
+
+
+def test_compiled_met_test_is_the_verdicts(paper16):
+    """The lp hot path's compiled acceptance test agrees with Verdict.met exactly."""
+    from thrustalloc.solvers import _simplex_kernel as kernel
+
+    alloc = ta.allocator("lp", paper16)
+    verdict, check = alloc._verdict, alloc._chain0._check
+    rng = np.random.default_rng(0)
+    met = 0
+    for k in range(3000):
+        f = rng.uniform(-0.005, 0.045, 16) if k % 2 else rng.uniform(0, 0.04, 16)
+        w = paper16.D @ f
+        if k % 3 == 0:
+            w = w + rng.normal(0, 1e-9, 6)
+        if k % 7 == 0:
+            w = w + rng.normal(0, 1e-6, 6)
+        if k % 11 == 0:
+            f[k % 16] = np.nan
+        assert bool(kernel.meets(f, w, check)) == verdict.met(f, w), k
+        met += verdict.met(f, w)
+    assert 300 < met < 2700

@@ -104,6 +104,12 @@ class LpAllocator(SolvedAllocator):
         first = self._stages[0]
         self._vertex0 = first.vertex
         self._backend0 = first.backend
+        # the simplex's one-call chain, with the verdict's "met" test compiled beside it
+        self._chain0 = None if self._verdict.l2 else self._elastic.get(first.backend)
+        self._checked: Any = None
+        if self._chain0 is not None:
+            self._install_check()
+            self._chain0.solve_checked(np.zeros(6))  # compiles or loads it now
 
     def _kind(self) -> str:
         return "lp"
@@ -147,7 +153,29 @@ class LpAllocator(SolvedAllocator):
             self._elastic[backend] = chain
         return exact, nearest, fuel
 
+    def _install_check(self) -> None:
+        """Give the compiled chain the verdict's own met test (limits in force, tolerance)."""
+        v = self._verdict
+        self._chain0.set_check(v.lo, v.hi, v.D, v.tol)
+        self._checked = v
+
     def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
+        chain = self._chain0
+        if chain is not None and self._size <= self._huge:
+            # the control-loop case in one compiled call: all phases, and the verdict's
+            # met test (Verdict.met, the same bounds and tolerance) on a phase-0 answer
+            if self._checked is not self._verdict:  # the limits changed
+                self._install_check()
+            try:
+                thrusts, phase, code, its, e_star, met = chain.solve_checked(wrench)
+            except Exception:  # a backend's own error: the chain takes it
+                return self._through_chain(wrench, False)
+            if met:
+                return thrusts, Status.OPTIMAL, its, "", self._backend0, ""
+            if code != 0:  # not settled by the kernel: the chain, phase by phase
+                return self._through_chain(wrench, False)
+            note = "" if phase == 0 else self._error_note(e_star)
+            return self._through_chain(wrench, False, (thrusts, phase == 0, its, note))
         # the control-loop case, inlined: the explicit tables of the first backend
         # answer and the verdict finds the demand met; anything else takes the chain
         vertex = self._vertex0
