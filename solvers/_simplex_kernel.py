@@ -691,8 +691,54 @@ def meets(x, w, C):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def separated(y, w, C, n):  # pragma: no cover - compiled
+    """``y.w > h(y) = sum_j max(p_j lo_j, p_j hi_j)``, ``p = y D``, by ``cert * size``.
+
+    ``C`` = lo | hi | D | tol | f_min | f_max | cert (the bounds of ``h`` are f_min,
+    f_max); ``size = |y|.|w| + sum_j |h_j|``.
+    """
+    m = w.shape[0]
+    o = 2 * n
+    o_f = 2 * n + m * n + 1
+    cert = C[o_f + 2 * n]
+    margin = 0.0
+    size = 0.0
+    for i in range(m):
+        margin += y[i] * w[i]
+        size += abs(y[i]) * abs(w[i])
+    for j in range(n):
+        pj = 0.0
+        for i in range(m):
+            pj += y[i] * C[o + i * n + j]
+        h = max(pj * C[o_f + j], pj * C[o_f + n + j])
+        margin -= h
+        size += abs(h)
+    return margin > cert * size
+
+
+@njit(cache=True, nogil=True)
 def chain_checked(F0, I0, F1, I1, F2, I2, S, w, out, C):  # pragma: no cover - compiled
-    """:func:`chain`, then :func:`meets` on a phase-0 answer: ``(..., met)``."""
+    """:func:`chain`, then the acceptance tests: ``(phase, status, iterations, e*, verdict)``.
+
+    ``verdict`` 1: a phase-0 answer passes :func:`meets`; 2: a phase-2 answer lies
+    within ``lo, hi``, misses ``w`` (not :func:`meets`) and problem 1's row duals,
+    scaled by the row scales, separate ``w`` from what ``f_min <= x <= f_max`` make
+    (:func:`separated`); 0: neither.
+    """
     ph, st, it, e = chain(F0, I0, F1, I1, F2, I2, S, w, out)
-    met = ph == 0 and st == OPTIMAL and meets(out, w, C)
-    return ph, st, it, e, met
+    if st != OPTIMAL:
+        return ph, st, it, e, 0
+    if ph == 0:
+        return ph, st, it, e, 1 if meets(out, w, C) else 0
+    n = out.shape[0]
+    for j in range(n):
+        if not (C[j] <= out[j] and out[j] <= C[n + j]):
+            return ph, st, it, e, 0
+    if meets(out, w, C):
+        return ph, st, it, e, 0
+    m0 = I0[0]
+    y = np.empty(m0)
+    row_duals(F1, I1, y)
+    for i in range(m0):
+        y[i] *= S[i]
+    return ph, st, it, e, 2 if separated(y, w, C, n) else 0

@@ -254,27 +254,41 @@ class ElasticChain:
         phase, st, it, err = self._chain(*self._args, w, out)
         return out, phase, st, it, err
 
-    def set_check(self, lo: FloatArray, hi: FloatArray, D: FloatArray, tol: float) -> None:
-        """Install the acceptance test of :meth:`solve_checked`.
+    def set_check(
+        self,
+        lo: FloatArray,
+        hi: FloatArray,
+        D: FloatArray,
+        tol: float,
+        f_min: FloatArray,
+        f_max: FloatArray,
+        cert: float,
+    ) -> None:
+        """Install the acceptance tests of :meth:`solve_checked`.
 
-        ``lo <= out <= hi`` and ``max_i |(D out - w)_i| <= tol`` (``D``: (m, n)).
+        Met: ``lo <= out <= hi`` and ``max_i |(D out - w)_i| <= tol`` (``D``: (m, n)).
+        Out of reach: ``y.w - h(y) > cert * (|y|.|w| + sum |h|)`` with ``h`` the most
+        ``f_min <= x <= f_max`` make along ``y`` (``h_j = max(p_j f_min_j, p_j f_max_j)``,
+        ``p = y D``) and ``y`` the ``nearest`` problem's row duals times ``rs``.
         """
         D = np.asarray(D, dtype=float)
         if D.shape != (self.parts[0].m, self.n):
             raise ValueError(f"set_check: D must be {(self.parts[0].m, self.n)}")
-        self._check = np.concatenate([lo, hi, D.ravel(), [tol]]).astype(float)
-        if self._check.shape != (2 * self.n + D.size + 1,):
-            raise ValueError("set_check: lo and hi must have one entry per column")
+        parts = [lo, hi, D.ravel(), [tol], f_min, f_max, [cert]]
+        self._check = np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])
+        if self._check.shape != (4 * self.n + D.size + 2,):
+            raise ValueError("set_check: lo, hi, f_min, f_max need one entry per column")
 
-    def solve_checked(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float, bool]:
-        """:meth:`solve` and, on a phase-0 answer, the test of :meth:`set_check` (compiled).
+    def solve_checked(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float, int]:
+        """:meth:`solve` and the tests of :meth:`set_check`, in one compiled call.
 
-        Returns the values of :meth:`solve` and ``met``: True when phase 0 answered and
-        the answer passes the test.
+        Returns the values of :meth:`solve` and ``verdict``: 1 when phase 0 answered
+        and passes the met test, 2 when phase 2 answered within ``lo, hi`` and the
+        demand is certified out of reach, else 0.
         """
         out = np.empty(self.n)
-        phase, st, it, err, met = self._chain_checked(*self._args, w, out, self._check)
-        return out, phase, st, it, err, met
+        phase, st, it, err, verdict = self._chain_checked(*self._args, w, out, self._check)
+        return out, phase, st, it, err, verdict
 
     def solve_many(
         self, W: FloatArray

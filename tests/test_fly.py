@@ -100,6 +100,8 @@ def _inject(alloc: ta.Allocator, stage: int, problem: int, make_x) -> list[int]:
     prepared = alloc._stages[stage].problems[problem]
     # the lp allocator's one-call form of its phases would bypass the injected solve
     getattr(alloc, "_elastic", {}).pop(alloc._stages[stage].backend, None)
+    if stage == 0 and hasattr(alloc, "_chain0"):
+        alloc._chain0 = None
     calls = []
 
     def solve(**_: object) -> Solution:

@@ -12,6 +12,7 @@ from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
 from thrustalloc.allocators.batch import BatchRows, solved_batch, targets
+from thrustalloc.allocators.verdict import CERT_RTOL
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.solvers import LP, Prepared, SolverStatus, elastic_chain, get_backend
 
@@ -156,22 +157,27 @@ class LpAllocator(SolvedAllocator):
     def _install_check(self) -> None:
         """Give the compiled chain the verdict's own met test (limits in force, tolerance)."""
         v = self._verdict
-        self._chain0.set_check(v.lo, v.hi, v.D, v.tol)
+        self._chain0.set_check(v.lo, v.hi, v.D, v.tol, v.f_min, v.f_max, CERT_RTOL)
         self._checked = v
 
     def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
         chain = self._chain0
         if chain is not None and self._size <= self._huge:
-            # the control-loop case in one compiled call: all phases, and the verdict's
-            # met test (Verdict.met, the same bounds and tolerance) on a phase-0 answer
+            # the control-loop case in one compiled call: all phases and the verdict's
+            # tests (Verdict.met with the same bounds and tolerance on a phase-0 answer;
+            # on a saturated one, limits, not met, and Verdict.separates on the
+            # nearest-wrench LP's duals); anything else goes through the chain
             if self._checked is not self._verdict:  # the limits changed
                 self._install_check()
             try:
-                thrusts, phase, code, its, e_star, met = chain.solve_checked(wrench)
+                thrusts, phase, code, its, e_star, verdict = chain.solve_checked(wrench)
             except Exception:  # a backend's own error: the chain takes it
                 return self._through_chain(wrench, False)
-            if met:
+            if verdict == 1:
                 return thrusts, Status.OPTIMAL, its, "", self._backend0, ""
+            if verdict == 2:  # in limits, missed, and certified out of reach
+                message = f"demand outside the attainable set: {self._error_note(e_star)}"
+                return thrusts, Status.SATURATED, its, message, self._backend0, ""
             if code != 0:  # not settled by the kernel: the chain, phase by phase
                 return self._through_chain(wrench, False)
             note = "" if phase == 0 else self._error_note(e_star)
