@@ -207,6 +207,8 @@ class LpAllocator(SolvedAllocator):
     ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
         chain = self._elastic.get(stage.backend)
         if chain is not None:
+            if huge:  # rare: from the crash bases, so the answer does not depend on history
+                stage.reset()
             thrusts, phase, code, its, e_star = chain.solve(wrench)
             if code == 0:
                 if phase == 0:
