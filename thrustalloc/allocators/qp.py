@@ -39,7 +39,9 @@ class QpAllocator(SolvedAllocator):
 
     Status: ``optimal`` when the weighted wrench error is at most
     ``residual_tol * f_ref``, else ``saturated`` once the verdict confirms the demand is
-    out of reach (the answer is then the least-squares nearest attainable wrench).
+    out of reach (the answer is then the least-squares nearest attainable wrench). A
+    demand with a component beyond ``HUGE_FACTOR`` (10) times
+    ``max_j sum_i |D_ji| f_max_i`` is answered for its direction scaled to that size.
 
     The regularised problem is ill-conditioned (ten eigenvalues of order ``eps``):
     interior-point and ADMM solvers at their default tolerances can return thrusts far
@@ -138,6 +140,10 @@ class QpAllocator(SolvedAllocator):
 
     def _build(self, backend: str, settings: Mapping[str, Any]) -> tuple[Prepared, ...]:
         lb, ub = self._bounds()
+        if backend == "daqp":
+            # bounds held to 1e-11 of f_max: the minimiser is then the same to round-off
+            # whatever the warm start (at 1e-9 it moves by ~2e-9 of f_max)
+            settings = {"primal_tol": 1e-11, **settings}
         return (get_backend(backend).prepare(QP(self._P, self._q0, lb=lb, ub=ub), **settings),)
 
     def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
