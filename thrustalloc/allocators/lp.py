@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -256,8 +257,23 @@ class LpAllocator(SolvedAllocator):
         chain = self._elastic.get(stage.backend)
         if chain is None:
             return solved_batch(self, wrenches, None)
+        T = targets(self, wrenches)
+        # a huge demand starts from the crash bases, as in allocate(): the rows are run
+        # in segments that each begin at one
+        huge = set(np.flatnonzero(np.abs(wrenches).max(axis=1, initial=0.0) > self._huge))
+        cuts = [0, *sorted(int(i) for i in huge if i > 0), len(T)]
+        parts = []
         with self._lock:
-            thrusts, phase, code, iters, errors, duals = chain.solve_many(targets(self, wrenches))
+            for a, b in pairwise(cuts):
+                if a in huge:
+                    stage.reset()
+                parts.append(chain.solve_many(T[a:b]))
+        if len(parts) == 1:
+            thrusts, phase, code, iters, errors, duals = parts[0]
+        else:
+            thrusts, phase, code, iters, errors, duals = (
+                np.concatenate([p[i] for p in parts]) for i in range(6)
+            )
         return solved_batch(
             self,
             wrenches,
