@@ -98,6 +98,10 @@ def test_closed_forms_never_return_nan_as_an_answer(paper16, name):
 def _inject(alloc: ta.Allocator, stage: int, problem: int, make_x) -> list[int]:
     """Make one prepared problem of one backend return ``make_x(n)`` as optimal."""
     prepared = alloc._stages[stage].problems[problem]
+    # the lp allocator's one-call form of its phases would bypass the injected solve
+    getattr(alloc, "_elastic", {}).pop(alloc._stages[stage].backend, None)
+    if stage == 0 and hasattr(alloc, "_chain0"):
+        alloc._chain0 = None
     calls = []
 
     def solve(**_: object) -> Solution:
@@ -143,14 +147,14 @@ def test_garbage_from_the_first_backend_goes_to_the_next(paper16, table1, name, 
 
 def test_every_backend_failing_commands_f_min_and_says_so(paper16):
     lp = ta.allocator("lp", paper16, fallbacks=["highs"])
-    assert lp.chain == ("explicit", "highs")
+    assert lp.chain == ("simplex", "highs")
     _inject(lp, 0, 0, GARBAGE["nan"])
     _inject(lp, 1, 0, GARBAGE["zero"])
     result = lp.allocate([0.003, 0.004, 0.005, 0.01, 0.02, 0.03])
     assert result.status is ta.Status.FAILED
     np.testing.assert_array_equal(result.thrusts, paper16.f_min)
     assert "f_min" in result.message
-    assert "explicit:" in result.message and "highs:" in result.message
+    assert "simplex:" in result.message and "highs:" in result.message
     assert "not finite" in result.fallback_reason
 
 

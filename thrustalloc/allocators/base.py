@@ -14,10 +14,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import LIMIT_RTOL, Allocation, Status
+from thrustalloc.allocators.batch import AllocationBatch, BatchRows, loop_batch, run_batch
 from thrustalloc.allocators.limits import RateLimit, limit_tables, parse_limits
 from thrustalloc.allocators.verdict import Verdict
 from thrustalloc.config import ThrusterConfig, locked, wrench_and_size
-from thrustalloc.errors import DemandError, OptionError
+from thrustalloc.errors import OptionError
 
 __all__ = [
     "Allocator",
@@ -351,33 +352,33 @@ class Allocator(ABC, metaclass=_Sealed):
             why,
         )
 
-    def allocate_many(self, wrenches: ArrayLike) -> list[Allocation]:
-        """Allocate each row of an array of shape (k, 6).
+    def allocate_batch(self, wrenches: ArrayLike) -> AllocationBatch:
+        """Allocate each row of an array of shape (k, 6): one :class:`AllocationBatch`.
+
+        The answers are those of ``k`` calls of :meth:`allocate` in turn, computed
+        without a Python loop per wrench where the allocator offers it (see
+        :mod:`thrustalloc.allocators.batch`).
 
         Raises
         ------
         DemandError
             For anything but a (k, 6) array of real finite numbers (each row is
-            checked as :meth:`allocate` checks a wrench).
+            checked as :meth:`allocate` checks a wrench; the message names the row).
         """
-        if isinstance(wrenches, np.ndarray) and not isinstance(wrenches, np.ma.MaskedArray):
-            if wrenches.ndim != 2 or wrenches.shape[1] != 6:
-                raise DemandError(f"wrenches: expected shape (k, 6), found {wrenches.shape}")
-            rows: Any = wrenches
-        elif isinstance(wrenches, (str, bytes, bytearray)) or not hasattr(wrenches, "__len__"):
-            raise DemandError(
-                "wrenches: expected shape (k, 6), a sequence of wrenches, found "
-                f"{type(wrenches).__name__}"
-            )
-        else:
-            rows = list(wrenches)  # type: ignore[call-overload]
-        out = []
-        for k, row in enumerate(rows):  # each row checked as allocate() checks a wrench
-            try:
-                out.append(self.allocate(row))
-            except DemandError as exc:
-                raise DemandError(f"wrenches: row {k + 1}: {exc}") from None
-        return out
+        return run_batch(self, wrenches)
+
+    def allocate_many(self, wrenches: ArrayLike) -> list[Allocation]:
+        """The rows of :meth:`allocate_batch` as a list of :class:`Allocation` objects."""
+        batch = self.allocate_batch(wrenches)
+        return [batch[i] for i in range(len(batch))]
+
+    def _allocate_batch(self, wrenches: FloatArray) -> BatchRows:
+        """The rows' answers for validated wrenches (k, 6); takes the lock itself.
+
+        The default runs the per-call path over the rows; allocators override it with
+        a vectorised or compiled form giving the same answers.
+        """
+        return loop_batch(self, wrenches)
 
     # ------------------------------------------------------------------ copies
     def __reduce__(self) -> tuple[Any, ...]:

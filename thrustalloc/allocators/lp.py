@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -11,10 +12,12 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
+from thrustalloc.allocators.batch import BatchRows, loop_batch, solved_batch, targets
 from thrustalloc.allocators.limits import rate_limit
 from thrustalloc.allocators.saturation import check_policy, lp_problems, lp_saturated
+from thrustalloc.allocators.verdict import CERT_RTOL
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.solvers import LP, Prepared, SolverStatus, get_backend
+from thrustalloc.solvers import LP, Prepared, SolverStatus, elastic_chain, get_backend
 
 __all__ = ["LpAllocator"]
 
@@ -79,19 +82,21 @@ class LpAllocator(SolvedAllocator):
     dt : float, optional
         Control period, s, of the rate limit (required with ``max_rate``).
     backend : str, optional
-        Solver backend (default ``"explicit"``: exact, precomputed optimal bases with
-        HiGHS as fallback); see ``thrustalloc.available_backends()``.
+        Solver backend (default ``"simplex"``: exact, a compiled dual simplex
+        warm-started from the previous call's basis, which also runs the saturated
+        case's two LPs in the same compiled call; HiGHS takes what it cannot settle);
+        see ``thrustalloc.available_backends()``.
     solver_settings : mapping, optional
         Passed to the chosen backend's ``prepare`` (not to the fallbacks).
     fallbacks : sequence of str, optional
         Backends tried in order when the chosen one gives no answer that passes the
-        verdict (default :attr:`default_chain`: ``explicit``, ``highs``, ``daqp``,
+        verdict (default :attr:`default_chain`: ``simplex``, ``highs``, ``daqp``,
         without the chosen one; ``()`` for none).
     """
 
     name = "lp"
-    default_backend = "explicit"
-    default_chain = ("explicit", "highs", "daqp")
+    default_backend = "simplex"
+    default_chain = ("simplex", "highs", "daqp")
 
     def __init__(
         self,
@@ -116,10 +121,17 @@ class LpAllocator(SolvedAllocator):
         g = np.random.default_rng(20110101).uniform(0.25, 1.0, n)
         self._cost = w * self._f_scale / self._f_ref * (1 + TIE_BREAK * g)
         self._n = n
+        self._elastic: dict[str, Any] = {}  # backend -> its one-call form of the phases
         self._build_chain()
         first = self._stages[0]
         self._vertex0 = first.vertex
         self._backend0 = first.backend
+        # the simplex's one-call chain, with the verdict's "met" test compiled beside it
+        self._chain0 = None if self._verdict.l2 else self._elastic.get(first.backend)
+        self._checked: Any = None
+        if self._chain0 is not None:
+            self._install_check()
+            self._chain0.solve_checked(np.zeros(6))  # compiles or loads it now
 
     def _kind(self) -> str:
         return "lp"
@@ -155,15 +167,50 @@ class LpAllocator(SolvedAllocator):
             ),
             **settings,
         )
+        # all three phases in one compiled call when the backend offers it
+        chain = elastic_chain(
+            exact, nearest, fuel, self._row_scale, self._f_scale, ERROR_RTOL, ERROR_ATOL
+        )
+        if chain is not None:
+            self._elastic[backend] = chain
         policy = lp_problems(self.saturation, backend, M, cost, lb_u, ub_u, settings)
         return (exact, nearest, fuel, *policy)
 
+    def _install_check(self) -> None:
+        """Give the compiled chain the verdict's own met test (limits in force, tolerance)."""
+        v = self._verdict
+        self._chain0.set_check(v.lo, v.hi, v.D, v.tol, v.f_min, v.f_max, CERT_RTOL)
+        self._checked = v
+
     def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
+        chain = self._chain0
+        if self._stages[0].bounds != self._bounds_version:  # new limits: to the problems
+            self._synced(self._stages[0])
+        if chain is not None and self._size <= self._huge:
+            # the control-loop case in one compiled call: all phases and the verdict's
+            # tests (Verdict.met with the same bounds and tolerance on a phase-0 answer;
+            # on a saturated one, limits, not met, and Verdict.separates on the
+            # nearest-wrench LP's duals); anything else goes through the chain
+            if self._checked is not self._verdict:  # the limits changed
+                self._install_check()
+            try:
+                thrusts, phase, code, its, e_star, verdict = chain.solve_checked(wrench)
+            except Exception:  # a backend's own error: the chain takes it
+                return self._through_chain(wrench, False)
+            if verdict == 1:
+                return thrusts, Status.OPTIMAL, its, "", self._backend0, ""
+            if self.saturation != "nearest":  # out of reach: the policy, phase by phase
+                return self._through_chain(wrench, False)
+            if verdict == 2:  # in limits, missed, and certified out of reach
+                message = f"demand outside the attainable set: {self._error_note(e_star)}"
+                return thrusts, Status.SATURATED, its, message, self._backend0, ""
+            if code != 0:  # not settled by the kernel: the chain, phase by phase
+                return self._through_chain(wrench, False)
+            note = "" if phase == 0 else self._error_note(e_star)
+            return self._through_chain(wrench, False, (thrusts, phase == 0, its, note))
         # the control-loop case, inlined: the explicit tables of the first backend
         # answer and the verdict finds the demand met; anything else takes the chain
         vertex = self._vertex0
-        if self._stages[0].bounds != self._bounds_version:  # new limits: to the problems
-            self._synced(self._stages[0])
         if vertex is not None and self._size <= self._huge:
             try:
                 x = vertex(self._row_scale * wrench)
@@ -184,10 +231,22 @@ class LpAllocator(SolvedAllocator):
     def _solve_stage(
         self, stage: _Stage, wrench: NDArray[np.float64], huge: bool, tables: bool = True
     ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
+        chain = self._elastic.get(stage.backend)
+        out_of_reach, iterations = False, 0
+        if chain is not None:
+            if huge:  # rare: from the crash bases, so the answer does not depend on history
+                stage.reset()
+            thrusts, phase, code, its, e_star = chain.solve(wrench)
+            if code == 0:
+                if phase == 0:
+                    return thrusts, True, its, ""
+                if self.saturation == "nearest":
+                    return thrusts, False, its, self._error_note(e_star)
+                out_of_reach, iterations = True, its  # the policy's answer below
+            # not settled by the kernel: the phases one by one, with their fallbacks
         exact, nearest, fuel = stage.problems[:3]
         b = self._row_scale * wrench
-        iterations = 0
-        if not huge:  # a huge demand is out of reach: straight to the nearest wrench
+        if not (huge or out_of_reach):  # out of reach: straight to the saturated answer
             if stage.fast:
                 x = exact.solve_x(b_eq=b)
                 if x is not None:
@@ -232,5 +291,42 @@ class LpAllocator(SolvedAllocator):
             sol.x[: self._n] * self._f_scale,
             False,
             iterations,
-            f"{prefix}weighted L1 wrench error {e_star * self._f_ref:.6g} N",
+            prefix + self._error_note(e_star),
+        )
+
+    def _error_note(self, e_star: float) -> str:
+        return f"weighted L1 wrench error {e_star * self._f_ref:.6g} N"
+
+    def _allocate_batch(self, wrenches: NDArray[np.float64]) -> BatchRows:
+        stage = self._stages[0]
+        chain = self._elastic.get(stage.backend)
+        if self.saturation != "nearest":
+            return loop_batch(self, wrenches)  # the policies are solved phase by phase
+        if chain is None:
+            return solved_batch(self, wrenches, None)
+        T = targets(self, wrenches)
+        # a huge demand starts from the crash bases, as in allocate(): the rows are run
+        # in segments that each begin at one
+        huge = set(np.flatnonzero(np.abs(wrenches).max(axis=1, initial=0.0) > self._huge))
+        cuts = [0, *sorted(int(i) for i in huge if i > 0), len(T)]
+        parts = []
+        with self._lock:
+            if stage.bounds != self._bounds_version:  # new limits: to the problems
+                self._synced(stage)
+            for a, b in pairwise(cuts):
+                if a in huge:
+                    stage.reset()
+                parts.append(chain.solve_many(T[a:b]))
+        if len(parts) == 1:
+            thrusts, phase, code, iters, errors, duals = parts[0]
+        else:
+            thrusts, phase, code, iters, errors, duals = (
+                np.concatenate([p[i] for p in parts]) for i in range(6)
+            )
+        return solved_batch(
+            self,
+            wrenches,
+            (thrusts, phase == 0, code == 0, iters),
+            lambda i: self._error_note(float(errors[i])),
+            duals * self._row_scale,  # separating directions in wrench units
         )

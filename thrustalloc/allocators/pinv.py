@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 
 from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import Allocator, Answer, register
+from thrustalloc.allocators.batch import BatchRows, closed_form_batch, rows_times
 from thrustalloc.allocators.verdict import Check
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import positive_span, smallest_cdop_subset, subset_rank
@@ -177,3 +178,10 @@ class PinvAllocator(Allocator):
             "",
             "",
         )
+
+    def _allocate_batch(self, wrenches: NDArray[np.float64]) -> BatchRows:
+        with np.errstate(all="ignore"):
+            thrusts = rows_times(wrenches, self._map)
+            if self._t0 is not None:  # thrusters held fixed: their thrust, the rest shared
+                thrusts += self._t0
+        return closed_form_batch(self, wrenches, thrusts)

@@ -11,6 +11,13 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
+from thrustalloc.allocators.batch import (
+    BatchRows,
+    loop_batch,
+    rows_times,
+    solved_batch,
+    targets,
+)
 from thrustalloc.allocators.limits import rate_limit
 from thrustalloc.allocators.saturation import check_policy, qp_problems, qp_saturated
 from thrustalloc.allocators.verdict import Verdict
@@ -227,3 +234,40 @@ class QpAllocator(SolvedAllocator):
                     return u * self._f_scale, False, its, note
                 return x * self._f_scale, False, its, f"{note}; nearest"
         return x * self._f_scale, False, iterations, ""
+
+    def _allocate_batch(self, wrenches: NDArray[np.float64]) -> BatchRows:
+        if self.saturation != "nearest":
+            return loop_batch(self, wrenches)  # the policies are solved phase by phase
+        k, n = wrenches.shape[0], self._config.n
+        Q = rows_times(targets(self, wrenches), self._G) + self._q0  # every row's cost
+        thrusts = np.empty((k, n))
+        settled = np.zeros(k, dtype=bool)
+        iters = np.full(k, -1, dtype=np.int64)
+        stage = self._stages[0]
+        prepared = stage.problems[0]
+        fast = prepared.solve_x if stage.fast else None
+        solve = prepared.solve
+        optimal = SolverStatus.OPTIMAL
+        with self._lock:
+            if stage.bounds != self._bounds_version:  # new limits: to the problems
+                self._synced(stage)
+            for i in range(k):  # one solver call per row, nothing else
+                try:
+                    if fast is not None:
+                        x = fast(q=Q[i])
+                        if x is not None:
+                            thrusts[i] = x
+                            settled[i] = True
+                            continue
+                    sol = solve(q=Q[i])
+                except Exception:  # the per-call path retries this row on the chain
+                    stage.reset()
+                    continue
+                iters[i] = sol.iterations
+                if sol.status is optimal:
+                    thrusts[i] = sol.x
+                    settled[i] = True
+                else:
+                    stage.reset()
+        thrusts *= self._f_scale
+        return solved_batch(self, wrenches, (thrusts, np.zeros(k, dtype=bool), settled, iters))
