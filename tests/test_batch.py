@@ -174,3 +174,53 @@ def test_threads_share_one_allocator():
     for b in out:  # calls are serialised: statuses and fuel are those of any one run
         assert list(b.status) == list(ref.status)
         np.testing.assert_allclose(b.fuel, ref.fuel, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_batch_follows_limits_set_and_held_thrusters(name, paper16):
+    """New limits, a thruster off and one stuck: the batch still equals allocate()."""
+    W = demands(paper16, 120, seed=5)
+    f_max = np.array(paper16.f_max) * np.linspace(0.6, 1.0, paper16.n)
+    allocs = [ta.allocator(name, paper16) for _ in range(2)]
+    for alloc in allocs:
+        alloc.set_limits(f_max=f_max)
+    batch = allocs[0].allocate_batch(W)
+    ref = one_by_one(allocs[1], W)
+    assert list(batch.status) == [a.status.value for a in ref]
+    np.testing.assert_allclose(batch.thrusts, [a.thrusts for a in ref], rtol=0, atol=1e-8 * 0.04)
+    assert np.all(batch.thrusts[batch.valid] <= f_max * (1 + 1e-9))
+    held = ta.failure_limits(paper16, failed=["T3"], stuck={"T7": 0.01})
+    for alloc in allocs:
+        alloc.set_limits(*held)
+    batch = allocs[0].allocate_batch(W)
+    ref = one_by_one(allocs[1], W)
+    assert list(batch.status) == [a.status.value for a in ref]
+    np.testing.assert_array_equal(batch.thrusts[:, 2], 0.0)
+    np.testing.assert_array_equal(batch.thrusts[:, 6], 0.01)
+    np.testing.assert_allclose(batch.thrusts, [a.thrusts for a in ref], rtol=0, atol=1e-8 * 0.04)
+
+
+@pytest.mark.parametrize("name", ["lp", "qp"])
+def test_batch_with_a_rate_limit_is_the_loop(name, paper16):
+    """Each row's rate window comes from the previous row's command, as in a loop."""
+    W = demands(paper16, 80, seed=6)
+    a, b = (ta.allocator(name, paper16, max_rate=0.05, dt=0.1) for _ in range(2))
+    batch = a.allocate_batch(W)
+    ref = one_by_one(b, W)
+    assert list(batch.status) == [r.status.value for r in ref]
+    np.testing.assert_allclose(batch.thrusts, [r.thrusts for r in ref], rtol=0, atol=1e-12)
+    both = batch.valid[1:] & batch.valid[:-1]  # the window is the previous valid command's
+    assert both.sum() > 10
+    steps = np.abs(np.diff(batch.thrusts, axis=0))[both]
+    assert steps.max() <= 0.05 * 0.1 + 1e-9 * 0.04
+
+
+@pytest.mark.parametrize("policy", ["direction", "torque_first"])
+@pytest.mark.parametrize("name", ["lp", "qp"])
+def test_batch_with_a_saturation_policy(name, policy, paper16):
+    W = demands(paper16, 60, seed=7)
+    batch = ta.allocator(name, paper16, saturation=policy).allocate_batch(W)
+    ref = one_by_one(ta.allocator(name, paper16, saturation=policy), W)
+    assert list(batch.status) == [r.status.value for r in ref]
+    np.testing.assert_allclose(batch.thrusts, [r.thrusts for r in ref], rtol=0, atol=1e-8 * 0.04)
+    assert (batch.status == "saturated").any()

@@ -120,8 +120,33 @@ def test_off_and_stuck_match_the_reduced_layout(name, backend):
             assert a.thrusts[stuck_i] == F_s
 
 
+def test_limits_stay_on_the_compiled_simplex(paper16):
+    alloc = ta.allocator("lp", paper16)  # default backend: the compiled dual simplex
+    prepared = alloc._stages[0].problems[0]
+    assert alloc.backend == "simplex" and prepared.kernel
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        f_max = paper16.f_max * rng.uniform(0.5, 1.0, paper16.n)
+        alloc.set_limits(f_max=f_max)
+        w = paper16.D @ rng.uniform(0, f_max)
+        a = alloc.allocate(w)
+        assert a.status is ta.Status.OPTIMAL
+        assert alloc._stages[0].problems[0] is prepared  # nothing prepared again
+        assert a.backend == "simplex" and a.fallback_reason == ""
+        ref = linprog(
+            np.ones(paper16.n),
+            A_eq=paper16.D,
+            b_eq=w,
+            bounds=list(zip(paper16.f_min, f_max)),
+            method="highs",
+        )
+        assert a.fuel == pytest.approx(ref.fun, rel=1e-9)
+        assert np.all(a.thrusts <= f_max * (1 + 1e-9))
+    assert prepared.fallbacks == 0  # every answer from the kernel, none from HiGHS
+
+
 def test_limits_do_not_rebuild_the_tables(paper16, monkeypatch):
-    alloc = ta.allocator("lp", paper16)
+    alloc = ta.allocator("lp", paper16, backend="explicit")
     prepared = alloc._stages[0].problems[0]  # explicit: least fuel, exact wrench
     import thrustalloc.solvers.explicit_ as explicit
 
