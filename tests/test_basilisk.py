@@ -293,6 +293,26 @@ def test_short_manoeuvre_agrees_with_harness():
     assert h.record.attitude_error_deg[0] - h.final_attitude_error_deg > 1.0
 
 
+@pytest.mark.skipif(
+    os.environ.get("THRUSTALLOC_LONG") != "1",
+    reason="600 s manoeuvre in Basilisk takes 15-60 s per run: set THRUSTALLOC_LONG=1",
+)
+@pytest.mark.parametrize("name", ["lp", "qp"])
+@pytest.mark.parametrize("pulses", [{"mode": "plain"}, {"mode": "remainder", "min_on_time": 0.02}])
+def test_default_manoeuvre_agrees_with_harness_within_the_readme_tolerance(name, pulses):
+    # the tolerance the README states for the 600 s default manoeuvre at a 1 ms step
+    from thrustalloc.sim import default_scenario, run
+
+    sc = default_scenario(pulses=pulses)
+    h = run(sc, allocator(name, sc.layout))
+    b = tb.run_scenario(sc, name)
+    assert h.settling_time_s is not None and b.settling_time_s is not None
+    assert abs(b.settling_time_s - h.settling_time_s) <= 3.0
+    assert abs(b.fuel_Ns - h.fuel_Ns) <= 0.02 * h.fuel_Ns
+    assert abs(b.final_position_error_m - h.final_position_error_m) <= 0.02
+    assert abs(b.final_attitude_error_deg - h.final_attitude_error_deg) <= 0.1
+
+
 def test_guidance_chain_asks_for_the_same_wrench():
     # Basilisk's simpleNav + inertial3D + attTrackingError feeding guidance_module, against
     # the true state feeding PDController: the same loop to round-off
