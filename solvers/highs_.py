@@ -57,6 +57,8 @@ class _HighsPrepared(Prepared):
         with _stdout_to_devnull():
             h = highspy.Highs()
         h.setOptionValue("output_flag", False)
+        settings = dict(settings)
+        self._warm = bool(settings.pop("warm_start", True))
         for k, v in settings.items():
             if h.setOptionValue(k, v) != highspy.HighsStatus.kOk:
                 raise BackendError(f"{backend}: cannot set option {k!r} to {v!r}")
@@ -113,10 +115,20 @@ class _HighsPrepared(Prepared):
         self._error = highspy.HighsStatus.kError
 
     def _run(self, h: Any) -> None:
+        if not self._warm:
+            h.clearSolver()
         if self._timed:
             h.setOptionValue("time_limit", self._time_limit + h.getRunTime())
         if h.run() == self._error:
             raise BackendError(f"{self.backend}: Highs.run returned an error")
+
+    def farkas(self) -> FloatArray | None:
+        """HiGHS' dual ray after an infeasible LP solve (checked by the caller)."""
+        try:
+            _, has_ray, ray = self._h.getDualRay()
+        except Exception:
+            return None
+        return np.array(ray, dtype=float) if has_ray and len(ray) == self._m else None
 
     def reset(self) -> None:
         """Drop the basis of the previous solve (the next one starts cold)."""
@@ -183,7 +195,8 @@ class HighsBackend(Backend):
     ``qp_iteration_limit`` is capped and a solve that hits it is retried once cold.
     ``time_limit`` (s) and the iteration limits apply to each solve: HiGHS counts its
     time limit over the life of an instance, so the wrapper moves it forward by the
-    run time so far before every solve.
+    run time so far before every solve. ``warm_start=False`` starts every solve from
+    scratch: slower, but the answer then never depends on the previous solves.
     """
 
     name = "highs"

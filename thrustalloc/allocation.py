@@ -103,6 +103,8 @@ def _readonly(a: Any) -> FloatArray:
     ``setflags(write=True)`` raises (cheaper than a copy plus a flag).
     """
     if a.__class__ is np.ndarray and a.dtype is _F64 and a.ndim == 1:
+        if a.base.__class__ is bytes:  # already a view of immutable bytes
+            return a
         return np.frombuffer(a.tobytes())
     return locked(a)
 
@@ -191,7 +193,9 @@ class Allocation:
         )
 
     def __reduce__(self) -> tuple[Any, ...]:
-        options = dict(self.options)
+        options = {
+            k: dict(v) if isinstance(v, MappingProxyType) else v for k, v in self.options.items()
+        }
         return (
             _rebuild_allocation,
             (
@@ -267,5 +271,7 @@ class Allocation:
 def _rebuild_allocation(*args: Any) -> Allocation:
     """Unpickle an :class:`Allocation` (options back to a read-only mapping)."""
     values = list(args)
-    values[5] = MappingProxyType(dict(values[5]))
+    values[5] = MappingProxyType(
+        {k: MappingProxyType(v) if isinstance(v, dict) else v for k, v in values[5].items()}
+    )
     return Allocation(*values)

@@ -70,6 +70,8 @@ class SimRecord:
         Impulse each thruster really gave in each period, N·s (failures included).
     attitude_error_deg, position_error_m : ndarray, shape (K + 1,)
         Errors to the target at each time.
+    names : tuple of str
+        Thruster names, the order of the thrust columns.
     """
 
     time: FloatArray
@@ -81,6 +83,7 @@ class SimRecord:
     impulse: FloatArray
     attitude_error_deg: FloatArray
     position_error_m: FloatArray
+    names: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,15 +249,16 @@ def run(
         modulator = _make_modulator(scenario)
     if modulator is not None and callable(getattr(modulator, "reset", None)):
         modulator.reset()
+    hardware = scenario.thrusters or cfg
     plant = Plant(
-        scenario.thrusters or cfg,
+        hardware,
         scenario.body,
         scenario.dynamics_step,
         scenario.thrust_scale,
         compiled=compiled,
     )
     K, period, n = scenario.steps, scenario.control_period, cfg.n
-    f_lo, f_hi = cfg.f_min.copy(), cfg.f_max.copy()  # hardware limits
+    f_lo, f_hi = hardware.f_min.copy(), hardware.f_max.copy()  # what the valves can do
     slack = LIMIT_RTOL * f_hi
     full = np.full(n, period)
 
@@ -323,7 +327,9 @@ def run(
     counts = {s: 0 for s in _STATUSES}
     vals, cnt = np.unique(status.astype(str), return_counts=True)
     counts.update({str(v): int(c) for v, c in zip(vals, cnt)})
-    record = SimRecord(tgrid, states, wrench, thrusts, status, on_times, impulse, att, pos)
+    record = SimRecord(
+        tgrid, states, wrench, thrusts, status, on_times, impulse, att, pos, cfg.names
+    )
     after = att[tgrid >= ts] if ts is not None else np.array([])
     return SimResult(
         allocator=alloc.name,
@@ -418,8 +424,14 @@ def simulate(
     controller: Controller | None = None,
     modulator: Any = None,
     compiled: bool = True,
-) -> list[SimResult]:
-    """Run one manoeuvre with each allocator.
+    runs: int | None = None,
+    seed: int = 0,
+    dispersions: Any = None,
+    scheduler: Any = None,
+    chunk_size: int = 4,
+    progress: bool | None = None,
+) -> Any:
+    """Run one manoeuvre with each allocator (or, with ``runs``, a campaign).
 
     Parameters
     ----------
@@ -435,11 +447,42 @@ def simulate(
     controller, modulator, compiled
         As in :func:`run`; a modulator object is reset before each run.
 
+    runs, seed, dispersions, scheduler, chunk_size, progress
+        With ``runs``: a campaign of that many dispersed runs per allocator, as
+        :func:`thrustalloc.sim.campaign` (``scheduler``: None in-process, ``"local"``,
+        ``"local:N"``, an address or a ``distributed.Client``). Without, ``scheduler``
+        must be None.
+
     Returns
     -------
-    list of SimResult
-        One per allocator, in order.
+    list of SimResult, or Campaign
+        One result per allocator, in order; a
+        :class:`~thrustalloc.sim.campaign.Campaign` when ``runs`` is given.
     """
+    if runs is not None:
+        if modulator is not None:
+            raise OptionError(
+                "modulator: a campaign builds its modulators from the scenario's pulses; "
+                "give pulses in the scenario instead"
+            )
+        from thrustalloc.sim.campaign import campaign
+
+        return campaign(
+            scenario,
+            allocators,
+            runs=runs,
+            seed=seed,
+            dispersions=dispersions,
+            backend=backend,
+            options=options,
+            controller=controller,
+            scheduler=scheduler,
+            chunk_size=chunk_size,
+            progress=progress,
+            compiled=compiled,
+        )
+    if scheduler is not None:
+        raise OptionError("scheduler: only for campaigns; give runs=N as well")
     from thrustalloc.allocators import allocator as build
     from thrustalloc.sim.scenario import default_scenario, load_scenario
 
