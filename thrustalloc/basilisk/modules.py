@@ -1,0 +1,378 @@
+"""Basilisk modules (``SysModel``) that put thrustalloc inside a Basilisk control loop.
+
+- :func:`allocator_module` reads a wrench command (``CmdTorqueBodyMsg`` and
+  ``CmdForceBodyMsg``), allocates it with any thrustalloc allocator, turns the thrusts
+  into on-times with a :class:`~thrustalloc.pulses.PulseModulator` and writes
+  ``THRArrayOnTimeCmdMsg``.
+- :func:`controller_module` wraps a controller callable ``(state, t) -> wrench`` (such
+  as :class:`thrustalloc.sim.PDController`) as a module that reads the spacecraft state
+  and writes the two wrench messages.
+- :func:`guidance_module` is the same PD law fed by Basilisk's guidance chain: it reads
+  ``AttGuidMsg`` (e.g. from ``attTrackingError``) and the navigation messages.
+
+The module classes subclass Basilisk's ``SysModel``, so they are made on the first call,
+when Basilisk is imported.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from thrustalloc.basilisk._bsk import NS, FloatArray, check_count, require_basilisk
+from thrustalloc.errors import OptionError
+from thrustalloc.pulses import PulseModulator
+
+if TYPE_CHECKING:  # pragma: no cover
+    from thrustalloc.allocators import Allocator
+
+__all__ = [
+    "BASILISK_SATURATION",
+    "StepRecord",
+    "allocator_module",
+    "controller_module",
+    "guidance_module",
+]
+
+#: A saturated thruster is commanded this many periods, as Basilisk's firing modules do,
+#: so that it stays open until the next command replaces the old one.
+BASILISK_SATURATION = 1.1
+
+
+def _basilisk_on_time_list(on_times: FloatArray, period: float) -> list[float]:
+    """On-times for Basilisk's message: saturated ones are stretched past the period."""
+    out = np.where(on_times >= period, BASILISK_SATURATION * period, on_times)
+    return out.tolist()
+
+
+# ------------------------------------------------------------------------ allocator
+@dataclass
+class StepRecord:
+    """What the allocator module did in one control period."""
+
+    time: float
+    wrench: FloatArray
+    thrusts: FloatArray
+    on_times: FloatArray
+    status: str
+    allocate_time: float
+
+
+def allocator_module(
+    allocator: Allocator,
+    modulator: PulseModulator,
+    *,
+    record: bool = False,
+    model_tag: str = "thrustalloc_allocator",
+) -> Any:
+    """A Basilisk module that allocates a wrench command and writes on-times.
+
+    Parameters
+    ----------
+    allocator : Allocator
+        Any thrustalloc allocator (``thrustalloc.allocator(name, config)``), built once.
+    modulator : PulseModulator
+        Turns the thrusts into on-times; its ``period`` must be the rate of the task the
+        module runs in (checked every call). For no minimum on-time, use
+        ``PulseModulator(config.f_max, period, mode="plain")``.
+    record : bool
+        Keep a :class:`StepRecord` of every call in ``module.records``.
+    model_tag : str
+        ``ModelTag`` of the module.
+
+    Returns
+    -------
+    Basilisk.architecture.sysModel.SysModel
+        With readers ``cmdTorqueInMsg`` (``CmdTorqueBodyMsg``, torque about the centre of
+        mass in the body frame) and ``cmdForceInMsg`` (``CmdForceBodyMsg``, body frame),
+        either may stay unlinked (zero); outputs ``onTimeOutMsg``
+        (``THRArrayOnTimeCmdMsg``, for ``thrusterDynamicEffector.cmdsInMsg``) and
+        ``thrForceOutMsg`` (``THRArrayCmdForceMsg``, the allocated thrusts); attributes
+        ``last`` (the last ``Allocation``), ``statuses`` (a Counter) and ``records``.
+
+    Notes
+    -----
+    A saturated thruster (on-time = period) is written as ``1.1 * period``, as
+    Basilisk's firing modules do, so that it stays open until the next command. An
+    allocation without finite thrusts (status ``failed``) fires nothing that period.
+    """
+    require_basilisk()
+    from Basilisk.architecture import messaging
+
+    config = allocator.config
+    if modulator.n != config.n:
+        raise OptionError(
+            f"modulator: built for {modulator.n} thrusters, the allocator's layout has {config.n}"
+        )
+    check_count(config)
+    cls = _allocator_module_class()
+    module = cls(allocator, modulator, record, messaging)
+    module.ModelTag = model_tag
+    return module
+
+
+def _allocator_module_class() -> type:
+    from Basilisk.architecture import sysModel
+
+    class AllocatorModule(sysModel.SysModel):  # type: ignore[misc, name-defined]
+        """Wrench command -> allocation -> pulse modulation -> on-time command."""
+
+        def __init__(
+            self, allocator: Allocator, modulator: PulseModulator, record: bool, messaging: Any
+        ) -> None:
+            super().__init__()
+            self.allocator = allocator
+            self.modulator = modulator
+            self.cmdTorqueInMsg = messaging.CmdTorqueBodyMsgReader()
+            self.cmdForceInMsg = messaging.CmdForceBodyMsgReader()
+            self.onTimeOutMsg = messaging.THRArrayOnTimeCmdMsg()
+            self.thrForceOutMsg = messaging.THRArrayCmdForceMsg()
+            self._on_payload = messaging.THRArrayOnTimeCmdMsgPayload()
+            self._force_payload = messaging.THRArrayCmdForceMsgPayload()
+            self._zero_payload = messaging.THRArrayOnTimeCmdMsgPayload
+            self.record = record
+            self.records: list[StepRecord] = []
+            self.statuses: Counter[str] = Counter()
+            self.last: Any = None
+            self._prev_nanos: int | None = None
+            self._n = allocator.config.n
+            self._wrench = np.zeros(6)
+
+        def Reset(self, CurrentSimNanos: int) -> None:
+            self.modulator.reset()
+            self._prev_nanos = None
+            self.onTimeOutMsg.write(self._zero_payload(), CurrentSimNanos, self.moduleID)
+
+        def UpdateState(self, CurrentSimNanos: int) -> None:
+            if self._prev_nanos is not None:
+                step = (CurrentSimNanos - self._prev_nanos) / NS
+                if not math.isclose(step, self.modulator.period, rel_tol=1e-9):
+                    raise OptionError(
+                        f"allocator module: called every {step:g} s but its modulator's "
+                        f"period is {self.modulator.period:g} s; build the PulseModulator "
+                        f"with the task's rate"
+                    )
+            self._prev_nanos = CurrentSimNanos
+            w = self._wrench
+            w[:3] = (
+                self.cmdTorqueInMsg().torqueRequestBody if self.cmdTorqueInMsg.isLinked() else 0.0
+            )
+            w[3:] = self.cmdForceInMsg().forceRequestBody if self.cmdForceInMsg.isLinked() else 0.0
+            t0 = time.perf_counter()
+            alloc = self.allocator.allocate(w)
+            elapsed = time.perf_counter() - t0
+            thrusts = alloc.thrusts
+            if np.all(np.isfinite(thrusts)):
+                on = self.modulator.on_times(thrusts)
+            else:
+                on = np.zeros(self._n)
+            self.last = alloc
+            self.statuses[str(alloc.status)] += 1
+            if self.record:
+                self.records.append(
+                    StepRecord(
+                        CurrentSimNanos / NS,
+                        w.copy(),
+                        np.array(thrusts),
+                        on,
+                        str(alloc.status),
+                        elapsed,
+                    )
+                )
+            self._force_payload.thrForce = np.nan_to_num(thrusts).tolist()
+            self.thrForceOutMsg.write(self._force_payload, CurrentSimNanos, self.moduleID)
+            self._on_payload.OnTimeRequest = _basilisk_on_time_list(on, self.modulator.period)
+            self.onTimeOutMsg.write(self._on_payload, CurrentSimNanos, self.moduleID)
+
+    return AllocatorModule
+
+
+# ------------------------------------------------------------------------ wrench sources
+@functools.cache
+def _wrench_module_class() -> type:
+    """The base of the modules that write a wrench command for :func:`allocator_module`."""
+    from Basilisk.architecture import messaging, sysModel
+
+    class WrenchModule(sysModel.SysModel):  # type: ignore[misc, name-defined]
+        """Outputs ``cmdTorqueOutMsg`` and ``cmdForceOutMsg``; checks its inputs on reset.
+
+        A subclass names its readers in ``inputs`` and itself in ``label`` (for the
+        error when one is not linked), and calls :meth:`write_wrench` in ``UpdateState``.
+        """
+
+        label = "wrench module"
+        inputs: tuple[str, ...] = ()
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.cmdTorqueOutMsg = messaging.CmdTorqueBodyMsg()
+            self.cmdForceOutMsg = messaging.CmdForceBodyMsg()
+            self._torque = messaging.CmdTorqueBodyMsgPayload()
+            self._force = messaging.CmdForceBodyMsgPayload()
+
+        def Reset(self, CurrentSimNanos: int) -> None:
+            for name in self.inputs:
+                if not getattr(self, name).isLinked():
+                    raise OptionError(f"{self.label}: {name} is not linked")
+
+        def write_wrench(self, torque: FloatArray, force: FloatArray, nanos: int) -> None:
+            """Write body-frame torque (N·m) and force (N) stamped at ``nanos``."""
+            self._torque.torqueRequestBody = torque.tolist()
+            self._force.forceRequestBody = force.tolist()
+            self.cmdTorqueOutMsg.write(self._torque, nanos, self.moduleID)
+            self.cmdForceOutMsg.write(self._force, nanos, self.moduleID)
+
+    return WrenchModule
+
+
+def controller_module(
+    controller: Callable[[Any, float], ArrayLike],
+    *,
+    model_tag: str = "thrustalloc_controller",
+) -> Any:
+    """A Basilisk module that asks a controller for a wrench each time it runs.
+
+    Parameters
+    ----------
+    controller : callable
+        ``controller(state, t) -> [Tx, Ty, Tz, Fx, Fy, Fz]`` (body frame, N·m about the
+        centre of mass, N), with ``state`` a :class:`thrustalloc.sim.State` (centre-of-mass
+        position and velocity in the inertial frame, the body-to-inertial quaternion
+        ``[w, x, y, z]``, the body rate) and ``t`` the simulation time, s.
+    model_tag : str
+        ``ModelTag`` of the module.
+
+    Returns
+    -------
+    Basilisk.architecture.sysModel.SysModel
+        With the reader ``scStateInMsg`` (``SCStatesMsg``, from ``spacecraft``) and the
+        outputs ``cmdTorqueOutMsg`` (``CmdTorqueBodyMsg``) and ``cmdForceOutMsg``
+        (``CmdForceBodyMsg``), for :func:`allocator_module`.
+    """
+    require_basilisk()
+    from Basilisk.architecture import messaging
+    from Basilisk.utilities import RigidBodyKinematics
+
+    from thrustalloc.sim.body import State
+
+    class ControllerModule(_wrench_module_class()):  # type: ignore[misc]
+        """Spacecraft state -> controller -> wrench command."""
+
+        label = "controller module"
+        inputs = ("scStateInMsg",)
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.scStateInMsg = messaging.SCStatesMsgReader()
+
+        def UpdateState(self, CurrentSimNanos: int) -> None:
+            sc = self.scStateInMsg()
+            state = State(
+                np.array(sc.r_CN_N, dtype=float),
+                np.array(sc.v_CN_N, dtype=float),
+                np.asarray(RigidBodyKinematics.MRP2EP(sc.sigma_BN), dtype=float),
+                np.array(sc.omega_BN_B, dtype=float),
+            )
+            wrench = np.asarray(controller(state, CurrentSimNanos / NS), dtype=float)
+            self.write_wrench(wrench[:3], wrench[3:], CurrentSimNanos)
+
+    module = ControllerModule()
+    module.ModelTag = model_tag
+    return module
+
+
+def guidance_module(
+    body: Any,
+    target_position: ArrayLike,
+    gains: Any = None,
+    *,
+    model_tag: str = "thrustalloc_guidance",
+) -> Any:
+    r"""A Basilisk module: PD control from attitude guidance and translational navigation.
+
+    The control law of :class:`thrustalloc.sim.PDController`, fed by Basilisk's own
+    guidance chain instead of the true state:
+
+    .. math::
+
+        \tau_B = -J \left(\omega_a^2 \, 2\,\mathrm{sgn}(q_w)\, q_v
+                 + 2 \zeta_a \omega_a \, \omega_{BR}\right), \qquad
+        f_B = [BN] \left(-m \left(\omega_p^2 (r - r_t) + 2 \zeta_p \omega_p v\right)\right)
+
+    with ``q`` the quaternion of ``sigma_BR`` (the attitude error, e.g. from
+    ``attTrackingError``), ``omega_BR_B`` the rate error, ``r, v`` from the translational
+    navigation message and ``[BN]`` from the attitude navigation message. For an
+    inertially fixed reference (``inertial3D``) and perfect navigation it asks for the
+    same wrench as ``PDController`` (tested).
+
+    Parameters
+    ----------
+    body : thrustalloc.sim.RigidBody
+        Mass and inertia the controller assumes.
+    target_position : array_like, shape (3,)
+        Inertial position to reach, m.
+    gains : thrustalloc.sim.Gains, optional
+        Bandwidths and damping ratios; default ``Gains()``.
+    model_tag : str
+        ``ModelTag`` of the module.
+
+    Returns
+    -------
+    Basilisk.architecture.sysModel.SysModel
+        With readers ``attGuidInMsg`` (``AttGuidMsg``), ``transNavInMsg``
+        (``NavTransMsg``) and ``attNavInMsg`` (``NavAttMsg``), and outputs
+        ``cmdTorqueOutMsg`` and ``cmdForceOutMsg`` for :func:`allocator_module`.
+    """
+    require_basilisk()
+    from Basilisk.architecture import messaging
+    from Basilisk.utilities import RigidBodyKinematics
+
+    from thrustalloc.sim.controller import Gains
+
+    g = gains if gains is not None else Gains()
+    target = np.array(target_position, dtype=float)
+    if target.shape != (3,) or not np.all(np.isfinite(target)):
+        raise OptionError(f"target_position: expected 3 finite numbers, found {target_position!r}")
+    inertia = np.array(body.inertia, dtype=float)
+    kpa = g.attitude_bandwidth**2
+    kda = 2 * g.attitude_damping * g.attitude_bandwidth
+    kpp = body.mass * g.position_bandwidth**2
+    kdp = body.mass * 2 * g.position_damping * g.position_bandwidth
+
+    class GuidanceModule(_wrench_module_class()):  # type: ignore[misc]
+        """Attitude guidance and navigation -> PD wrench command."""
+
+        label = "guidance module"
+        inputs = ("attGuidInMsg", "transNavInMsg", "attNavInMsg")
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.attGuidInMsg = messaging.AttGuidMsgReader()
+            self.transNavInMsg = messaging.NavTransMsgReader()
+            self.attNavInMsg = messaging.NavAttMsgReader()
+
+        def UpdateState(self, CurrentSimNanos: int) -> None:
+            guid = self.attGuidInMsg()
+            nav = self.transNavInMsg()
+            att = self.attNavInMsg()
+            q = np.asarray(RigidBodyKinematics.MRP2EP(guid.sigma_BR), dtype=float)
+            sign = 1.0 if q[0] >= 0 else -1.0
+            rate = np.array(guid.omega_BR_B, dtype=float)
+            torque = -inertia @ (kpa * 2 * sign * q[1:] + kda * rate)
+            f_n = -kpp * (np.array(nav.r_BN_N, dtype=float) - target) - kdp * np.array(
+                nav.v_BN_N, dtype=float
+            )
+            f_b = np.asarray(RigidBodyKinematics.MRP2C(att.sigma_BN), dtype=float) @ f_n
+            self.write_wrench(torque, f_b, CurrentSimNanos)
+
+    module = GuidanceModule()
+    module.ModelTag = model_tag
+    return module
