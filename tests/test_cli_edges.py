@@ -102,9 +102,12 @@ def test_write_failure_after_the_check_is_one_line(capsys, monkeypatch, tmp_path
     def full(*_a, **_k):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr("pathlib.Path.write_text", full)
-    code, out, err = run(capsys, "cdop", "--sizes", "7", "--output", tmp_path / "t.txt")
-    one_line_exit_2(code, out, err, "No space left on device")
+    monkeypatch.setattr("pathlib.Path.write_text", full)  # how most commands write
+    monkeypatch.setattr("os.replace", full)  # how cdop puts its finished file in place
+    for argv in (("cdop", "--sizes", "7"), ("check",)):
+        code, out, err = run(capsys, *argv, "--output", tmp_path / "t.txt")
+        one_line_exit_2(code, out, err, "No space left on device")
+    assert not list(tmp_path.iterdir())  # no partial file left behind
 
 
 # ---------------------------------------------------------------------- inputs kept

@@ -484,3 +484,15 @@ def test_every_thruster_off(paper16, name, policy):
     assert b.status is ta.Status.OPTIMAL and np.all(b.thrusts == 0.0)
     # a huge demand too: out of reach, never scaled down to nothing
     assert alloc.allocate([1e9, 0, 0, 0, 0, 0]).status is ta.Status.SATURATED
+
+
+@pytest.mark.parametrize("name", ["lp", "qp"])
+def test_an_off_thruster_is_judged_on_the_rated_scale(paper16, name):
+    """A solver's 1e-34 N on a thruster switched off is round-off, not a limit breach."""
+    alloc = ta.allocator(name, paper16)
+    alloc.set_limits(*failure_limits(paper16, failed=["T1"], stuck={"T3": 0.02}))
+    for w in ta.load_demands("paper-table1").wrenches[:4]:
+        a = alloc.allocate(w)
+        assert a.valid
+        assert a.backend == alloc.backend and a.fallback_reason == ""  # the first backend
+        assert a.thrusts[0] == 0.0 and a.thrusts[2] == 0.02

@@ -76,7 +76,7 @@ def limit_violations(
     """
     f_min = config.f_min if f_min is None else f_min
     f_max = config.f_max if f_max is None else f_max
-    slack = LIMIT_RTOL * f_max
+    slack = LIMIT_RTOL * config.f_max  # of the rated thrust
     low = thrusts < f_min - slack
     high = thrusts > f_max + slack
     if not (low.any() or high.any()):

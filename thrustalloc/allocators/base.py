@@ -133,7 +133,7 @@ class Allocator(ABC, metaclass=_Sealed):
         """
         f_min_now = locked(f_min)
         f_max_now = locked(f_max)
-        slack = LIMIT_RTOL * f_max_now
+        slack = LIMIT_RTOL * self._config.f_max  # of the rated thrust (an off thruster too)
         verdict = self.__dict__.get("_verdict")
         verdict = (
             self._make_verdict_for(f_min_now, f_max_now)

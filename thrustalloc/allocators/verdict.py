@@ -119,7 +119,7 @@ class Verdict:
         self.D = np.array(config.D)
         self.f_min = f_min
         self.f_max = f_max
-        slack = LIMIT_RTOL * f_max
+        slack = LIMIT_RTOL * config.f_max  # of the rated thrust: 0 N stays 0 N +- round-off
         self.lo = f_min - slack
         self.hi = f_max + slack
         self.wv = np.ones(6) if row_weights is None else np.asarray(row_weights, float)
@@ -165,7 +165,7 @@ class Verdict:
             row_max = np.maximum(Dp, Dm).sum(axis=1)
             row_min = np.minimum(Dp, Dm).sum(axis=1)
             row_mag = np.abs(Dp).sum(axis=1) + np.abs(Dm).sum(axis=1)
-        slack = LIMIT_RTOL * f_max
+        slack = LIMIT_RTOL * self.config.f_max
         d.update(
             f_min=f_min,
             f_max=f_max,

@@ -287,6 +287,8 @@ def run(args: argparse.Namespace) -> int:
             with open(partial, "w", encoding="utf-8") as out:
                 seen = _write(out, groups, args.format, config, sizes, empty)
             os.replace(partial, target)
+        except OSError as exc:  # e.g. the disk is full; the path itself was checked up front
+            raise OptionError(f"--output {target}: cannot write: {exc.strerror or exc}") from None
         finally:
             partial.unlink(missing_ok=True)
     missing = [k for k in sizes if k not in seen]
