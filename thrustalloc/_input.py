@@ -218,6 +218,8 @@ def _parse(
         raise error(f"{path}: lists and tables nested too deeply") from None
     except Exception as exc:  # every parser has its own error type
         detail = " ".join(str(exc).split())
+        if "nesting depth" in detail:  # PyYAML >= 6.0.4 limits the depth while scanning
+            raise error(f"{path}: lists and tables nested too deeply") from None
         if len(detail) > 160:
             detail = detail[:157] + "..."
         raise error(f"{path}: does not parse as {kind}: {detail}") from None
