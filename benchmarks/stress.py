@@ -63,10 +63,8 @@ from scipy.optimize import linprog
 
 import thrustalloc as ta
 from thrustalloc.allocators._solved import wrench_weights
+from thrustalloc.allocators.verdict import WRENCH_RTOL, wrench_scale
 
-#: Weighted wrench error (``f_ref`` units) up to which lp, pinv and nullspace may say
-#: ``optimal``; qp uses its ``residual_tol`` option.
-OPTIMAL_RTOL = 1e-6
 SLOW_S = 0.010
 CLAIM_LIMITS = ("lp", "qp")
 VALID = (ta.Status.OPTIMAL, ta.Status.SATURATED)
@@ -134,6 +132,7 @@ class Geometry:
     f_ref: float
     row: np.ndarray  # Wv / f_ref
     M: np.ndarray  # row-weighted D * f_max
+    scale: float  # wrench_scale(cfg)
 
     @classmethod
     def of(cls, cfg: ta.ThrusterConfig, k: int = 64, seed: int = 0) -> Geometry:
@@ -158,7 +157,18 @@ class Geometry:
         zero = linprog(np.zeros(n), A_eq=M, b_eq=np.zeros(6), bounds=bounds[:-1], method="highs")
         zero_reachable = zero.status == 0
         zero_interior = bool(zero_reachable and np.all(cfg.f_min == 0) and ta.positive_span(cfg))
-        return cls(cfg, centre, dirs, steps, zero_reachable, zero_interior, f_ref, row, M)
+        return cls(
+            cfg,
+            centre,
+            dirs,
+            steps,
+            zero_reachable,
+            zero_interior,
+            f_ref,
+            row,
+            M,
+            wrench_scale(cfg),
+        )
 
 
 # ------------------------------------------------------------------------------ demands
@@ -289,9 +299,19 @@ class DemandStream:
 
 
 # ------------------------------------------------------------------------------ checks
-def tolerance(alloc: ta.Allocator) -> float:
-    """Weighted wrench error (``f_ref`` units) up to which an answer may be optimal."""
-    return float(alloc.residual_tol) if alloc.name == "qp" else OPTIMAL_RTOL
+def optimal_error(geo: Geometry, alloc: ta.Allocator, a: ta.Allocation) -> float:
+    """Wrench error of an answer relative to the documented bound of ``optimal``.
+
+    lp, pinv, nullspace: ``max_j |(D F - C)_j| / (WRENCH_RTOL * wrench_scale)``; qp:
+    ``|Wv (D F - C)|_2 / (residual_tol * f_ref)``.
+    """
+    cfg = geo.cfg
+    with np.errstate(all="ignore"):
+        if alloc.name == "qp":
+            r = geo.M @ (a.thrusts / cfg.f_max) - geo.row * np.asarray(a.requested)
+            return float(np.sqrt(r @ r)) / float(alloc.residual_tol)
+        err = np.abs(cfg.D @ a.thrusts - a.requested).max()
+        return float(err) / (WRENCH_RTOL * geo.scale)
 
 
 def within(cfg: ta.ThrusterConfig, thrusts: np.ndarray) -> bool:
@@ -315,10 +335,7 @@ def judge(geo: Geometry, alloc: ta.Allocator, dem: Demand, a: ta.Allocation) -> 
         out.append("no answer")
     lie = False
     if status is ta.Status.OPTIMAL:
-        with np.errstate(all="ignore"):
-            r = geo.M @ (thrusts / cfg.f_max) - geo.row * np.asarray(a.requested)
-            err = float(np.sqrt(r @ r))
-        lie = not (err <= tolerance(alloc)) or not finite
+        lie = not (optimal_error(geo, alloc, a) <= 1) or not finite
     elif status is ta.Status.SATURATED:
         lie = dem.truth is True
     elif status is ta.Status.OUT_OF_LIMITS:

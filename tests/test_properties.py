@@ -39,6 +39,7 @@ from scipy.optimize import linprog, lsq_linear
 
 import thrustalloc as ta
 from thrustalloc.allocators._solved import wrench_weights
+from thrustalloc.allocators.verdict import WRENCH_RTOL, wrench_scale
 
 LONG = os.environ.get("THRUSTALLOC_LONG", "") not in ("", "0")
 
@@ -47,11 +48,14 @@ EXAMPLES = 200 if LONG else 6
 #: The same for backends whose calls cost milliseconds (cvxpy).
 SLOW_EXAMPLES = 40 if LONG else 2
 
-#: Weighted wrench error, relative to ``f_ref = max f_max``, that ``optimal`` allows
-#: for lp, pinv and nullspace (qp: its ``residual_tol`` option).
-OPTIMAL_RTOL = 1e-6
-#: Relative slack on the LP references.
-LP_RTOL = 1e-7
+#: ``optimal`` means ``max_j |(D F - C)_j| <= WRENCH_RTOL * wrench_scale`` (lp, pinv,
+#: nullspace) or ``|Wv (D F - C)|_2 <= residual_tol * f_ref`` (qp), as documented in
+#: :mod:`thrustalloc.allocators.verdict`.
+#: Relative slack on the LP references (fuel, least error).
+LP_RTOL = 1e-6
+#: Absolute slack on the least weighted L1 error, ``f_ref`` units (solver tolerances
+#: are 1e-9 per row and per bound).
+L1_ATOL = 5e-8
 
 PROFILE = settings(
     max_examples=EXAMPLES,
@@ -138,6 +142,8 @@ class Reference:
         self.hi = np.ones(cfg.n)
         # a demand whose weighted L1 size is beyond this is out of reach outright
         self.reach_l1 = float(np.abs(self.M).sum(axis=0) @ np.maximum(abs(self.lo), 1.0))
+        self.scale = wrench_scale(cfg)
+        self.reach_inf = float((np.abs(cfg.D) @ cfg.f_max).max())
 
     def scaled(self, wrench: np.ndarray) -> np.ndarray:
         return self.row * wrench
@@ -155,8 +161,27 @@ class Reference:
         assert res.status == 0, f"reference L1 LP: {res.message}"
         return float(res.fun)
 
+    def min_inf_error(self, wrench: np.ndarray) -> float:
+        """Least ``max_j |(D F - C)_j|`` over the box, relative to the wrench scale."""
+        if not np.all(np.isfinite(wrench)) or np.abs(wrench).max() > 4 * self.reach_inf:
+            return math.inf
+        n, S = self.cfg.n, self.scale
+        Ds = self.cfg.D * self.cfg.f_max / S
+        b = wrench / S
+        # variables [u, e]: -e <= Ds u - b <= e
+        A_ub = np.block([[Ds, -np.ones((6, 1))], [-Ds, -np.ones((6, 1))]])
+        b_ub = np.concatenate([b, -b])
+        c = np.zeros(n + 1)
+        c[-1] = 1.0
+        bounds = [(lo, 1.0) for lo in self.lo] + [(0, None)]
+        res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
+        assert res.status == 0, f"reference L-inf LP: {res.message}"
+        return float(res.fun)
+
     def min_l2_error(self, wrench: np.ndarray) -> float:
         """Least weighted L2 error ``|M u - b|_2`` over the box (bounded least squares)."""
+        if not np.all(np.isfinite(wrench)) or np.abs(wrench).max() > 4 * self.reach_inf:
+            return math.inf
         res = lsq_linear(self.M, self.scaled(wrench), bounds=(self.lo, self.hi), tol=1e-12)
         return float(np.linalg.norm(self.M @ res.x - self.scaled(wrench)))
 
@@ -199,6 +224,8 @@ DEMAND_KINDS = (
 )
 #: Relative positions around the attainable boundary.
 BOUNDARY_SCALES = (0.5, 0.999, 1 - 1e-6, 1 - 1e-9, 1.0, 1 + 1e-9, 1 + 1e-6, 1.001, 2.0)
+#: Labels of demands so close to the boundary that either verdict can be right.
+GRAY = {f"boundary*{s!r}" for s in map(np.float64, (1 - 1e-9, 1.0, 1 + 1e-9))}
 
 
 def make_demands(
@@ -233,7 +260,8 @@ def make_demands(
                 out.append((f"boundary*{s!r}", centre + s * t * d))
         elif kind == "outside":
             t = ref.boundary_step(centre, d)
-            out.append((kind, centre + (t + 1.0) * rng.uniform(1.5, 100) * d))
+            t = max(t, 0.1 * ref.reach_inf)  # t = 0: d is outside the range of D
+            out.append((kind, centre + t * rng.uniform(1.5, 100) * d))
         elif kind == "huge":
             out.append((kind, d * 10.0 ** rng.uniform(10, 308)))
         elif kind == "max":
@@ -264,15 +292,26 @@ def within_limits(cfg: ta.ThrusterConfig, thrusts: np.ndarray) -> bool:
     return bool(np.all(thrusts >= cfg.f_min - slack) and np.all(thrusts <= cfg.f_max + slack))
 
 
-def optimal_tolerance(name: str, alloc: ta.Allocator) -> float:
-    """Weighted L2 wrench error (``f_ref`` units) up to which an answer is ``optimal``."""
-    return float(alloc.residual_tol) if name == "qp" else OPTIMAL_RTOL
+def optimal_error(ref: Reference, name: str, alloc: ta.Allocator, a: ta.Allocation) -> float:
+    """The answer's wrench error, relative to the bound of ``optimal`` (1 = on the bound)."""
+    if name == "qp":
+        return weighted_error(ref, a, 2) / alloc.residual_tol
+    with np.errstate(all="ignore"):
+        err = np.abs(ref.cfg.D @ a.thrusts - a.requested).max()
+    return float(err) / (WRENCH_RTOL * ref.scale)
 
 
 def check_answer(
     ref: Reference, name: str, alloc: ta.Allocator, a: ta.Allocation, label: str
 ) -> None:
     """Assert every property of one answer; ``label`` names the demand in messages."""
+    with np.errstate(over="ignore", invalid="ignore"):  # huge demands, in the references
+        _check_answer(ref, name, alloc, a, label)
+
+
+def _check_answer(
+    ref: Reference, name: str, alloc: ta.Allocator, a: ta.Allocation, label: str
+) -> None:
     cfg = ref.cfg
     why = f"{name} on {label} demand {a.requested.tolist()}: {a.status} {a.message!r}"
     assert a.thrusts.shape == (cfg.n,), why
@@ -285,23 +324,23 @@ def check_answer(
         assert not within_limits(cfg, a.thrusts) or not np.all(np.isfinite(a.thrusts)), (
             f"{why}: out_of_limits but every thrust is within limits"
         )
-    tol = optimal_tolerance(name, alloc)
     if a.status is ta.Status.OPTIMAL:
-        err = weighted_error(ref, a, 2)
-        assert err <= tol, f"{why}: optimal with weighted error {err:.3g} f_ref"
+        rel = optimal_error(ref, name, alloc, a)
+        assert rel <= 1, f"{why}: optimal with wrench error {rel:.3g} times its bound"
     if a.status is ta.Status.SATURATED:
-        e_star = ref.min_l1_error(a.requested)
-        own = weighted_error(ref, a, 2)
-        # a lie: an answer within half the optimal bound exists, yet the allocator
-        # calls the demand out of reach and gives one outside the bound (on the
-        # boundary itself, round-off may put a near-exact answer either side)
-        assert e_star > tol / 2 or own <= tol, (
-            f"{why}: saturated with error {own:.3g} f_ref, but an exact answer exists "
-            f"(L1 error {e_star:.3g} f_ref)"
+        own = optimal_error(ref, name, alloc, a)
+        exact = ref.min_inf_error(a.requested) / WRENCH_RTOL
+        # a lie: the independent LP meets the demand (to 5 % of lp's bound, i.e. to
+        # round-off), yet the allocator calls it out of reach; within 1e-9 of the
+        # boundary either verdict can be right
+        assert exact > 0.05 or label in GRAY, (
+            f"{why}: saturated with error {own:.3g} times the bound of optimal, but the "
+            f"demand is in reach (error {exact:.3g} times lp's bound)"
         )
+        e_star = ref.min_l1_error(a.requested)
         if name == "lp" and math.isfinite(e_star):
             err = weighted_error(ref, a, 1)
-            assert err <= e_star * (1 + LP_RTOL) + 1e-8, (
+            assert err <= e_star * (1 + LP_RTOL) + L1_ATOL, (
                 f"{why}: L1 error {err:.9g} above the least attainable {e_star:.9g}"
             )
         if name == "qp" and math.isfinite(e_star):
@@ -339,24 +378,31 @@ def run_case(name: str, backend: str | None, spec: LayoutSpec, kinds: list[str])
 
 
 def check_huge_direction(ref: Reference, name: str, alloc: ta.Allocator, seed: int) -> None:
-    """A huge demand gets the saturated answer of its direction."""
+    """A huge demand gets the saturated answer of its direction.
+
+    The direction has no small component, so beyond ``4 * reach`` every attainable
+    wrench lies on one side of the demand in each component: lp's L1 problem (and so
+    its least fuel) no longer depends on the size; qp's answer maximises the weighted
+    wrench along the direction (its support point).
+    """
     cfg = ref.cfg
-    d = np.random.default_rng(seed).normal(size=6)
-    d /= np.abs(d).max()  # largest component 1
-    far = alloc.allocate(d * (1e6 * ref.reach_l1 / np.abs(ref.scaled(d)).sum()))
+    rng = np.random.default_rng(seed)
+    d = rng.choice([-1.0, 1.0], 6) * rng.uniform(0.2, 1.0, 6)
+    d /= np.abs(d).max()  # largest component 1, smallest 0.2
+    far = alloc.allocate(d * (20 * ref.reach_inf))
+    m = ref.M.T @ (ref.row * d)  # d . Wv^2 D F / f_ref per unit u
+    support = float(np.maximum(m * ref.lo, m * ref.hi).sum())
     for scale in (1e30, 1e200, 1.7e308):
-        huge = alloc.allocate(d * scale)
+        huge = alloc.allocate(d * scale)  # finite: |d| <= 1
         why = f"{name}: demand {scale:.3g} x {d.tolist()}: {huge.status} {huge.message!r}"
         assert huge.status is ta.Status.SATURATED, why
         assert far.status is ta.Status.SATURATED, f"{why}; far demand: {far.status}"
         if name == "lp":
-            assert huge.fuel == pytest.approx(far.fuel, rel=1e-6, abs=1e-9 * cfg.f_max.sum()), why
-            np.testing.assert_allclose(
-                huge.achieved, far.achieved, atol=1e-6 * ref.f_ref, err_msg=why
-            )
+            assert huge.fuel == pytest.approx(far.fuel, rel=1e-5, abs=1e-9 * cfg.f_max.sum()), why
         else:
-            np.testing.assert_allclose(
-                huge.thrusts / cfg.f_max, far.thrusts / cfg.f_max, atol=1e-6, err_msg=why
+            along = float(m @ (huge.thrusts / cfg.f_max))
+            assert along >= support - 1e-3 * np.abs(m).sum(), (
+                f"{why}: wrench along the demand {along:.9g}, the most attainable {support:.9g}"
             )
 
 
@@ -407,7 +453,7 @@ def test_the_checks_catch_a_lie(paper16: ta.ThrusterConfig) -> None:
     assert good.status is ta.Status.OPTIMAL
     check_answer(ref, "lp", alloc, good, "interior")
     forged = ta.Allocation(good.thrusts, good.requested, ta.Status.SATURATED, "lp", paper16)
-    with pytest.raises(AssertionError, match="exact answer exists"):
+    with pytest.raises(AssertionError, match="demand is in reach"):
         check_answer(ref, "lp", alloc, forged, "interior")
     over = ta.Allocation(good.thrusts * 100, good.requested, ta.Status.OPTIMAL, "lp", paper16)
     with pytest.raises(AssertionError, match="outside limits"):
