@@ -133,6 +133,7 @@ class Geometry:
     row: np.ndarray  # Wv / f_ref
     M: np.ndarray  # row-weighted D * f_max
     scale: float  # wrench_scale(cfg)
+    spanning: bool  # the thrusters positively span the wrench space
 
     @classmethod
     def of(cls, cfg: ta.ThrusterConfig, k: int = 64, seed: int = 0) -> Geometry:
@@ -156,7 +157,8 @@ class Geometry:
             steps[i] = res.x[-1]
         zero = linprog(np.zeros(n), A_eq=M, b_eq=np.zeros(6), bounds=bounds[:-1], method="highs")
         zero_reachable = zero.status == 0
-        zero_interior = bool(zero_reachable and np.all(cfg.f_min == 0) and ta.positive_span(cfg))
+        spanning = ta.positive_span(cfg)
+        zero_interior = bool(zero_reachable and np.all(cfg.f_min == 0) and spanning)
         return cls(
             cfg,
             centre,
@@ -168,6 +170,7 @@ class Geometry:
             row,
             M,
             wrench_scale(cfg),
+            spanning,
         )
 
 
@@ -341,7 +344,7 @@ def judge(geo: Geometry, alloc: ta.Allocator, dem: Demand, a: ta.Allocation) -> 
     elif status is ta.Status.OUT_OF_LIMITS:
         lie = inside
     elif status is ta.Status.FAILED and alloc.name == "nullspace":
-        lie = ta.positive_span(cfg) and not a.message
+        lie = geo.spanning and not a.message
     if lie:
         out.append("lying status")
     return out
