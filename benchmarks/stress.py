@@ -66,6 +66,8 @@ from thrustalloc.allocators._solved import wrench_weights
 from thrustalloc.allocators.verdict import WRENCH_RTOL, wrench_scale
 
 SLOW_S = 0.010
+#: HiGHS tolerances of the reference LPs (scipy's defaults are 1e-7).
+TIGHT = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
 CLAIM_LIMITS = ("lp", "qp")
 VALID = (ta.Status.OPTIMAL, ta.Status.SATURATED)
 
@@ -152,10 +154,19 @@ class Geometry:
         c[-1] = -1
         for i, d in enumerate(dirs):
             A = np.hstack([M, -(row * d)[:, None]])
-            res = linprog(c, A_eq=A, b_eq=row * centre, bounds=bounds, method="highs")
+            res = linprog(
+                c, A_eq=A, b_eq=row * centre, bounds=bounds, method="highs", options=TIGHT
+            )
             assert res.status == 0, res.message
             steps[i] = res.x[-1]
-        zero = linprog(np.zeros(n), A_eq=M, b_eq=np.zeros(6), bounds=bounds[:-1], method="highs")
+        zero = linprog(
+            np.zeros(n),
+            A_eq=M,
+            b_eq=np.zeros(6),
+            bounds=bounds[:-1],
+            method="highs",
+            options=TIGHT,
+        )
         zero_reachable = zero.status == 0
         spanning = ta.positive_span(cfg)
         zero_interior = bool(zero_reachable and np.all(cfg.f_min == 0) and spanning)

@@ -57,6 +57,10 @@ LP_RTOL = 1e-6
 #: are 1e-9 per row and per bound).
 L1_ATOL = 5e-8
 
+#: The references' HiGHS tolerances (scipy's defaults, 1e-7, let a demand 1e-6 outside
+#: the attainable set look reachable).
+TIGHT = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+
 PROFILE = settings(
     max_examples=EXAMPLES,
     derandomize=True,
@@ -157,7 +161,7 @@ class Reference:
         A = np.hstack([self.M, -np.eye(6), np.eye(6)])
         c = np.concatenate([np.zeros(n), np.ones(12)])
         bounds = [(lo, 1.0) for lo in self.lo] + [(0, None)] * 12
-        res = linprog(c, A_eq=A, b_eq=b, bounds=bounds, method="highs")
+        res = linprog(c, A_eq=A, b_eq=b, bounds=bounds, method="highs", options=TIGHT)
         assert res.status == 0, f"reference L1 LP: {res.message}"
         return float(res.fun)
 
@@ -174,7 +178,7 @@ class Reference:
         c = np.zeros(n + 1)
         c[-1] = 1.0
         bounds = [(lo, 1.0) for lo in self.lo] + [(0, None)]
-        res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
+        res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs", options=TIGHT)
         assert res.status == 0, f"reference L-inf LP: {res.message}"
         return float(res.fun)
 
@@ -194,6 +198,7 @@ class Reference:
             b_eq=self.scaled(wrench),
             bounds=list(zip(self.lo, self.hi)),
             method="highs",
+            options=TIGHT,
         )
         return None if res.status != 0 else float(res.fun) * self.f_ref
 
@@ -204,7 +209,9 @@ class Reference:
         c = np.zeros(n + 1)
         c[-1] = -1.0
         bounds = [(lo, 1.0) for lo in self.lo] + [(0, None)]
-        res = linprog(c, A_eq=A, b_eq=self.scaled(centre), bounds=bounds, method="highs")
+        res = linprog(
+            c, A_eq=A, b_eq=self.scaled(centre), bounds=bounds, method="highs", options=TIGHT
+        )
         assert res.status == 0, f"boundary LP: {res.message}"
         return float(res.x[-1])
 
