@@ -1,0 +1,71 @@
+"""The verdict recognises a correct saturated answer just outside the attainable set.
+
+An exact LP backend's answer to a demand slightly out of reach is the least-L1-error
+command; the allocator's verdict must certify it as out of reach on its own (no
+fallback needed), or the answer is thrown away and, with no other backend, the call
+fails. Demands: ``c0 + s t d`` with ``t`` the largest attainable step along ``d`` from
+the wrench of mid-range thrusts (an independent LP), for ``s = 1 + 1e-5 .. 1 + 1e-1``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+import thrustalloc as ta
+
+TIGHT = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+
+
+def _pairs(seed: int, n: int, f_max: float) -> ta.ThrusterConfig:
+    rng = np.random.default_rng(seed)
+    half = rng.normal(size=(n // 2, 3))
+    half /= np.linalg.norm(half, axis=1, keepdims=True)
+    p = rng.uniform(-1, 1, size=(n // 2, 3))
+    return ta.ThrusterConfig(
+        names=tuple(f"R{i}" for i in range(n)),
+        positions=np.vstack([p, p]),
+        directions=np.vstack([half, -half]),
+        f_max=f_max * rng.uniform(0.5, 2.0, n),
+    )
+
+
+LAYOUTS = {"paper16": ta.load_config("paper16"), "pairs14-1e3N": _pairs(11, 14, 1e3)}
+
+
+def just_outside(cfg: ta.ThrusterConfig, count: int, seed: int) -> list[tuple[float, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    centre = cfg.D @ (0.5 * (cfg.f_min + cfg.f_max))
+    n = cfg.n
+    out = []
+    for k in range(count):
+        d = rng.normal(size=6)
+        d /= np.linalg.norm(d)
+        res = linprog(
+            np.r_[np.zeros(n), -1.0],
+            A_eq=np.hstack([cfg.D, -d[:, None]]),
+            b_eq=centre,
+            bounds=[(lo, hi) for lo, hi in zip(cfg.f_min, cfg.f_max)] + [(0, None)],
+            method="highs",
+            options=TIGHT,
+        )
+        assert res.status == 0
+        s = 1 + 10.0 ** -(1 + k % 5)  # 1e-1 .. 1e-5 outside
+        out.append((s, centre + s * res.x[-1] * d))
+    return out
+
+
+@pytest.mark.parametrize("layout", list(LAYOUTS))
+@pytest.mark.parametrize("backend", ["explicit", "highs"])
+def test_an_exact_saturated_answer_is_certified_without_a_fallback(
+    layout: str, backend: str
+) -> None:
+    cfg = LAYOUTS[layout]
+    alone = ta.allocator("lp", cfg, backend=backend, fallbacks=())
+    bad = []
+    for s, w in just_outside(cfg, 40, seed=3):
+        a = alone.allocate(w)
+        if a.status is not ta.Status.SATURATED:
+            bad.append(f"s = {s:g}: {a.status} {a.message[:160]}")
+    assert not bad, f"{len(bad)} of 40 demands just out of reach not certified: {bad[:3]}"
