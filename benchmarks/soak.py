@@ -9,7 +9,8 @@ by a factor that swings between 0.6 and 3.0 every ``--period`` calls. Counted:
   ``out_of_limits``), non-finite or outside the limits, or calls that raise;
 * ``differ``: every ``--compare-every``-th call is repeated on a freshly built
   allocator of the same options; the answers must agree (same status; lp fuel to
-  1e-9 relative; qp thrusts to 1e-6 f_max).
+  1e-9 relative, with a floor of 1e-12 of the total rated thrust; qp thrusts to 1e-6
+  f_max).
 
 Both must be 0. Also printed: statuses, how often the trajectory crossed the
 boundary (changes between ``optimal`` and ``saturated``), and call times.

@@ -34,7 +34,8 @@ is reported, not suffered) and a pickling check (a pickled and restored allocato
 a deep copy, answer ``--pickle-calls`` demands as the original does).
 
 Answers are compared as the soak script does: same status; lp fuel to 1e-9
-relative; qp thrusts to 1e-6 f_max; pinv and nullspace thrusts to 1e-9 f_max.
+relative (plus 1e-12 of the total rated thrust, for fuels of round-off size); qp
+thrusts to 1e-6 f_max; pinv and nullspace thrusts to 1e-9 f_max.
 
 Run: ``python benchmarks/stress.py [--per-allocator 1000000] [--quick]``. Exit code 1
 when lp or qp has any violation (or any allocator fails the threads or pickle check).
@@ -428,8 +429,9 @@ def same_answer(alloc: ta.Allocator, a: ta.Allocation, b: ta.Allocation) -> bool
     if a.status is ta.Status.FAILED:
         return True
     if alloc.name == "lp":
+        # 1e-9 relative, with a floor of 1e-12 of the total rated thrust for fuels near 0
         fa, fb = a.fuel, b.fuel
-        return (fa == fb) or abs(fa - fb) <= 1e-9 * max(abs(fa), abs(fb), 1e-300)
+        return abs(fa - fb) <= 1e-9 * max(abs(fa), abs(fb)) + 1e-12 * float(cfg.f_max.sum())
     atol = (1e-6 if alloc.name == "qp" else 1e-9) * cfg.f_max
     with np.errstate(all="ignore"):
         diff = np.abs(a.thrusts - b.thrusts)

@@ -91,7 +91,8 @@ def same(alloc: ta.Allocator, a: ta.Allocation, b: ta.Allocation) -> bool:
     if a.status is not b.status:
         return False
     if alloc.name == "lp" and a.status is not ta.Status.FAILED:
-        return abs(a.fuel - b.fuel) <= 1e-9 * max(abs(a.fuel), abs(b.fuel), 1e-300)
+        floor = 1e-12 * float(alloc.config.f_max.sum())  # fuels of round-off size
+        return abs(a.fuel - b.fuel) <= 1e-9 * max(abs(a.fuel), abs(b.fuel)) + floor
     return bool(np.allclose(a.thrusts, b.thrusts, rtol=0, atol=1e-6 * alloc.config.f_max.max()))
 
 
