@@ -39,6 +39,7 @@ from scipy.optimize import linprog, lsq_linear
 
 import thrustalloc as ta
 from thrustalloc.allocators._solved import wrench_weights
+from thrustalloc.allocators.base import HUGE_FACTOR
 from thrustalloc.allocators.verdict import WRENCH_RTOL, wrench_scale
 
 LONG = os.environ.get("THRUSTALLOC_LONG", "") not in ("", "0")
@@ -344,7 +345,10 @@ def _check_answer(
             f"{why}: saturated with error {own:.3g} times the bound of optimal, but the "
             f"demand is in reach (error {exact:.3g} times lp's bound)"
         )
-        e_star = ref.min_l1_error(a.requested)
+        # beyond HUGE_FACTOR x the rated reach a demand is answered for its direction
+        # at that size (documented), so lp's least-L1 promise holds below it
+        capped = np.abs(a.requested).max() > HUGE_FACTOR * ref.reach_inf
+        e_star = math.inf if capped else ref.min_l1_error(a.requested)
         if name == "lp" and math.isfinite(e_star):
             err = weighted_error(ref, a, 1)
             assert err <= e_star * (1 + LP_RTOL) + L1_ATOL, (
