@@ -10,11 +10,13 @@ Properties (references are independent: ``scipy.optimize.linprog`` with HiGHS an
 ``scipy.optimize.lsq_linear``):
 
 * ``optimal`` or ``saturated``: thrusts finite and within the limits (``LIMIT_RTOL``);
-* ``optimal``: the weighted wrench error is within the documented bound;
-* ``saturated``: the independent LP finds no answer meeting that bound (with a
-  factor-of-two margin, so boundary round-off is not called a lie);
-* ``lp``: fuel is no more than the least fuel of the wrench it achieves; when
-  saturated, its weighted L1 error is the least attainable;
+* ``optimal``: the wrench error is within the documented bound (``WRENCH_RTOL`` of the
+  wrench scale in every component; qp: ``residual_tol`` on the weighted norm);
+* ``saturated``: the independent LP does not meet the demand (to 5 % of lp's bound),
+  except within 1e-9 of the boundary, where either verdict can be right;
+* ``lp``: fuel is no more than the least fuel of the wrench it achieves (1e-6
+  relative); when saturated below the huge-demand cap, its weighted L1 error is the
+  least attainable;
 * ``qp`` saturated: its least-squares error is within the regularisation of the least
   attainable one;
 * ``out_of_limits`` means a thrust really is outside the limits; ``lp`` and ``qp``
