@@ -26,7 +26,9 @@ Violations counted per allocator:
 * ``unexpected exception``: anything but ``DemandError`` for invalid input, anything
   at all for valid input; ``invalid accepted``: an invalid input that was answered;
 * ``over 10 ms``: calls slower than 10 ms of wall-clock time, and of CPU time of the
-  calling thread (the second is immune to a loaded machine).
+  calling thread (the second is immune to a loaded machine). Objects built at
+  start-up are frozen (``gc.freeze``), as a control loop would do, so that a garbage
+  collection of them is not charged to a call.
 
 Then a threads check (``--thread-calls`` demands allocated by 4 threads sharing one
 allocator, compared with a serial run of a fresh one; run in a subprocess so a crash
@@ -46,6 +48,7 @@ from __future__ import annotations
 import argparse
 import collections
 import copy
+import gc
 import json
 import math
 import pickle
@@ -583,6 +586,10 @@ def main(argv: list[str] | None = None) -> int:
         args.per_allocator, args.thread_calls, args.pickle_calls = 10_000, 2_000, 500
     names = args.allocators.split(",")
     geos = {k: Geometry.of(v) for k, v in layouts().items()}
+    # a control loop freezes what it built at start-up, so that a collection of those
+    # objects is not charged to one call (a full collection here costs ~30 ms)
+    gc.collect()
+    gc.freeze()
     print(
         f"stress: {args.per_allocator} fuzzed calls per allocator over {len(geos)} layouts "
         f"({', '.join(geos)}), seed {args.seed}"
