@@ -172,6 +172,13 @@ class _SimplexPrepared(Prepared):
         return float(self._F[2])
 
 
+def _warm_demands(m: int) -> tuple[FloatArray, FloatArray]:
+    """Zero right-hand sides, writable and read-only: numba compiles one version each."""
+    ro = np.zeros(m)
+    ro.setflags(write=False)
+    return np.zeros(m), ro
+
+
 class ElasticChain:
     r"""An LP with equality rows and, when it is infeasible, its elastic forms, in one call.
 
@@ -230,7 +237,8 @@ class ElasticChain:
         self._chain_batch = kernel.chain_batch
         self._chain_checked = kernel.chain_checked
         self._check: FloatArray | None = None
-        self.solve(np.zeros(e.m))  # compiles or loads the chain now
+        for w in _warm_demands(e.m):  # compiles or loads the chain now, for both array kinds
+            self.solve(w)
 
     def solve(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float]:
         """Solve for ``b = rs * w``.

@@ -131,7 +131,8 @@ class LpAllocator(SolvedAllocator):
         self._checked: Any = None
         if self._chain0 is not None:
             self._install_check()
-            self._chain0.solve_checked(np.zeros(6))  # compiles or loads it now
+            for w in (np.zeros(6), self._config.check_wrench(np.zeros(6))):
+                self._chain0.solve_checked(w)  # compiles or loads it now, as allocate() calls it
 
     def _kind(self) -> str:
         return "lp"
