@@ -85,3 +85,20 @@ def test_python_built_layout_is_normalised_too():
     cfg = ta.ThrusterConfig(["A"], [[0, 0.2, 0]], [[0.577, 0.577, 0.577]], f_max=0.04)
     np.testing.assert_allclose(cfg.directions[0], np.full(3, 3**-0.5), rtol=1e-15)
     assert not cfg.directions.flags.writeable
+
+
+def test_unit_directions_are_kept_bit_for_bit_through_a_rebuild():
+    """Normalising again a vector already unit to round-off would move its last bits."""
+    import pickle
+
+    rng = np.random.default_rng(4)
+    d = rng.normal(size=(40, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    cfg = ta.ThrusterConfig(
+        names=[f"R{i}" for i in range(40)],
+        positions=rng.uniform(-1, 1, (40, 3)),
+        directions=d,
+        f_max=1.0,
+    )
+    np.testing.assert_array_equal(cfg.directions, d)
+    np.testing.assert_array_equal(pickle.loads(pickle.dumps(cfg)).D, cfg.D)

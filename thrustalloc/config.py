@@ -161,7 +161,7 @@ class ThrusterConfig:
                     f"{who}: direction has norm {norm:.6g}, expected a unit vector within "
                     f"{UNIT_TOL:g} (divide it by its norm)"
                 )
-            if norm != 1.0:
+            if abs(norm - 1.0) > 1e-14:  # a unit vector to round-off is kept bit for bit
                 dirs[i] /= norm
             if f_min[i] < 0:
                 raise ConfigError(
