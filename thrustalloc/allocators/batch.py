@@ -391,18 +391,19 @@ def _out_of_reach(
     ``extra`` (rows, 6) are more candidate directions (a solver's dual values), held to
     the same test: ``y . C`` above the most the thrusters make along ``y``.
     """
-    tol = CERT_RTOL * (v.row_mag + np.abs(W))
-    found = np.any(W - v.row_max > tol, axis=1) | np.any(v.row_min - W > tol, axis=1)
-    gap = -R.T  # C - D F
-    candidates = [v.wv**2 * W, v.wv**2 * gap, v.wv * np.sign(gap)]
-    if extra is not None:
-        candidates.append(extra)
-    for Y in candidates:
-        P = np.einsum("kj,ji->ki", Y, v.D)
-        h = np.maximum(P * v.f_min, P * v.f_max)
-        margin = np.einsum("ij,ij->i", Y, W) - h.sum(axis=1)
-        size = np.einsum("ij,ij->i", np.abs(Y), np.abs(W)) + np.abs(h).sum(axis=1)
-        found |= np.isfinite(margin) & (margin > CERT_RTOL * size) & np.any(Y != 0, axis=1)
+    with np.errstate(all="ignore"):  # huge rows overflow here; they are not certified by it
+        tol = CERT_RTOL * (v.row_mag + np.abs(W))
+        found = np.any(W - v.row_max > tol, axis=1) | np.any(v.row_min - W > tol, axis=1)
+        gap = -R.T  # C - D F
+        candidates = [v.wv**2 * W, v.wv**2 * gap, v.wv * np.sign(gap)]
+        if extra is not None:
+            candidates.append(extra)
+        for Y in candidates:
+            P = np.einsum("kj,ji->ki", Y, v.D)
+            h = np.maximum(P * v.f_min, P * v.f_max)
+            margin = np.einsum("ij,ij->i", Y, W) - h.sum(axis=1)
+            size = np.einsum("ij,ij->i", np.abs(Y), np.abs(W)) + np.abs(h).sum(axis=1)
+            found |= np.isfinite(margin) & (margin > CERT_RTOL * size) & np.any(Y != 0, axis=1)
     return found
 
 

@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
-from thrustalloc.allocators.batch import BatchRows, loop_batch, solved_batch, targets
+from thrustalloc.allocators.batch import BatchRows, loop_batch, rows_times, solved_batch, targets
 from thrustalloc.allocators.limits import rate_limit
 from thrustalloc.allocators.saturation import check_policy, lp_problems, lp_saturated
 from thrustalloc.allocators.verdict import CERT_RTOL
@@ -20,6 +20,16 @@ from thrustalloc.config import ThrusterConfig
 from thrustalloc.solvers import LP, Prepared, SolverStatus, elastic_chain, get_backend
 
 __all__ = ["LpAllocator"]
+
+#: The compiled path takes a least-fuel vertex as exact when it meets the demand to this
+#: fraction of the verdict's tolerance; otherwise the basis is ill-conditioned and the
+#: next backend of the chain answers.
+TIGHT_RESIDUAL = 1e-4
+ILL_CONDITIONED = "ill-conditioned basis: wrench residual above round-off"
+ON_THE_BOUNDARY = (
+    "on the attainable boundary: the least wrench error is round-off, so the least fuel "
+    "is that of the exact LP"
+)
 
 #: Slack on the minimum wrench error when fuel is then minimised at that error:
 #: ``e <= e* (1 + ERROR_RTOL) + ERROR_ATOL * f_ref`` (solver tolerances are ~1e-9). The
@@ -180,7 +190,11 @@ class LpAllocator(SolvedAllocator):
     def _install_check(self) -> None:
         """Give the compiled chain the verdict's own met test (limits in force, tolerance)."""
         v = self._verdict
-        self._chain0.set_check(v.lo, v.hi, v.D, v.tol, v.f_min, v.f_max, CERT_RTOL)
+        # the compiled met test is held to a tighter residual than the verdict: an exact
+        # vertex meets the demand to round-off, and a basis that misses it by more is
+        # ill-conditioned (its fuel can lie below the true least fuel): HiGHS answers then
+        tight = v.tol * TIGHT_RESIDUAL
+        self._chain0.set_check(v.lo, v.hi, v.D, tight, v.f_min, v.f_max, CERT_RTOL)
         self._checked = v
 
     def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
@@ -207,6 +221,9 @@ class LpAllocator(SolvedAllocator):
                 return thrusts, Status.SATURATED, its, message, self._backend0, ""
             if code != 0:  # not settled by the kernel: the chain, phase by phase
                 return self._through_chain(wrench, False)
+            if self._verdict.met(thrusts, wrench):  # met, but not as an exact vertex is
+                why = ILL_CONDITIONED if phase == 0 else ON_THE_BOUNDARY
+                return self._through_chain(wrench, False, (None, phase == 0, its, why))
             note = "" if phase == 0 else self._error_note(e_star)
             return self._through_chain(wrench, False, (thrusts, phase == 0, its, note))
         # the control-loop case, inlined: the explicit tables of the first backend
@@ -241,6 +258,8 @@ class LpAllocator(SolvedAllocator):
             if code == 0:
                 if phase == 0:
                     return thrusts, True, its, ""
+                if self._verdict.met(thrusts, wrench):  # the least error is round-off
+                    return None, False, its, ON_THE_BOUNDARY
                 if self.saturation == "nearest":
                     return thrusts, False, its, self._error_note(e_star)
                 out_of_reach, iterations = True, its  # the policy's answer below
@@ -324,10 +343,19 @@ class LpAllocator(SolvedAllocator):
             thrusts, phase, code, iters, errors, duals = (
                 np.concatenate([p[i] for p in parts]) for i in range(6)
             )
+        settled = code == 0
+        if settled.any():  # the compiled path's residual tests, as allocate() holds them
+            rows = np.flatnonzero(settled)
+            with np.errstate(all="ignore"):
+                err = np.abs(rows_times(thrusts[rows], self._config.D) - T[rows]).max(axis=1)
+            tol = self._verdict.tol
+            exact = phase[rows] == 0
+            # an exact vertex to round-off; a saturated answer that does miss the demand
+            settled[rows] = np.where(exact, err <= tol * TIGHT_RESIDUAL, err > tol)
         return solved_batch(
             self,
             wrenches,
-            (thrusts, phase == 0, code == 0, iters),
+            (thrusts, phase == 0, settled, iters),
             lambda i: self._error_note(float(errors[i])),
             duals * self._row_scale,  # separating directions in wrench units
         )
