@@ -269,7 +269,8 @@ def test_lp_fuel_matches_highs_in_and_out_of_reach_whatever_the_history(paper16,
 
 
 def test_compiled_met_test_is_the_verdicts(paper16):
-    """The lp hot path's compiled acceptance test agrees with Verdict.met exactly."""
+    """The lp hot path's compiled acceptance test is Verdict.met at its tight residual."""
+    from thrustalloc.allocators.lp import TIGHT_RESIDUAL
     from thrustalloc.solvers import _simplex_kernel as kernel
 
     alloc = ta.allocator("lp", paper16)
@@ -285,6 +286,9 @@ def test_compiled_met_test_is_the_verdicts(paper16):
             w = w + rng.normal(0, 1e-6, 6)
         if k % 11 == 0:
             f[k % 16] = np.nan
-        assert bool(kernel.meets(f, w, check)) == verdict.met(f, w), k
-        met += verdict.met(f, w)
+        with np.errstate(invalid="ignore"):
+            tight = np.abs(paper16.D @ f - w).max() <= verdict.tol * TIGHT_RESIDUAL
+        expected = verdict.met(f, w) and bool(tight)
+        assert bool(kernel.meets(f, w, check)) == expected, k
+        met += expected
     assert 300 < met < 2700
