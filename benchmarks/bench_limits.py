@@ -28,30 +28,25 @@ Run: ``python benchmarks/bench_limits.py [--calls 2000] [--repeat 3] [--quick]``
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 import thrustalloc as ta
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_allocators import trajectory_stream
+
 CASES = [
+    ("lp", "simplex"),
     ("lp", "explicit"),
     ("lp", "highs"),
     ("qp", "daqp"),
     ("pinv", None),
     ("nullspace", None),
 ]
-
-
-def trajectory(config: ta.ThrusterConfig, calls: int, seed: int = 1) -> np.ndarray:
-    """A slow random walk in thrust space (within 0.6 f_max), mapped to demands."""
-    rng = np.random.default_rng(seed)
-    f = rng.uniform(0, 0.3, config.n) * config.f_max
-    out = np.empty((calls, 6))
-    for k in range(calls):
-        f = np.clip(f + rng.normal(0, 0.002, config.n) * config.f_max, 0, 0.6 * config.f_max)
-        out[k] = config.D @ f
-    return out
 
 
 def limit_changes(config: ta.ThrusterConfig, kind: str, calls: int, seed: int = 2) -> list:
@@ -80,7 +75,7 @@ def timings(
     name: str, backend: str | None, config: ta.ThrusterConfig, calls: int, repeat: int
 ) -> dict[str, float]:
     """Median microseconds of each measurement (best of ``repeat`` runs)."""
-    demands = trajectory(config, calls)
+    demands = trajectory_stream(config, calls)
     plain = build(name, backend, config)
     changed = build(name, backend, config)
     rated = build(name, backend, config, max_rate=0.02, dt=0.1) if name in ("lp", "qp") else None
