@@ -27,7 +27,7 @@ __all__ = ["HighsBackend"]
 
 
 @contextlib.contextmanager
-def _stdout_to_devnull() -> Iterator[None]:
+def stdout_to_devnull() -> Iterator[None]:
     """Send what C code writes to file descriptor 1 to /dev/null meanwhile.
 
     ``highspy.Highs()`` prints a copyright banner from C++ before any option can be
@@ -54,7 +54,7 @@ class _HighsPrepared(Prepared):
         n = problem.n
         A, m_eq, m_ub = stack_rows(problem)
         self._m_eq, self._m = m_eq, m_eq + m_ub
-        with _stdout_to_devnull():
+        with stdout_to_devnull():
             h = highspy.Highs()
         h.setOptionValue("output_flag", False)
         settings = dict(settings)
