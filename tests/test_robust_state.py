@@ -6,7 +6,7 @@ refused ones: each answer equals a fresh allocator's; a returned ``Allocation`` 
 changes afterwards, and neither does it follow the caller's input array; a pickled or
 deep-copied allocator in mid-run answers as a fresh one; four threads sharing one
 allocator answer as the serial run. Answers are compared as in
-``benchmarks/soak.py``: same status, lp fuel to 1e-9 relative, other thrusts to 1e-6
+``benchmarks/soak.py``: same status, lp and onoff fuel to 1e-9 relative, other thrusts to 1e-6
 ``f_max``.
 """
 
@@ -90,7 +90,8 @@ def history(cfg: ta.ThrusterConfig, count: int, seed: int) -> list[object]:
 def same(alloc: ta.Allocator, a: ta.Allocation, b: ta.Allocation) -> bool:
     if a.status is not b.status:
         return False
-    if alloc.name == "lp" and a.status is not ta.Status.FAILED:
+    # lp and onoff answers tie (equal fuel, other thrusters): their fuel is the answer
+    if alloc.name in ("lp", "onoff") and a.status is not ta.Status.FAILED:
         floor = 1e-12 * float(alloc.config.f_max.sum())  # fuels of round-off size
         return abs(a.fuel - b.fuel) <= 1e-9 * max(abs(a.fuel), abs(b.fuel)) + floor
     return bool(np.allclose(a.thrusts, b.thrusts, rtol=0, atol=1e-6 * alloc.config.f_max.max()))

@@ -50,7 +50,8 @@ from thrustalloc.allocators.ontimes import (
 from thrustalloc.allocators.verdict import Check, ReachResult
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError, ThrustAllocError
-from thrustalloc.solvers import SolverStatus
+from thrustalloc.solvers import LP, SolverStatus, get_backend
+from thrustalloc.solvers.branch import SemiContinuous
 from thrustalloc.solvers.highs_milp_ import MILP, MilpSolution, PreparedMILP
 
 __all__ = ["OnOffAllocator"]
@@ -59,6 +60,8 @@ FloatArray = NDArray[np.float64]
 
 #: A duty cycle within this of a bound is put on it (HiGHS' tolerances are 1e-9).
 SNAP = 1e-8
+#: Most LPs of the branch and bound on the compiled simplex before HiGHS' MILP takes over.
+BRANCH_NODES = 3000
 #: Gaps are relative to ``max(objective, GAP_FLOOR)`` (scaled fuel: 1 is a full period
 #: of the strongest thruster).
 GAP_FLOOR = 1e-12
@@ -221,7 +224,9 @@ class OnOffAllocator(Allocator):
         self._relax = MILP(self._cost, M, np.zeros(6), np.zeros(6), np.zeros(n), np.ones(n), np.zeros(n, bool)).prepare()
         self._mips = (self._exact, self._nearest, self._fuel)
         self._synced = -1
-        self._relax_infeasible = False
+        self._infeasible = False
+        lp = LP(self._cost, A_eq=M, b_eq=np.zeros(6), lb=np.zeros(n), ub=np.ones(n))
+        self._bb = SemiContinuous(get_backend("simplex").prepare(lp))
 
     def _limits_changed(self) -> None:
         self._version = self.__dict__.get("_version", -1) + 1
@@ -297,8 +302,8 @@ class OnOffAllocator(Allocator):
         target = wrench * (self._huge / self._size) if huge else wrench
         b = self._rs * target
         try:
-            got = None if huge else self._relaxed(target, b)
-            if got is None and not huge and not self._relax_infeasible:
+            got = None if huge else self._branched(target, b, deadline)
+            if got is None and not huge and not self._infeasible:
                 got = self._exact_mip(target, b, deadline)
             if got is None:
                 got = self._elastic(target, b, deadline, huge)
@@ -321,40 +326,38 @@ class OnOffAllocator(Allocator):
             why = f"{np.count_nonzero(t)} thrusters fire, more than max_firing = {self._cap}"
         return (None, why) if why else (t, "")
 
-    def _done(self, t: FloatArray, status: Status, gap: float, its: int, message: str) -> Answer:
+    def _done(
+        self, t: FloatArray, status: Status, gap: float, its: int, message: str, by: str = "highs"
+    ) -> Answer:
         u = t / self.period
         self._start = np.r_[u, (t > 0).astype(float)]
         self._last = (t, gap)
-        return self._fr * u, status, its, message, "highs", ""
+        return self._fr * u, status, its, message, by, ""
 
     def _failed(self, why: str, its: int) -> Answer:
         thrusts = np.array(self._f_min_now)
         self._last = (thrusts / self._fr * self.period, math.nan)
         return thrusts, Status.FAILED, its, f"{why}; the command is f_min", "", why
 
-    def _relaxed(self, target: FloatArray, b: FloatArray) -> Answer | None:
-        """The relaxation's optimum, when it keeps every rule and its bound proves it."""
-        p = self._relax
-        p.set_rows(np.arange(6), b, b)
-        sol = p.solve()
-        self._relax_infeasible = sol.status is _INF
-        if sol.status is not _OPT or sol.x is None or sol.row_duals is None:
+    def _branched(self, target: FloatArray, b: FloatArray, deadline: float) -> Answer | None:
+        """Branch and bound on the compiled simplex; None when it settles nothing."""
+        n = self._config.n
+        guesses = () if self._start is None or not self.warm_start else (self._start[n:] > 0.5,)
+        r = self._bb.solve(
+            b, self._lo_u, self._hi_u, self._least / self.period, self._cap,
+            rtol=0.5 * self.mip_gap, max_nodes=BRANCH_NODES, deadline=deadline, guesses=guesses,
+        )
+        self._infeasible = r.status is _INF
+        if r.status is not _OPT or r.x is None:
             return None
-        u = np.where(sol.x > SNAP, sol.x, 0.0)
+        u = np.where(r.x > SNAP, r.x, 0.0)
         t, _ = self._answer(u, u > 0)
         if t is None or not self._verdict.met(self._fr * (t / self.period), target):
             return None
-        bound = self._lagrange(sol.row_duals, b)
-        gap = _gap(float(self._cost @ (t / self.period)), bound, GAP_FLOOR)
-        return self._done(t, Status.OPTIMAL, gap, 0, "") if gap <= self.mip_gap else None
-
-    def _lagrange(self, y: FloatArray, b: FloatArray) -> float:
-        """Lagrangian lower bound on the least fuel for multipliers ``+-y`` (the better)."""
-        best = -math.inf
-        for s in (1.0, -1.0):
-            r = self._cost - self._M.T @ (s * y)
-            best = max(best, float(s * (y @ b) + np.minimum(r * self._lo_u, r * self._hi_u).sum()))
-        return best
+        gap = _gap(float(self._cost @ (t / self.period)), r.bound, GAP_FLOOR)
+        if gap > self.mip_gap:
+            return None
+        return self._done(t, Status.OPTIMAL, gap, r.nodes, "", "simplex")
 
     def _solve(self, p: PreparedMILP, start: FloatArray | None, deadline: float) -> MilpSolution | None:
         left = deadline - perf_counter()
