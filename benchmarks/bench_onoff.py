@@ -3,9 +3,9 @@
 Layouts: paper16 and a random controllable 28-thruster layout. Demands: the slowly
 varying trajectory of ``bench_allocators`` (a random walk in thrust space mapped to
 attainable demands), ``--calls`` of them (default 10^4). Minimum on-time 20 ms, the
-default time limit (half the period). Prints, per layout, the median, 99th percentile
+time limit of half the period. Prints, per layout, the median, 99th percentile
 and worst wall time of ``allocate()`` (the answer's own ``solve_time``), how many calls
-the relaxation answered without a MILP, the statuses, and the largest gap.
+the root LP answered without a MILP, the statuses, and the largest gap.
 
 Targets (paper16): median <= 1 ms, worst <= the 100 ms period.
 
@@ -24,13 +24,13 @@ import numpy as np
 import thrustalloc as ta
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_allocators import controllable_layout, trajectory_stream  # noqa: E402
+from bench_allocators import controllable_layout, trajectory_stream
 
 PERIOD = 0.1
 
 
 def run(name: str, cfg: ta.ThrusterConfig, calls: int, t_min: float) -> None:
-    alloc = ta.allocator("onoff", cfg, period=PERIOD, min_on_time=t_min)
+    alloc = ta.allocator("onoff", cfg, period=PERIOD, min_on_time=t_min, time_limit=PERIOD / 2)
     W = trajectory_stream(cfg, calls)
     alloc.allocate(W[0])  # first call outside the timing (HiGHS' own start-up)
     times = np.empty(calls)
@@ -46,8 +46,8 @@ def run(name: str, cfg: ta.ThrusterConfig, calls: int, t_min: float) -> None:
             worst_gap = max(worst_gap, a.gap)
     ms = times * 1e3
     print(
-        f"{name:9s} n={cfg.n:2d}  median {np.median(ms):7.3f} ms  p99 {np.percentile(ms, 99):7.2f} "
-        f"ms  worst {ms.max():7.2f} ms  | relaxation answered {relaxed / calls:6.1%}  "
+        f"{name:9s} n={cfg.n:2d}  median {np.median(ms):7.3f} ms  "
+        f"p99 {np.percentile(ms, 99):7.2f} ms  worst {ms.max():7.2f} ms  | root LP answered {relaxed / calls:6.1%}  "
         f"statuses {dict(statuses)}  largest gap {worst_gap:.1e}"
     )
 

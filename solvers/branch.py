@@ -92,7 +92,9 @@ class SemiContinuous:
     def __init__(self, lp: Prepared) -> None:
         self.lp = lp
 
-    def _node(self, b: FloatArray, lo: FloatArray, hi: FloatArray) -> tuple[float, FloatArray] | None:
+    def _node(
+        self, b: FloatArray, lo: FloatArray, hi: FloatArray
+    ) -> tuple[float, FloatArray] | None:
         sol = self.lp.solve(b_eq=b, lb=lo, ub=hi)
         if sol.status is not SolverStatus.OPTIMAL:
             return None

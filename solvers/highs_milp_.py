@@ -204,11 +204,10 @@ class PreparedMILP:
         HiGHS options overriding :attr:`defaults`.
     """
 
-    #: HiGHS options set unless overridden: no threads of its own, tight tolerances, the
-    #: root-node extras that cost milliseconds on small models switched off.
+    #: HiGHS options set unless overridden: tight tolerances, the root-node extras that
+    #: cost milliseconds on small models switched off. (Not ``threads``: HiGHS refuses a
+    #: run whose count differs from that of its process-wide scheduler.)
     defaults: ClassVar[dict[str, Any]] = {
-        "threads": 1,
-        "parallel": "off",
         "mip_rel_gap": 1e-9,
         "mip_abs_gap": 0.0,
         "mip_feasibility_tolerance": 1e-9,
@@ -346,7 +345,7 @@ class PreparedMILP:
         return MilpSolution(x, status, objective, bound, max(nodes, 0), raw, elapsed, duals)
 
     def farkas(self) -> FloatArray | None:
-        """After an infeasible LP solve, HiGHS' dual ray over the rows (for the caller to check)."""
+        """After an infeasible LP solve, HiGHS' dual ray over the rows (the caller checks it)."""
         try:
             _, has_ray, ray = self._h.getDualRay()
         except Exception:

@@ -146,7 +146,7 @@ def test_backend_applies_to_allocators_that_take_one(paper16, table1):
         for r in res.by_allocator(name):
             if takes and r.allocation is not None:
                 assert r.backend == backend, name
-            if not takes:
+            if not takes and name != "onoff":  # onoff names the solver that answered
                 assert r.backend == "", name
     assert res.summary("pinv").backend == ""
 

@@ -20,9 +20,9 @@ least fuel at that error; both are MILPs of the same rows with elastic columns. 
 problems are built once (:mod:`thrustalloc.solvers.highs_milp_`); a call changes the
 six demand rows, and the bounds when the limits changed.
 
-Before any MILP, the continuous relaxation (the ``lp`` allocator's LP) is solved; when
-its optimum already keeps every on-time rule, it is the MILP's optimum too, proved by
-a Lagrangian bound computed here from its duals (any multipliers give a valid bound).
+First a branch and bound over the continuous relaxation (the ``lp`` allocator's LP, on
+the compiled simplex; :mod:`thrustalloc.solvers.branch`); past its node budget HiGHS'
+MILP solver answers, and always for the nearest impulse.
 """
 
 from __future__ import annotations
@@ -30,7 +30,6 @@ from __future__ import annotations
 import math
 import threading
 from time import perf_counter
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -40,8 +39,9 @@ from thrustalloc.allocators._solved import as_weights, wrench_weights
 from thrustalloc.allocators.base import Allocator, Answer, register
 from thrustalloc.allocators.batch import check_wrenches
 from thrustalloc.allocators.lp import ERROR_ATOL, ERROR_RTOL
+from thrustalloc.allocators.onoff_models import OnOffModels, check_choices, seconds
+from thrustalloc.allocators.onoff_models import gap as gap_of
 from thrustalloc.allocators.ontimes import (
-    MODES,
     OnOffAllocation,
     OnOffBatch,
     check_min_on_time,
@@ -49,10 +49,9 @@ from thrustalloc.allocators.ontimes import (
 )
 from thrustalloc.allocators.verdict import Check, ReachResult
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.errors import OptionError, ThrustAllocError
-from thrustalloc.solvers import LP, SolverStatus, get_backend
-from thrustalloc.solvers.branch import SemiContinuous
-from thrustalloc.solvers.highs_milp_ import MILP, MilpSolution, PreparedMILP
+from thrustalloc.errors import ThrustAllocError
+from thrustalloc.solvers import SolverStatus
+from thrustalloc.solvers.highs_milp_ import MilpSolution, PreparedMILP
 
 __all__ = ["OnOffAllocator"]
 
@@ -66,13 +65,6 @@ BRANCH_NODES = 3000
 #: of the strongest thruster).
 GAP_FLOOR = 1e-12
 _OPT, _INF = SolverStatus.OPTIMAL, SolverStatus.INFEASIBLE
-
-
-def _gap(value: float, bound: float, floor: float) -> float:
-    """Relative gap ``(value - bound) / max(|value|, floor)``, 0 when the bound meets it."""
-    if not math.isfinite(value) or math.isnan(bound):
-        return math.inf
-    return max(0.0, value - bound) / max(abs(value), floor)
 
 
 @register
@@ -121,7 +113,9 @@ class OnOffAllocator(Allocator):
     mip_gap : float, default 1e-9
         Largest relative optimality gap of an ``optimal`` (or ``saturated``) answer.
     time_limit : float, optional
-        Seconds one call may spend in HiGHS (default: half the period).
+        Seconds one call may spend solving; past it the answer is ``failed`` unless
+        already proved. Default: none, so that answers depend on the demand alone and
+        never on the machine's load; a control loop sets one (e.g. half the period).
     warm_start : bool, default True
         Start each MILP from the previous answer's valve pattern.
 
@@ -130,8 +124,9 @@ class OnOffAllocator(Allocator):
     >>> import thrustalloc as ta
     >>> alloc = ta.allocator("onoff", ta.load_config("paper16"), period=0.1, min_on_time=0.02)
     >>> a = alloc.allocate([0, 0, 0, 0.002, 0, 0])  # 5 ms at 0.04 N: below 20 ms
-    >>> a.status.value, sorted(a.on_times[a.on_times > 0].round(6).tolist())
-    ('optimal', [0.02, 0.025])
+    >>> on = a.on_times[a.on_times > 0]
+    >>> a.status.value, bool(on.min() >= 0.02), bool(abs(a.residual).max() < 1e-12)
+    ('optimal', True, True)
     """
 
     name = "onoff"
@@ -153,30 +148,17 @@ class OnOffAllocator(Allocator):
     ) -> None:
         super().__init__(config)
         n = config.n
-        self.period = _positive(period, "period")
+        self.period = seconds(period, "period")
         tmin, self.min_on_time = check_min_on_time(config, min_on_time, self.period, "onoff")
-        if mode not in MODES:
-            raise OptionError(f"onoff: unknown mode {mode!r}; valid: {', '.join(MODES)}")
-        self.mode = mode
+        self.mode, self.max_firing, self.mip_gap, self.warm_start = check_choices(
+            n, mode, max_firing, mip_gap, warm_start
+        )
         self._tmin = np.full(n, self.period) if mode == "bang" else tmin
-        if max_firing is not None and (
-            isinstance(max_firing, bool) or not isinstance(max_firing, (int, np.integer))
-            or not 1 <= max_firing <= n
-        ):
-            raise OptionError(f"onoff: max_firing must be an integer in [1, {n}], found {max_firing!r}")
-        self.max_firing = None if max_firing is None else int(max_firing)
         w = as_weights(weights, n, "onoff: weights")
         self.weights = None if weights is None else tuple(w.tolist())
         self.length = length
-        gap = float(mip_gap) if isinstance(mip_gap, (int, float)) else math.nan
-        if not 0 <= gap < 1:
-            raise OptionError(f"onoff: mip_gap must be a number in [0, 1), found {mip_gap!r}")
-        self.mip_gap = gap
-        self.time_limit = None if time_limit is None else _positive(time_limit, "time_limit")
-        self._limit = self.period / 2 if time_limit is None else self.time_limit
-        if not isinstance(warm_start, bool):
-            raise OptionError(f"onoff: warm_start must be True or False, found {warm_start!r}")
-        self.warm_start = warm_start
+        self.time_limit = None if time_limit is None else seconds(time_limit, "time_limit")
+        self._limit = math.inf if time_limit is None else self.time_limit
         fr = np.array(config.f_max)
         f_ref = float(fr.max())
         self._fr, self._rs = fr, wrench_weights(config, length) / f_ref
@@ -187,69 +169,27 @@ class OnOffAllocator(Allocator):
         self._calls = threading.Lock()  # allocate() and its answer's on-times together
         self._last: tuple[FloatArray, float] | None = None
         self._start: FloatArray | None = None  # [u, z] of the previous answer
-        self._build()
-
-    # ------------------------------------------------------------------ set-up
-    def _build(self) -> None:
-        n, M = self._config.n, self._M
-        mu = self._tmin / self.period
-        I = np.eye(n)
-        link = np.vstack([np.hstack([I, -I]), np.hstack([I, -np.diag(mu)])])
-        rows = [np.hstack([M, np.zeros((6, n))]), link]
-        lo = [np.zeros(6), np.full(n, -np.inf), np.zeros(n)]
-        hi = [np.zeros(6), np.zeros(n), np.full(n, np.inf)]
-        if self.max_firing is not None:
-            rows.append(np.concatenate([np.zeros(n), np.ones(n)])[None, :])
-            lo.append([-np.inf])
-            hi.append([float(self.max_firing)])
-        A = np.vstack(rows)
-        ints = np.r_[np.zeros(n, bool), np.ones(n, bool)]
-        opts = {"mip_rel_gap": 0.5 * self.mip_gap}
-        ones, c = np.ones(2 * n), np.r_[self._cost, np.zeros(n)]
-        lb, ub = np.zeros(2 * n), ones
-        self._exact = MILP(c, A, np.concatenate(lo), np.concatenate(hi), lb, ub, ints).prepare(**opts)
-        # elastic columns s+, s- on the demand rows: M u - s+ + s- = b
-        E = np.zeros((A.shape[0], 12))
-        E[:6, :6], E[:6, 6:] = -np.eye(6), np.eye(6)
-        Ae = np.hstack([A, E])
-        err = np.r_[np.zeros(2 * n), np.ones(12)]
-        lbe, ube = np.r_[lb, np.zeros(12)], np.r_[ub, np.full(12, np.inf)]
-        inte = np.r_[ints, np.zeros(12, bool)]
-        rl, rh = np.concatenate(lo), np.concatenate(hi)
-        self._nearest = MILP(err, Ae, rl, rh, lbe, ube, inte).prepare(**opts)
-        fuel = np.r_[c, np.zeros(12)]
-        Ac = np.vstack([Ae, err[None, :]])
-        self._fuel = MILP(fuel, Ac, np.r_[rl, -np.inf], np.r_[rh, 0.0], lbe, ube, inte).prepare(**opts)
-        self._err_row = Ac.shape[0] - 1
-        self._relax = MILP(self._cost, M, np.zeros(6), np.zeros(6), np.zeros(n), np.ones(n), np.zeros(n, bool)).prepare()
-        self._mips = (self._exact, self._nearest, self._fuel)
-        self._synced = -1
-        self._infeasible = False
-        lp = LP(self._cost, A_eq=M, b_eq=np.zeros(6), lb=np.zeros(n), ub=np.ones(n))
-        self._bb = SemiContinuous(get_backend("simplex").prepare(lp))
+        self._models = OnOffModels.build(
+            self._M, self._cost, self._tmin / self.period, self.max_firing, self.mip_gap
+        )
+        self._exact, self._nearest, self._fuel = self._models.mips
+        self._relax = self._models.relax
+        self._synced, self._infeasible = -1, False
 
     def _limits_changed(self) -> None:
         self._version = self.__dict__.get("_version", -1) + 1
 
     def _sync(self) -> None:
         """Hand the limits in force to the prepared problems (once per change)."""
-        n, P = self._config.n, self.period
+        P = self.period
         lo_u, hi_u = self._f_min_now / self._fr, self._f_max_now / self._fr
         lo_t, hi_t = lo_u * P, hi_u * P
-        # held on below the minimum on-time: fires what the limits say
-        self._free = (lo_t > 0) & (hi_t < self._tmin)
-        self._least = np.where(self._free, lo_t, np.maximum(lo_t, self._tmin))
-        self._lo_u, self._hi_u, self._lo_t, self._hi_t = lo_u, hi_u, lo_t, hi_t
-        cols, link = np.arange(n), np.arange(6 + n, 6 + 2 * n)
-        link_lo = np.where(self._free, -np.inf, 0.0)
+        free = (lo_t > 0) & (hi_t < self._tmin)  # held on below the minimum on-time
+        self._least = np.where(free, lo_t, np.maximum(lo_t, self._tmin))
+        self._lo_u, self._hi_u, self._hi_t = lo_u, hi_u, hi_t
         forced = int(np.count_nonzero(lo_u > 0))
         self._cap = None if self.max_firing is None else max(self.max_firing, forced)
-        for p in self._mips:
-            p.set_cols(cols, lo_u, hi_u)
-            p.set_rows(link, link_lo, np.full(n, np.inf))
-            if self._cap is not None:
-                p.set_rows([6 + 2 * n], [-np.inf], [float(self._cap)])
-        self._relax.set_cols(cols, lo_u, hi_u)
+        self._models.set_limits(lo_u, hi_u, np.where(free, -np.inf, 0.0), self._cap)
         self._synced = self._version
 
     # ------------------------------------------------------------------ hot path
@@ -272,8 +212,19 @@ class OnOffAllocator(Allocator):
             last = self._last
         times, gap = last if last is not None else (a.thrusts / self._fr * self.period, math.nan)
         return OnOffAllocation(
-            a.thrusts, a.requested, a.status, a.allocator, a.config, a.options, a.backend,
-            a.solve_time, a.iterations, a.message, a.fallback_reason, on_times=times, gap=gap,
+            a.thrusts,
+            a.requested,
+            a.status,
+            a.allocator,
+            a.config,
+            a.options,
+            a.backend,
+            a.solve_time,
+            a.iterations,
+            a.message,
+            a.fallback_reason,
+            on_times=times,
+            gap=gap,
         )
 
     def allocate_batch(self, wrenches: ArrayLike) -> OnOffBatch:
@@ -291,7 +242,7 @@ class OnOffAllocator(Allocator):
 
     @property
     def backend(self) -> str:
-        """``"highs"``: the MILPs and the relaxation are solved by HiGHS."""
+        """``"highs"`` (each answer names its own: ``simplex`` for the branch and bound)."""
         return "highs"
 
     def _allocate(self, wrench: FloatArray) -> Answer:
@@ -308,8 +259,7 @@ class OnOffAllocator(Allocator):
             if got is None:
                 got = self._elastic(target, b, deadline, huge)
         except ThrustAllocError as exc:
-            for p in (*self._mips, self._relax):
-                p.reset()
+            self._models.reset()
             got = self._failed(f"HiGHS: {exc}", 0)
         return got
 
@@ -343,9 +293,16 @@ class OnOffAllocator(Allocator):
         """Branch and bound on the compiled simplex; None when it settles nothing."""
         n = self._config.n
         guesses = () if self._start is None or not self.warm_start else (self._start[n:] > 0.5,)
-        r = self._bb.solve(
-            b, self._lo_u, self._hi_u, self._least / self.period, self._cap,
-            rtol=0.5 * self.mip_gap, max_nodes=BRANCH_NODES, deadline=deadline, guesses=guesses,
+        r = self._models.branch.solve(
+            b,
+            self._lo_u,
+            self._hi_u,
+            self._least / self.period,
+            self._cap,
+            rtol=0.5 * self.mip_gap,
+            max_nodes=BRANCH_NODES,
+            deadline=deadline,
+            guesses=guesses,
         )
         self._infeasible = r.status is _INF
         if r.status is not _OPT or r.x is None:
@@ -354,12 +311,14 @@ class OnOffAllocator(Allocator):
         t, _ = self._answer(u, u > 0)
         if t is None or not self._verdict.met(self._fr * (t / self.period), target):
             return None
-        gap = _gap(float(self._cost @ (t / self.period)), r.bound, GAP_FLOOR)
+        gap = self._gap(t, r.bound)
         if gap > self.mip_gap:
             return None
         return self._done(t, Status.OPTIMAL, gap, r.nodes, "", "simplex")
 
-    def _solve(self, p: PreparedMILP, start: FloatArray | None, deadline: float) -> MilpSolution | None:
+    def _solve(
+        self, p: PreparedMILP, start: FloatArray | None, deadline: float
+    ) -> MilpSolution | None:
         left = deadline - perf_counter()
         return None if left <= 0 else p.solve(start if self.warm_start else None, left)
 
@@ -369,22 +328,24 @@ class OnOffAllocator(Allocator):
         return self._answer(u, x[n : 2 * n] > 0.5)
 
     def _exact_mip(self, target: FloatArray, b: FloatArray, deadline: float) -> Answer | None:
-        p = self._exact
-        p.set_rows(np.arange(6), b, b)
-        sol = self._solve(p, self._start, deadline)
+        self._exact.set_rows(np.arange(6), b, b)
+        sol = self._solve(self._exact, self._start, deadline)
         if sol is None:
             return self._failed("time limit reached before the MILP", 0)
         if sol.status is _INF or sol.x is None:
             return None  # no pattern found: the elastic problems say how far
         t, why = self._pattern(sol.x)
-        if t is None:
-            return self._failed(f"least-fuel MILP: {why}", sol.nodes)
-        gap = _gap(float(self._cost @ (t / self.period)), sol.bound, GAP_FLOOR)
-        if not self._verdict.met(self._fr * (t / self.period), target):
-            return self._failed(f"least-fuel MILP ({sol.raw_status}): its answer misses the demand", sol.nodes)
-        if gap > self.mip_gap:
-            return self._failed(f"least-fuel MILP ({sol.raw_status}): gap {gap:.3g} above mip_gap {self.mip_gap:g}", sol.nodes)
-        return self._done(t, Status.OPTIMAL, gap, sol.nodes, "")
+        gap = math.inf if t is None else self._gap(t, sol.bound)
+        if t is not None and not self._verdict.met(self._fr * (t / self.period), target):
+            why = "its answer misses the demand"
+        if why or gap > self.mip_gap:
+            return self._failed(
+                f"least-fuel MILP ({sol.raw_status}): {why or _gap_text(gap)}", sol.nodes
+            )
+        return self._done(t, Status.OPTIMAL, gap, sol.nodes, "")  # type: ignore[arg-type]
+
+    def _gap(self, t: FloatArray, bound: float) -> float:
+        return gap_of(float(self._cost @ (t / self.period)), bound, GAP_FLOOR)
 
     def _elastic(self, target: FloatArray, b: FloatArray, deadline: float, huge: bool) -> Answer:
         """Least error, then least fuel at that error; certified before ``saturated``."""
@@ -395,60 +356,52 @@ class OnOffAllocator(Allocator):
             start = np.r_[self._start, np.maximum(r, 0.0), np.maximum(-r, 0.0)]
         self._nearest.set_rows(np.arange(6), b, b)
         near = self._solve(self._nearest, start, deadline)
+        what = "least-error MILP"
         if near is None or near.x is None:
-            return self._failed(f"least-error MILP: {'time limit' if near is None else near.raw_status}", 0)
+            return self._failed(f"{what}: {'time limit' if near is None else near.raw_status}", 0)
         e_star = near.objective
-        gap_e = _gap(e_star, near.bound, self._met_error)
+        gap_e = gap_of(e_star, near.bound, self._met_error)
         if gap_e > self.mip_gap:
-            return self._failed(f"least-error MILP ({near.raw_status}): gap {gap_e:.3g}", near.nodes)
+            return self._failed(f"{what} ({near.raw_status}): {_gap_text(gap_e)}", near.nodes)
         self._fuel.set_rows(np.arange(6), b, b)
-        self._fuel.set_rows([self._err_row], [-np.inf], [e_star * (1 + ERROR_RTOL) + ERROR_ATOL])
+        bound = e_star * (1 + ERROR_RTOL) + ERROR_ATOL
+        self._fuel.set_rows([self._models.err_row], [-np.inf], [bound])
         sol = self._solve(self._fuel, near.x, deadline)
-        its = near.nodes + (0 if sol is None else sol.nodes)
+        its, what = near.nodes + (0 if sol is None else sol.nodes), "least fuel at the least error"
         if sol is None or sol.x is None:
-            return self._failed(f"least fuel at the least error: {'time limit' if sol is None else sol.raw_status}", its)
+            return self._failed(f"{what}: {'time limit' if sol is None else sol.raw_status}", its)
         t, why = self._pattern(sol.x)
-        if t is None:
-            return self._failed(f"least fuel at the least error: {why}", its)
-        gap = max(gap_e, _gap(float(self._cost @ (t / self.period)), sol.bound, GAP_FLOOR))
-        if gap > self.mip_gap:
-            return self._failed(f"least fuel at the least error ({sol.raw_status}): gap {gap:.3g}", its)
-        thrusts = self._fr * (t / self.period)
+        gap = math.inf if t is None else max(gap_e, self._gap(t, sol.bound))
+        if why or gap > self.mip_gap:
+            return self._failed(f"{what} ({sol.raw_status}): {why or _gap_text(gap)}", its)
+        thrusts = self._fr * (t / self.period)  # type: ignore[operator]
         check, detail = self._verdict.judge(thrusts, target, self._reach)
         if check is Check.MET:
-            return self._done(t, Status.OPTIMAL, gap, its, "")
+            return self._done(t, Status.OPTIMAL, gap, its, "")  # type: ignore[arg-type]
         if check is Check.MISSED and near.bound > 2 * self._met_error:
-            check, detail = Check.OUT_OF_REACH, (
-                f"no valve pattern meets it: the MILP's bound on the least weighted error is "
+            check = Check.OUT_OF_REACH
+            detail = (
+                "no valve pattern meets it: the MILP's bound on the least weighted error is "
                 f"{near.bound * self._fr.max():.6g} N"
             )
         if check is not Check.OUT_OF_REACH:
             return self._failed(f"answer not certified: {detail}", its)
-        what = "far " if huge else ""
         note = f"weighted L1 impulse error {e_star * self._fr.max():.6g} N per period; {detail}"
-        return self._done(t, Status.SATURATED, gap, its, f"demand {what}outside what the valves deliver: {note}")
+        far = "far " if huge else ""
+        message = f"demand {far}outside what the valves deliver: {note}"
+        return self._done(t, Status.SATURATED, gap, its, message)  # type: ignore[arg-type]
 
     def _reach(self, wrench: FloatArray) -> ReachResult:
         """Out of reach of the continuous relaxation, by HiGHS' Farkas ray (checked)."""
-        p = self._relax
         b = self._rs * wrench
-        p.set_rows(np.arange(6), b, b)
-        if p.solve().status is not _INF:
-            return None
-        ray = p.farkas()
-        if ray is None:
-            return None
-        y = self._rs * ray
-        if self._verdict.separates(y, wrench) or self._verdict.separates(-y, wrench):
-            return False, None, "Farkas certificate from HiGHS, checked"
+        self._relax.set_rows(np.arange(6), b, b)
+        ray = self._relax.farkas() if self._relax.solve().status is _INF else None
+        if ray is not None:
+            y = self._rs * ray
+            if self._verdict.separates(y, wrench) or self._verdict.separates(-y, wrench):
+                return False, None, "Farkas certificate from HiGHS, checked"
         return None
 
 
-def _positive(value: Any, what: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise OptionError(f"onoff: {what} must be a positive number of seconds, found {value!r}") from None
-    if not (math.isfinite(v) and v > 0) or isinstance(value, bool):
-        raise OptionError(f"onoff: {what} must be a positive number of seconds, found {value!r}")
-    return v
+def _gap_text(gap: float) -> str:
+    return f"gap {gap:.3g} above mip_gap"

@@ -55,8 +55,8 @@ class OnOffAllocation(Allocation):
     >>> import thrustalloc as ta
     >>> alloc = ta.allocator("onoff", ta.load_config("paper16"), min_on_time=0.02)
     >>> a = alloc.allocate([0, 0, 0, 0.01, 0, 0])
-    >>> a.status.value, a.on_times.max(), a.gap <= 1e-9
-    ('optimal', 0.025, True)
+    >>> a.status.value, bool(a.on_times[a.on_times > 0].min() >= 0.02), a.gap <= 1e-9
+    ('optimal', True, True)
     """
 
     on_times: FloatArray = field(default=None, repr=False)  # type: ignore[assignment]
@@ -95,8 +95,8 @@ class OnOffBatch(AllocationBatch):
     >>> import thrustalloc as ta
     >>> alloc = ta.allocator("onoff", ta.load_config("paper16"))
     >>> batch = alloc.allocate_batch([[0, 0, 0, 0.01, 0, 0], [0, 0, 0, 0, 0.02, 0]])
-    >>> batch.on_times.shape, batch[1].on_times.max()
-    ((2, 16), 0.05)
+    >>> batch.on_times.shape, batch[1].status.value, batch.gaps.max() <= 1e-9
+    ((2, 16), 'optimal', True)
     """
 
     def __init__(self, *args: Any, on_times: ArrayLike, gaps: ArrayLike) -> None:
