@@ -47,7 +47,8 @@ def run(name: str, cfg: ta.ThrusterConfig, calls: int, t_min: float) -> None:
     ms = times * 1e3
     print(
         f"{name:9s} n={cfg.n:2d}  median {np.median(ms):7.3f} ms  "
-        f"p99 {np.percentile(ms, 99):7.2f} ms  worst {ms.max():7.2f} ms  | root LP answered {relaxed / calls:6.1%}  "
+        f"p99 {np.percentile(ms, 99):7.2f} ms  worst {ms.max():7.2f} ms  | "
+        f"root LP answered {relaxed / calls:6.1%}  "
         f"statuses {dict(statuses)}  largest gap {worst_gap:.1e}"
     )
 

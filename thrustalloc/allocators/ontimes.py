@@ -95,7 +95,7 @@ class OnOffBatch(AllocationBatch):
     >>> import thrustalloc as ta
     >>> alloc = ta.allocator("onoff", ta.load_config("paper16"))
     >>> batch = alloc.allocate_batch([[0, 0, 0, 0.01, 0, 0], [0, 0, 0, 0, 0.02, 0]])
-    >>> batch.on_times.shape, batch[1].status.value, batch.gaps.max() <= 1e-9
+    >>> batch.on_times.shape, batch[1].status.value, bool(batch.gaps.max() <= 1e-9)
     ((2, 16), 'optimal', True)
     """
 
