@@ -6,6 +6,7 @@ or other control characters), YAML anchors and aliases (refused: an alias bomb
 expands to billions of nodes), nesting depth and node counts, duplicate keys
 (JSON and YAML parsers would keep the last one silently), and names (length, control
 characters). Every refusal is one line naming the file and what is wrong.
+:func:`resolve_path` turns a built-in data name or a file name into a path.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ import re
 import reprlib
 import stat
 import unicodedata
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -32,8 +34,11 @@ __all__ = [
     "check_name",
     "load_json",
     "load_yaml",
+    "parse_text",
     "read_text",
+    "resolve_path",
     "short",
+    "type_name",
 ]
 
 #: Largest layout file read, bytes (a 1,024-thruster layout takes about 100 kB).
@@ -89,6 +94,61 @@ def short(value: object, limit: int = QUOTE_LIMIT) -> str:
         text = f"<{type(value).__name__}>"
     cap = 2 * limit
     return text if len(text) <= cap else text[: cap - 3] + "..."
+
+
+def type_name(v: object) -> str:
+    """The word for the type of a parsed value (``text``, ``table``, ``list``...).
+
+    Examples
+    --------
+    >>> type_name("x"), type_name({}), type_name(True), type_name(1.5)
+    ('text', 'table', 'true/false', 'float')
+    """
+    return {str: "text", bool: "true/false", dict: "table", list: "list"}.get(
+        type(v), type(v).__name__
+    )
+
+
+def resolve_path(
+    name_or_path: str | Path, builtins: Mapping[str, str], what: str, error: type[Exception]
+) -> Path:
+    """The file of a built-in name (in ``thrustalloc/data``) or an existing file path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A key of ``builtins`` or a file name.
+    builtins : mapping of str to str
+        Built-in name -> file name in ``thrustalloc/data``.
+    what : str
+        What the file holds, for messages (``"layout"``, ``"demand set"``).
+    error : exception class
+        Raised for a name that is not usable or a file that does not exist.
+
+    Examples
+    --------
+    >>> resolve_path("paper16", {"paper16": "paper16.toml"}, "layout", ValueError).name
+    'paper16.toml'
+    """
+    if isinstance(name_or_path, str) and name_or_path in builtins:
+        return Path(str(resources.files("thrustalloc.data").joinpath(builtins[name_or_path])))
+    if not isinstance(name_or_path, (str, Path)):
+        raise error(
+            f"{what}: expected a built-in name or a file path, found "
+            f"{type_name(name_or_path)} {short(name_or_path)}"
+        )
+    if isinstance(name_or_path, str) and not name_or_path.strip():
+        raise error(f"{what}: empty file name (built-in {what}s: {', '.join(builtins)})")
+    path = Path(name_or_path)
+    if any(ord(ch) < 32 or 0x7F <= ord(ch) <= 0x9F for ch in str(path)):
+        raise error(f"{short(str(path))}: not a usable file name (control characters)")
+    try:
+        exists = path.exists()
+    except (OSError, ValueError):  # e.g. a NUL in the name, a name too long
+        raise error(f"{short(str(path))}: not a usable file name") from None
+    if not exists:
+        raise error(f"{path}: no such file (built-in {what}s: {', '.join(builtins)})")
+    return path
 
 
 def _size_text(n: int) -> str:
@@ -205,9 +265,14 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def _parse(
+def parse_text(
     text: str, path: Path, kind: str, error: type[Exception], parse: Callable[[str], Any]
 ) -> Any:
+    """``parse(text)``, every failure of the parser one line of ``error`` naming ``path``.
+
+    ``kind`` names the format in the message (``"TOML"``); a structural limit hit while
+    parsing (duplicate keys, too deep) is reported as such.
+    """
     try:
         # JSON and TOML parsers raise RecursionError on pathological nesting (caught
         # below); YAML's depth is checked on the event stream
@@ -227,7 +292,7 @@ def _parse(
 
 def load_json(text: str, path: Path, error: type[Exception]) -> Any:
     """Parse JSON text, refusing duplicate keys and deep nesting."""
-    return _parse(
+    return parse_text(
         text, path, "JSON", error, lambda t: json.loads(t, object_pairs_hook=_no_duplicates)
     )
 
@@ -289,4 +354,4 @@ def load_yaml(text: str, path: Path, error: type[Exception]) -> Any:
         _yaml_scan(t, loader)
         return yaml.load(t, Loader=loader)  # a SafeLoader subclass
 
-    return _parse(text, path, "YAML", error, parse)
+    return parse_text(text, path, "YAML", error, parse)

@@ -4,12 +4,12 @@ Conventions (Yue & Duan 2011, section 1): the body frame has its origin at the c
 of mass; thruster ``i`` sits at ``d_i`` (m) and pushes along the unit vector ``e_i``
 with thrust ``F_i`` (N). Its torque column is ``a_i = (d_i - com) x e_i`` and its force
 column ``e_i``. ``A = [a_1 ... a_n]``, ``B = [e_1 ... e_n]`` and ``D = [A; B]`` maps
-thrusts to the wrench ``C = [Tx, Ty, Tz, Fx, Fy, Fz]`` (N·m, N).
+thrusts to the wrench ``C = [Tx, Ty, Tz, Fx, Fy, Fz]`` (N·m, N). The check of a wrench
+(:func:`as_wrench`) lives in :mod:`thrustalloc.wrench`.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -19,9 +19,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc._input import check_name, short
-from thrustalloc.errors import ConfigError, DemandError
+from thrustalloc.errors import ConfigError
+from thrustalloc.wrench import WRENCH_LABELS, as_wrench, locked, one_line, wrench_and_size
 
-__all__ = ["UNIT_TOL", "WRENCH_LABELS", "ThrusterConfig", "locked"]
+__all__ = [
+    "UNIT_TOL",
+    "WRENCH_LABELS",
+    "ThrusterConfig",
+    "as_wrench",
+    "locked",
+    "wrench_and_size",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -29,45 +37,15 @@ FloatArray = NDArray[np.float64]
 #: (hand-written layout tables carry 3-4 decimals: ``[0.7071, 0.7071, 0]``).
 UNIT_TOL = 1e-3
 
-#: Names of the wrench components, in the order every array uses.
-WRENCH_LABELS = ("Tx", "Ty", "Tz", "Fx", "Fy", "Fz")
-
-
-_F64 = np.dtype(np.float64)
-
-
-def locked(a: ArrayLike, dtype: object = _F64) -> NDArray[Any]:
-    """A read-only copy of ``a`` that can never be made writeable again.
-
-    The result is a view of an immutable ``bytes`` object, so
-    ``setflags(write=True)`` raises ``ValueError``, for the view and for its base.
-
-    Parameters
-    ----------
-    a : array_like
-        Values (converted to ``dtype``).
-    dtype : dtype, default float64
-        Element type.
-    """
-    arr = np.asarray(a, dtype=dtype)
-    out = np.frombuffer(arr.tobytes(), dtype=arr.dtype)
-    return out if arr.ndim == 1 else out.reshape(arr.shape)
-
 
 def _readonly(a: ArrayLike, shape: tuple[int, ...], what: str) -> FloatArray:
     try:
         arr = np.array(a, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{what}: expected numbers, found {_short(a)}") from exc
+        raise ConfigError(f"{what}: expected numbers, found {one_line(a)}") from exc
     if arr.shape != shape:
         raise ConfigError(f"{what}: expected shape {shape}, found {arr.shape}")
     return locked(arr)
-
-
-def _short(value: object, limit: int = 60) -> str:
-    """``repr(value)`` cut to ``limit`` characters."""
-    text = " ".join(repr(value).split())  # one line
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _label(names: Sequence[str], i: int) -> str:
@@ -338,103 +316,3 @@ class ThrusterConfig:
             f"ThrusterConfig(n={self.n}, names={list(self.names)!r}, "
             f"f_max=[{self.f_max.min():g}..{self.f_max.max():g}] N, com={self.com.tolist()})"
         )
-
-
-_EXPECTED = f"expected shape (6,), six real finite numbers ordered {', '.join(WRENCH_LABELS)}"
-_PLAIN = frozenset({float, int, np.float64})
-_REAL = frozenset("fiu")
-
-
-def _wrench_error(found: str) -> DemandError:
-    return DemandError(f"wrench: {_EXPECTED}; found {found}")
-
-
-def _element_kind(v: object) -> str:
-    """Why one element of a wrench sequence is not a real number, or ``""``."""
-    if isinstance(v, (bool, np.bool_)):
-        return f"a boolean ({v!r})"
-    if isinstance(v, np.ma.MaskedArray):
-        return "a masked entry" if np.ma.getmaskarray(v).any() else ""
-    if isinstance(v, (int, float, np.integer, np.floating)):
-        return ""
-    if isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind in _REAL:
-        return ""
-    return f"{type(v).__name__} {_short(v, 30)}"
-
-
-def as_wrench(wrench: object) -> FloatArray:
-    """Validate one wrench (see :meth:`ThrusterConfig.check_wrench`)."""
-    return wrench_and_size(wrench)[0]
-
-
-def wrench_and_size(wrench: object) -> tuple[FloatArray, float]:
-    """Validate one wrench; return it with its largest magnitude ``max |C_j|``."""
-    cls = wrench.__class__
-    if cls is np.ndarray and wrench.dtype is _F64:  # type: ignore[attr-defined]
-        if wrench.shape != (6,):  # type: ignore[attr-defined]
-            raise _wrench_error(f"shape {wrench.shape}")  # type: ignore[attr-defined]
-        # a private copy that can never be made writeable (results keep it)
-        w = np.frombuffer(wrench.tobytes())  # type: ignore[attr-defined]
-    elif (cls is list or cls is tuple) and set(map(type, wrench)) <= _PLAIN:  # type: ignore[call-overload]
-        try:
-            w = np.frombuffer(np.array(wrench, dtype=float).tobytes())
-        except OverflowError:
-            raise _wrench_error(f"an integer beyond the float range in {_short(wrench)}") from None
-        if w.shape != (6,):
-            raise _wrench_error(f"shape {w.shape}")
-    else:
-        w = locked(_general_wrench(wrench))
-    size = np.abs(w).max()  # NaN or inf for any NaN/inf entry, and no overflow
-    if not math.isfinite(size):
-        raise _wrench_error(f"values that are not finite (must be finite) {w.tolist()}")
-    return w, float(size)
-
-
-def _general_wrench(wrench: object) -> FloatArray:
-    """The slow path of :func:`as_wrench`: any other input, judged element by element."""
-    if isinstance(wrench, (list, tuple)):
-        for k, v in enumerate(wrench):
-            why = _element_kind(v)
-            if why:
-                raise _wrench_error(f"{why} at position {k + 1}")
-        try:
-            a = np.asarray(wrench)
-        except (ValueError, TypeError, OverflowError):
-            raise _wrench_error(f"a ragged or mixed sequence {_short(wrench)}") from None
-    elif isinstance(wrench, np.ma.MaskedArray):
-        if np.ma.getmaskarray(wrench).any():
-            raise _wrench_error(f"a masked array with masked entries {_short(wrench)}")
-        a = np.asarray(wrench.data)
-    elif isinstance(wrench, (str, bytes, bytearray, memoryview)) or not (
-        hasattr(wrench, "__len__") or hasattr(wrench, "__array__")
-    ):
-        raise _wrench_error(f"{type(wrench).__name__} {_short(wrench)}")
-    else:
-        try:
-            a = np.asarray(wrench)
-        except (ValueError, TypeError, OverflowError):
-            raise _wrench_error(f"{type(wrench).__name__} {_short(wrench)}") from None
-    kind = a.dtype.kind
-    if kind == "O" and a.shape == (6,):
-        for k, v in enumerate(a):
-            why = _element_kind(v)
-            if why:
-                raise _wrench_error(f"{why} at position {k + 1}")
-        try:
-            a = np.array(a.tolist(), dtype=float)
-        except OverflowError:
-            raise _wrench_error(f"an integer beyond the float range in {_short(wrench)}") from None
-        kind = "f"
-    if kind not in _REAL:
-        what = {
-            "b": "booleans",
-            "c": "complex numbers",
-            "U": "strings",
-            "S": "bytes",
-            "O": "objects",
-        }.get(kind, f"dtype {a.dtype}")
-        raise _wrench_error(f"{what} {_short(wrench)}")
-    if a.shape != (6,):
-        raise _wrench_error(f"shape {a.shape}")
-    with np.errstate(over="ignore"):  # a long double beyond float64 becomes inf: refused
-        return a.astype(np.float64)

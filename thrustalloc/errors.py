@@ -31,8 +31,11 @@ class DemandError(ThrustAllocError, ValueError):
     """A demand file or a requested wrench is invalid."""
 
 
-class OptionError(ThrustAllocError, ValueError):
-    """An allocator name or option value is invalid."""
+class OptionError(ThrustAllocError, ValueError, TypeError):
+    """An allocator name, an option or an option value is invalid.
+
+    Also a ``TypeError``: an unknown keyword option is what Python reports as one.
+    """
 
 
 class BackendNotFound(ThrustAllocError, ImportError):

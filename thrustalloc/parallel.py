@@ -16,7 +16,9 @@ gets the results back in chunk order, whatever ran them:
 a ``distributed.Client``
     Used as it is and left open.
 
-Dask is imported only when a scheduler other than ``None`` is asked for. The function
+Schedulers are resolved by :mod:`thrustalloc.schedulers` (whose names, and
+:func:`~thrustalloc.validate.parse_positive_int`, this module also offers). Dask is
+imported only when a scheduler other than ``None`` is asked for. The function
 must be picklable (a module-level function or a :func:`functools.partial` of one) when it
 runs on Dask. A ``context`` (a layout, a table) is sent to each worker once and passed as
 the first argument: ``fn(context, chunk)``; without one, ``fn(chunk)``.
@@ -32,17 +34,14 @@ terminal and the work lasts longer than :data:`PROGRESS_DELAY` seconds.
 
 from __future__ import annotations
 
-import operator
-import os
-import re
-import socket
 import sys
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from thrustalloc.errors import OptionError, SchedulerError
+from thrustalloc.errors import SchedulerError
+from thrustalloc.schedulers import CONNECT_TIMEOUT, Scheduler, resolve_scheduler
+from thrustalloc.validate import parse_positive_int
 
 __all__ = [
     "PROGRESS_DELAY",
@@ -60,117 +59,6 @@ R = TypeVar("R")
 
 #: Seconds of work before a progress bar appears (short analyses stay silent).
 PROGRESS_DELAY = 2.0
-
-#: Seconds a scheduler address has to answer before it is reported as not answering.
-CONNECT_TIMEOUT = 5.0
-
-_ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9a-fA-F:]+\]|[A-Za-z0-9.\-]+):(\d{1,5})$")
-
-
-def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
-
-
-def parse_positive_int(value: Any, what: str) -> int:
-    """``value`` as an integer >= 1, or :class:`OptionError` naming ``what``.
-
-    Accepts ints and strings of digits (as given on the command line); refuses bools,
-    floats, zero and negative numbers.
-    """
-    given = value
-    bad = OptionError(f"{what} {given!r}: expected a positive integer")
-    if isinstance(value, bool):
-        raise bad
-    if isinstance(value, str):
-        text = value.strip().replace("_", "")
-        if not text.isdigit():
-            raise bad
-        value = int(text)
-    try:
-        value = operator.index(value)  # ints and numpy integers, not floats
-    except TypeError:
-        raise bad from None
-    if value < 1:
-        raise bad
-    return value
-
-
-@dataclass(frozen=True)
-class Scheduler:
-    """Where chunks run: ``kind`` is ``"inprocess"``, ``"local"``, ``"address"`` or ``"client"``.
-
-    Build it with :func:`resolve_scheduler`, which validates the text.
-    """
-
-    kind: str
-    address: str | None = None
-    workers: int | None = None
-    client: Any = None
-
-    def __str__(self) -> str:
-        if self.kind == "local":
-            return f"local:{self.workers}"
-        if self.kind == "address":
-            return str(self.address)
-        return self.kind
-
-
-def resolve_scheduler(
-    scheduler: str | Scheduler | Any | None, *, timeout: float = CONNECT_TIMEOUT
-) -> Scheduler:
-    """Validate a scheduler (see the module docstring); check an address answers.
-
-    Parameters
-    ----------
-    scheduler : None, "local", "local:N", "tcp://host:port", Scheduler or distributed.Client
-        Where the work should run. ``None`` or ``"none"``: in-process.
-    timeout : float
-        Seconds an address has to accept a connection.
-
-    Raises
-    ------
-    OptionError
-        For text that is none of the forms above.
-    SchedulerError
-        For an address where nothing answers within ``timeout``.
-    """
-    if isinstance(scheduler, Scheduler):
-        return scheduler
-    if scheduler is None:
-        return Scheduler("inprocess")
-    if not isinstance(scheduler, str):
-        if type(scheduler).__name__ == "Client" and hasattr(scheduler, "submit"):
-            return Scheduler("client", client=scheduler)
-        raise OptionError(
-            f"scheduler {scheduler!r}: expected None, 'local', 'local:N', "
-            "'tcp://host:port' or a distributed.Client"
-        )
-    text = scheduler.strip()
-    if text.lower() in ("", "none", "inprocess", "in-process"):
-        return Scheduler("inprocess")
-    if text.lower() == "local":
-        return Scheduler("local", workers=_cores())
-    if text.lower().startswith("local:"):
-        return Scheduler("local", workers=parse_positive_int(text[6:], "scheduler local:N, N ="))
-    m = _ADDRESS.match(text)
-    if m is None:
-        raise OptionError(
-            f"scheduler {scheduler!r}: expected 'local', 'local:N' or an address like "
-            "tcp://127.0.0.1:8786"
-        )
-    host, port = m.group(2).strip("[]"), int(m.group(3))
-    try:
-        with socket.create_connection((host, port), timeout=timeout):
-            pass
-    except OSError as exc:
-        raise SchedulerError(
-            f"scheduler {text}: does not answer within {timeout:g} s ({exc.strerror or exc}); "
-            "start one with `dask scheduler`, or use 'local' or no scheduler"
-        ) from None
-    return Scheduler("address", address=text)
 
 
 def progress_bar(

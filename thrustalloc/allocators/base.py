@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import LIMIT_RTOL, Allocation, Status
 from thrustalloc.allocators.batch import AllocationBatch, BatchRows, loop_batch, run_batch
 from thrustalloc.allocators.limits import RateLimit, limit_tables, parse_limits
+from thrustalloc.allocators.options import check_options
 from thrustalloc.allocators.verdict import Verdict
 from thrustalloc.config import ThrusterConfig, locked, wrench_and_size
 from thrustalloc.errors import OptionError
@@ -433,6 +434,8 @@ def allocator(name: str, config: ThrusterConfig, **options: Any) -> Allocator:
     config : ThrusterConfig
         The layout.
     **options
-        The allocator's keyword options (an unknown one raises ``TypeError``).
+        The allocator's keyword options (an unknown one raises ``OptionError``, also a
+        ``TypeError``: :func:`~thrustalloc.allocators.options.check_options`).
     """
-    return get_allocator_class(name)(config, **options)
+    cls = get_allocator_class(name)
+    return cls(config, **check_options(cls, options))

@@ -2,12 +2,15 @@
 
 :func:`check_output_path` vets an ``--output`` or ``--plot`` file (its folder exists,
 it is not a directory, it is not one of the command's input files);
-:func:`parse_allocators` turns ``--allocators a,b`` into names with one wording for an
-unknown name everywhere.
+:func:`parse_allocators` turns ``--allocators a,b`` into names, checked by the library's
+one check (:func:`thrustalloc.allocators.selection.allocator_names`), so an unknown name
+has one wording everywhere; :func:`parse_failed` and :func:`parse_stuck` read the
+failed thrusters of ``--failed`` and ``--stuck``.
 """
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -15,7 +18,13 @@ from pathlib import Path
 from thrustalloc._input import short
 from thrustalloc.errors import OptionError
 
-__all__ = ["check_output_path", "check_output_paths", "parse_allocators", "unknown_allocator"]
+__all__ = [
+    "check_output_path",
+    "check_output_paths",
+    "parse_allocators",
+    "parse_failed",
+    "parse_stuck",
+]
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -128,12 +137,6 @@ def check_output_paths(
     return out
 
 
-def unknown_allocator(name: str, available: Sequence[str], flag: str | None = None) -> str:
-    """The one wording for an unknown allocator name (with the valid names)."""
-    prefix = f"{flag}: " if flag else ""
-    return f"{prefix}unknown allocator {short(name)}; available: {', '.join(available)}"
-
-
 def parse_allocators(text: str | None, flag: str = "--allocators") -> list[str] | None:
     """Allocator names from ``"pinv,lp"``; None when the flag was not given.
 
@@ -142,22 +145,70 @@ def parse_allocators(text: str | None, flag: str = "--allocators") -> list[str] 
     OptionError
         For an empty list or name, an unknown allocator (listing the registered ones)
         or a name given twice.
+
+    Examples
+    --------
+    >>> parse_allocators("pinv, lp")
+    ['pinv', 'lp']
     """
     if text is None:
         return None
     from thrustalloc.allocators import available_allocators
+    from thrustalloc.allocators.selection import allocator_names
 
-    available = list(available_allocators())
     names = [p.strip() for p in text.split(",")]
     if not all(names):
+        available = list(available_allocators())
         raise OptionError(
             f"{flag} {short(text)}: empty name; give allocator names like "
             f"{','.join(available[:3])} (available: {', '.join(available)})"
         )
-    for name in names:
-        if name not in available:
-            raise OptionError(unknown_allocator(name, available, flag))
-    for i, name in enumerate(names):
-        if name in names[:i]:
-            raise OptionError(f"{flag}: allocator {short(name)} given twice")
+    return list(allocator_names(names, where=flag))
+
+
+def parse_failed(items: Sequence[str] | None) -> list[str]:
+    """Thruster names from ``--failed A,B --failed C``.
+
+    Raises
+    ------
+    OptionError
+        For an empty name (e.g. ``A,,B``).
+    """
+    names: list[str] = []
+    for item in items or ():
+        for part in item.split(","):
+            name = part.strip()
+            if not name:
+                raise OptionError(
+                    f"--failed {short(item)}: empty thruster name; give names like T1,T5"
+                )
+            names.append(name)
     return names
+
+
+def parse_stuck(items: Sequence[str] | None) -> dict[str, float]:
+    """Stuck thrusters from ``--stuck T3=0.02 T7=0.01`` (also comma-separated).
+
+    Raises
+    ------
+    OptionError
+        For an item that is not ``NAME=THRUST`` with a number, or a name given twice.
+    """
+    out: dict[str, float] = {}
+    for item in items or ():
+        for part in item.split(","):
+            name, eq, value = part.rpartition("=")
+            name = name.strip()
+            try:
+                thrust = float(value)
+            except ValueError:
+                thrust = math.nan
+            if not eq or not name or not math.isfinite(thrust):
+                raise OptionError(
+                    f"--stuck {short(part)}: expected NAME=THRUST with the thrust in N, "
+                    "e.g. T3=0.02"
+                )
+            if name in out:
+                raise OptionError(f"--stuck: thruster {short(name)} given twice")
+            out[name] = thrust
+    return out

@@ -12,7 +12,7 @@ from typing import Any
 
 from thrustalloc.errors import OptionError
 
-__all__ = ["FORMATS", "emit", "to_csv", "to_json", "to_table"]
+__all__ = ["FORMATS", "emit", "plain", "to_csv", "to_json", "to_table"]
 
 FORMATS = ("table", "json", "csv")
 
@@ -57,7 +57,7 @@ def to_table(
     return "\n".join(out)
 
 
-def _plain(v: Any) -> Any:
+def plain(v: Any) -> Any:
     if isinstance(v, float) and not math.isfinite(v):
         return None
     if hasattr(v, "tolist"):
@@ -69,7 +69,7 @@ def _plain(v: Any) -> Any:
 
 def to_json(rows: Sequence[Mapping[str, Any]]) -> str:
     """JSON list of records (NaN written as null)."""
-    return json.dumps([{k: _plain(v) for k, v in r.items()} for r in rows], indent=2)
+    return json.dumps([{k: plain(v) for k, v in r.items()} for r in rows], indent=2)
 
 
 def to_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = None) -> str:
@@ -80,7 +80,7 @@ def to_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = No
     writer.writerow(columns)
     for r in rows:
         writer.writerow(
-            [_cell(_plain(r.get(c)), ".17g") if r.get(c) is not None else "" for c in columns]
+            [_cell(plain(r.get(c)), ".17g") if r.get(c) is not None else "" for c in columns]
         )
     return buf.getvalue()
 

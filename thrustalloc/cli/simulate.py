@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 import math
 import textwrap
-from pathlib import Path
 from typing import Any
 
-from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json
+from thrustalloc.cli._args import check_output_paths, parse_allocators
+from thrustalloc.cli._format import FORMATS, emit, plain, to_csv, to_json
 from thrustalloc.errors import OptionError
 
 __all__ = ["RECORD_KEYS", "add_parser", "format_table", "records_for_export", "run"]
@@ -198,27 +198,9 @@ def format_table(results: list[Any], scenario: Any) -> str:
     return "\n".join([*head, "", table, "", *wrap])
 
 
-def _check_output(path: str | None, flag: str = "--output") -> None:
-    if path is None:
-        return
-    p = Path(path)
-    if p.is_dir():
-        raise OptionError(f"{flag} {path!r}: is a directory; give a file name")
-    if not p.parent.exists():
-        raise OptionError(f"{flag} {path!r}: folder {str(p.parent)!r} does not exist")
-
-
-def _allocator_list(text: str | None) -> list[str] | None:
-    if text is None:
-        return None
-    names = [p.strip() for p in text.split(",")]
-    if not all(names):
-        raise OptionError(f"--allocators {text!r}: empty name; give names like lp,qp")
-    return names
-
-
 def _scenario(args: argparse.Namespace) -> Any:
-    from thrustalloc.sim.scenario import check_pulses, default_scenario, load_scenario
+    from thrustalloc.sim import default_scenario, load_scenario
+    from thrustalloc.sim.modulator import check_pulses
 
     sc = load_scenario(args.scenario) if args.scenario else default_scenario()
     if args.min_on_time is not None and args.pulses is None and sc.pulses is None:
@@ -295,21 +277,16 @@ def _campaign_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     ]
 
 
-def _run_campaign(args: argparse.Namespace, sc: Any) -> int:
-    from thrustalloc.parallel import parse_positive_int
-    from thrustalloc.sim.campaign import campaign
+def _run_campaign(args: argparse.Namespace, sc: Any, allocators: list[str] | None) -> int:
+    from thrustalloc.sim import campaign
+    from thrustalloc.validate import parse_int, parse_positive_int
 
     runs = parse_positive_int(args.runs, "--runs")
     chunk = parse_positive_int(args.chunk_size, "--chunk-size")
-    try:
-        seed = int(args.seed)
-    except ValueError:
-        seed = -1
-    if seed < 0:
-        raise OptionError(f"--seed {args.seed!r}: expected an integer >= 0")
+    seed = parse_int(args.seed, "--seed", minimum=0)
     result = campaign(
         sc,
-        _allocator_list(args.allocators),
+        allocators,
         runs=runs,
         seed=seed,
         backend=args.backend,
@@ -321,15 +298,13 @@ def _run_campaign(args: argparse.Namespace, sc: Any) -> int:
     if args.format == "json":
         import json
 
-        from thrustalloc.cli._format import _plain
-
         doc = {
             "seed": result.seed,
-            "dispersions": {k: _plain(v) for k, v in vars(result.dispersions).items()},
+            "dispersions": {k: plain(v) for k, v in vars(result.dispersions).items()},
             "summary": list(result.summary),
             "runs": records,
         }
-        text = json.dumps(doc, indent=2, default=_plain)
+        text = json.dumps(doc, indent=2, default=plain)
     elif args.format == "csv":
         rows = _campaign_rows(records)
         text = to_csv(rows, list(rows[0]) if rows else None)
@@ -341,23 +316,27 @@ def _run_campaign(args: argparse.Namespace, sc: Any) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``thrustalloc simulate``."""
-    _check_output(args.output)
+    from thrustalloc.plots.allocations import FIGURE_FORMATS
+
+    check_output_paths(
+        [("--output", args.output, None), ("--plot", args.plot, FIGURE_FORMATS)],
+        inputs=[args.scenario],
+    )
     if args.plot:
         if args.runs is not None:
             raise OptionError("--plot: draws single runs; leave it out with --runs")
-        from thrustalloc.plots.allocations import check_figure_path, require_matplotlib
+        from thrustalloc.plots.allocations import require_matplotlib
 
-        check_figure_path(args.plot)
-        _check_output(args.plot, "--plot")
         require_matplotlib()  # a missing matplotlib stops before any work
     if args.runs is None and (args.scheduler is not None):
         raise OptionError("--scheduler: only for campaigns; add --runs N")
-    from thrustalloc.sim.run import simulate
+    from thrustalloc.sim import simulate
 
+    allocators = parse_allocators(args.allocators)
     sc = _scenario(args)
     if args.runs is not None:
-        return _run_campaign(args, sc)
-    results = simulate(sc, _allocator_list(args.allocators), backend=args.backend)
+        return _run_campaign(args, sc, allocators)
+    results = simulate(sc, allocators, backend=args.backend)
     if args.format == "json":
         text = to_json(records_for_export(results))
     elif args.format == "csv":
