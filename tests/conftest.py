@@ -1,6 +1,8 @@
-"""Shared fixtures: the paper's data and random layouts."""
+"""Shared fixtures: the paper's data, random layouts and a free local port."""
 
 from __future__ import annotations
+
+import socket
 
 import numpy as np
 import pytest
@@ -51,3 +53,10 @@ def random_layout(rng: np.random.Generator, n: int, f_max: float = 1.0) -> ta.Th
     return ta.ThrusterConfig(
         names=tuple(f"R{i}" for i in range(n)), positions=pos, directions=dirs, f_max=f_max
     )
+
+
+def free_port() -> int:
+    """A local TCP port nothing listens on (bound once, then released)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]

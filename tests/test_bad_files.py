@@ -6,6 +6,7 @@ CSV, JSON), from Python and from the command line.
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -56,13 +57,13 @@ DEMAND = {"name": "d1", "Tx": 0, "Ty": 0, "Tz": 0, "Fx": 0.01, "Fy": 0.01, "Fz":
 
 
 def expect_layout_error(path, *fragments):
-    with pytest.raises(ta.ConfigError) as info:
+    with pytest.raises(ta.ConfigError, match=f"^{re.escape(str(path))}: ") as info:
         ta.load_config(path)
     return check_message(str(info.value), path, fragments)
 
 
 def expect_demand_error(path, *fragments):
-    with pytest.raises(ta.DemandError) as info:
+    with pytest.raises(ta.DemandError, match=f"^{re.escape(str(path))}: ") as info:
         ta.load_demands(path)
     return check_message(str(info.value), path, fragments)
 
@@ -382,7 +383,7 @@ def test_unknown_thruster_message_is_bounded_for_large_layouts():
         np.tile([1.0, 0, 0], (n, 1)),
         f_max=0.04,
     )
-    with pytest.raises(ta.ConfigError) as info:
+    with pytest.raises(ta.ConfigError, match="unknown; valid names are T0, T1") as info:
         cfg.index(["nope" * 1000])
     assert len(str(info.value)) < 300 and "(1000 in all)" in str(info.value)
 

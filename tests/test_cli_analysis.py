@@ -3,18 +3,12 @@
 import csv
 import io
 import json
-import socket
 
 import pytest
+from conftest import free_port
 
 import thrustalloc.cli.cdop as cli_cdop
 from thrustalloc.cli import main
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.mark.parametrize(
@@ -46,7 +40,7 @@ def test_scheduler_that_does_not_answer_fails_before_any_work(capsys, monkeypatc
 
     monkeypatch.setattr("thrustalloc.sweeps._groups", no_work)
     monkeypatch.setattr("thrustalloc.layout_report._sweep", no_work)
-    assert main([command, "--scheduler", f"tcp://127.0.0.1:{_free_port()}"]) == 2
+    assert main([command, "--scheduler", f"tcp://127.0.0.1:{free_port()}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "does not answer" in err[0]
 

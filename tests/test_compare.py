@@ -186,7 +186,7 @@ def test_options_reach_the_allocator(paper16, table1):
 
 
 def test_an_allocator_that_cannot_be_built_is_recorded_failed(paper16, table1):
-    with pytest.raises(ta.ThrustAllocError) as built:
+    with pytest.raises(ta.ThrustAllocError, match="no subset of 3 thrusters") as built:
         ta.allocator("pinv", paper16, subset_size=3)  # no 3 thrusters have rank 6
     res = ta.compare(paper16, table1, options={"pinv": {"subset_size": 3}})
     for r in res.by_allocator("pinv"):

@@ -37,11 +37,11 @@ def test_from_matrices_rejects_torque_along_the_thrust():
 
 
 def test_config_is_immutable(paper16):
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         paper16.D[0, 0] = 1.0
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         paper16.positions[0, 0] = 1.0
-    with pytest.raises(AttributeError):
+    with pytest.raises(AttributeError, match="com"):
         paper16.com = np.ones(3)
 
 

@@ -72,7 +72,7 @@ def test_save_config_writes_the_normalised_vector(tmp_path, fmt):
 )
 def test_direction_further_off_is_refused_with_the_fix(tmp_path, capsys, direction, norm):
     path = write(tmp_path / "l.toml", layout(direction))
-    with pytest.raises(ta.ConfigError) as info:
+    with pytest.raises(ta.ConfigError, match="expected a unit vector") as info:
         ta.load_config(path)
     msg = str(info.value)
     assert msg.startswith(str(path)) and "'A'" in msg and f"norm {norm}" in msg

@@ -1,5 +1,6 @@
 import copy
 import json
+import re
 
 import numpy as np
 import pytest
@@ -99,7 +100,7 @@ BAD_CASES = {
 def test_bad_layout_gives_one_line_naming_file_item_and_field(tmp_path, fmt, case):
     data, fragments = BAD_CASES[case]
     path = write(tmp_path, data, fmt)
-    with pytest.raises(ta.ConfigError) as info:
+    with pytest.raises(ta.ConfigError, match=f"^{re.escape(str(path))}: ") as info:
         ta.load_config(path)
     msg = str(info.value)
     assert "\n" not in msg
@@ -189,7 +190,7 @@ def test_demands_round_trip(tmp_path, table1, ext):
 def test_bad_demand_csv(tmp_path, text, fragments):
     path = tmp_path / "d.csv"
     path.write_text(text)
-    with pytest.raises(ta.DemandError) as info:
+    with pytest.raises(ta.DemandError, match=f"^{re.escape(str(path))}: ") as info:
         ta.load_demands(path)
     msg = str(info.value)
     assert msg.startswith(str(path)) and "\n" not in msg

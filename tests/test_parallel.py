@@ -5,6 +5,7 @@ from functools import partial
 
 import numpy as np
 import pytest
+from conftest import free_port
 
 import thrustalloc as ta
 from thrustalloc.errors import OptionError, SchedulerError, ThrustAllocError
@@ -60,19 +61,13 @@ def test_errors_of_the_work_propagate_in_process():
     "bad", ["locl", "tcp://host", "http://x:1", "local:0", "local:x", 3.5, object()]
 )
 def test_bad_scheduler_text_is_an_option_error(bad):
-    with pytest.raises(OptionError):
+    with pytest.raises(OptionError, match=r"^scheduler .*: expected |positive integer"):
         resolve_scheduler(bad)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_address_that_does_not_answer_fails_before_any_work():
     calls = []
-    address = f"tcp://127.0.0.1:{_free_port()}"
+    address = f"tcp://127.0.0.1:{free_port()}"
     with pytest.raises(SchedulerError, match="does not answer") as info:
         map_chunks(calls.append, range(3), scheduler=address)
     assert isinstance(info.value, ThrustAllocError) and isinstance(info.value, ConnectionError)

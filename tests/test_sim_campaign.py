@@ -10,7 +10,15 @@ import pytest
 
 import thrustalloc as ta
 from thrustalloc.cli import main
-from thrustalloc.sim import Dispersions, Event, campaign, default_scenario, run
+from thrustalloc.sim import (
+    Campaign,
+    Dispersions,
+    Event,
+    Simulation,
+    campaign,
+    default_scenario,
+    run,
+)
 from thrustalloc.sim.campaign import dispersed_scenario, summarise
 
 SHORT = default_scenario(duration=20.0)
@@ -154,9 +162,21 @@ def test_cli_campaign(tmp_path, capsys):
     assert "bad.toml: dispersions: unknown key 'attitude'" in err
 
 
-def test_simulate_with_runs_is_a_campaign():
-    c = ta.simulate(SHORT, ["lp"], runs=2, seed=9)
-    ref = campaign(SHORT, ["lp"], runs=2, seed=9)
-    assert c.records(timings=False) == ref.records(timings=False)
-    with pytest.raises(ta.OptionError, match="only for campaigns"):
-        ta.simulate(SHORT, ["lp"], scheduler="local")
+def test_simulate_flies_each_allocator_once_and_campaign_flies_many():
+    sim = ta.simulate(SHORT, ["lp", "qp"])
+    assert isinstance(sim, Simulation) and sim.scenario is SHORT
+    assert sim.allocators == ("lp", "qp") and len(sim) == 2
+    assert sim["qp"] is sim[1] and list(sim) == list(sim.results)
+    assert isinstance(sim[:1], Simulation) and sim[:1].allocators == ("lp",)
+    assert [d["allocator"] for d in sim.summary()] == ["lp", "qp"]
+    alone = run(SHORT, ta.allocator("lp", SHORT.layout))
+    assert sim["lp"].fuel_Ns == pytest.approx(alone.fuel_Ns, rel=1e-12)
+    with pytest.raises(ta.OptionError, match="'pinv' was not run; run: lp, qp"):
+        sim["pinv"]
+    with pytest.raises(IndexError, match="out of range"):
+        sim[2]
+    # dispersed runs are a campaign, a call of its own with a result of its own
+    with pytest.raises(TypeError, match="unexpected keyword argument 'runs'"):
+        ta.simulate(SHORT, ["lp"], runs=2)
+    c = campaign(SHORT, ["lp"], runs=2, seed=9)
+    assert isinstance(c, Campaign) and [r.index for r in c.runs] == [0, 1]

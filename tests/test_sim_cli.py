@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import textwrap
 from pathlib import Path
 
@@ -160,7 +161,7 @@ def test_bad_scenario_files_get_one_line_and_exit_2(tmp_path, capsys, text, expe
     assert "Traceback" not in err
     assert expect in err
     assert str(path) in err
-    with pytest.raises(ta.ThrustAllocError):
+    with pytest.raises(ta.ThrustAllocError, match=re.escape(expect)):
         simulate(path, allocators=None)
 
 

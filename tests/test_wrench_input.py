@@ -41,7 +41,7 @@ BAD = {
 @pytest.mark.parametrize("what", list(BAD))
 def test_anything_but_six_real_finite_numbers_raises_demand_error(paper16, name, what):
     alloc = ta.allocator(name, paper16)
-    with pytest.raises(ta.DemandError) as info:
+    with pytest.raises(ta.DemandError, match=r"^wrench: expected shape \(6,\)") as info:
         alloc.allocate(BAD[what])
     message = str(info.value)
     assert "expected shape (6,)" in message and "found" in message
@@ -86,7 +86,7 @@ def test_real_numbers_in_any_container_are_taken_as_they_are(paper16, good):
     w = paper16.check_wrench(good)
     assert w.dtype == np.float64 and w.shape == (6,)
     np.testing.assert_array_equal(w, np.asarray(good, dtype=float))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="WRITEABLE"):
         w.setflags(write=True)
 
 
