@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import textwrap
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 from thrustalloc.cli._args import check_output_paths, parse_allocators
@@ -100,7 +101,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.set_defaults(run=run)
 
 
-def records_for_export(results: list[Any]) -> list[dict[str, Any]]:
+def records_for_export(results: Iterable[Any]) -> list[dict[str, Any]]:
     """Plain records with exactly the keys :data:`RECORD_KEYS`.
 
     NaN, and the settling time of a run that never settled, are None.
@@ -131,7 +132,7 @@ def _num(v: float | None, fmt: str) -> str:
     return "never" if v is None else format(v, fmt)
 
 
-def format_table(results: list[Any], scenario: Any) -> str:
+def format_table(results: Sequence[Any], scenario: Any) -> str:
     """One row per allocator, for people."""
     from thrustalloc.cli._format import to_table
 

@@ -12,7 +12,7 @@ from thrustalloc.plots._mpl import require_matplotlib
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from thrustalloc.sim.run import SimResult
+    from thrustalloc.sim.results import SimResult
     from thrustalloc.sim.scenario import Settling
 
 __all__ = ["plot_simulation"]

@@ -1,0 +1,33 @@
+"""The Examples sections of the checks and of the simulation harness run as doctests."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+
+import pytest
+
+MODULES = [
+    "thrustalloc.allocators.options",
+    "thrustalloc.allocators.selection",
+    "thrustalloc.validate",
+    "thrustalloc.wrench",
+    "thrustalloc._input",
+    "thrustalloc.compare",
+    "thrustalloc.cli._args",
+    "thrustalloc.sim.results",
+    "thrustalloc.sim.run",
+    "thrustalloc.sim.scenario",
+    "thrustalloc.sim.scenario_file",
+    "thrustalloc.sim.dispersions",
+    "thrustalloc.sim.modulator",
+    "thrustalloc.sim.simulation",
+]
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_examples_run(name):
+    module = importlib.import_module(name)
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS, verbose=False)
+    assert result.attempted > 0, f"{name} has no examples"
+    assert result.failed == 0, f"{result.failed} of {result.attempted} examples of {name} failed"
