@@ -43,7 +43,7 @@ import numpy as np
 
 import thrustalloc as ta
 from thrustalloc.allocators import get_allocator_class
-from thrustalloc.diagnostics import positive_span_lp
+from thrustalloc.spanning import positive_span_lp
 from thrustalloc.solvers import get_backend
 
 

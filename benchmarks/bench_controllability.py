@@ -22,7 +22,8 @@ import numpy as np
 from _cases import layout_file, measure, scratch
 
 import thrustalloc as ta
-from thrustalloc.diagnostics import controllability_table, positive_span_lp
+from thrustalloc.controllability import controllability_table
+from thrustalloc.spanning import positive_span_lp
 
 
 def main() -> None:

@@ -10,14 +10,7 @@ from thrustalloc.allocators import Allocator, allocator, available_allocators
 from thrustalloc.analysis import check_layout, com_sweep, failure_tolerance, inscribed_ball
 from thrustalloc.compare import CompareRecord, Comparison, compare
 from thrustalloc.config import WRENCH_LABELS, ThrusterConfig
-from thrustalloc.diagnostics import (
-    cdop,
-    cdop_groups,
-    pinv_amplification,
-    positive_span,
-    smallest_cdop_controllable_subset,
-    smallest_cdop_subset,
-)
+from thrustalloc.diagnostics import cdop, pinv_amplification
 from thrustalloc.errors import (
     AllocationError,
     BackendError,
@@ -36,10 +29,17 @@ from thrustalloc.failures import (
     failure_limits,
 )
 from thrustalloc.files import Demands, load_config, load_demands, save_config, save_demands
-from thrustalloc.montecarlo import monte_carlo, subset_study
+from thrustalloc.monte_carlo import monte_carlo, subset_study
 from thrustalloc.pulses import PulseModulator
 from thrustalloc.sim import simulate
 from thrustalloc.solvers import available_backends
+from thrustalloc.spanning import positive_span
+from thrustalloc.subset_search import (
+    cdop_groups,
+    controllable_cdop_groups,
+    smallest_cdop_controllable_subset,
+    smallest_cdop_subset,
+)
 
 __version__ = "0.1.0"
 
@@ -75,6 +75,7 @@ __all__ = [
     "check_layout",
     "com_sweep",
     "compare",
+    "controllable_cdop_groups",
     "failed_allocator",
     "failure_limits",
     "failure_tolerance",

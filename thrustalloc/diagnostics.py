@@ -1,47 +1,36 @@
 """CDOP and the other per-subset measures of a thruster layout.
 
-Everything here is vectorised over subsets: a subset is a row of a boolean mask or
-of an index array, and a batch of subsets is evaluated with a few array operations.
+Everything here is vectorised over subsets: a subset is a row of an index array, and a
+batch of subsets is evaluated with a few array operations. The positive-span test lives
+in :mod:`thrustalloc.spanning`, the searches over subsets (CDOP groups, smallest-CDOP
+subsets) in :mod:`thrustalloc.subset_search` and the table of every subset in
+:mod:`thrustalloc.controllability`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from collections.abc import Iterable, Iterator
 from itertools import combinations
 from math import comb
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
-from thrustalloc.subsets import _binomials
 
 __all__ = [
+    "BATCH",
+    "CDOP_GROUP_RTOL",
     "RANK_RTOL",
-    "SIDE_RTOL",
-    "CdopGroup",
-    "ControllabilityTable",
-    "HyperplaneTable",
     "cdop",
-    "cdop_groups",
     "characteristic_length",
     "column_norms_sq",
-    "controllability_table",
-    "controllable_cdop_groups",
-    "hyperplane_table",
     "iter_subsets",
+    "layout_rank",
     "pinv_amplification",
-    "positive_null_vector",
-    "positive_span",
-    "positive_span_lp",
     "resolve_length",
-    "smallest_cdop_controllable_subset",
-    "smallest_cdop_subset",
     "subset_cdop",
-    "subset_positive_span",
     "subset_rank",
 ]
 
@@ -132,30 +121,6 @@ def resolve_length(config: ThrusterConfig, length: float | None) -> float:
     return value
 
 
-def positive_null_vector(
-    D: NDArray[np.float64], backend: str = "highs"
-) -> NDArray[np.float64] | None:
-    """A vector ``v`` with ``D v = 0`` and every ``v_i > 0`` (scaled to ``max v = 1``), or None.
-
-    Found by the LP ``min sum(v) s.t. D v = 0, v >= 1`` on a backend of
-    :mod:`thrustalloc.solvers` (any feasible point would do; the least-sum one keeps the
-    components balanced). Such a vector exists exactly when the columns of ``D`` are
-    positively dependent with every column taking part.
-    """
-    from thrustalloc.solvers import LP, SolverStatus, get_backend
-
-    n = D.shape[1]
-    lp = LP(np.ones(n), A_eq=D, b_eq=np.zeros(D.shape[0]), lb=np.ones(n))
-    sol = get_backend(backend).prepare(lp).solve()
-    if sol.status is not SolverStatus.OPTIMAL:
-        return None
-    v = sol.x
-    scale = float(np.abs(D).max()) * float(np.abs(v).max())
-    if np.abs(D @ v).max() > 1e-9 * max(scale, 1.0) or v.min() <= 0:
-        return None
-    return v / v.max()
-
-
 def iter_subsets(n: int, size: int, batch: int = BATCH) -> Iterator[NDArray[np.intp]]:
     """Yield all ``size``-subsets of ``range(n)`` in lexicographic order, in batches.
 
@@ -195,361 +160,23 @@ def subset_rank(config: ThrusterConfig, subsets: NDArray[np.intp]) -> NDArray[np
     return np.count_nonzero(sv > RANK_RTOL * scale, axis=1)
 
 
-@dataclass(frozen=True)
-class CdopGroup:
-    """Full-rank subsets of one size that share one CDOP value (a column of Table 2)."""
-
-    size: int
-    cdop: float
-    subsets: int
-
-
-def cdop_groups(
-    config: ThrusterConfig, sizes: Iterable[int], *, rank: int = 6, **kwargs: Any
-) -> list[CdopGroup]:
-    """Distinct CDOP values among the full-rank subsets of each size, with counts.
-
-    The subsets are enumerated in chunks (:func:`thrustalloc.sweeps.iter_cdop_groups`,
-    which also streams the groups); ``kwargs`` (``chunk``, ``scheduler``, ``progress``)
-    are passed on to it.
+def layout_rank(config: ThrusterConfig) -> int:
+    """Rank of the layout's ``D`` (all thrusters), by the test of :func:`subset_rank`.
 
     Parameters
     ----------
     config : ThrusterConfig
         The layout.
-    sizes : iterable of int
-        Subset sizes to enumerate (every subset of each size is evaluated).
-    rank : int, default 6
-        Rank a subset's D must reach to be counted.
 
     Returns
     -------
-    list of CdopGroup
-        Sorted by size, then CDOP. Sizes with no full-rank subset contribute nothing.
-    """
-    from thrustalloc.sweeps import iter_cdop_groups
+    int
+        0 to 6.
 
-    return list(iter_cdop_groups(config, sizes, rank=rank, **kwargs))
-
-
-def smallest_cdop_subset(config: ThrusterConfig, size: int, *, rank: int = 6) -> NDArray[np.intp]:
-    """The full-rank subset of ``size`` thrusters with the smallest CDOP.
-
-    Ties (equal CDOP to within ``CDOP_GROUP_RTOL``) are broken by taking the
-    lexicographically first subset of thruster indices.
-
-    Raises
-    ------
-    ConfigError
-        If no subset of that size reaches the rank.
-    """
-    keep = _rank_test(config, size, rank)
-    return _smallest_cdop(config, size, keep, f"has rank {rank}")
-
-
-def _rank_test(
-    config: ThrusterConfig, size: int, rank: int
-) -> Callable[[NDArray[np.intp]], NDArray[np.bool_]]:
-    """A batch test ``rank(D_S) >= rank``.
-
-    From the listed rank-deficient subsets when ``rank`` is 6 (:mod:`thrustalloc.sweeps`),
-    else by SVD.
-    """
-    from thrustalloc.sweeps import _keep_rank6, _rank6_context
-
-    if not 1 <= size <= config.n:
-        raise ConfigError(f"subset size {size}: must be between 1 and {config.n}")
-    if rank == 6 and size >= 6:
-        ctx = _rank6_context(config, [size])
-        if ctx is None:
-            return lambda s: np.zeros(len(s), dtype=bool)
-        return lambda s: _keep_rank6(ctx, size, s)
-    return lambda s: subset_rank(config, s) >= rank
-
-
-def _smallest_cdop(
-    config: ThrusterConfig,
-    size: int,
-    keep: Callable[[NDArray[np.intp]], NDArray[np.bool_]],
-    what: str,
-) -> NDArray[np.intp]:
-    """The subset of ``size`` thrusters kept by ``keep`` with the smallest CDOP.
-
-    ``keep`` maps a batch of subsets (rows of indices) to a boolean mask. Ties within
-    ``CDOP_GROUP_RTOL`` go to the lexicographically first subset.
-    """
-    from thrustalloc.subsets import subset_block
-
-    if not 1 <= size <= config.n:
-        raise ConfigError(f"subset size {size}: must be between 1 and {config.n}")
-    best: tuple[float, NDArray[np.intp]] | None = None
-    for start in range(0, comb(config.n, size), BATCH):
-        s = subset_block(config.n, size, start, start + BATCH)
-        ok = keep(s)
-        if not ok.any():
-            continue
-        values = subset_cdop(config, s)[ok]
-        # first subset (lexicographic) within the tie tolerance of the batch minimum
-        i = int(np.flatnonzero(values <= values.min() * (1 + CDOP_GROUP_RTOL))[0])
-        if best is None or values[i] < best[0] * (1 - CDOP_GROUP_RTOL):
-            best = (float(values[i]), s[ok][i])
-    if best is None:
-        raise ConfigError(f"no subset of {size} thrusters {what}")
-    return best[1].copy()
-
-
-# --------------------------------------------------------------------------- positive span
-#: ``|u . h_j| <= SIDE_RTOL * max_j ||h_j||`` puts column j on a hyperplane with unit normal u.
-SIDE_RTOL = 1e-9
-
-#: Largest number of 5-column hyperplanes the exact positive-span test tabulates; larger
-#: layouts are tested with one linear programme per subset instead.
-MAX_HYPERPLANES = 2_000_000
-
-
-@dataclass(frozen=True, eq=False)
-class HyperplaneTable:
-    """Every hyperplane through 0 spanned by 5 columns of D, and which side each column is on.
-
-    Attributes
-    ----------
-    masks : ndarray of int64, shape (m,)
-        Bit mask (bit i = thruster i) of the 5 columns spanning each hyperplane, sorted.
-    normals : ndarray, shape (m, 6)
-        Unit normal of each hyperplane.
-    positive, negative : ndarray of int64, shape (m,)
-        Bit masks of the columns strictly on the normal's side and on the opposite side.
-    spanning : ndarray of bool, shape (m,)
-        True when the 5 columns have rank 5 (the hyperplane is defined by them).
-    """
-
-    masks: NDArray[np.int64]
-    normals: NDArray[np.float64]
-    positive: NDArray[np.int64]
-    negative: NDArray[np.int64]
-    spanning: NDArray[np.bool_]
-
-
-def hyperplane_table(config: ThrusterConfig) -> HyperplaneTable:
-    """Tabulate the hyperplanes spanned by every 5 columns of D (one batched SVD).
-
-    Raises
-    ------
-    ConfigError
-        If the layout has more than 62 thrusters or more than ``MAX_HYPERPLANES``
-        5-subsets (use :func:`positive_span_lp` then).
-    """
-    n = config.n
-    if n > 62 or comb(n, 5) > MAX_HYPERPLANES:
-        raise ConfigError(
-            f"{n} thrusters: {comb(n, 5)} hyperplanes are too many to tabulate; "
-            "use positive_span_lp"
-        )
-    D = config.D
-    if n < 5:
-        empty = np.zeros(0, dtype=np.int64)
-        return HyperplaneTable(empty, np.zeros((0, 6)), empty, empty, np.zeros(0, dtype=bool))
-    five = np.array(list(combinations(range(n), 5)), dtype=np.intp)
-    u, sv, _ = np.linalg.svd(np.moveaxis(D[:, five], 1, 0), full_matrices=True)
-    spanning = sv[:, 4] > RANK_RTOL * np.linalg.norm(D, 2)
-    normals = u[:, :, 5]
-    side = normals @ D  # (m, n)
-    tol = SIDE_RTOL * float(np.sqrt(column_norms_sq(config).max()))
-    bits = np.left_shift(np.int64(1), np.arange(n, dtype=np.int64))
-    positive = (side > tol).astype(np.int64) @ bits
-    negative = (side < -tol).astype(np.int64) @ bits
-    masks = bits[five].sum(axis=1)
-    order = np.argsort(masks)
-    return HyperplaneTable(
-        masks[order], normals[order], positive[order], negative[order], spanning[order]
-    )
-
-
-def subset_positive_span(
-    config: ThrusterConfig,
-    subsets: NDArray[np.intp],
-    *,
-    table: HyperplaneTable | None = None,
-    rank_ok: NDArray[np.bool_] | None = None,
-) -> NDArray[np.bool_]:
-    r"""Whether the columns of each subset positively span :math:`\mathbb{R}^6`.
-
-    Push-only thrusters give every wrench near zero iff their columns' conic hull is
-    :math:`\mathbb{R}^6` (Servidia & Pena 2005); rank 6 is necessary, not sufficient.
-
-    The test is exact and needs no optimisation. For columns of rank 6 the cone they
-    generate is not :math:`\mathbb{R}^6` iff its dual cone
-    :math:`\{u : u^T h_j \ge 0\ \forall j\}` is not ``{0}``; that cone is pointed, so it
-    then has an extreme ray, orthogonal to 5 linearly independent columns of the
-    subset. Hence a rank-6 subset positively spans iff no hyperplane spanned by 5 of its
-    columns has all its columns on one closed side. The hyperplanes of all 5-subsets of
-    the layout are tabulated once (:func:`hyperplane_table`); each subset is then a few
-    bit-mask operations per 5-subset it contains.
-
-    Parameters
-    ----------
-    config : ThrusterConfig
-        The layout.
-    subsets : ndarray of int, shape (k, size)
-        One subset per row (thruster indices).
-    table : HyperplaneTable, optional
-        Reuse a table from :func:`hyperplane_table` across calls.
-    rank_ok : ndarray of bool, shape (k,), optional
-        Which subsets are known to have rank 6 (skips the batched SVD).
-
-    Returns
-    -------
-    ndarray of bool, shape (k,)
-    """
-    subsets = np.asarray(subsets, dtype=np.intp)
-    if subsets.ndim != 2:
-        raise ConfigError(f"subsets: expected shape (k, size), found {subsets.shape}")
-    k, size = subsets.shape
-    out = np.zeros(k, dtype=bool)
-    if size < 7 or k == 0:  # R^6 needs at least 7 vectors to span positively
-        return out
-    if table is None:
-        table = _table_or_none(config)
-    if table is None:
-        return np.array([positive_span_lp(config, s) for s in subsets], dtype=bool)
-    subsets = np.sort(subsets, axis=1)  # colex ranks need ascending members
-    full = subset_rank(config, subsets) == 6 if rank_ok is None else np.asarray(rank_ok, bool)
-    bits = np.left_shift(np.int64(1), np.arange(config.n, dtype=np.int64))
-    # non-spanning 5-subsets never block: give them both sides full
-    pos = np.where(table.spanning, table.positive, -1)
-    neg = np.where(table.spanning, table.negative, -1)
-    binom = _binomials(config.n, 5)[:, 1:]  # binom[c, i] = C(c, i + 1)
-    local = np.array(list(combinations(range(size), 5)), dtype=np.intp)  # (c, 5)
-    step = max(1, 1_000_000 // len(local))
-    rows = np.flatnonzero(full)
-    for start in range(0, len(rows), step):
-        r = rows[start : start + step]
-        s = subsets[r]
-        smask = bits[s].sum(axis=1)[:, None]  # (b, 1)
-        # the table lists every 5-subset in colex order: its row is the colex rank
-        g = binom[s]  # (b, size, 5)
-        j = g[:, local[:, 0], 0]
-        for i in range(1, 5):
-            j += g[:, local[:, i], i]
-        one_side = ((smask & pos[j]) == 0) | ((smask & neg[j]) == 0)
-        out[r] = ~one_side.any(axis=1)
-    return out & full
-
-
-def positive_span_lp(config: ThrusterConfig, active: Iterable[int | str] | None = None) -> bool:
-    """Positive-span test by linear programming: rank 6 and ``D_S x = 0`` with ``x >= 1``.
-
-    An independent check of :func:`subset_positive_span` (a strictly positive vector in
-    the null space exists iff the columns' conic hull is the range of ``D_S``). Solved
-    with the HiGHS backend of :mod:`thrustalloc.solvers`.
-    """
-    idx = np.arange(config.n) if active is None else np.asarray(config.index(active))
-    if idx.size < 7 or subset_rank(config, idx[None, :])[0] < 6:
-        return False
-    return positive_null_vector(config.D[:, idx]) is not None
-
-
-def positive_span(config: ThrusterConfig, active: Iterable[int | str] | None = None) -> bool:
-    """Whether the given thrusters' columns positively span R^6 (6-DOF push-only control).
-
-    Parameters
-    ----------
-    config : ThrusterConfig
-        The layout.
-    active : iterable of int or str, optional
-        The thrusters (indices or names). Default: all of them.
-
-    See Also
+    Examples
     --------
-    subset_positive_span : the exact test used, vectorised over subsets.
+    >>> from thrustalloc import load_config
+    >>> layout_rank(load_config("paper16"))
+    6
     """
-    idx = np.arange(config.n) if active is None else np.asarray(config.index(active))
-    return bool(subset_positive_span(config, idx[None, :])[0])
-
-
-def _table_or_none(config: ThrusterConfig) -> HyperplaneTable | None:
-    if config.n > 62 or comb(config.n, 5) > MAX_HYPERPLANES:
-        return None
-    return hyperplane_table(config)
-
-
-@dataclass(frozen=True, eq=False)
-class ControllabilityTable:
-    """Rank, CDOP and positive span of many subsets (one row each).
-
-    Attributes
-    ----------
-    masks : ndarray of int64, shape (k,)
-        Bit mask of each subset (bit i = thruster i).
-    size, rank : ndarray of int, shape (k,)
-    cdop : ndarray, shape (k,)
-    positive_span : ndarray of bool, shape (k,)
-    """
-
-    masks: NDArray[np.int64]
-    size: NDArray[np.intp]
-    rank: NDArray[np.intp]
-    cdop: NDArray[np.float64]
-    positive_span: NDArray[np.bool_]
-
-    def members(self, row: int) -> NDArray[np.intp]:
-        """Thruster indices of subset ``row``."""
-        m = int(self.masks[row])
-        return np.array([i for i in range(m.bit_length()) if m >> i & 1], dtype=np.intp)
-
-
-def controllability_table(
-    config: ThrusterConfig, sizes: Iterable[int] | None = None
-) -> ControllabilityTable:
-    """Rank, CDOP and positive span of every subset of the given sizes (default: all).
-
-    Subsets are listed by size, then lexicographically.
-    """
-    sizes = range(1, config.n + 1) if sizes is None else sorted(set(sizes))
-    table = _table_or_none(config)
-    bits = np.left_shift(np.int64(1), np.arange(config.n, dtype=np.int64))
-    masks, size_col, ranks, cdops, spans = [], [], [], [], []
-    for size in sizes:
-        for s in iter_subsets(config.n, size):
-            masks.append(bits[s].sum(axis=1))
-            size_col.append(np.full(len(s), size, dtype=np.intp))
-            ranks.append(subset_rank(config, s))
-            cdops.append(subset_cdop(config, s))
-            spans.append(subset_positive_span(config, s, table=table))
-    if not masks:
-        raise ConfigError("controllability_table: no subset sizes given")
-    return ControllabilityTable(
-        masks=np.concatenate(masks),
-        size=np.concatenate(size_col),
-        rank=np.concatenate(ranks),
-        cdop=np.concatenate(cdops),
-        positive_span=np.concatenate(spans),
-    )
-
-
-def controllable_cdop_groups(
-    config: ThrusterConfig, sizes: Iterable[int], **kwargs: Any
-) -> list[CdopGroup]:
-    """Like :func:`cdop_groups`, counting only subsets that positively span R^6."""
-    from thrustalloc.sweeps import iter_cdop_groups
-
-    return list(iter_cdop_groups(config, sizes, controllable=True, **kwargs))
-
-
-def smallest_cdop_controllable_subset(config: ThrusterConfig, size: int) -> NDArray[np.intp]:
-    """The positively spanning subset of ``size`` thrusters with the smallest CDOP.
-
-    Ties (equal CDOP within ``CDOP_GROUP_RTOL``) go to the lexicographically first set.
-
-    Raises
-    ------
-    ConfigError
-        If no subset of that size positively spans R^6 (none of fewer than 7 can).
-    """
-    table = _table_or_none(config)
-    full = _rank_test(config, size, 6)
-
-    def keep(s: NDArray[np.intp]) -> NDArray[np.bool_]:
-        return subset_positive_span(config, s, table=table, rank_ok=full(s))
-
-    return _smallest_cdop(config, size, keep, "positively spans R^6 (push-only 6-DOF control)")
+    return int(subset_rank(config, np.arange(config.n)[None, :])[0])

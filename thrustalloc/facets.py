@@ -14,7 +14,7 @@ subset that keeps those 5 columns follow from one table of those hyperplanes:
   F``), so the moved facet normals are ``M^{-T} u``: no new SVD.
 
 The 5-column sets are visited in colexicographic order (the order of their bit masks,
-as in :func:`~thrustalloc.diagnostics.hyperplane_table`) in chunks of
+as in :func:`~thrustalloc.spanning.hyperplane_table`) in chunks of
 :data:`FACET_CHUNK`, so memory is one chunk's ``(m, n)`` arrays for any layout size,
 and the chunks can run on Dask (:mod:`thrustalloc.parallel`).
 """
@@ -29,7 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.diagnostics import RANK_RTOL, SIDE_RTOL, column_norms_sq
+from thrustalloc.diagnostics import RANK_RTOL, column_norms_sq, subset_rank
+from thrustalloc.spanning import SIDE_RTOL
 from thrustalloc.subsets import SubsetChunk, iter_subset_chunks
 
 __all__ = [
@@ -244,7 +245,7 @@ def _sweep_chunk(q: _Question, chunk: SubsetChunk) -> FacetSweep:
 def _spans(out: FacetSweep, side: FloatArray, cols: NDArray[np.intp], n: int, tol: float) -> None:
     """Which failure sets of 0, 1 or 2 thrusters leave a facet with all others on one side.
 
-    ``tol`` is the side tolerance of :func:`~thrustalloc.diagnostics.hyperplane_table`.
+    ``tol`` is the side tolerance of :func:`~thrustalloc.spanning.hyperplane_table`.
     """
     out.blocked1 = np.zeros(n, dtype=bool)
     out.blocked2 = np.zeros((n, n), dtype=bool)
@@ -382,8 +383,6 @@ def failure_spans(
     double : ndarray of bool, shape (n, n)
         The layout without thrusters ``a`` and ``b`` does (symmetric, False on the diagonal).
     """
-    from thrustalloc.diagnostics import subset_rank
-
     n = config.n
     if sweep.blocked1 is None or sweep.blocked2 is None:
         raise ValueError("failure_spans needs a facet sweep with spans=True")

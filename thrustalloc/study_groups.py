@@ -1,6 +1,6 @@
 """CDOP groups with sampled members, for the Table 2 study, without holding every subset.
 
-:func:`~thrustalloc.montecarlo.subset_study` simulates a few subsets of each CDOP
+:func:`~thrustalloc.monte_carlo.subset_study` simulates a few subsets of each CDOP
 group. It needs, per size, each group's value, its number of rank-6 subsets, how many
 of them positively span R^6, and the members at a few positions of the group's order
 (by CDOP, then lexicographically). Those come from three streamed passes over the
@@ -27,10 +27,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.diagnostics import CDOP_GROUP_RTOL, _table_or_none, subset_positive_span
+from thrustalloc.diagnostics import CDOP_GROUP_RTOL
+from thrustalloc.full_rank import SweepContext, reaches_rank, sweep_context
 from thrustalloc.parallel import ChunkRunner
+from thrustalloc.spanning import hyperplane_table_or_none, subset_positive_span
 from thrustalloc.subsets import DEFAULT_CHUNK, SubsetChunk, iter_subset_chunks
-from thrustalloc.sweeps import _Context, _keep_rank6, _rank6_context
 
 __all__ = ["SampledGroup", "sampled_groups"]
 
@@ -46,10 +47,10 @@ class SampledGroup:
     chosen: NDArray[np.intp]
 
 
-def _pass_values(ctx: _Context, chunk: SubsetChunk) -> tuple[NDArray[np.float64], ...]:
+def _pass_values(ctx: SweepContext, chunk: SubsetChunk) -> tuple[NDArray[np.float64], ...]:
     """Distinct values of a chunk's rank-6 subsets: counts and positively spanning counts."""
     s = chunk.indices()
-    keep = _keep_rank6(ctx, chunk.size, s)
+    keep = reaches_rank(ctx, chunk.size, s)
     s = s[keep]
     values = np.sqrt(ctx.sq[s].sum(axis=1))
     spans = subset_positive_span(ctx.config, s, table=ctx.table, rank_ok=np.ones(len(s), bool))
@@ -59,12 +60,12 @@ def _pass_values(ctx: _Context, chunk: SubsetChunk) -> tuple[NDArray[np.float64]
 
 
 def _pass_counts(
-    ctx: _Context, task: tuple[SubsetChunk, NDArray[np.float64]]
+    ctx: SweepContext, task: tuple[SubsetChunk, NDArray[np.float64]]
 ) -> NDArray[np.int64]:
     """How many rank-6 subsets of the chunk have each wanted value (sorted)."""
     chunk, wanted = task
     s = chunk.indices()
-    s = s[_keep_rank6(ctx, chunk.size, s)]
+    s = s[reaches_rank(ctx, chunk.size, s)]
     values = np.sqrt(ctx.sq[s].sum(axis=1))
     j = np.minimum(np.searchsorted(wanted, values), len(wanted) - 1)
     hit = wanted[j] == values
@@ -72,12 +73,12 @@ def _pass_counts(
 
 
 def _pass_members(
-    ctx: _Context, task: tuple[SubsetChunk, NDArray[np.float64], NDArray[np.int64]]
+    ctx: SweepContext, task: tuple[SubsetChunk, NDArray[np.float64], NDArray[np.int64]]
 ) -> NDArray[np.intp]:
     """Members with value ``values[i]`` at offset ``offsets[i]`` among the chunk's ones."""
     chunk, values_wanted, offsets = task
     s = chunk.indices()
-    s = s[_keep_rank6(ctx, chunk.size, s)]
+    s = s[reaches_rank(ctx, chunk.size, s)]
     values = np.sqrt(ctx.sq[s].sum(axis=1))
     out = np.empty((len(offsets), chunk.size), dtype=np.intp)
     for i, (v, o) in enumerate(zip(values_wanted.tolist(), offsets.tolist())):
@@ -113,7 +114,7 @@ def sampled_groups(
     then lexicographic) are returned.
     """
     sizes = sorted(set(int(k) for k in sizes))
-    ctx = _rank6_context(config, sizes, table=_table_or_none(config))
+    ctx = sweep_context(config, sizes, table=hyperplane_table_or_none(config))
     groups: list[tuple[int, float, int, int, NDArray[np.float64], NDArray[np.int64]]] = []
     with ChunkRunner(scheduler) as runner:
         for k in sizes:
@@ -163,7 +164,7 @@ def sampled_groups(
 
 def _members(
     runner: ChunkRunner,
-    ctx: _Context | None,
+    ctx: SweepContext | None,
     config: ThrusterConfig,
     k: int,
     groups: list[Any],

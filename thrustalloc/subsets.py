@@ -32,6 +32,7 @@ __all__ = [
     "DEFAULT_CHUNK",
     "MAX_SUBSETS",
     "SubsetChunk",
+    "binomials",
     "bit_masks",
     "colex_rank",
     "iter_subset_chunks",
@@ -46,8 +47,25 @@ MAX_SUBSETS = 2**62
 
 
 @lru_cache(maxsize=64)
-def _binomials(n: int, k: int) -> NDArray[np.int64]:
-    """``table[c, j] = C(c, j)`` for ``c in 0..n``, ``j in 0..k`` (int64, read-only)."""
+def binomials(n: int, k: int) -> NDArray[np.int64]:
+    """Binomial coefficients as a table: ``table[c, j] = C(c, j)``.
+
+    Parameters
+    ----------
+    n, k : int
+        Rows ``c in 0..n`` and columns ``j in 0..k``.
+
+    Returns
+    -------
+    ndarray of int64, shape (n + 1, k + 1)
+        Read-only, cached per ``(n, k)``; the colex rank of sorted members
+        ``c_0 < ... < c_{k-1}`` is ``sum_i table[c_i, i + 1]``.
+
+    Examples
+    --------
+    >>> int(binomials(16, 5)[16, 5])
+    4368
+    """
     table = np.array([[comb(c, j) for j in range(k + 1)] for c in range(n + 1)], dtype=np.int64)
     table.setflags(write=False)
     return table
@@ -64,7 +82,7 @@ def _check(n: int, size: int) -> int:
 
 def _colex_unrank(n: int, k: int, ranks: NDArray[np.int64]) -> NDArray[np.intp]:
     """Rows ``c_0 < ... < c_{k-1}`` with colex rank ``sum_i C(c_i, i+1)`` equal to ``ranks``."""
-    table = _binomials(n, k)
+    table = binomials(n, k)
     r = ranks.astype(np.int64, copy=True)
     out = np.empty((r.size, k), dtype=np.intp)
     for i in range(k - 1, -1, -1):
@@ -78,7 +96,7 @@ def colex_rank(n: int, rows: NDArray[np.intp]) -> NDArray[np.int64]:
     """Colex rank of each row of sorted member indices (the inverse of colex unranking)."""
     rows = np.asarray(rows, dtype=np.intp)
     k = rows.shape[-1]
-    table = _binomials(n, k)
+    table = binomials(n, k)
     return table[rows, np.arange(1, k + 1)].sum(axis=-1)
 
 

@@ -12,7 +12,8 @@ from thrustalloc.allocators.base import Allocator, Answer, register
 from thrustalloc.allocators.batch import BatchRows, closed_form_batch, loop_batch
 from thrustalloc.allocators.verdict import Check
 from thrustalloc.config import ThrusterConfig, locked
-from thrustalloc.diagnostics import positive_null_vector, subset_rank
+from thrustalloc.diagnostics import subset_rank
+from thrustalloc.spanning import positive_null_vector
 
 __all__ = ["NullspaceAllocator"]
 

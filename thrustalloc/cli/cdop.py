@@ -17,10 +17,11 @@ from numpy.typing import NDArray
 from thrustalloc.cli._args import check_output_path
 from thrustalloc.cli._format import FORMATS, to_csv, to_json, to_table
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.diagnostics import column_norms_sq, subset_rank
+from thrustalloc.diagnostics import column_norms_sq, layout_rank
 from thrustalloc.errors import OptionError, ThrustAllocError
 from thrustalloc.files import load_config
 from thrustalloc.parallel import Scheduler, parse_positive_int, resolve_scheduler
+from thrustalloc.spanning import positive_span
 from thrustalloc.subsets import DEFAULT_CHUNK
 from thrustalloc.sweeps import iter_cdop_blocks
 
@@ -133,7 +134,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 def explain_empty(config: ThrusterConfig, sizes: list[int], controllable: bool) -> str:
     """Why no subset of these sizes counts: one line for the reader."""
     listed = _size_text(sizes)
-    rank = int(subset_rank(config, np.arange(config.n)[None, :])[0])
+    rank = layout_rank(config)
     if rank < 6:
         return f"no subset has rank 6: the layout's D has rank {rank}"
     if controllable:
@@ -142,8 +143,6 @@ def explain_empty(config: ThrusterConfig, sizes: list[int], controllable: bool) 
                 f"no subset of {listed} thrusters can positively span R^6: "
                 "that takes at least 7 thrusters"
             )
-        from thrustalloc.diagnostics import positive_span
-
         if not positive_span(config):
             return (
                 "no subset positively spans R^6: the whole layout does not (see thrustalloc check)"

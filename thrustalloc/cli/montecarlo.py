@@ -14,7 +14,7 @@ from thrustalloc.cli.cdop import parse_sizes
 from thrustalloc.cli.check import parse_number
 from thrustalloc.errors import OptionError
 from thrustalloc.files import load_config, load_demands
-from thrustalloc.montecarlo import ERROR_MODELS, monte_carlo, subset_study
+from thrustalloc.monte_carlo import ERROR_MODELS, monte_carlo, subset_study
 from thrustalloc.plots.allocations import FIGURE_FORMATS
 
 __all__ = ["add_parser", "run"]
@@ -45,15 +45,17 @@ _SUBSET_COLUMNS = [
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """Register the ``montecarlo`` subcommand."""
+    """Register the ``montecarlo`` subcommand (also named ``monte-carlo``)."""
     p = sub.add_parser(
         "montecarlo",
+        aliases=["monte-carlo"],
         help="RMS allocation error under random thrust errors, against CDOP (Figure 1)",
         description=(
             "Allocate each demand with each allocator, add random thrust execution errors "
             "and report the RMS wrench error beside its analytic value and the CDOP of "
             "the thrusters taking part. With --subsets: the pseudo-inverse over thruster "
-            "subsets grouped by CDOP (the paper's Table 2)."
+            "subsets grouped by CDOP (the paper's Table 2). The command is also named "
+            "monte-carlo (as the Python function thrustalloc.monte_carlo)."
         ),
     )
     p.add_argument(

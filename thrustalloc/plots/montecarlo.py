@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from thrustalloc.montecarlo import MonteCarloRecord, SubsetGroupRecord
+from thrustalloc.monte_carlo import MonteCarloRecord, SubsetGroupRecord
 from thrustalloc.plots._mpl import require_matplotlib
 
 __all__ = ["plot_execution_error"]

@@ -12,30 +12,29 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
-from thrustalloc.analysis import (
-    AxisExtremes,
-    ComSweepPoint,
+from thrustalloc.analysis.attainable import AxisExtremes, axis_extremes
+from thrustalloc.analysis.ball import InscribedBall, ball_from_summary, ball_radius
+from thrustalloc.analysis.com import ComSweepPoint, axis_index, checked_offsets, com_points
+from thrustalloc.analysis.tolerance import (
     FailureTolerance,
-    FloatArray,
-    InscribedBall,
-    _axis_index,
-    _ball_from,
-    _com_points,
-    _offsets,
-    _radius,
-    _rank,
-    _spans,
-    _sweep,
-    _tolerance,
-    axis_extremes,
+    sweep_positive_span,
+    tolerance_from_sweep,
 )
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.diagnostics import cdop, pinv_amplification, resolve_length, subset_rank
-from thrustalloc.facets import FACET_CHUNK, BallSummary, survivors
+from thrustalloc.diagnostics import (
+    cdop,
+    layout_rank,
+    pinv_amplification,
+    resolve_length,
+    subset_rank,
+)
+from thrustalloc.facets import FACET_CHUNK, BallSummary, facet_sweep, survivors
 
 __all__ = ["CheckReport", "check_layout"]
+
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -119,12 +118,12 @@ def check_layout(
     L = resolve_length(config, length)
     shifts: list[FloatArray] = []
     if com_axis is not None:
-        k = _axis_index(com_axis)
-        offs = _offsets(np.linspace(-0.1, 0.1, 11) if com_offsets is None else com_offsets)
+        k = axis_index(com_axis)
+        offs = checked_offsets(np.linspace(-0.1, 0.1, 11) if com_offsets is None else com_offsets)
         shifts = [np.eye(3)[k] * off for off in offs]
-    sweep = _sweep(
+    sweep = facet_sweep(
         config,
-        L,
+        length=L,
         failures=True,
         spans=True,
         shifts=shifts,
@@ -132,7 +131,7 @@ def check_layout(
         progress=progress,
         chunk=chunk,
     )
-    rank = _rank(config)
+    rank = layout_rank(config)
     full = rank == 6 and config.n >= 6
     single_ball: dict[str, float] = {}
     if config.n > 1 and sweep.failed_depth is not None and sweep.failed_widest is not None:
@@ -142,16 +141,16 @@ def check_layout(
             s = BallSummary(float(sweep.failed_depth[t]), None, float(sweep.failed_widest[t]))
             s.facets = int(np.isfinite(s.depth))
             ok = ranks[t] == 6 and config.n - 1 >= 6
-            single_ball[config.names[t]] = _radius(s) if ok else 0.0
+            single_ball[config.names[t]] = ball_radius(s) if ok else 0.0
     return CheckReport(
         names=list(config.names),
         rank=rank,
-        positive_span=_spans(config, rank, sweep),
+        positive_span=sweep_positive_span(config, rank, sweep),
         cdop=cdop(config),
         pinv_frobenius=pinv_amplification(config),
-        failures=_tolerance(config, sweep),
+        failures=tolerance_from_sweep(config, sweep),
         axes=axis_extremes(config),
-        ball=_ball_from(sweep.ball, L) if full else InscribedBall(0.0, 0.0, L, 0.0, [], 0),
+        ball=ball_from_summary(sweep.ball, L) if full else InscribedBall(0.0, 0.0, L, 0.0, [], 0),
         single_failure_ball_radius=single_ball,
-        com_sweep=None if com_axis is None else _com_points(config, com_axis, shifts, sweep, L),
+        com_sweep=None if com_axis is None else com_points(config, com_axis, shifts, sweep, L),
     )
