@@ -43,8 +43,8 @@ import numpy as np
 
 import thrustalloc as ta
 from thrustalloc.allocators import get_allocator_class
-from thrustalloc.spanning import positive_span_lp
 from thrustalloc.solvers import get_backend
+from thrustalloc.spanning import positive_span_lp
 
 
 def random_stream(config: ta.ThrusterConfig, calls: int, seed: int = 0) -> np.ndarray:

@@ -10,13 +10,12 @@ from scipy.optimize import linprog
 import thrustalloc as ta
 from thrustalloc import analysis
 from thrustalloc.cli import main
-from thrustalloc.diagnostics import (
-    controllability_table,
+from thrustalloc.controllability import controllability_table
+from thrustalloc.diagnostics import iter_subsets
+from thrustalloc.spanning import positive_span_lp, subset_positive_span
+from thrustalloc.subset_search import (
     controllable_cdop_groups,
-    iter_subsets,
-    positive_span_lp,
     smallest_cdop_controllable_subset,
-    subset_positive_span,
 )
 
 
@@ -430,7 +429,107 @@ def test_cli_bad_input_exits_2_with_one_line(capsys, argv, fragment):
 
 
 def test_cli_check_rejects_bad_format(capsys):
-    with pytest.raises(SystemExit) as exc:
+    with pytest.raises(SystemExit, match=r"^2$") as exc:  # argparse's usage error
         main(["check", "--format", "xml"])
     assert exc.value.code == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+# ----------------------------------------------------------------- shape of the stack
+#: The CDOP and analysis stack and the faces that call it.
+STACK = (
+    "subsets",
+    "diagnostics",
+    "spanning",
+    "facets",
+    "full_rank",
+    "grouping",
+    "sweeps",
+    "subset_search",
+    "controllability",
+    "study_groups",
+    "analysis",
+    "monte_carlo",
+    "cli.cdop",
+    "cli.check",
+    "cli.montecarlo",
+    "plots.montecarlo",
+)
+
+
+def _package_imports() -> dict[str, list[tuple[str, str]]]:
+    """Every thrustalloc module and the (module, name) pairs it imports, in functions too."""
+    import ast
+    from pathlib import Path
+
+    import thrustalloc.solvers
+
+    # the solvers folder installs as thrustalloc.solvers (beside the package when editable)
+    roots = [
+        (ta.__file__, ["thrustalloc"]),
+        (thrustalloc.solvers.__file__, ["thrustalloc", "solvers"]),
+    ]
+    modules = {}
+    for init, prefix in roots:
+        root = Path(init).resolve().parent
+        for path in root.rglob("*.py"):
+            parts = [*prefix, *path.relative_to(root).with_suffix("").parts]
+            if parts[:2] == ["thrustalloc", "solvers"] and prefix == ["thrustalloc"]:
+                continue  # read from the solvers root
+            package = parts[-1] == "__init__"
+            name = ".".join(parts[:-1] if package else parts)
+            here = name if package else name.rpartition(".")[0]
+            found = []
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.ImportFrom):
+                    base = node.module or ""
+                    if node.level:
+                        up = here.split(".")[: len(here.split(".")) - node.level + 1]
+                        base = ".".join([*up, *([base] if base else [])])
+                    found += [(base, a.name) for a in node.names]
+                elif isinstance(node, ast.Import):
+                    found += [(a.name, "") for a in node.names]
+            modules[name] = found
+    return modules
+
+
+def _in_stack(module: str) -> bool:
+    return any(
+        module == f"thrustalloc.{s}" or module.startswith(f"thrustalloc.{s}.") for s in STACK
+    )
+
+
+def test_analysis_stack_reads_no_private_name_of_another_module():
+    modules = _package_imports()
+    private = [
+        f"{m} imports {name} from {source}"
+        for m, found in modules.items()
+        if _in_stack(m)
+        for source, name in found
+        if source.startswith("thrustalloc") and name.startswith("_") and not name.startswith("__")
+    ]
+    assert private == []
+
+
+def test_analysis_stack_has_no_import_circle():
+    modules = _package_imports()
+
+    def target(source: str, name: str) -> str | None:
+        if f"{source}.{name}" in modules:
+            return f"{source}.{name}"
+        while source and source not in modules:
+            source = source.rpartition(".")[0]
+        return source or None
+
+    graph = {
+        m: {t for s, n in found if (t := target(s, n)) and t != m} for m, found in modules.items()
+    }
+    # every module the stack reaches, and whether any of them reaches back
+    for start in [m for m in graph if _in_stack(m)]:
+        seen, todo = set(), list(graph[start])
+        while todo:
+            m = todo.pop()
+            if m not in seen:
+                seen.add(m)
+                todo += graph[m]
+        assert start not in seen, f"{start} imports itself through {sorted(seen)}"

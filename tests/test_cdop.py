@@ -1,3 +1,5 @@
+import doctest
+import importlib
 import json
 from itertools import combinations
 
@@ -93,6 +95,43 @@ def test_cli_bad_sizes_exit_2(capsys, sizes):
 
 
 def test_cli_unknown_format_exit_2(capsys):
-    with pytest.raises(SystemExit) as info:
+    with pytest.raises(SystemExit, match=r"^2$") as info:  # argparse's usage error
         main(["cdop", "--format", "xml"])
     assert info.value.code == 2
+
+
+# Modules of the CDOP and analysis stack whose docstrings carry examples.
+DOCTESTED = (
+    "thrustalloc.subsets",
+    "thrustalloc.diagnostics",
+    "thrustalloc.spanning",
+    "thrustalloc.full_rank",
+    "thrustalloc.grouping",
+    "thrustalloc.subset_search",
+    "thrustalloc.analysis.ball",
+    "thrustalloc.analysis.com",
+    "thrustalloc.monte_carlo.sampling",
+    "thrustalloc.monte_carlo.inputs",
+    "thrustalloc.monte_carlo.progress",
+)
+
+
+@pytest.mark.parametrize("name", DOCTESTED)
+def test_docstring_examples_run(name):
+    module = importlib.import_module(name)
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0
+    assert result.failed == 0
+
+
+def test_controllable_cdop_groups_is_exported_beside_its_smallest_subset(paper16):
+    from thrustalloc.sweeps import iter_cdop_groups
+
+    assert "controllable_cdop_groups" in ta.__all__
+    groups = ta.controllable_cdop_groups(paper16, range(1, 17))
+    assert groups == list(iter_cdop_groups(paper16, range(1, 17), controllable=True))
+    # the smallest group of each size holds the smallest-CDOP positively spanning subset
+    for size in sorted({g.size for g in groups}):
+        best = ta.smallest_cdop_controllable_subset(paper16, size)
+        first = min(g.cdop for g in groups if g.size == size)
+        assert ta.cdop(paper16, best) == pytest.approx(first, rel=1e-9)

@@ -205,7 +205,7 @@ def test_negative_values_reach_the_range_checks(capsys):
 
 
 def test_unknown_options_are_still_refused(capsys):
-    with pytest.raises(SystemExit) as info:
+    with pytest.raises(SystemExit, match=r"^2$") as info:  # argparse's usage error
         main(["check", "--com-offset-typo", "1"])
     assert info.value.code == 2
     assert "unrecognized arguments" in capsys.readouterr().err
@@ -218,10 +218,10 @@ def test_unknown_allocator_has_one_wording_with_the_valid_names(capsys, paper16,
     for command in ("compare", "montecarlo"):
         code, out, err = run(capsys, command, "--allocators", "lp,foo")
         one_line_exit_2(code, out, err, f"--allocators: {expected}")
-    with pytest.raises(ta.OptionError) as info:
+    with pytest.raises(ta.OptionError, match=re.escape(expected)) as info:
         ta.compare(paper16, table1, allocators=["foo"])
     assert str(info.value) == expected
-    with pytest.raises(ta.OptionError) as info:
+    with pytest.raises(ta.OptionError, match=re.escape(expected)) as info:
         ta.allocator("foo", paper16)
     assert str(info.value) == expected
 

@@ -8,8 +8,9 @@ from conftest import random_layout
 
 import thrustalloc as ta
 from thrustalloc.analysis import BALL_RTOL, support_function
-from thrustalloc.diagnostics import hyperplane_table, subset_positive_span, subset_rank
+from thrustalloc.diagnostics import subset_rank
 from thrustalloc.facets import facet_sweep, shift_matrix
+from thrustalloc.spanning import hyperplane_table, subset_positive_span
 
 
 def reference_ball(cfg, L):

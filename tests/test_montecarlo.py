@@ -7,12 +7,8 @@ import pytest
 import thrustalloc as ta
 from thrustalloc.cli import main
 from thrustalloc.diagnostics import column_norms_sq
-from thrustalloc.montecarlo import (
-    _Progress,
-    predicted_mean_square,
-    sample_errors,
-    subset_study,
-)
+from thrustalloc.monte_carlo import predicted_mean_square, sample_errors, subset_study
+from thrustalloc.monte_carlo.progress import ProgressLine
 
 # Agreement tolerance: 5 standard errors of the Monte Carlo estimate. For a Gaussian
 # wrench error E with mean b and covariance S, |E|^2 has variance 2 tr(S^2) + 4 b'Sb;
@@ -137,7 +133,7 @@ def test_seeded_and_reproducible(paper16, table1):
 
 
 def test_batches_do_not_change_the_answer(paper16, table1, monkeypatch):
-    import thrustalloc.montecarlo as mc
+    from thrustalloc.monte_carlo import sampling as mc
 
     one = ta.monte_carlo(paper16, table1, ["pinv"], samples=1000, seed=2)
     monkeypatch.setattr(mc, "SAMPLE_BATCH", 300)
@@ -180,13 +176,13 @@ def test_bad_demands_raise(paper16):
 
 def test_progress_goes_to_stderr_only_when_asked():
     buf = io.StringIO()
-    bar = _Progress(3, "montecarlo", True, stream=buf)
+    bar = ProgressLine(3, "montecarlo", True, stream=buf)
     for _ in range(3):
         bar.step("x")
     text = buf.getvalue()
     assert text.count("\r") == 3 and "3/3" in text and text.endswith("\n")
     quiet = io.StringIO()
-    bar = _Progress(3, "montecarlo", False, stream=quiet)
+    bar = ProgressLine(3, "montecarlo", False, stream=quiet)
     bar.step()
     assert quiet.getvalue() == ""
 
@@ -201,8 +197,7 @@ def test_subset_study_groups_and_agreement(paper16, table1):
     seen = {(r.size, round(r.cdop, 9)): r.subsets for r in records}
     assert seen == groups
     controllable = {
-        (g.size, round(g.cdop, 9)): g.subsets
-        for g in ta.diagnostics.controllable_cdop_groups(paper16, [7, 8])
+        (g.size, round(g.cdop, 9)): g.subsets for g in ta.controllable_cdop_groups(paper16, [7, 8])
     }
     for r in records:
         assert r.controllable == controllable.get((r.size, round(r.cdop, 9)), 0)
@@ -284,3 +279,35 @@ def test_cli_montecarlo_bad_input_exits_2(capsys, argv, fragment):
     err = capsys.readouterr().err
     assert fragment in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_cli_monte_carlo_is_the_montecarlo_command(capsys):
+    argv = ["--allocators", "pinv,lp", "--samples", "200", "--format", "json"]
+    assert main(["montecarlo", *argv]) == 0
+    plain = capsys.readouterr().out
+    assert main(["monte-carlo", *argv]) == 0
+    assert capsys.readouterr().out == plain
+    k = len(ta.load_demands("paper-table1").names)
+    assert [r["allocator"] for r in json.loads(plain)] == ["pinv"] * k + ["lp"] * k
+    assert main(["monte-carlo", "--sigma", "-1"]) == 2
+    assert "--sigma" in capsys.readouterr().err
+
+
+def test_help_names_both_spellings_of_the_command(capsys):
+    with pytest.raises(SystemExit, match=r"^0$"):
+        main(["--help"])
+    assert "montecarlo (monte-carlo)" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match=r"^0$"):
+        main(["monte-carlo", "--help"])
+    assert "also named monte-carlo" in " ".join(capsys.readouterr().out.split())
+
+
+def test_thrustalloc_monte_carlo_stays_the_function():
+    import importlib
+
+    from thrustalloc.monte_carlo import sampling, study, table2
+
+    package = importlib.import_module("thrustalloc.monte_carlo")
+    assert ta.monte_carlo is study.monte_carlo is package.monte_carlo
+    assert ta.subset_study is table2.subset_study
+    assert sampling.SAMPLE_BATCH > 0

@@ -8,16 +8,10 @@ from conftest import random_layout
 from test_facets import structured_layout
 
 import thrustalloc as ta
-from thrustalloc.diagnostics import (
-    CdopGroup,
-    _table_or_none,
-    iter_subsets,
-    subset_cdop,
-    subset_positive_span,
-    subset_rank,
-)
-from thrustalloc.sweeps import _zero_sets as zero_sets
-from thrustalloc.sweeps import deficient_subsets, iter_cdop_groups
+from thrustalloc.diagnostics import iter_subsets, subset_cdop, subset_rank
+from thrustalloc.full_rank import deficient_subsets, zero_sets
+from thrustalloc.spanning import hyperplane_table_or_none, subset_positive_span
+from thrustalloc.sweeps import CdopGroup, iter_cdop_groups
 
 
 def _group(values, size):
@@ -33,7 +27,7 @@ def _group(values, size):
 
 def reference_groups(cfg, sizes, controllable=False):
     """The grouping as done before streaming: every subset's CDOP held and sorted at once."""
-    table = _table_or_none(cfg)
+    table = hyperplane_table_or_none(cfg)
     out = []
     for size in sizes:
         kept = [

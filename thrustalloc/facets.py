@@ -152,7 +152,7 @@ class FacetSweep:
         self.ball.merge(other.ball)
         if not self.shifted:
             self.shifted = [BallSummary() for _ in other.shifted]
-        for a, b in zip(self.shifted, other.shifted):
+        for a, b in zip(self.shifted, other.shifted, strict=True):
             a.merge(b)
         if other.failed_depth is not None:
             if self.failed_depth is None:

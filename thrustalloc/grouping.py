@@ -189,4 +189,3 @@ class GroupChain:
         out = np.array([self.first]), np.array([self.count], dtype=np.int64)
         self.first = None
         return out
-

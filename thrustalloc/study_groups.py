@@ -81,7 +81,7 @@ def _pass_members(
     s = s[reaches_rank(ctx, chunk.size, s)]
     values = np.sqrt(ctx.sq[s].sum(axis=1))
     out = np.empty((len(offsets), chunk.size), dtype=np.intp)
-    for i, (v, o) in enumerate(zip(values_wanted.tolist(), offsets.tolist())):
+    for i, (v, o) in enumerate(zip(values_wanted.tolist(), offsets.tolist(), strict=True)):
         out[i] = s[np.flatnonzero(values == v)[o]]
     return out
 
@@ -113,7 +113,7 @@ def sampled_groups(
     subsets)``), sorted, and the members at those positions of the group's order (CDOP,
     then lexicographic) are returned.
     """
-    sizes = sorted(set(int(k) for k in sizes))
+    sizes = sorted({int(k) for k in sizes})
     ctx = sweep_context(config, sizes, table=hyperplane_table_or_none(config))
     groups: list[tuple[int, float, int, int, NDArray[np.float64], NDArray[np.int64]]] = []
     with ChunkRunner(scheduler) as runner:
@@ -193,7 +193,8 @@ def _members(
     col = np.searchsorted(wanted, wv)
     # the chunk holding each wanted (value, offset), and the offset inside it
     where = np.array(
-        [np.searchsorted(before[:, j], o, side="right") - 1 for j, o in zip(col, wo)], dtype=int
+        [np.searchsorted(before[:, j], o, side="right") - 1 for j, o in zip(col, wo, strict=True)],
+        dtype=int,
     )
     local = wo - before[where, col]
     tasks, index = [], []
@@ -203,7 +204,7 @@ def _members(
         index.append(rows)
     found = runner.map(_pass_members, tasks, context=ctx)
     members = np.empty((len(wv), k), dtype=np.intp)
-    for rows, m in zip(index, found):
+    for rows, m in zip(index, found, strict=True):
         members[rows] = m
     out: dict[int, NDArray[np.intp]] = {}
     for g in mine:

@@ -159,7 +159,8 @@ def controllable_cdop_groups(
 
     >>> import thrustalloc as ta
     >>> config = ta.load_config("paper16")
-    >>> [(g.size, round(g.cdop, 4), g.subsets) for g in ta.controllable_cdop_groups(config, [7, 8])]
+    >>> groups = ta.controllable_cdop_groups(config, [7, 8])
+    >>> [(g.size, round(g.cdop, 4), g.subsets) for g in groups]
     [(8, 2.9665, 4)]
     """
     return list(iter_cdop_groups(config, sizes, controllable=True, **kwargs))

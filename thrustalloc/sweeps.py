@@ -110,7 +110,6 @@ def _chunk_values(
     return v, c.astype(np.int64)
 
 
-
 # --------------------------------------------------------------------------- driver
 def iter_cdop_blocks(
     config: ThrusterConfig,
@@ -182,7 +181,7 @@ def iter_cdop_groups(
 
     def rows() -> Iterator[CdopGroup]:
         for size, values, counts in blocks:
-            for v, c in zip(values.tolist(), counts.tolist()):
+            for v, c in zip(values.tolist(), counts.tolist(), strict=True):
                 yield CdopGroup(size, v, c)
 
     return rows()

@@ -14,9 +14,9 @@ from thrustalloc.allocators.batch import BatchRows, closed_form_batch, rows_time
 from thrustalloc.allocators.verdict import Check
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import subset_rank
+from thrustalloc.errors import ConfigError, OptionError
 from thrustalloc.spanning import positive_span
 from thrustalloc.subset_search import smallest_cdop_subset
-from thrustalloc.errors import ConfigError, OptionError
 
 __all__ = ["PinvAllocator"]
 

@@ -50,7 +50,7 @@ class ComSweepPoint:
             "positive_span": self.positive_span,
             "cdop": self.cdop,
             "ball_radius": self.ball_radius,
-            "support": dict(zip(AXES, self.support)),
+            "support": dict(zip(AXES, self.support, strict=True)),
         }
 
 
@@ -94,7 +94,7 @@ def com_sweep(
     sweep = facet_sweep(
         config, length=L, spans=True, shifts=shifts, scheduler=scheduler, progress=progress
     )
-    return com_points(config, axis, shifts, sweep, L)
+    return com_points(config, axis, shifts, sweep)
 
 
 def checked_offsets(offsets: Iterable[float] | ArrayLike) -> FloatArray:
@@ -130,7 +130,6 @@ def com_points(
     axis: str | int,
     shifts: list[FloatArray],
     sweep: FacetSweep,
-    L: float,
 ) -> list[ComSweepPoint]:
     """The points of a centre-of-mass sweep from one facet sweep.
 
@@ -144,9 +143,7 @@ def com_points(
         The displacements, m, as given to the facet sweep.
     sweep : FacetSweep
         From :func:`~thrustalloc.facets.facet_sweep` with ``spans=True`` and these
-        ``shifts``.
-    L : float
-        ``L`` of the sweep, m.
+        ``shifts`` (whose ``L`` the ball radii are in).
 
     Returns
     -------
@@ -158,7 +155,7 @@ def com_points(
     eye = np.eye(6)
     dirs = np.stack([s * eye[j] for j in range(6) for s in (1.0, -1.0)])
     out = []
-    for delta, ball in zip(shifts, sweep.shifted):
+    for delta, ball in zip(shifts, sweep.shifted, strict=True):
         com = np.array(config.com, dtype=float) + delta
         moved = config.with_com(com)
         rank = layout_rank(moved)

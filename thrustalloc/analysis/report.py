@@ -152,5 +152,5 @@ def check_layout(
         axes=axis_extremes(config),
         ball=ball_from_summary(sweep.ball, L) if full else InscribedBall(0.0, 0.0, L, 0.0, [], 0),
         single_failure_ball_radius=single_ball,
-        com_sweep=None if com_axis is None else com_points(config, com_axis, shifts, sweep, L),
+        com_sweep=None if com_axis is None else com_points(config, com_axis, shifts, sweep),
     )

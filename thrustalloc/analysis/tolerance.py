@@ -54,7 +54,11 @@ def _tolerance_by_lp(config: ThrusterConfig) -> FailureTolerance:
         lost, keep = survivors(n, failed)
         ok = [positive_span_lp(config, k) for k in keep] if n - failed >= 1 else []
         label = [names[r[0]] if failed == 1 else (names[r[0]], names[r[1]]) for r in lost]
-        out += [[x for x, o in zip(label, ok) if o], [x for x, o in zip(label, ok) if not o]]
+        # with no thruster left there is nothing to test: ``ok`` is empty, both lists too
+        out += [
+            [x for x, o in zip(label, ok, strict=False) if o],
+            [x for x, o in zip(label, ok, strict=False) if not o],
+        ]
     return FailureTolerance(*out)
 
 

@@ -177,16 +177,18 @@ def _stream_format(
             k = b[0]
             rows = [
                 textwrap.indent(json.dumps({"size": k, "cdop": v, "subsets": c}, indent=2), "  ")
-                for v, c in zip(b[1].tolist(), b[2].tolist())
+                for v, c in zip(b[1].tolist(), b[2].tolist(), strict=True)
             ]
             return ("" if first else ",\n") + ",\n".join(rows)
 
         return "[\n", block_json, "\n]\n"
     if fmt == "csv":
 
-        def block_csv(b: Block, first: bool) -> str:
+        def block_csv(b: Block, _first: bool) -> str:
             k = b[0]
-            return "".join(f"{k},{v:.17g},{c}\n" for v, c in zip(b[1].tolist(), b[2].tolist()))
+            return "".join(
+                f"{k},{v:.17g},{c}\n" for v, c in zip(b[1].tolist(), b[2].tolist(), strict=True)
+            )
 
         return "size,cdop,subsets\n", block_csv, ""
     # widths fixed in advance from what the rows can hold
@@ -197,10 +199,11 @@ def _stream_format(
     header = f"{'thrusters':>{w1}}  {'CDOP':>{w2}}  {'subsets':>{w3}}\n"
     header += f"{'-' * w1}  {'-' * w2}  {'-' * w3}\n"
 
-    def block_table(b: Block, first: bool) -> str:
+    def block_table(b: Block, _first: bool) -> str:
         k = f"{b[0]:>{w1}}"
         return "".join(
-            f"{k}  {v:>{w2}.4f}  {c:>{w3}}\n" for v, c in zip(b[1].tolist(), b[2].tolist())
+            f"{k}  {v:>{w2}.4f}  {c:>{w3}}\n"
+            for v, c in zip(b[1].tolist(), b[2].tolist(), strict=True)
         )
 
     return header, block_table, ""
@@ -232,7 +235,7 @@ def _write(
         records = [
             {"size": k, "cdop": v, "subsets": c}
             for k, vs, cs in held
-            for v, c in zip(vs.tolist(), cs.tolist())
+            for v, c in zip(vs.tolist(), cs.tolist(), strict=True)
         ]
         if fmt == "json":
             text = to_json(records)

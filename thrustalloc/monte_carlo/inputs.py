@@ -108,8 +108,8 @@ def allocator_label(a: Allocator) -> str:
     >>> config = ta.load_config("paper16")
     >>> allocator_label(ta.allocator("pinv", config))
     'pinv'
-    >>> allocator_label(ta.allocator("pinv", config, subset=[0, 1, 2, 3, 4, 5, 6, 7]))
-    'pinv(subset=[0, 1, 2, 3, 4, 5, 6, 7])'
+    >>> allocator_label(ta.allocator("pinv", config, subset=[0, 1, 2, 4, 8, 9, 10]))
+    'pinv(subset=(0, 1, 2, 4, 8, 9, 10))'
     """
     params = inspect.signature(type(a).__init__).parameters
     changed = {

@@ -75,7 +75,7 @@ def monte_carlo(
     bar = ProgressLine(len(built) * len(names), "montecarlo", progress)
     out = []
     for label, a in built:
-        for k, (name, w) in enumerate(zip(names, wrenches)):
+        for k, (name, w) in enumerate(zip(names, wrenches, strict=True)):
             result = a.allocate(w)
             m = simulate_errors(
                 config,
