@@ -45,7 +45,7 @@ def test_scheduler_that_does_not_answer_fails_before_any_work(capsys, monkeypatc
         raise AssertionError("work started")
 
     monkeypatch.setattr("thrustalloc.sweeps._groups", no_work)
-    monkeypatch.setattr("thrustalloc.layout_report._sweep", no_work)
+    monkeypatch.setattr("thrustalloc.analysis.report.facet_sweep", no_work)
     assert main([command, "--scheduler", f"tcp://127.0.0.1:{_free_port()}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "does not answer" in err[0]

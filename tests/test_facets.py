@@ -117,11 +117,11 @@ def test_chunking_does_not_change_the_answers(paper16):
 
 
 def test_large_layouts_take_the_lp_path_for_failures_and_it_agrees(paper16, monkeypatch):
-    from thrustalloc import analysis
+    from thrustalloc.analysis import tolerance
 
     rng = np.random.default_rng(31)
     for cfg in (paper16, structured_layout(rng, 11)):
         by_facets = ta.failure_tolerance(cfg)
-        monkeypatch.setattr(analysis, "MAX_HYPERPLANES", 0)  # as for > 48 thrusters
+        monkeypatch.setattr(tolerance, "MAX_HYPERPLANES", 0)  # as for > 48 thrusters
         assert ta.failure_tolerance(cfg) == by_facets
         monkeypatch.undo()
