@@ -110,9 +110,9 @@ DOCTESTED = (
     "thrustalloc.subset_search",
     "thrustalloc.analysis.ball",
     "thrustalloc.analysis.com",
-    "thrustalloc.monte_carlo.sampling",
-    "thrustalloc.monte_carlo.inputs",
-    "thrustalloc.monte_carlo.progress",
+    "thrustalloc.execution_errors.sampling",
+    "thrustalloc.execution_errors.inputs",
+    "thrustalloc.execution_errors.progress",
 )
 
 

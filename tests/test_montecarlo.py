@@ -7,8 +7,8 @@ import pytest
 import thrustalloc as ta
 from thrustalloc.cli import main
 from thrustalloc.diagnostics import column_norms_sq
-from thrustalloc.monte_carlo import predicted_mean_square, sample_errors, subset_study
-from thrustalloc.monte_carlo.progress import ProgressLine
+from thrustalloc.execution_errors import predicted_mean_square, sample_errors, subset_study
+from thrustalloc.execution_errors.progress import ProgressLine
 
 # Agreement tolerance: 5 standard errors of the Monte Carlo estimate. For a Gaussian
 # wrench error E with mean b and covariance S, |E|^2 has variance 2 tr(S^2) + 4 b'Sb;
@@ -133,7 +133,7 @@ def test_seeded_and_reproducible(paper16, table1):
 
 
 def test_batches_do_not_change_the_answer(paper16, table1, monkeypatch):
-    from thrustalloc.monte_carlo import sampling as mc
+    from thrustalloc.execution_errors import sampling as mc
 
     one = ta.monte_carlo(paper16, table1, ["pinv"], samples=1000, seed=2)
     monkeypatch.setattr(mc, "SAMPLE_BATCH", 300)
@@ -305,9 +305,9 @@ def test_help_names_both_spellings_of_the_command(capsys):
 def test_thrustalloc_monte_carlo_stays_the_function():
     import importlib
 
-    from thrustalloc.monte_carlo import sampling, study, table2
+    from thrustalloc.execution_errors import sampling, study, table2
 
-    package = importlib.import_module("thrustalloc.monte_carlo")
+    package = importlib.import_module("thrustalloc.execution_errors")
     assert ta.monte_carlo is study.monte_carlo is package.monte_carlo
     assert ta.subset_study is table2.subset_study
     assert sampling.SAMPLE_BATCH > 0

@@ -29,7 +29,7 @@ from thrustalloc.failures import (
     failure_limits,
 )
 from thrustalloc.files import Demands, load_config, load_demands, save_config, save_demands
-from thrustalloc.monte_carlo import monte_carlo, subset_study
+from thrustalloc.execution_errors import monte_carlo, subset_study
 from thrustalloc.pulses import PulseModulator
 from thrustalloc.sim import simulate
 from thrustalloc.solvers import available_backends

@@ -1,6 +1,6 @@
 """CDOP groups with sampled members, for the Table 2 study, without holding every subset.
 
-:func:`~thrustalloc.monte_carlo.subset_study` simulates a few subsets of each CDOP
+:func:`~thrustalloc.execution_errors.subset_study` simulates a few subsets of each CDOP
 group. It needs, per size, each group's value, its number of rank-6 subsets, how many
 of them positively span R^6, and the members at a few positions of the group's order
 (by CDOP, then lexicographically). Those come from three streamed passes over the

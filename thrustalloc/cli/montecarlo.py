@@ -14,7 +14,7 @@ from thrustalloc.cli.cdop import parse_sizes
 from thrustalloc.cli.check import parse_number
 from thrustalloc.errors import OptionError
 from thrustalloc.files import load_config, load_demands
-from thrustalloc.monte_carlo import ERROR_MODELS, monte_carlo, subset_study
+from thrustalloc.execution_errors import ERROR_MODELS, monte_carlo, subset_study
 from thrustalloc.plots.allocations import FIGURE_FORMATS
 
 __all__ = ["add_parser", "run"]
@@ -55,7 +55,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
             "and report the RMS wrench error beside its analytic value and the CDOP of "
             "the thrusters taking part. With --subsets: the pseudo-inverse over thruster "
             "subsets grouped by CDOP (the paper's Table 2). The command is also named "
-            "monte-carlo (as the Python function thrustalloc.monte_carlo)."
+            "monte-carlo (as the Python function thrustalloc.execution_errors)."
         ),
     )
     p.add_argument(

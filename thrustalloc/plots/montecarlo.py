@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from thrustalloc.monte_carlo import MonteCarloRecord, SubsetGroupRecord
+from thrustalloc.execution_errors import MonteCarloRecord, SubsetGroupRecord
 from thrustalloc.plots._mpl import require_matplotlib
 
 __all__ = ["plot_execution_error"]
@@ -43,7 +43,7 @@ def plot_execution_error(
     Parameters
     ----------
     records : sequence of MonteCarloRecord or SubsetGroupRecord
-        From :func:`thrustalloc.monte_carlo` (one colour per allocator, each marker at
+        From :func:`thrustalloc.execution_errors` (one colour per allocator, each marker at
         the CDOP of the thrusters the answer fires) or
         :func:`thrustalloc.montecarlo.subset_study` (the pseudo-inverse ``pinv`` over
         sampled subsets; one colour per subset size, each marker at its group's CDOP,

@@ -1,6 +1,6 @@
 """Execution errors: the error models, their samples and their analytic mean square.
 
-See :mod:`thrustalloc.monte_carlo` for the models. :func:`sample_errors` draws many
+See :mod:`thrustalloc.execution_errors` for the models. :func:`sample_errors` draws many
 wrench errors of one thrust vector at once, :func:`predicted_mean_square` gives their
 analytic mean square, and :func:`simulate_errors` accumulates the moments of the
 allocation error over any number of samples in batches of :data:`SAMPLE_BATCH`.

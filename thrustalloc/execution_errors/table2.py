@@ -13,10 +13,10 @@ from thrustalloc.allocators import allocator
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError
 from thrustalloc.files import Demands
-from thrustalloc.monte_carlo.inputs import as_demands
-from thrustalloc.monte_carlo.progress import ProgressLine
-from thrustalloc.monte_carlo.records import SubsetGroupRecord
-from thrustalloc.monte_carlo.sampling import (
+from thrustalloc.execution_errors.inputs import as_demands
+from thrustalloc.execution_errors.progress import ProgressLine
+from thrustalloc.execution_errors.records import SubsetGroupRecord
+from thrustalloc.execution_errors.sampling import (
     check_model,
     check_samples,
     predicted_mean_square,
@@ -53,7 +53,7 @@ def subset_study(
     Parameters
     ----------
     config, demands, error, sigma, angle, seed, progress
-        As in :func:`~thrustalloc.monte_carlo.monte_carlo`.
+        As in :func:`~thrustalloc.execution_errors.monte_carlo`.
     sizes : sequence of int
         Subset sizes (the paper: 7, 8, 9).
     samples : int

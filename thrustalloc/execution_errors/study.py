@@ -11,10 +11,10 @@ from thrustalloc.allocation import Allocation
 from thrustalloc.allocators import Allocator
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.files import Demands
-from thrustalloc.monte_carlo.inputs import as_demands, labelled_allocators
-from thrustalloc.monte_carlo.progress import ProgressLine
-from thrustalloc.monte_carlo.records import MonteCarloRecord
-from thrustalloc.monte_carlo.sampling import (
+from thrustalloc.execution_errors.inputs import as_demands, labelled_allocators
+from thrustalloc.execution_errors.progress import ProgressLine
+from thrustalloc.execution_errors.records import MonteCarloRecord
+from thrustalloc.execution_errors.sampling import (
     Moments,
     check_model,
     check_samples,

@@ -40,14 +40,14 @@ for a demand, and results do not depend on which allocators are listed.
 
 from __future__ import annotations
 
-from thrustalloc.monte_carlo.records import MonteCarloRecord, SubsetGroupRecord
-from thrustalloc.monte_carlo.sampling import (
+from thrustalloc.execution_errors.records import MonteCarloRecord, SubsetGroupRecord
+from thrustalloc.execution_errors.sampling import (
     ERROR_MODELS,
     predicted_mean_square,
     sample_errors,
 )
-from thrustalloc.monte_carlo.study import monte_carlo
-from thrustalloc.monte_carlo.table2 import subset_study
+from thrustalloc.execution_errors.study import monte_carlo
+from thrustalloc.execution_errors.table2 import subset_study
 
 __all__ = [
     "ERROR_MODELS",
