@@ -342,8 +342,9 @@ def _check_answer(
         exact = ref.min_inf_error(a.requested) / WRENCH_RTOL
         # a lie: the independent LP meets the demand (to 5 % of lp's bound, i.e. to
         # round-off), yet the allocator calls it out of reach; within 1e-9 of the
-        # boundary either verdict can be right
-        assert exact > 0.05 or label in GRAY, (
+        # boundary either verdict can be right. onoff's reach is that of its valve
+        # patterns, smaller than the LP's (brute force checks it: test_onoff.py)
+        assert exact > 0.05 or label in GRAY or name == "onoff", (
             f"{why}: saturated with error {own:.3g} times the bound of optimal, but the "
             f"demand is in reach (error {exact:.3g} times lp's bound)"
         )
