@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from thrustalloc.allocation import ACTIVE_RTOL
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
 
@@ -217,18 +218,23 @@ def kernel_load_time() -> float:
     return _WARM.get("seconds", 0.0)
 
 
-def _warm_up(kernel: Any) -> float:
+def _warm_up(kernel: Any, env: FloatArray | None = None) -> float:
     """Call ``kernel`` once on a dummy state; return the seconds taken the first time."""
-    if "seconds" in _WARM:
+    key = "seconds" if env is None else "env"
+    if key in _WARM:
         return 0.0
     import time
 
     t0 = time.perf_counter()
     x = np.zeros(13)
     x[6] = 1.0
-    kernel(x, np.full(1, 1e-3), np.zeros((1, 6)), 1e-3, 1.0, np.eye(3), np.eye(3))
-    _WARM["seconds"] = time.perf_counter() - t0
-    return _WARM["seconds"]
+    args = (np.full(1, 1e-3), np.zeros((1, 6)), 1e-3, 1.0, np.eye(3), np.eye(3))
+    if env is None:
+        kernel(x, *args)
+    else:
+        kernel(x, 0.0, *args, np.zeros_like(env))
+    _WARM[key] = time.perf_counter() - t0
+    return _WARM[key]
 
 
 class Plant:
@@ -252,6 +258,20 @@ class Plant:
         Each thruster's true thrust over its command (1 = exact).
     compiled : bool
         Use the numba-compiled kernel (when numba is installed).
+    environment : thrustalloc.sim.plant.Environment, optional
+        An orbit (the position then is Hill-frame relative) and disturbances, integrated
+        inside every RK4 stage; :meth:`advance` then needs the period's start time ``t``.
+    errors : thrustalloc.sim.plant.ExecutionErrors, optional
+        Execution errors drawn per firing (every period, for each thruster that fires);
+        a thrust made negative by them gives 0 N (a thruster cannot pull).
+    response : thrustalloc.sim.plant.ThrusterResponse, optional
+        First-order rise and fall, and the minimum impulse bit.
+
+    Notes
+    -----
+    Without ``environment``, ``errors`` and ``response`` (or with exact ones) the plant
+    integrates as it always has, to the bit. The time constants and the execution errors
+    act on the true thrusters; the impulse :meth:`advance` returns is what they gave.
     """
 
     def __init__(
@@ -261,6 +281,10 @@ class Plant:
         dynamics_step: float,
         thrust_scale: ArrayLike | None = None,
         compiled: bool = True,
+        *,
+        environment: Any = None,
+        errors: Any = None,
+        response: Any = None,
     ) -> None:
         from thrustalloc.sim import _kernel  # numba is imported here, on first use
 
@@ -281,14 +305,20 @@ class Plant:
         self.J = np.ascontiguousarray(body.inertia, dtype=float)
         self.Jinv = np.linalg.inv(self.J)
         self.scale = scale
-        self._kernel: Any = _kernel.integrate_segments
+        #: The kernel's environment vector, or None (free space, no disturbance).
+        self.env = None if environment is None else environment.vector()
+        self._kernel: Any = (
+            _kernel.integrate_segments if self.env is None else _kernel.integrate_segments_env
+        )
         if not compiled and hasattr(self._kernel, "py_func"):
             self._kernel = self._kernel.py_func
         self.compiled = compiled and _kernel.COMPILED
         #: Seconds this plant spent compiling the kernel (0 unless it was the first).
-        self.compile_time = _warm_up(self._kernel) if self.compiled else 0.0
+        self.compile_time = _warm_up(self._kernel, self.env) if self.compiled else 0.0
         #: Thrusters failed so far: index -> thrust they give (0 off, F stuck).
         self.overrides: dict[int, float] = {}
+        self.errors = None if errors is None or errors.exact else errors.sampler(thrusters, com)
+        self.response = None if response is None or response.ideal else response.state(thrusters.n)
 
     def segments(
         self,
@@ -324,18 +354,37 @@ class Plant:
         on_times: FloatArray,
         period: float,
         events: list[tuple[float, int, float]] = (),  # type: ignore[assignment]
+        t: float = 0.0,
     ) -> FloatArray:
-        """Advance state ``x`` (13,) in place by one period.
+        """Advance state ``x`` (13,) in place by one period starting at time ``t`` (s).
+
+        In order: the minimum impulse bit drops commands a shut valve ignores, execution
+        errors perturb the thrust and direction of each firing, failures override, and
+        the first-order response shapes the thrust.
 
         Returns
         -------
         ndarray, shape (n,)
             Each thruster's impulse over the period (true thrust times time), N·s.
         """
+        D = self.D
+        if self.response is not None:
+            on_times = self.response.gate(levels, on_times, period)
+        if self.errors is not None:
+            firing = (on_times > 0.0) & (levels > ACTIVE_RTOL * self.thrusters.f_max)
+            levels, D_true = self.errors.draw(levels, firing)
+            levels = np.maximum(levels, 0.0)
+            D = D_true * self.scale
         durations, thrusts = self.segments(levels, on_times, period, events)
         for off, i, value in events:
             if off < period:
                 self.overrides[i] = value
-        wrenches = np.ascontiguousarray(thrusts @ self.D.T)
-        self._kernel(x, durations, wrenches, self.dt, self.body.mass, self.J, self.Jinv)
+        if self.response is not None:
+            durations, thrusts = self.response.shape(durations, thrusts, self.dt)
+        wrenches = np.ascontiguousarray(thrusts @ D.T)
+        args = (durations, wrenches, self.dt, self.body.mass, self.J, self.Jinv)
+        if self.env is None:
+            self._kernel(x, *args)
+        else:
+            self._kernel(x, float(t), *args, self.env)
         return (durations @ thrusts) * self.scale
