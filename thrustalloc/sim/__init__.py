@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from thrustalloc.sim.body import DEFAULT_INERTIA, DEFAULT_MASS, RigidBody, State
 from thrustalloc.sim.campaign import Campaign, CampaignRun, Dispersions, campaign
-from thrustalloc.sim.controller import Gains, PDController
+from thrustalloc.sim.controller import Gains, Integral, PDController, PIDController
 from thrustalloc.sim.events import Event
 from thrustalloc.sim.run import SimRecord, SimResult, run, settling_time, simulate
 from thrustalloc.sim.scenario import Scenario, Settling, default_scenario, load_scenario
@@ -26,7 +26,9 @@ __all__ = [
     "Dispersions",
     "Event",
     "Gains",
+    "Integral",
     "PDController",
+    "PIDController",
     "RigidBody",
     "Scenario",
     "Settling",
