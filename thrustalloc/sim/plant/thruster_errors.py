@@ -156,6 +156,8 @@ class ErrorSampler:
         p = np.cross(e, np.eye(3)[np.argmin(np.abs(e), axis=1)])
         p /= np.linalg.norm(p, axis=1, keepdims=True)
         self._p, self._q = p, np.cross(e, p)
+        self._D = self.wrench_matrix(e)
+        self._D.setflags(write=False)
         self._seed = seed
         self.rng = np.random.default_rng(seed)
 
@@ -185,7 +187,8 @@ class ErrorSampler:
             ``F (1 + eps) + dF``, N; not clipped (the paper's linear model: a plant
             limits it at zero).
         D : ndarray, shape (6, n)
-            ``[r_i x e_i'; e_i']`` about the centre of mass.
+            ``[r_i x e_i'; e_i']`` about the centre of mass (read-only and shared between
+            calls when ``angle`` is 0).
         """
         F = np.asarray(thrusts, dtype=float)
         n = self.thrusters.n
@@ -202,14 +205,14 @@ class ErrorSampler:
             out += err.sigma * self.rng.standard_normal(n) * mask
         if err.relative > 0.0:
             out += err.relative * self.rng.standard_normal(n) * (F * mask)
+        if err.angle == 0.0:
+            return out, self._D
         e = self.thrusters.directions
-        if err.angle > 0.0:
-            phi = self.rng.uniform(0.0, 2 * np.pi, size=n)
-            tilt = (math.cos(err.angle) - 1.0) * e + math.sin(err.angle) * (
-                np.cos(phi)[:, None] * self._p + np.sin(phi)[:, None] * self._q
-            )
-            e = e + tilt * mask[:, None]
-        return out, self.wrench_matrix(e)
+        phi = self.rng.uniform(0.0, 2 * np.pi, size=n)
+        tilt = (math.cos(err.angle) - 1.0) * e + math.sin(err.angle) * (
+            np.cos(phi)[:, None] * self._p + np.sin(phi)[:, None] * self._q
+        )
+        return out, self.wrench_matrix(e + tilt * mask[:, None])
 
 
 # ---------------------------------------------------------------------- response
