@@ -21,7 +21,15 @@ of three modes:
     add up until they make a pulse. The impulse is kept, only delayed.
 
 In every mode a thrust at or above ``f_max`` gives the whole period, a thrust at or below
-zero gives zero: a valve can do no other. Whether an allocation was within limits is the
+zero gives zero: a valve can do no other.
+
+Off-pulsing (``off_pulsing=True``, Basilisk's ``baseThrustState = 1``): the thrusters
+are on by default and pulsed off. :meth:`PulseModulator.on_times` then takes each
+thrust as the change from full thrust, ``F - f_max`` (zero asks for full thrust, ``-f_max``
+for none), as Basilisk's ``thrForceMapping`` writes it with ``thrForceSign = -1``;
+exactly as Basilisk's ``thrFiringRemainder`` and ``thrFiringSchmitt``, it adds ``f_max``
+back, then applies the mode to the resulting on-time (a short on-time is held back or
+triggered as in on-pulsing; the off-time is not limited). Whether an allocation was within limits is the
 allocator's status to report, not the modulator's.
 """
 
@@ -82,6 +90,9 @@ class PulseModulator:
         Schmitt trigger levels, as fractions of the minimum on-time (as Basilisk's
         ``thrFiringSchmitt``), ``0 <= level_off <= level_on <= 1``. Used by
         ``"schmitt"`` only.
+    off_pulsing : bool, default False
+        Thrusters on by default, pulsed off (module notes): :meth:`on_times` takes
+        ``F - f_max``.
 
     Raises
     ------
@@ -101,7 +112,7 @@ class PulseModulator:
     open until the next command; :mod:`thrustalloc.basilisk` does the same when it writes
     Basilisk's message), the period is given rather than measured between calls (so the
     first call already fires; Basilisk's modules write zeros on their first update), and
-    there is no off-pulsing mode.
+    on the first call in off-pulsing Basilisk opens every thruster for 2 s.
 
     Examples
     --------
@@ -110,6 +121,13 @@ class PulseModulator:
     array([0.   , 0.075])
     >>> pm.on_times([0.004, 0.03])  # 10 + 10 ms make a pulse
     array([0.02 , 0.075])
+
+    Off-pulsing: full thrust unless told less.
+
+    >>> off = PulseModulator([0.04, 0.04], 0.1, min_on_time=0.02, mode="remainder",
+    ...                      off_pulsing=True)
+    >>> off.on_times([0.0, -0.01])  # F - f_max: full thrust, and 0.03 N
+    array([0.1  , 0.075])
     """
 
     def __init__(
@@ -121,6 +139,7 @@ class PulseModulator:
         mode: PulseMode = "schmitt",
         level_on: float = 0.75,
         level_off: float = 0.25,
+        off_pulsing: bool = False,
     ) -> None:
         fmax = _finite(f_max, "f_max")
         if fmax.ndim != 1 or fmax.size == 0:
@@ -158,7 +177,10 @@ class PulseModulator:
                 f"level_on, level_off: expected 0 <= level_off <= level_on <= 1, "
                 f"found level_on={on:g}, level_off={off:g}"
             )
+        if not isinstance(off_pulsing, (bool, np.bool_)):
+            raise OptionError(f"off_pulsing: expected true or false, found {off_pulsing!r}")
         n = fmax.size
+        self._off_pulsing = bool(off_pulsing)
         self._f_max = fmax
         self._period = period_s
         self._min_on_time = np.broadcast_to(t_min, (n,)).copy()
@@ -210,6 +232,11 @@ class PulseModulator:
         return self._mode
 
     @property
+    def off_pulsing(self) -> bool:
+        """True when thrusters are on by default and :meth:`on_times` takes ``F - f_max``."""
+        return self._off_pulsing
+
+    @property
     def level_on(self) -> float:
         """Schmitt trigger on level, fraction of the minimum on-time."""
         return self._level_on
@@ -245,7 +272,8 @@ class PulseModulator:
         Parameters
         ----------
         thrusts : array_like, shape (n,)
-            Thrusts asked for this period, N (usually ``Allocation.thrusts``).
+            Thrusts asked for this period, N (usually ``Allocation.thrusts``); with
+            ``off_pulsing``, the change from full thrust, ``F - f_max``.
 
         Returns
         -------
@@ -267,7 +295,7 @@ class PulseModulator:
             raise OptionError(f"thrusts: expected finite numbers, found {f.tolist()}")
         # Basilisk's order of operations (F / f_max * period), so that every threshold
         # decides as in Basilisk, to the bit.
-        t = np.maximum(f, 0.0)
+        t = np.maximum(f + self._f_max if self._off_pulsing else f, 0.0)
         t /= self._safe_f_max
         t *= self._period_live
         t_min = self._min_on_time
@@ -333,7 +361,8 @@ class PulseModulator:
             if self._mode == "schmitt"
             else ""
         )
+        off = ", off_pulsing=True" if self._off_pulsing else ""
         return (
             f"PulseModulator(n={self.n}, period={self._period:g}, min_on_time={t_txt}, "
-            f"mode={self._mode!r}{levels})"
+            f"mode={self._mode!r}{levels}{off})"
         )

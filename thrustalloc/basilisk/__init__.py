@@ -21,6 +21,9 @@ never by ``import thrustalloc`` or ``import thrustalloc.basilisk``.
 - :func:`basilisk_on_times` runs Basilisk's own ``thrFiringSchmitt`` or
   ``thrFiringRemainder`` on a sequence of thrust commands, to check a modulator against
   (:mod:`.firing`).
+- :func:`check_wiring` refuses a simulation in which the thruster effector would take
+  each command late (or early): where the effector sits decides when a command acts
+  (:mod:`.wiring`, with the right wiring).
 - :func:`run_scenario` flies a :class:`thrustalloc.sim.Scenario` in Basilisk (spacecraft
   hub, thrusters, the modules above) and returns what the harness reports
   (:mod:`.scenario`).
@@ -39,16 +42,19 @@ from thrustalloc.basilisk.modules import (
 from thrustalloc.basilisk.modules import StepRecord as StepRecord
 from thrustalloc.basilisk.scenario import BasiliskRun, run_scenario
 from thrustalloc.basilisk.thrusters import thruster_config_message, thruster_effector
+from thrustalloc.basilisk.wiring import check_wiring, schedule
 
 __all__ = [
     "BASILISK_SATURATION",
     "BasiliskRun",
     "allocator_module",
     "basilisk_on_times",
+    "check_wiring",
     "controller_module",
     "guidance_module",
     "require_basilisk",
     "run_scenario",
+    "schedule",
     "thruster_config_message",
     "thruster_effector",
 ]

@@ -25,6 +25,7 @@ def basilisk_on_times(
     mode: str,
     level_on: float = 0.75,
     level_off: float = 0.25,
+    off_pulsing: bool = False,
 ) -> FloatArray:
     """On-times Basilisk's own firing module gives for a sequence of thrust commands.
 
@@ -43,6 +44,8 @@ def basilisk_on_times(
     min_on_time, level_on, level_off : float
         ``thrMinFireTime``, ``level_on`` and ``level_off`` of the module.
     mode : {"schmitt", "remainder"}
+    off_pulsing : bool
+        ``baseThrustState = 1``: the rows are changes from full thrust, ``F - f_max``.
 
     Returns
     -------
@@ -92,7 +95,7 @@ def basilisk_on_times(
     else:
         module = thrFiringRemainder.thrFiringRemainder()
     module.thrMinFireTime = float(min_on_time)
-    module.baseThrustState = 0
+    module.baseThrustState = 1 if off_pulsing else 0
     conf = thruster_array_config(fmax)
     module.thrConfInMsg.subscribeTo(conf)
     module.thrForceInMsg.subscribeTo(feeder.msg)

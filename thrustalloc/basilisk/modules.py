@@ -108,6 +108,11 @@ def allocator_module(
     from Basilisk.architecture import messaging
 
     config = allocator.config
+    if modulator.off_pulsing:
+        raise OptionError(
+            "modulator: off-pulsing takes F - f_max, an allocator gives thrusts; build the "
+            "PulseModulator with off_pulsing=False"
+        )
     if modulator.n != config.n:
         raise OptionError(
             f"modulator: built for {modulator.n} thrusters, the allocator's layout has {config.n}"

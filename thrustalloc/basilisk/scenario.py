@@ -19,6 +19,7 @@ import numpy as np
 from thrustalloc.basilisk._bsk import NS, FloatArray, column, nanos, require_basilisk
 from thrustalloc.basilisk.modules import allocator_module, controller_module, guidance_module
 from thrustalloc.basilisk.thrusters import thruster_effector
+from thrustalloc.basilisk.wiring import check_wiring
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError
 from thrustalloc.pulses import PulseModulator
@@ -110,7 +111,7 @@ def run_scenario(
     Order within a time step: the spacecraft integrates up to ``t`` and writes its state,
     the controller and the allocator run on that state (at control times), and the
     thrusters take the new command with start time ``t``: the same zero-order hold as the
-    harness. Basilisk switches a thruster on or off where its RK4 stages fall, so a
+    harness (:func:`~thrustalloc.basilisk.check_wiring` checks it before the run). Basilisk switches a thruster on or off where its RK4 stages fall, so a
     pulse edge inside a dynamics step ``h`` moves by up to ``h/3``; the harness cuts its
     steps at the edges.
     """
@@ -167,6 +168,7 @@ def run_scenario(
     sim.AddModelToTask("control", amod, None, 10)
     state_log = sc.scStateOutMsg.recorder(nanos(period))
     sim.AddModelToTask("control", state_log, None, 5)
+    check_wiring(sim, allocator=amod, thrusters=thrusters, spacecraft=sc)
 
     t0 = time.perf_counter()
     sim.InitializeSimulation()
