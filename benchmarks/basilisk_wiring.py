@@ -58,7 +58,9 @@ def fly(scenario, placement: str, check: bool = False) -> tuple[float, str]:
         sim.AddModelToTask("dynamics", sc, None, 5)
     else:
         sim.AddModelToTask("dynamics", sc)
-        sim.AddModelToTask("dynamics" if placement == "dynamics, after" else "thrusters", thrusters)
+        sim.AddModelToTask(
+            "dynamics" if placement == "dynamics, after" else "thrusters", thrusters
+        )
     ctrl = tb.controller_module(
         PDController(body, scenario.target_attitude, scenario.target_position, scenario.gains)
     )

@@ -159,7 +159,7 @@ def test_environment_packs_and_evaluates_what_it_holds():
     t = 321.0
     w = env.wrench(t, s, body)
     gg = gg_formula(t, q, INERTIA, rho=s.position)
-    np.testing.assert_allclose(w[:3], [1e-5, 2e-5, 0] + gg, rtol=1e-12)
+    np.testing.assert_allclose(w[:3], np.array([1e-5, 2e-5, 0]) + gg, rtol=1e-12)
     turn = quat_to_matrix(q).T @ ORBIT.to_hill(t).T  # Hill -> body
     np.testing.assert_allclose(w[3:], [1e-4, 0, 0] + turn @ [0, 0, 3e-4], rtol=1e-12)
     a = env.acceleration(t, s, body)

@@ -67,7 +67,12 @@ def test_pid_without_integral_is_the_pd_controller():
     pid = PIDController(BODY, target, [5.0, 0.0, 0.0])
     for k in range(5):
         q = rng.normal(size=4)
-        s = State(rng.normal(size=3), rng.normal(size=3) * 0.1, q / np.linalg.norm(q), rng.normal(size=3) * 0.01)
+        s = State(
+            rng.normal(size=3),
+            rng.normal(size=3) * 0.1,
+            q / np.linalg.norm(q),
+            rng.normal(size=3) * 0.01,
+        )
         np.testing.assert_allclose(pid(s, 0.1 * k), pd(s, 0.1 * k), rtol=1e-14, atol=1e-18)
     with pytest.raises(ConfigError, match="attitude_rate: expected a finite number >= 0"):
         Integral(attitude_rate=-0.1)
@@ -120,5 +125,5 @@ def test_feedforward_cancels_the_hill_frame_motion():
     a = hold(plain, env, x0=x0, duration=600.0, period=0.5)
     b = hold(ff, env, x0=x0, duration=600.0, period=0.5)
     sag = np.linalg.norm(a[0:3] - target)
-    assert sag > 0.5 * 3 * orbit.mean_motion**2 * 10.0 / Gains().position_bandwidth**2
+    assert sag > 0.5 * 3 * orbit.mean_motion**2 * 10.0 / Gains().position_bandwidth ** 2
     assert np.linalg.norm(b[0:3] - target) < 0.01 * sag

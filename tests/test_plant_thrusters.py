@@ -208,7 +208,9 @@ def test_plant_execution_errors_are_seeded_and_change_the_motion():
     def run(seed):
         plant = Plant(CFG, RigidBody(), 0.001, errors=ExecutionErrors(sigma=2e-3, seed=seed))
         x = np.r_[np.zeros(6), 1.0, 0.0, 0.0, 0.0, np.zeros(3)]
-        imp = sum(plant.advance(x, np.full(CFG.n, 0.01), np.full(CFG.n, 0.1), 0.1) for _ in range(3))
+        imp = sum(
+            plant.advance(x, np.full(CFG.n, 0.01), np.full(CFG.n, 0.1), 0.1) for _ in range(3)
+        )
         return x, imp
 
     a, ia = run(1)

@@ -29,8 +29,10 @@ thrust as the change from full thrust, ``F - f_max`` (zero asks for full thrust,
 for none), as Basilisk's ``thrForceMapping`` writes it with ``thrForceSign = -1``;
 exactly as Basilisk's ``thrFiringRemainder`` and ``thrFiringSchmitt``, it adds ``f_max``
 back, then applies the mode to the resulting on-time (a short on-time is held back or
-triggered as in on-pulsing; the off-time is not limited). Whether an allocation was within limits is the
-allocator's status to report, not the modulator's.
+triggered as in on-pulsing; the off-time is not limited).
+
+Whether an allocation was within limits is the allocator's status to report, not the
+modulator's.
 """
 
 from __future__ import annotations

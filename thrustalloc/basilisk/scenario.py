@@ -111,9 +111,10 @@ def run_scenario(
     Order within a time step: the spacecraft integrates up to ``t`` and writes its state,
     the controller and the allocator run on that state (at control times), and the
     thrusters take the new command with start time ``t``: the same zero-order hold as the
-    harness (:func:`~thrustalloc.basilisk.check_wiring` checks it before the run). Basilisk switches a thruster on or off where its RK4 stages fall, so a
-    pulse edge inside a dynamics step ``h`` moves by up to ``h/3``; the harness cuts its
-    steps at the edges.
+    harness (:func:`~thrustalloc.basilisk.check_wiring` checks it before the run).
+    Basilisk switches a thruster on or off where its RK4 stages fall, so a pulse edge
+    inside a dynamics step ``h`` moves by up to ``h/3``; the harness cuts its steps at the
+    edges.
     """
     require_basilisk()
     from Basilisk.utilities import SimulationBaseClass

@@ -136,8 +136,25 @@ def check_wiring(sim: Any, *, allocator: Any, thrusters: Any, spacecraft: Any) -
 
     Examples
     --------
-    The right wiring is the one in the module notes; see ``docs/guide/plant.md`` for a
-    lagging one refused.
+    >>> from Basilisk.simulation import spacecraft
+    >>> from Basilisk.utilities import SimulationBaseClass
+    >>> import thrustalloc as ta
+    >>> from thrustalloc.basilisk import allocator_module, thruster_effector
+    >>> layout = ta.load_config("paper16")
+    >>> sim = SimulationBaseClass.SimBaseClass()
+    >>> proc = sim.CreateNewProcess("fly")
+    >>> proc.addTask(sim.CreateNewTask("dynamics", 1_000_000), 300)
+    >>> proc.addTask(sim.CreateNewTask("control", 100_000_000), 200)
+    >>> hub, thrusters = spacecraft.Spacecraft(), thruster_effector(layout)
+    >>> hub.addDynamicEffector(thrusters)
+    >>> amod = allocator_module(ta.allocator("lp", layout), ta.PulseModulator(layout.f_max, 0.1))
+    >>> sim.AddModelToTask("dynamics", hub)
+    >>> sim.AddModelToTask("dynamics", thrusters)  # after the hub: one step late
+    >>> sim.AddModelToTask("control", amod)
+    >>> check_wiring(sim, allocator=amod, thrusters=thrusters, spacecraft=hub)
+    ... # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    thrustalloc.errors.OptionError: thruster effector ... every command acts 0.001 s late; ...
     """
     ids = {
         "allocator": int(allocator.moduleID),

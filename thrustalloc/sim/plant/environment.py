@@ -166,4 +166,3 @@ class Environment:
 
 def _same_orbit(a: HillFrame, b: HillFrame) -> bool:
     return bool(np.isclose(a.radius, b.radius, rtol=1e-12) and np.isclose(a.mu, b.mu, rtol=1e-12))
-

@@ -188,11 +188,11 @@ class HillFrame:
     def inertial_state(
         self, t: float, position: ArrayLike, velocity: ArrayLike
     ) -> tuple[FloatArray, FloatArray]:
-        """Position (m) and velocity (m/s) about the planet's centre, inertial frame.
+        r"""Position (m) and velocity (m/s) about the planet's centre, inertial frame.
 
         From the Hill-frame relative state at time ``t``:
-        :math:`r_N = R_z(nt)(R e_x + \\rho)`,
-        :math:`v_N = R_z(nt)(\\dot\\rho + n e_z \\times (R e_x + \\rho))`.
+        :math:`r_N = R_z(nt)(R e_x + \rho)`,
+        :math:`v_N = R_z(nt)(\dot\rho + n e_z \times (R e_x + \rho))`.
         """
         r = np.array([self.radius, 0.0, 0.0]) + vector3(position, "position")
         v = vector3(velocity, "velocity") + np.cross([0.0, 0.0, self.mean_motion], r)

@@ -170,7 +170,9 @@ class ErrorSampler:
         d = np.asarray(directions, dtype=float)
         return np.vstack([np.cross(self._arms, d).T, d.T])
 
-    def draw(self, thrusts: ArrayLike, firing: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
+    def draw(
+        self, thrusts: ArrayLike, firing: ArrayLike | None = None
+    ) -> tuple[FloatArray, FloatArray]:
         """The thrusts and wrench matrix of one firing.
 
         Parameters
@@ -195,7 +197,7 @@ class ErrorSampler:
         if F.shape != (n,):
             raise ConfigError(f"thrusts: expected shape ({n},), found {F.shape}")
         mask = (
-            F > ACTIVE_RTOL * self.thrusters.f_max
+            self.thrusters.f_max * ACTIVE_RTOL < F
             if firing is None
             else np.asarray(firing, dtype=bool)
         )
@@ -328,7 +330,7 @@ class ResponseState:
         out_d: list[FloatArray] = []
         out_f: list[FloatArray] = []
         F0 = self.thrust
-        for d, c in zip(dur, cmd):
+        for d, c in zip(dur, cmd, strict=True):
             if d <= 0.0:
                 continue
             tau = np.where(c > F0, r.rise_time, r.fall_time)
