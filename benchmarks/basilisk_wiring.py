@@ -36,7 +36,7 @@ def column(v):
     return [[float(x)] for x in v]
 
 
-def fly(scenario, placement: str, check: bool = False) -> tuple[float, str]:
+def fly(scenario, placement: str) -> tuple[float, str]:
     """Fly ``scenario`` with lp, the effector at ``placement``; (fuel N·s, check verdict)."""
     h, period = scenario.dynamics_step, scenario.control_period
     sim = SimulationBaseClass.SimBaseClass()

@@ -121,7 +121,7 @@ def test_nonlinear_reduces_to_cw_for_small_separations():
 
 
 def two_body(t_end, r0, v0, mu):
-    def f(t, y):
+    def f(_t, y):
         r = y[:3]
         return np.r_[y[3:], -mu * r / np.linalg.norm(r) ** 3]
 

@@ -77,12 +77,12 @@ class ConstantTorque:
     def __post_init__(self) -> None:
         object.__setattr__(self, "torque", vector3(self.torque, "constant torque"))
 
-    def wrench(  # the disturbance interface: a constant needs none of it
+    def wrench(  # the disturbance interface: a constant torque needs none of it
         self,
-        t: float,  # noqa: ARG002
-        state: State,  # noqa: ARG002
-        inertia: ArrayLike,  # noqa: ARG002
-        orbit: HillFrame | None = None,  # noqa: ARG002
+        t: float,
+        state: State,
+        inertia: ArrayLike,
+        orbit: HillFrame | None = None,
     ) -> FloatArray:
         """Body-frame wrench in ``state`` at time ``t`` (s): ``[torque, 0]``."""
         return np.concatenate([self.torque, np.zeros(3)])
@@ -131,7 +131,7 @@ class ConstantForce:
         self,
         t: float,
         state: State,
-        inertia: ArrayLike,  # noqa: ARG002 (the disturbance interface)
+        inertia: ArrayLike,
         orbit: HillFrame | None = None,
     ) -> FloatArray:
         """Body-frame wrench in ``state`` at time ``t`` (s): ``[0, force in body axes]``."""
