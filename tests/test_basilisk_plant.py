@@ -23,7 +23,7 @@ if importlib.util.find_spec("Basilisk") is None:
         "Basilisk is not installed: pip install 'thrustalloc[basilisk]'", allow_module_level=True
     )
 
-from Basilisk.architecture import sysModel
+from Basilisk.architecture import messaging, sysModel
 from Basilisk.simulation import GravityGradientEffector, spacecraft
 from Basilisk.utilities import RigidBodyKinematics, SimulationBaseClass, simIncludeGravBody
 
@@ -252,3 +252,61 @@ def test_lagging_wiring_costs_fuel_the_right_one_does_not():
     assert abs(right - harness) < 1e-3 * harness
     assert abs(late - harness) > 3 * abs(right - harness)
     assert abs(late - harness) > 2e-3 * harness
+
+
+# ------------------------------------------------------------------ minimum impulse bit
+def basilisk_impulses(on_times, period, min_on_time, step=1e-4):
+    """Impulse per period of one 1 N thruster fed ``on_times`` (s), with ``MinOnTime``."""
+    from thrustalloc.config import ThrusterConfig
+
+    class Commander(sysModel.SysModel):
+        def __init__(self):
+            super().__init__()
+            self.msg = messaging.THRArrayOnTimeCmdMsg()
+            self.payload = messaging.THRArrayOnTimeCmdMsgPayload()
+            self.k = 0
+
+        def UpdateState(self, t):
+            if self.k < len(on_times):
+                self.payload.OnTimeRequest = [float(on_times[self.k])]
+                self.msg.write(self.payload, t, self.moduleID)
+            self.k += 1
+
+    one = ThrusterConfig(["x"], [[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], f_max=[1.0], f_min=[0.0])
+    sim = SimulationBaseClass.SimBaseClass()
+    proc = sim.CreateNewProcess("p")
+    proc.addTask(sim.CreateNewTask("dynamics", round(step * NS)), 300)
+    proc.addTask(sim.CreateNewTask("control", round(period * NS)), 200)
+    proc.addTask(sim.CreateNewTask("thrusters", round(step * NS)), 100)
+    hub = spacecraft.Spacecraft()
+    hub.hub.mHub = 1.0
+    hub.hub.IHubPntBc_B = np.eye(3).tolist()
+    thrusters = tb.thruster_effector(one, min_on_time=min_on_time)
+    hub.addDynamicEffector(thrusters)
+    commander = Commander()
+    thrusters.cmdsInMsg.subscribeTo(commander.msg)
+    log = hub.scStateOutMsg.recorder(round(period * NS))
+    sim.AddModelToTask("dynamics", hub)
+    sim.AddModelToTask("control", commander)
+    sim.AddModelToTask("thrusters", thrusters)
+    sim.AddModelToTask("dynamics", log, None, -5)  # after the hub: the state at k * period
+    tb.check_wiring(sim, allocator=commander, thrusters=thrusters, spacecraft=hub)
+    sim.InitializeSimulation()
+    sim.ConfigureStopTime(round(period * NS) * len(on_times))
+    sim.ExecuteSimulation()
+    return np.diff(np.array(log.v_CN_N)[:, 0])  # 1 kg: velocity change = impulse
+
+
+def test_minimum_impulse_bit_fires_what_basilisk_fires():
+    # Basilisk's MinOnTime: a shut thruster ignores a shorter command, a firing one
+    # shuts after it; ThrusterResponse's minimum impulse bit of f_max * MinOnTime the same
+    from thrustalloc.sim.plant import ThrusterResponse
+
+    period, t_min = 0.1, 0.02
+    on_times = [0.019, 0.021, 0.11, 0.005, 0.005, 0.05, 0.1, 0.012, 0.0, 0.03]
+    ref = basilisk_impulses(on_times, period, t_min)
+    state = ThrusterResponse(min_impulse_bit=1.0 * t_min).state(1)
+    ours = [state.gate(np.array([1.0]), np.array([min(t, period)]), period)[0] for t in on_times]
+    # Basilisk's pulse edges move by up to a third of its 0.1 ms step
+    np.testing.assert_allclose(ref, ours, rtol=0, atol=2 * 1e-4 / 3 + 1e-12)
+    assert ours[0] == 0.0 and ours[3] == 0.005 and ours[4] == 0.0 and ours[7] == 0.012
