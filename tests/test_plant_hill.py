@@ -185,3 +185,12 @@ def test_bad_orbits_are_refused():
     with pytest.raises(ConfigError, match="environment orbit: expected a HillFrame"):
         Environment(orbit="leo")  # type: ignore[arg-type]
     assert HillFrame.from_mean_motion(ORBIT.mean_motion).radius == pytest.approx(ORBIT.radius)
+
+
+def test_a_plant_with_an_environment_needs_the_time():
+    from thrustalloc.errors import OptionError
+
+    plant = Plant(ONE, BODY, 0.001, environment=Environment(ORBIT))
+    x = np.r_[R0, V0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    with pytest.raises(OptionError, match="pass t=<start of the period, s>"):
+        plant.advance(x, np.zeros(1), np.full(1, 0.1), 0.1)

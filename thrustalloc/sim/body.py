@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import ACTIVE_RTOL
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.errors import ConfigError
+from thrustalloc.errors import ConfigError, OptionError
 
 __all__ = [
     "DEFAULT_INERTIA",
@@ -215,7 +215,7 @@ def kernel_load_time() -> float:
     That is, compiling the integration kernel or loading it from numba's on-disk cache;
     0 before the first run, and without numba.
     """
-    return _WARM.get("seconds", 0.0)
+    return _WARM.get("seconds", 0.0) + _WARM.get("env", 0.0)
 
 
 def _warm_up(kernel: Any, env: FloatArray | None = None) -> float:
@@ -354,7 +354,7 @@ class Plant:
         on_times: FloatArray,
         period: float,
         events: list[tuple[float, int, float]] = (),  # type: ignore[assignment]
-        t: float = 0.0,
+        t: float | None = None,
     ) -> FloatArray:
         """Advance state ``x`` (13,) in place by one period starting at time ``t`` (s).
 
@@ -366,7 +366,17 @@ class Plant:
         -------
         ndarray, shape (n,)
             Each thruster's impulse over the period (true thrust times time), N·s.
+
+        Raises
+        ------
+        OptionError
+            A plant with an environment called without ``t``.
         """
+        if self.env is not None and t is None:
+            raise OptionError(
+                "Plant.advance: this plant has an environment (an orbit turns, disturbances "
+                "depend on time): pass t=<start of the period, s>"
+            )
         D = self.D
         if self.response is not None:
             on_times = self.response.gate(levels, on_times, period)
