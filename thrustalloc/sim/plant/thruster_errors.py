@@ -2,7 +2,7 @@ r"""Real thrusters: execution errors per firing, first-order rise and fall, mini
 
 Execution errors (:class:`ExecutionErrors`)
     The paper's model (Yue & Duan 2011, section 2; the ``additive``, ``proportional`` and
-    ``direction`` models of :mod:`thrustalloc.montecarlo`), drawn once per firing:
+    ``direction`` models of :mod:`thrustalloc.execution_errors`), drawn once per firing:
     each thruster that fires in a control period (thrust above
     ``ACTIVE_RTOL * f_max`` and on-time > 0) gives
 
@@ -13,9 +13,9 @@ Execution errors (:class:`ExecutionErrors`)
     :math:`\phi_i \sim U(0, 2\pi)` about it (the misalignment cone of the ``direction``
     model, with the same reference axes). With one of the three sizes non-zero, the
     wrench error :math:`D F - D' F'` has the mean square that
-    :func:`thrustalloc.montecarlo.predicted_mean_square` gives (for ``sigma``:
+    :func:`thrustalloc.execution_errors.predicted_mean_square` gives (for ``sigma``:
     :math:`\sigma^2\,\mathrm{CDOP}^2` of the firing thrusters), and the draws follow the
-    same random stream as :func:`thrustalloc.montecarlo.sample_errors` (tested).
+    same random stream as :func:`thrustalloc.execution_errors.sample_errors` (tested).
 
 Response (:class:`ThrusterResponse`)
     A valve command (thrust :math:`c` while open, 0 once shut) reaches the spacecraft
@@ -152,7 +152,7 @@ class ErrorSampler:
         c = thrusters.com if com is None else np.asarray(com, dtype=float)
         self._arms = thrusters.positions - c
         e = thrusters.directions
-        # the reference axes of the misalignment cone, as thrustalloc.montecarlo has them
+        # the reference axes of the misalignment cone, as execution_errors.sample_errors has them
         p = np.cross(e, np.eye(3)[np.argmin(np.abs(e), axis=1)])
         p /= np.linalg.norm(p, axis=1, keepdims=True)
         self._p, self._q = p, np.cross(e, p)

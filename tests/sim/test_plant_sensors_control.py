@@ -127,3 +127,12 @@ def test_feedforward_cancels_the_hill_frame_motion():
     sag = np.linalg.norm(a[0:3] - target)
     assert sag > 0.5 * 3 * orbit.mean_motion**2 * 10.0 / Gains().position_bandwidth ** 2
     assert np.linalg.norm(b[0:3] - target) < 0.01 * sag
+
+
+def test_scenario_pulses_refuse_off_pulsing():
+    # the loop hands the modulator the allocator's thrusts; off-pulsing takes F - f_max
+    from thrustalloc.sim.modulator import check_pulses
+
+    with pytest.raises(ConfigError, match="pulses: off_pulsing = true takes changes from full"):
+        check_pulses({"mode": "remainder", "off_pulsing": True}, CFG, 0.1)
+    check_pulses({"mode": "remainder", "off_pulsing": False}, CFG, 0.1)

@@ -8,7 +8,7 @@ import pytest
 from thrustalloc import allocator, load_config, load_demands
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
-from thrustalloc.montecarlo import predicted_mean_square, sample_errors
+from thrustalloc.execution_errors import predicted_mean_square, sample_errors
 from thrustalloc.sim.body import Plant, RigidBody
 from thrustalloc.sim.plant import ExecutionErrors, ThrusterResponse
 
@@ -57,7 +57,7 @@ def test_wrench_error_spread_matches_the_cdop_formula(error, sizes):
 @pytest.mark.parametrize(("error", "sizes"), MODELS, ids=[m[0] for m in MODELS])
 def test_draws_follow_the_monte_carlo_random_stream(error, sizes):
     # one firing after another from the same seed gives the wrench errors that
-    # thrustalloc.montecarlo.sample_errors draws in one vectorised batch
+    # thrustalloc.execution_errors.sample_errors draws in one vectorised batch
     result = allocator("lp", CFG).allocate(load_demands("paper-table1").wrenches[2])
     size = next(iter(sizes.values()))
     ref = sample_errors(
