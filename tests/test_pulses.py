@@ -1,4 +1,4 @@
-"""PulseModulator: thrusts to on-times (no Basilisk needed; see tests/basilisk/test_basilisk.py)."""
+"""PulseModulator: thrusts to on-times (no Basilisk; see tests/basilisk/test_basilisk.py)."""
 
 from __future__ import annotations
 

@@ -21,6 +21,7 @@ from thrustalloc.errors import (
     SchedulerError,
     ThrustAllocError,
 )
+from thrustalloc.execution_errors import monte_carlo, subset_study
 from thrustalloc.failures import (
     FailedAllocator,
     FailedLayout,
@@ -29,7 +30,6 @@ from thrustalloc.failures import (
     failure_limits,
 )
 from thrustalloc.files import Demands, load_config, load_demands, save_config, save_demands
-from thrustalloc.execution_errors import monte_carlo, subset_study
 from thrustalloc.pulses import PulseModulator
 from thrustalloc.sim import simulate
 from thrustalloc.solvers import available_backends

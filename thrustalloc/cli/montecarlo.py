@@ -13,8 +13,8 @@ from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json, to_table
 from thrustalloc.cli.cdop import parse_sizes
 from thrustalloc.cli.check import parse_number
 from thrustalloc.errors import OptionError
-from thrustalloc.files import load_config, load_demands
 from thrustalloc.execution_errors import ERROR_MODELS, monte_carlo, subset_study
+from thrustalloc.files import load_config, load_demands
 from thrustalloc.plots.allocations import FIGURE_FORMATS
 
 __all__ = ["add_parser", "run"]

@@ -10,7 +10,6 @@ from numpy.typing import ArrayLike
 from thrustalloc.allocation import Allocation
 from thrustalloc.allocators import Allocator
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.files import Demands
 from thrustalloc.execution_errors.inputs import as_demands, labelled_allocators
 from thrustalloc.execution_errors.progress import ProgressLine
 from thrustalloc.execution_errors.records import MonteCarloRecord
@@ -21,6 +20,7 @@ from thrustalloc.execution_errors.sampling import (
     predicted_mean_square,
     simulate_errors,
 )
+from thrustalloc.files import Demands
 
 __all__ = ["monte_carlo"]
 

@@ -12,7 +12,6 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocators import allocator
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError
-from thrustalloc.files import Demands
 from thrustalloc.execution_errors.inputs import as_demands
 from thrustalloc.execution_errors.progress import ProgressLine
 from thrustalloc.execution_errors.records import SubsetGroupRecord
@@ -22,6 +21,7 @@ from thrustalloc.execution_errors.sampling import (
     predicted_mean_square,
     simulate_errors,
 )
+from thrustalloc.files import Demands
 from thrustalloc.study_groups import SampledGroup, sampled_groups
 
 __all__ = ["subset_study"]
