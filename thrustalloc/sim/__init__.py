@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from thrustalloc.sim.body import DEFAULT_INERTIA, DEFAULT_MASS, RigidBody, State
 from thrustalloc.sim.campaign import Campaign, CampaignRun, campaign
-from thrustalloc.sim.controller import Gains, PDController
+from thrustalloc.sim.controller import Gains, Integral, PDController, PIDController
 from thrustalloc.sim.dispersions import Dispersions
 from thrustalloc.sim.events import Event
 from thrustalloc.sim.results import SimRecord, SimResult, Simulation, settling_time
@@ -32,7 +32,9 @@ __all__ = [
     "Dispersions",
     "Event",
     "Gains",
+    "Integral",
     "PDController",
+    "PIDController",
     "RigidBody",
     "Scenario",
     "Settling",
