@@ -1,9 +1,11 @@
 """The checks of parsed input shared by layout files, scenario files and options.
 
 One function per rule: a table with only known keys (:func:`unknown_keys`, with the
-closest valid key as a hint), a finite number (:func:`number`, :func:`positive`), a
-3-vector (:func:`vector3`), a table (:func:`table`), and a count given in Python or on
-the command line (:func:`parse_int`, :func:`parse_positive_int`). Layout and demand
+closest valid key as a hint), a finite number (:func:`number`, :func:`positive`,
+:func:`non_negative`), a 3-vector (:func:`vector3`), a table (:func:`table`), an integer,
+a true/false and one of some words in a file (:func:`integer`, :func:`boolean`,
+:func:`choice`), and a count given in Python or on the command line (:func:`parse_int`,
+:func:`parse_positive_int`). Layout and demand
 files (:mod:`thrustalloc.files`), scenario files (:mod:`thrustalloc.sim`) and the
 studies call these; each raises the error its caller names (``ConfigError`` by default
 for files, ``OptionError`` for counts) with a message that starts with ``where``.
@@ -21,7 +23,11 @@ from thrustalloc._input import short, type_name
 from thrustalloc.errors import ConfigError, OptionError
 
 __all__ = [
+    "boolean",
+    "choice",
     "closest",
+    "integer",
+    "non_negative",
     "number",
     "parse_int",
     "parse_positive_int",
@@ -174,3 +180,62 @@ def parse_positive_int(value: Any, what: str) -> int:
     4
     """
     return parse_int(value, what, 1)
+
+
+def non_negative(v: object, where: str) -> float:
+    """``v`` as a finite float >= 0 (see :func:`number`).
+
+    Examples
+    --------
+    >>> non_negative(0, "errors: sigma")
+    0.0
+    """
+    x = number(v, where)
+    if x < 0:
+        raise ConfigError(f"{where}: must be >= 0, found {x:g}")
+    return x
+
+
+def integer(v: object, where: str, minimum: int = 0) -> int:
+    """``v`` as an int >= ``minimum``, as a file gives it: no bool, float or text.
+
+    Examples
+    --------
+    >>> integer(7, "errors: seed")
+    7
+    """
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ConfigError(
+            f"{where}: expected an integer >= {minimum}, found {type_name(v)} {short(v)}"
+        )
+    if v < minimum:
+        raise ConfigError(f"{where}: must be an integer >= {minimum}, found {short(v)}")
+    return v
+
+
+def boolean(v: object, where: str) -> bool:
+    """``v`` if it is true or false (a TOML boolean, not a number or text).
+
+    Examples
+    --------
+    >>> boolean(True, "controller: feedforward")
+    True
+    """
+    if not isinstance(v, bool):
+        raise ConfigError(f"{where}: expected true or false, found {type_name(v)} {short(v)}")
+    return v
+
+
+def choice(v: object, where: str, valid: Sequence[str]) -> str:
+    """``v`` if it is one of the words ``valid``.
+
+    Examples
+    --------
+    >>> choice("cw", "orbit: model", ("cw", "nonlinear"))
+    'cw'
+    """
+    if not isinstance(v, str) or v not in valid:
+        raise ConfigError(
+            f"{where}: unknown {short(v)}; use one of {', '.join(repr(x) for x in valid)}"
+        )
+    return v

@@ -31,6 +31,9 @@ RECORD_KEYS = (
     "clipped_steps",
     "run_time_s",
     "compile_time_s",
+    "mean_cdop",
+    "rms_attitude_error_deg",
+    "rms_position_error_m",
 )
 
 _PULSE_MODES = ("schmitt", "remainder", "plain")
@@ -146,6 +149,9 @@ def format_table(results: Sequence[Any], scenario: Any) -> str:
         f"{pulses}; settled = attitude error <= {sc.settling.attitude_deg:g}° and "
         f"position error <= {sc.settling.position_m:g} m to the end",
     ]
+    from thrustalloc.sim.assembly import describe_models
+
+    head += describe_models(sc)
     for ev in sc.events:
         what = "off" if ev.kind == "off" else f"stuck at {ev.thrust:g} N"
         head.append(

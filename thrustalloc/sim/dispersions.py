@@ -20,6 +20,10 @@ Dispersions (each 0 switches it off):
 - a random failure (``random_failure = "off"`` or ``"stuck"``): one thruster drawn at
   random fails at a time drawn from ``U(failure_window)`` and is detected
   ``failure_delay`` s later; a stuck one at a thrust drawn from ``U(0, f_max)``.
+
+A scenario's execution errors and sensor noise (:mod:`thrustalloc.sim.plant`) keep their
+sizes; each run draws them from streams of its own, seeded :func:`run_seed` of the
+model's seed, the campaign seed and the run index.
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ from thrustalloc.sim.events import EVENT_KINDS, Event
 from thrustalloc.sim.scenario import Scenario
 from thrustalloc.validate import unknown_keys
 
-__all__ = ["Dispersions", "dispersed_scenario", "dispersions_from_dict", "run_rng"]
+__all__ = ["Dispersions", "dispersed_scenario", "dispersions_from_dict", "run_rng", "run_seed"]
 
 FloatArray = NDArray[np.float64]
 
@@ -121,6 +125,20 @@ def run_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
 
 
+def run_seed(base: int, seed: int, index: int) -> int:
+    """The seed of a model's random stream in run ``index`` of a campaign seeded ``seed``.
+
+    ``base`` is the model's own seed (``ExecutionErrors.seed``, ``SensorNoise.seed``),
+    so that two models of one run, and one model in two runs, draw different streams.
+
+    Examples
+    --------
+    >>> run_seed(0, 0, 1) == run_seed(0, 0, 1) != run_seed(0, 0, 2)
+    True
+    """
+    return int(np.random.SeedSequence([base, seed, index]).generate_state(1)[0])
+
+
 def dispersed_scenario(
     scenario: Scenario, dispersions: Dispersions, seed: int, index: int
 ) -> tuple[Scenario, dict[str, Any]]:
@@ -189,6 +207,11 @@ def dispersed_scenario(
         events.append(ev)
         failure = f"{cfg.names[fail_index]} {d.random_failure} at {t:.1f} s"
     total_scale = scale if scenario.thrust_scale is None else scale * scenario.thrust_scale
+    models = {
+        key: replace(model, seed=run_seed(model.seed, seed, index))
+        for key, model in (("errors", scenario.errors), ("sensors", scenario.sensors))
+        if model is not None
+    }
     out = scenario.replace(
         initial=initial,
         thrusters=thrusters,
@@ -196,6 +219,7 @@ def dispersed_scenario(
         body=body,
         events=tuple(events),
         name=f"{scenario.name} #{index}",
+        **models,
     )
     draws = {
         "initial_attitude_offset_deg": abs(math.degrees(angle)),

@@ -7,6 +7,7 @@ the allocators were run, indexed by position or by allocator name.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, overload
@@ -14,10 +15,13 @@ from typing import Any, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from thrustalloc.allocation import ACTIVE_RTOL
+from thrustalloc.config import ThrusterConfig
+from thrustalloc.diagnostics import cdop
 from thrustalloc.errors import OptionError
 from thrustalloc.sim.scenario import Scenario, Settling
 
-__all__ = ["SimRecord", "SimResult", "Simulation", "settling_time"]
+__all__ = ["SimRecord", "SimResult", "Simulation", "run_measures", "settling_time"]
 
 FloatArray = NDArray[np.float64]
 
@@ -96,6 +100,13 @@ class SimResult:
         disk cache): non-zero for the first run in a process only.
     record : SimRecord
         Every step.
+    mean_cdop : float
+        Mean over the control steps of the CDOP of the allocator's active set (its
+        thrusters commanded above ``ACTIVE_RTOL * f_max`` in magnitude, as
+        ``Allocation.cdop``), in the layout's units; NaN for a run of no steps.
+    rms_attitude_error_deg, rms_position_error_m : float
+        Root mean square of the errors from the settling time to the end (NaN if it
+        never settles).
     """
 
     allocator: str
@@ -115,6 +126,9 @@ class SimResult:
     compiled: bool
     compile_time_s: float
     record: SimRecord
+    mean_cdop: float = math.nan
+    rms_attitude_error_deg: float = math.nan
+    rms_position_error_m: float = math.nan
 
     def summary(self) -> dict[str, Any]:
         """The results as plain values (no record)."""
@@ -134,7 +148,45 @@ class SimResult:
             "clipped_steps": self.clipped_steps,
             "run_time_s": self.run_time_s,
             "compile_time_s": self.compile_time_s,
+            "mean_cdop": self.mean_cdop,
+            "rms_attitude_error_deg": self.rms_attitude_error_deg,
+            "rms_position_error_m": self.rms_position_error_m,
         }
+
+
+def run_measures(
+    record: SimRecord, layout: ThrusterConfig, settled_at: float | None
+) -> dict[str, float]:
+    """Mean active-set CDOP and RMS errors after settling of a run (see :class:`SimResult`).
+
+    Each distinct active set's CDOP is :func:`thrustalloc.cdop` of it.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> from thrustalloc.sim import default_scenario, run
+    >>> sc = default_scenario(duration=1.0)
+    >>> r = run(sc, ta.allocator("lp", sc.layout))
+    >>> m = run_measures(r.record, sc.layout, 0.0)
+    >>> first = ta.allocator("lp", sc.layout).allocate(r.record.wrench[0])
+    >>> len(first.active), m["mean_cdop"] == first.cdop  # the same 4 thrusters every step
+    (4, True)
+    """
+    active = np.abs(record.thrusts) > ACTIVE_RTOL * layout.f_max
+    mean = math.nan
+    if len(active):
+        sets, which = np.unique(active, axis=0, return_inverse=True)
+        values = np.array([cdop(layout, np.flatnonzero(row)) for row in sets])
+        mean = float(values[np.ravel(which)].mean())
+    out = {"mean_cdop": mean, "rms_attitude_error_deg": math.nan, "rms_position_error_m": math.nan}
+    if settled_at is not None:
+        after = np.asarray(record.time) >= settled_at
+        for key, err in (
+            ("rms_attitude_error_deg", record.attitude_error_deg),
+            ("rms_position_error_m", record.position_error_m),
+        ):
+            out[key] = float(np.sqrt(np.mean(np.square(err[after]))))
+    return out
 
 
 def settling_time(

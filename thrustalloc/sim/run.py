@@ -13,6 +13,10 @@ Each control step ``k`` (time ``t = k * control_period``):
 5. the plant integrates the period (RK4, see :mod:`thrustalloc.sim._kernel`), with
    failures acting from their own time.
 
+The plant, and the controller with its sensors, are built from the scenario by
+:func:`thrustalloc.sim.assembly.assemble` (orbit, disturbances, thruster errors and
+response, sensor noise, integral term).
+
 A real thruster cannot do what it is not built for: the plant fires each command
 limited to the thruster's ``[f_min, f_max]`` (``clipped_steps`` counts the steps where
 that changed a command by more than the limit tolerance ``LIMIT_RTOL * f_max``, which
@@ -34,10 +38,10 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import LIMIT_RTOL, Status
 from thrustalloc.allocators.base import Allocator
 from thrustalloc.errors import DemandError, OptionError
+from thrustalloc.sim.assembly import assemble
 from thrustalloc.sim.body import Plant, State, attitude_error_deg
-from thrustalloc.sim.controller import PDController
 from thrustalloc.sim.modulator import make_modulator
-from thrustalloc.sim.results import SimRecord, SimResult, settling_time
+from thrustalloc.sim.results import SimRecord, SimResult, run_measures, settling_time
 from thrustalloc.sim.scenario import Scenario
 
 __all__ = ["SimRecord", "SimResult", "run", "settling_time"]
@@ -153,6 +157,7 @@ def _result(
         compiled=plant.compiled,
         compile_time_s=plant.compile_time,
         record=record,
+        **run_measures(record, scenario.layout, ts),
     )
 
 
@@ -173,7 +178,9 @@ def run(
     alloc : Allocator
         Built for ``scenario.layout`` (it is told of failures with ``set_limits``).
     controller : callable, optional
-        ``(state, t) -> wrench``; default the scenario's :class:`PDController`.
+        ``(state, t) -> wrench``; default the scenario's PD or PID controller
+        (:func:`~thrustalloc.sim.assembly.scenario_controller`). It sees the state
+        through the scenario's sensors, and is reset first if it has ``reset()``.
     modulator : object, optional
         Anything with ``on_times(thrusts) -> seconds`` (and optionally ``reset()``,
         called first); default: one built from ``scenario.pulses``, or continuous
@@ -205,23 +212,14 @@ def run(
     """
     _check_allocator(scenario, alloc)
     t_start = time.perf_counter()
-    if controller is None:
-        controller = PDController(
-            scenario.body, scenario.target_attitude, scenario.target_position, scenario.gains
-        )
+    parts = assemble(scenario, controller=controller, compiled=compiled)
+    controller, plant = parts.controller, parts.plant
     if modulator is None and scenario.pulses is not None:
         modulator = make_modulator(scenario)
     if modulator is not None and callable(getattr(modulator, "reset", None)):
         modulator.reset()
     cfg = scenario.layout
     hardware = scenario.thrusters or cfg
-    plant = Plant(
-        hardware,
-        scenario.body,
-        scenario.dynamics_step,
-        scenario.thrust_scale,
-        compiled=compiled,
-    )
     K, period, n = scenario.steps, scenario.control_period, cfg.n
     f_lo, f_hi = hardware.f_min.copy(), hardware.f_max.copy()  # what the valves can do
     slack = LIMIT_RTOL * f_hi
@@ -264,7 +262,7 @@ def run(
             on = on_times[k] = _on_times(modulator, limited, period)  # type: ignore[index]
             levels = f_hi
         events = _due(failures, t, t + period - eps) if failures else []
-        impulse[k] = plant.advance(x, levels, on, period, events)
+        impulse[k] = plant.advance(x, levels, on, period, events, t=t)
         states[k + 1] = x
     tgrid = np.arange(K + 1) * period
     att = attitude_error_deg(states[:, 6:10], scenario.target_attitude)

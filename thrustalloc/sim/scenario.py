@@ -21,8 +21,15 @@ from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
 from thrustalloc.files import load_config
 from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, unit_quaternion
-from thrustalloc.sim.controller import Gains
+from thrustalloc.sim.controller import Gains, Integral
 from thrustalloc.sim.events import Event
+from thrustalloc.sim.plant import (
+    Environment,
+    ExecutionErrors,
+    HillFrame,
+    SensorNoise,
+    ThrusterResponse,
+)
 
 __all__ = ["Scenario", "Settling", "at_rest", "default_scenario"]
 
@@ -79,11 +86,22 @@ class Scenario:
     target_attitude : ndarray, shape (4,)
         Unit quaternion to reach.
     target_position : ndarray, shape (3,)
-        Inertial position to reach, m.
+        Position to reach, m: inertial, or in the Hill frame of ``orbit``.
     gains : Gains
         PD controller gains.
     settling : Settling
         Thresholds of the settling time.
+    orbit : HillFrame or None
+        Circular reference orbit: position and target are then relative to it, in its
+        Hill frame (:mod:`thrustalloc.sim.plant`); None (default): free space.
+    disturbances : tuple
+        ``ConstantTorque``, ``ConstantForce`` and ``GravityGradient`` objects.
+    errors, response, sensors : ExecutionErrors, ThrusterResponse, SensorNoise or None
+        Execution errors per firing, valve response, sensor noise (None: ideal).
+    integral : Integral or None
+        Integral action of the controller (None: PD).
+    feedforward : bool
+        The controller cancels the modelled orbit and disturbances (default False).
     pulses : mapping or None
         Keyword arguments of ``thrustalloc.pulses.PulseModulator`` (besides ``f_max``
         and ``period``); None for continuous thrust.
@@ -117,6 +135,13 @@ class Scenario:
     target_position: FloatArray = field(default_factory=lambda: np.array([5.0, 0.0, 0.0]))
     gains: Gains = field(default_factory=Gains)
     settling: Settling = field(default_factory=Settling)
+    orbit: HillFrame | None = None
+    disturbances: tuple[Any, ...] = ()
+    errors: ExecutionErrors | None = None
+    response: ThrusterResponse | None = None
+    sensors: SensorNoise | None = None
+    integral: Integral | None = None
+    feedforward: bool = False
     pulses: Mapping[str, Any] | None = None
     events: tuple[Event, ...] = ()
     allocators: tuple[str, ...] | None = None
@@ -149,6 +174,27 @@ class Scenario:
                 f"pulses: expected a mapping of PulseModulator options, found "
                 f"{type(self.pulses).__name__}"
             )
+        self._check_models()
+
+    def _check_models(self) -> None:
+        """The plant models and the integral term: each of its type (each checks itself)."""
+        kinds = {"orbit": HillFrame, "errors": ExecutionErrors, "response": ThrusterResponse}
+        kinds.update(sensors=SensorNoise, integral=Integral)
+        for name, kind in kinds.items():
+            v = getattr(self, name)
+            if v is not None and not isinstance(v, kind):
+                raise ConfigError(f"{name}: expected {kind.__name__} or None, found {v!r}")
+        env = Environment(self.orbit, self.disturbances)  # checks the disturbances
+        object.__setattr__(self, "disturbances", env.disturbances)
+        if not isinstance(self.feedforward, bool):
+            raise ConfigError(f"feedforward: expected True or False, found {self.feedforward!r}")
+
+    @property
+    def environment(self) -> Environment | None:
+        """The orbit and disturbances for the plant, or None when there are neither."""
+        if self.orbit is None and not self.disturbances:
+            return None
+        return Environment(self.orbit, self.disturbances)
 
     def _check_timing(self) -> None:
         """Duration, periods: positive, the step within the period, whole periods."""

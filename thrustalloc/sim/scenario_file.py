@@ -30,7 +30,7 @@ a ``ConfigError``; each message starts with the file name::
     attitude = {axis = [0, 0, 1], angle_deg = 90}
     position = [5, 0, 0]
 
-    [controller]                    # see Gains
+    [controller]                    # see Gains (and the integral term below)
     attitude_bandwidth = 0.05
     attitude_damping = 0.9
     position_bandwidth = 0.015
@@ -57,6 +57,10 @@ a ``ConfigError``; each message starts with the file name::
     [dispersions]                   # campaigns only; see Dispersions
     attitude_deg = 5.0
     random_failure = "off"
+
+The plant sections, ``[orbit]``, ``[[disturbances]]``, ``[errors]``, ``[response]`` and
+``[sensors]``, and the integral and feed-forward keys of ``[controller]``, are read by
+:mod:`thrustalloc.sim.scenario_plant` (its docstring lists them with units and defaults).
 """
 
 from __future__ import annotations
@@ -77,11 +81,11 @@ from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
 from thrustalloc.files import BUILTIN_LAYOUTS, load_config
 from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, unit_quaternion
-from thrustalloc.sim.controller import Gains
 from thrustalloc.sim.dispersions import dispersions_from_dict
 from thrustalloc.sim.events import EVENT_KINDS, Event
 from thrustalloc.sim.modulator import check_pulses
 from thrustalloc.sim.scenario import Scenario, Settling, at_rest
+from thrustalloc.sim.scenario_plant import PLANT_SECTIONS, controller_section
 from thrustalloc.validate import number, positive, table, type_name, unknown_keys, vector3
 
 if sys.version_info >= (3, 11):
@@ -112,11 +116,11 @@ _TOP = (
     "options",
     "events",
     "dispersions",
+    *PLANT_SECTIONS,
 )
 _PLANT = ("mass", "inertia", "com")
 _INITIAL = ("position", "velocity", "attitude", "rate")
 _TARGET = ("position", "attitude")
-_GAINS = tuple(Gains.__dataclass_fields__)
 _SETTLING = ("attitude_deg", "position_m")
 _EVENT = ("kind", "thruster", "time", "delay", "thrust")
 _AXIS_ANGLE = ("axis", "angle_deg")
@@ -247,11 +251,6 @@ def _target(v: object, _: Fields) -> Fields:
     return out
 
 
-def _controller(v: object, _: Fields) -> Fields:
-    c = table(v, "controller", _GAINS)
-    return {"gains": Gains(**{k: number(x, f"controller: {k}") for k, x in c.items()})}
-
-
 def _settling(v: object, _: Fields) -> Fields:
     s = table(v, "settling", _SETTLING)
     return {"settling": Settling(**{k: positive(x, f"settling: {k}") for k, x in s.items()})}
@@ -298,12 +297,13 @@ _SECTIONS: dict[str, Callable[[object, Fields], Fields]] = {
     "plant": _plant,
     "initial": _initial,
     "target": _target,
-    "controller": _controller,
+    "controller": controller_section,
     "settling": _settling,
     "options": _options,
     "events": _events,
     "pulses": _pulses,
     "dispersions": _dispersions,
+    **PLANT_SECTIONS,
 }
 
 
