@@ -6,8 +6,9 @@ scenario's environment (orbit and disturbances), execution errors and valve resp
 and a controller that sees the state through the scenario's sensors.
 
 The controller is the :class:`~thrustalloc.sim.PDController` of the scenario's gains
-when the scenario has no orbit, no integral term and no feed-forward (so such a
-scenario flies bit for bit as before these models existed); otherwise a
+when the scenario has no orbit, no integral term (or one of zero rates) and no
+feed-forward, so that such a scenario flies bit for bit as before these models existed;
+otherwise a
 :class:`~thrustalloc.sim.PIDController` with the orbit (the position is then Hill-frame
 relative), the integral term, and ``Environment.feedforward`` when asked.
 """
@@ -98,7 +99,9 @@ def scenario_controller(scenario: Scenario) -> Controller:
     'PIDController'
     """
     sc = scenario
-    if sc.orbit is None and sc.integral is None and not sc.feedforward:
+    i = sc.integral
+    no_integral = i is None or (i.attitude_rate == 0.0 and i.position_rate == 0.0)
+    if sc.orbit is None and no_integral and not sc.feedforward:
         return PDController(sc.body, sc.target_attitude, sc.target_position, sc.gains)
     env = sc.environment
     feedforward = env.feedforward(sc.body) if sc.feedforward and env is not None else None
