@@ -168,7 +168,13 @@ class ErrorSampler:
     def wrench_matrix(self, directions: ArrayLike) -> FloatArray:
         """``D'`` (6, n): the wrench of unit thrusts along ``directions`` (n, 3)."""
         d = np.asarray(directions, dtype=float)
-        return np.vstack([np.cross(self._arms, d).T, d.T])
+        r = self._arms  # r x d written out: np.cross costs more than the rest of a draw
+        out = np.empty((6, d.shape[0]))
+        out[0] = r[:, 1] * d[:, 2] - r[:, 2] * d[:, 1]
+        out[1] = r[:, 2] * d[:, 0] - r[:, 0] * d[:, 2]
+        out[2] = r[:, 0] * d[:, 1] - r[:, 1] * d[:, 0]
+        out[3:] = d.T
+        return out
 
     def draw(
         self, thrusts: ArrayLike, firing: ArrayLike | None = None
