@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import TYPE_CHECKING
+import math
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -15,7 +16,7 @@ if TYPE_CHECKING:
     from thrustalloc.sim.results import SimResult
     from thrustalloc.sim.scenario import Settling
 
-__all__ = ["plot_simulation"]
+__all__ = ["plot_cdop_errors", "plot_simulation"]
 
 
 def _floor(values: np.ndarray, floor: float) -> np.ndarray:
@@ -86,3 +87,114 @@ def plot_simulation(
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time (s)")
     return fig
+
+
+_METRIC_LABELS = {
+    "rms_attitude_error_deg": "RMS pointing error (°)",
+    "rms_position_error_m": "RMS position error (m)",
+    "final_attitude_error_deg": "final pointing error (°)",
+    "final_position_error_m": "final position error (m)",
+}
+
+
+def plot_cdop_errors(
+    rows: Sequence[Mapping[str, Any]],
+    fit: Sequence[str] | None = None,
+    metrics: Sequence[str] | None = None,
+) -> Figure:
+    """Errors of a closed-loop CDOP study against each run's mean active-set CDOP.
+
+    One row of panels per error size (``sigma_N``), one panel per error of ``metrics``:
+    every run a small dot, each allocator's mean a large marker with its 95 % interval
+    (hollow for an allocator left out of the fit), and the least-squares line over the
+    runs of the allocators in ``fit``; each title gives the slope with its interval and
+    Spearman's rank correlation with its p-value
+    (:func:`~thrustalloc.sim.cdop_study.cdop_statistics` of those runs).
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        The runs (:func:`~thrustalloc.sim.cdop_study.cdop_campaign` or
+        :func:`~thrustalloc.sim.cdop_study.read_rows`).
+    fit : sequence of str, optional
+        Allocators whose runs the statistics and the line are of; default all.
+    metrics : sequence of str, optional
+        Default :data:`~thrustalloc.sim.cdop_study.METRICS`.
+    """
+    from thrustalloc.sim.cdop_study import METRICS, cdop_statistics
+
+    plt = require_matplotlib()
+    metrics = list(metrics or METRICS)
+    labels = list(dict.fromkeys(str(r["allocator"]) for r in rows))
+    fitted = set(labels if fit is None else fit)
+    sigmas = sorted({float(r.get("sigma_N", math.nan)) for r in rows}, reverse=True)
+    fig, axes = plt.subplots(
+        len(sigmas),
+        len(metrics),
+        figsize=(3.6 * len(metrics), 3.4 * len(sigmas)),
+        constrained_layout=True,
+        squeeze=False,
+    )
+    colours = plt.get_cmap("tab10")
+    for row_axes, sigma in zip(axes, sigmas):
+        mine = [r for r in rows if math.isnan(sigma) or float(r.get("sigma_N", math.nan)) == sigma]
+        used = [r for r in mine if str(r["allocator"]) in fitted]
+        stats = cdop_statistics(used, n_boot=500)
+        every = stats if len(used) == len(mine) else cdop_statistics(mine, n_boot=500)
+        for ax, metric in zip(row_axes, metrics):
+            means = every[metric]["by_allocator"]
+            _cdop_panel(ax, (mine, used), (stats[metric], means), metric, labels, fitted, colours)
+            ax.set_title(
+                f"sigma {sigma:g} N: slope {stats[metric]['slope']:.3g} "
+                f"[{stats[metric]['slope_ci95'][0]:.3g}, {stats[metric]['slope_ci95'][1]:.3g}]\n"
+                f"Spearman ρ = {stats[metric]['spearman_rho']:.2f}, "
+                f"p = {stats[metric]['spearman_p']:.2g} ({stats[metric]['runs']} runs)",
+                fontsize="small",
+            )
+    axes[0, 0].legend(fontsize="x-small", loc="best")
+    return fig
+
+
+def _cdop_panel(
+    ax: Any,
+    runs: tuple[Sequence[Mapping[str, Any]], Sequence[Mapping[str, Any]]],
+    numbers: tuple[Mapping[str, Any], Mapping[str, Any]],
+    metric: str,
+    labels: Sequence[str],
+    fitted: set[str],
+    colours: Any,
+) -> None:
+    """One panel of :func:`plot_cdop_errors`: runs, allocator means, the fitted line.
+
+    ``runs`` are every run and those of the fit; ``numbers`` the statistics of the fit
+    and every allocator's mean with its interval.
+    """
+    rows, used = runs
+    stats, means = numbers
+    for k, label in enumerate(labels):
+        mine = [r for r in rows if str(r["allocator"]) == label]
+        x = np.array([float(r["mean_cdop"]) for r in mine])
+        y = np.array([float(r[metric]) for r in mine])
+        colour = colours(k % 10)
+        ax.plot(x, y, ".", color=colour, alpha=0.35, ms=4)
+        m, (lo, hi) = means[label]["mean"], means[label]["mean_ci95"]
+        name = label if label in fitted else f"{label} (not in the fit)"
+        ax.errorbar(
+            [float(np.mean(x))],
+            [m],
+            yerr=[[m - lo], [hi - m]],
+            fmt="o",
+            ms=8,
+            capsize=4,
+            color=colour,
+            mec="k",
+            mfc=colour if label in fitted else "none",
+            label=name,
+        )
+    x_used = np.array([float(r["mean_cdop"]) for r in used])
+    y_used = np.array([float(r[metric]) for r in used])
+    xs = np.linspace(x_used.min(), x_used.max(), 2)
+    ax.plot(xs, np.nanmean(y_used) + stats["slope"] * (xs - x_used.mean()), "k--", lw=1)
+    ax.set_xlabel("mean active-set CDOP")
+    ax.set_ylabel(_METRIC_LABELS.get(metric, metric))
+    ax.grid(True, alpha=0.3)

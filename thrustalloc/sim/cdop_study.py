@@ -1,0 +1,382 @@
+r"""The paper's question in closed loop: do smaller active-set CDOPs give smaller errors.
+
+Yue & Duan (2011) show that independent thrust errors of standard deviation
+:math:`\sigma` give a wrench error of RMS :math:`\sigma\,\mathrm{CDOP}` of the thrusters
+taking part, and propose allocating on the subsets of smallest CDOP. This module asks
+whether that carries over to a closed loop: a campaign of :func:`hold_scenario` (holding
+an attitude and a position in orbit while every firing carries the paper's additive
+error) flown with each allocator of :data:`STUDY_ALLOCATORS`, each run recording its
+mean active-set CDOP (``SimResult.mean_cdop``) and its final and RMS pointing and
+position errors; :func:`cdop_statistics` then measures how the errors go with CDOP.
+
+:func:`cdop_campaign` runs it (in-process or on Dask, through
+:func:`~thrustalloc.sim.campaign`), :func:`write_study` and :func:`read_rows` store and
+read it, :func:`active_set_parts` splits the CDOP of one recorded run into its torque
+and force parts, and :func:`thrustalloc.sim.plots.plot_cdop_errors` draws it.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from thrustalloc.allocation import ACTIVE_RTOL
+from thrustalloc.allocators import allocator as build
+from thrustalloc.config import ThrusterConfig
+from thrustalloc.diagnostics import cdop
+from thrustalloc.sim.body import State, quat_from_axis_angle
+from thrustalloc.sim.campaign import campaign
+from thrustalloc.sim.controller import Integral
+from thrustalloc.sim.dispersions import Dispersions
+from thrustalloc.sim.plant import ExecutionErrors, GravityGradient, HillFrame
+from thrustalloc.sim.results import SimResult
+from thrustalloc.sim.run import run
+from thrustalloc.sim.scenario import Scenario, Settling, default_scenario
+from thrustalloc.subset_search import smallest_cdop_subset
+
+__all__ = [
+    "METRICS",
+    "STUDY_ALLOCATORS",
+    "active_set_parts",
+    "baseline_errors",
+    "cdop_campaign",
+    "cdop_statistics",
+    "hold_scenario",
+    "read_rows",
+    "study_allocators",
+    "write_study",
+]
+
+#: The errors each run records, as the keys of ``SimResult.summary()``.
+METRICS = (
+    "rms_attitude_error_deg",
+    "rms_position_error_m",
+    "final_attitude_error_deg",
+    "final_position_error_m",
+)
+
+#: Allocators of the study: (label, allocator, options); ``subset_size`` of ``pinv`` is
+#: turned into the explicit subset by :func:`study_allocators`.
+STUDY_ALLOCATORS: tuple[tuple[str, str, Mapping[str, Any]], ...] = (
+    ("lp", "lp", {}),
+    ("qp", "qp", {}),
+    ("nullspace", "nullspace", {}),
+    ("pinv", "pinv", {}),
+    ("pinv7", "pinv", {"subset_size": 7}),
+)
+
+#: Columns of the study's CSV, one row per run.
+COLUMNS = (
+    "allocator",
+    "sigma_N",
+    "run",
+    "mean_cdop",
+    *METRICS,
+    "fuel_Ns",
+    "out_of_limits_steps",
+)
+
+
+def hold_scenario(sigma: float = 4e-4, duration: float = 300.0) -> Scenario:
+    """The study's manoeuvre: hold an attitude and a position in orbit under thrust errors.
+
+    paper16 on the default 50 kg body, at its target from the start (90° about z, 5 m
+    above the reference point of a 400 km circular orbit, in its Hill frame), under the
+    gravity gradient and the Clohessy-Wiltshire pulls, which the PID controller's
+    feed-forward cancels (integral rates 0.01 and 0.005 rad/s), for ``duration`` s
+    (default 300 s: some ten correlation times of the attitude loop). Every firing carries
+    the paper's additive error of standard deviation ``sigma`` (N; default 1 % of f_max).
+    The campaign disperses nothing else, so its runs differ only by their error streams;
+    the settling thresholds are wide (10°, 1 m) so that every run counts as settled from
+    the start and its RMS errors cover the whole run. Dynamics step 10 ms (the thrust
+    is constant over each 0.1 s period).
+
+    Examples
+    --------
+    >>> sc = hold_scenario()
+    >>> sc.orbit.model, sc.errors.sigma, sc.feedforward
+    ('cw', 0.0004, True)
+    """
+    orbit = HillFrame()
+    q = quat_from_axis_angle([0.0, 0.0, 1.0], math.pi / 2)
+    at = np.array([5.0, 0.0, 0.0])
+    return default_scenario(
+        name="paper16 hold, execution errors",
+        duration=duration,
+        dynamics_step=0.01,
+        initial=State(at.copy(), np.zeros(3), q, np.zeros(3)),
+        target_attitude=q,
+        target_position=at,
+        orbit=orbit,
+        disturbances=(GravityGradient(orbit),),
+        errors=ExecutionErrors(sigma=sigma, seed=1),
+        integral=Integral(attitude_rate=0.01, position_rate=0.005),
+        feedforward=True,
+        settling=Settling(attitude_deg=10.0, position_m=1.0),
+        dispersions=Dispersions(0.0, 0.0, 0.0, 0.0, 0.0),
+    )
+
+
+def study_allocators(
+    layout: ThrusterConfig, variants: Sequence[tuple[str, str, Mapping[str, Any]]] | None = None
+) -> list[tuple[str, str, dict[str, Any]]]:
+    """The variants with each ``pinv`` ``subset_size`` replaced by its thruster names.
+
+    The smallest-CDOP subset of 7 thrusters of paper16 does not positively span R^6
+    (``pinv`` warns of it when given ``subset_size``); the study knows, and names it.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> [v[2] for v in study_allocators(ta.load_config("paper16"))][-1]
+    {'subset': ['T1', 'T2', 'T3', 'T5', 'T9', 'T10', 'T11']}
+    """
+    out = []
+    for label, name, options in variants or STUDY_ALLOCATORS:
+        opts = dict(options)
+        if name == "pinv" and "subset_size" in opts:
+            idx = np.sort(smallest_cdop_subset(layout, int(opts.pop("subset_size"))))
+            opts["subset"] = [layout.names[i] for i in idx]
+        out.append((label, name, opts))
+    return out
+
+
+def cdop_campaign(
+    scenario: Scenario | None = None,
+    variants: Sequence[tuple[str, str, Mapping[str, Any]]] | None = None,
+    *,
+    runs: int = 64,
+    seed: int = 0,
+    scheduler: Any = None,
+    chunk_size: int = 4,
+    progress: bool | None = None,
+) -> list[dict[str, Any]]:
+    """Fly the campaign with each variant; one row per run (:data:`COLUMNS`).
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+        Default :func:`hold_scenario`.
+    variants : sequence of (label, allocator, options), optional
+        Default :data:`STUDY_ALLOCATORS`.
+    runs, seed, scheduler, chunk_size, progress
+        As in :func:`~thrustalloc.sim.campaign` (the same seed for every variant: run
+        ``i`` of each draws the same streams).
+
+    Returns
+    -------
+    list of dict
+
+    Examples
+    --------
+    >>> rows = cdop_campaign(hold_scenario(duration=5.0), [("lp", "lp", {})], runs=2)
+    >>> [r["run"] for r in rows], rows[0]["mean_cdop"] > 0
+    ([0, 1], True)
+    """
+    sc = scenario or hold_scenario()
+    rows = []
+    for label, name, opts in study_allocators(sc.layout, variants):
+        result = campaign(
+            sc,
+            [name],
+            runs=runs,
+            seed=seed,
+            options={name: opts},
+            scheduler=scheduler,
+            chunk_size=chunk_size,
+            progress=progress,
+        )
+        for r in result.runs:
+            res = r.results
+            row: dict[str, Any] = {"allocator": label, "sigma_N": sc.errors.sigma}
+            row["run"] = r.index
+            for k in ("mean_cdop", *METRICS, "fuel_Ns"):  # a run that never settled: NaN
+                row[k] = math.nan if res[k] is None else res[k]
+            row["out_of_limits_steps"] = res["statuses"]["out_of_limits"]
+            rows.append(row)
+    return rows
+
+
+def baseline_errors(
+    scenario: Scenario | None = None,
+    variants: Sequence[tuple[str, str, Mapping[str, Any]]] | None = None,
+) -> dict[str, dict[str, float]]:
+    """Each variant's errors without execution errors (one run: nothing else is random).
+
+    What an allocator leaves when its thrusters do exactly what they are told: about
+    zero for an allocator whose answers are within limits, more for one whose answers
+    the plant must clip (``pinv``).
+
+    Examples
+    --------
+    >>> b = baseline_errors(hold_scenario(duration=5.0), [("lp", "lp", {})])
+    >>> b["lp"]["rms_attitude_error_deg"] < 1e-4
+    True
+    """
+    sc = (scenario or hold_scenario()).replace(errors=None)
+    out = {}
+    for label, name, opts in study_allocators(sc.layout, variants):
+        res = run(sc, build(name, sc.layout, **opts)).summary()
+        out[label] = {k: res[k] for k in ("mean_cdop", *METRICS)}
+        out[label]["out_of_limits_steps"] = res["statuses"]["out_of_limits"]
+    return out
+
+
+def active_set_parts(result: SimResult, layout: ThrusterConfig) -> dict[str, float]:
+    r"""Means over the steps of one recorded run: CDOP, its torque and force parts, firing CDOP.
+
+    ``cdop``, ``torque_part`` :math:`\sqrt{\sum_S \lVert a_i\rVert^2}` (m) and
+    ``force_part`` :math:`\sqrt{\sum_S \lVert b_i\rVert^2}` of the allocator's active set
+    S (at each step :math:`\mathrm{CDOP}^2` is the sum of their squares), ``firing_cdop``
+    of the thrusters that really fired (a positive impulse), and ``thrusters``, the mean
+    size of the active set.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> from thrustalloc.sim import run
+    >>> sc = hold_scenario(duration=2.0)
+    >>> r = run(sc, ta.allocator("lp", sc.layout))
+    >>> p = active_set_parts(r, sc.layout)
+    >>> bool(np.isclose(p["cdop"], r.mean_cdop)), p["torque_part"] < p["force_part"]
+    (True, True)
+    """
+    rec = result.record
+    active = np.abs(rec.thrusts) > ACTIVE_RTOL * layout.f_max
+    a2 = np.einsum("ij,ij->j", layout.A, layout.A)
+    b2 = np.einsum("ij,ij->j", layout.B, layout.B)
+    firing = rec.impulse > 0.0
+    return {
+        "cdop": float(np.mean([cdop(layout, np.flatnonzero(s)) for s in active])),
+        "torque_part": float(np.mean(np.sqrt(active @ a2))),
+        "force_part": float(np.mean(np.sqrt(active @ b2))),
+        "firing_cdop": float(np.mean([cdop(layout, np.flatnonzero(s)) for s in firing])),
+        "thrusters": float(active.sum(axis=1).mean()),
+    }
+
+
+def _slope(x: np.ndarray, y: np.ndarray) -> float:
+    """Least-squares slope of ``y`` on ``x``."""
+    xc = x - x.mean()
+    return float(xc @ (y - y.mean()) / (xc @ xc))
+
+
+def _metric_statistics(
+    labels: np.ndarray, x: np.ndarray, y: np.ndarray, n_boot: int, rng: np.random.Generator
+) -> dict[str, Any]:
+    from scipy import stats
+
+    groups = [np.flatnonzero(labels == g) for g in dict.fromkeys(labels.tolist())]
+    boot = np.empty(n_boot)
+    means = np.empty((n_boot, len(groups)))
+    for b in range(n_boot):  # resample the runs of each allocator: stratified bootstrap
+        idx = [rng.choice(g, size=g.size) for g in groups]
+        means[b] = [y[i].mean() for i in idx]
+        flat = np.concatenate(idx)
+        boot[b] = _slope(x[flat], y[flat])
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    rho, p = stats.spearmanr(x, y)
+    mean_x = np.array([x[g].mean() for g in groups])
+    mean_y = np.array([y[g].mean() for g in groups])
+    rho_a, p_a = stats.spearmanr(mean_x, mean_y)
+    ci = np.percentile(means, [2.5, 97.5], axis=0)
+    verdict = "rises" if lo > 0 else "falls" if hi < 0 else "no clear trend"
+    return {
+        "slope": _slope(x, y),
+        "slope_ci95": [float(lo), float(hi)],
+        "spearman_rho": float(rho),
+        "spearman_p": float(p),
+        "allocator_spearman_rho": float(rho_a),
+        "allocator_spearman_p": float(p_a),
+        "error_with_cdop": verdict,
+        "by_allocator": {
+            str(labels[g[0]]): {
+                "mean_cdop": float(mean_x[k]),
+                "mean": float(mean_y[k]),
+                "mean_ci95": [float(ci[0, k]), float(ci[1, k])],
+            }
+            for k, g in enumerate(groups)
+        },
+    }
+
+
+def cdop_statistics(
+    rows: Sequence[Mapping[str, Any]], *, n_boot: int = 2000, seed: int = 0
+) -> dict[str, Any]:
+    """How each error of :data:`METRICS` goes with the mean active-set CDOP.
+
+    Per metric: the least-squares slope of error on CDOP over all runs with a 95 %
+    interval from a bootstrap that resamples the runs of each allocator (``n_boot``
+    resamples, seeded); Spearman's rank correlation over the runs and its p-value, and
+    over the allocators' means (a handful of points: a weak test); each allocator's mean
+    CDOP and mean error with its 95 % bootstrap interval; and ``error_with_cdop``:
+    ``"rises"`` or ``"falls"`` when the slope's interval excludes 0, else
+    ``"no clear trend"``.
+
+    Examples
+    --------
+    >>> rows = [{"allocator": a, "mean_cdop": c + 0.01 * k, **dict.fromkeys(METRICS, c + 0.1 * k)}
+    ...         for a, c in (("x", 2.0), ("y", 3.0)) for k in range(4)]
+    >>> s = cdop_statistics(rows, n_boot=200)
+    >>> s["rms_attitude_error_deg"]["error_with_cdop"], s["runs"]
+    ('rises', 8)
+    """
+    labels = np.array([str(r["allocator"]) for r in rows])
+    x = np.array([float(r["mean_cdop"]) for r in rows])
+    rng = np.random.default_rng(seed)
+    out: dict[str, Any] = {"runs": len(rows), "n_boot": n_boot, "seed": seed}
+    for metric in METRICS:
+        y = np.array([float(r[metric]) for r in rows])
+        ok = np.isfinite(y) & np.isfinite(x)  # RMS errors of runs that never settled: NaN
+        out[metric] = _metric_statistics(labels[ok], x[ok], y[ok], n_boot, rng)
+        out[metric]["runs"] = int(ok.sum())
+    return out
+
+
+def write_study(
+    rows: Sequence[Mapping[str, Any]], summary: Mapping[str, Any], folder: str | Path
+) -> tuple[Path, Path]:
+    """Write ``cdop_closed_loop.csv`` (the runs) and ``cdop_closed_loop.json`` (``summary``).
+
+    Returns
+    -------
+    tuple of Path
+        The CSV and the JSON file.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    csv_path, json_path = folder / "cdop_closed_loop.csv", folder / "cdop_closed_loop.json"
+    with csv_path.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(COLUMNS), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows([{k: r[k] for k in COLUMNS} for r in rows])
+    json_path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    return csv_path, json_path
+
+
+def read_rows(path: str | Path) -> list[dict[str, Any]]:
+    """The runs of a study's CSV (:func:`write_study`), numbers as numbers.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> rows = [{"allocator": "lp", "sigma_N": 4e-4, "run": 0, "mean_cdop": 2.5,
+    ...          "fuel_Ns": 1.0, "out_of_limits_steps": 0, **dict.fromkeys(METRICS, 0.1)}]
+    >>> csv_path, _ = write_study(rows, {}, tempfile.mkdtemp())
+    >>> read_rows(csv_path) == rows
+    True
+    """
+    with Path(path).open(encoding="utf-8", newline="") as fh:
+        out = []
+        for r in csv.DictReader(fh):
+            row: dict[str, Any] = {"allocator": r["allocator"]}
+            for k in COLUMNS[1:]:  # the numbers
+                row[k] = int(r[k]) if k in ("run", "out_of_limits_steps") else float(r[k])
+            out.append(row)
+    return out
