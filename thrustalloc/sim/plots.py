@@ -14,41 +14,120 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from thrustalloc.sim.results import SimResult
-    from thrustalloc.sim.scenario import Settling
+    from thrustalloc.sim.scenario import Scenario, Settling
 
-__all__ = ["plot_cdop_errors", "plot_simulation"]
+__all__ = [
+    "THRUSTER_STYLES",
+    "plot_cdop_errors",
+    "plot_simulation",
+    "pulse_text",
+    "thruster_style",
+]
 
 
 def _floor(values: np.ndarray, floor: float) -> np.ndarray:
     return np.maximum(values, floor)
 
 
+#: Line styles of the thruster histories, in turn after each round of the colours.
+THRUSTER_STYLES = ("-", "--", ":", "-.")
+
+
+def thruster_style(i: int) -> tuple[Any, str]:
+    """Colour and line style of thruster ``i``: ten colours, then the next line style.
+
+    Any 40 thrusters get 40 different pairs (paper16: ten solid lines, six dashed).
+
+    Examples
+    --------
+    >>> [thruster_style(i)[1] for i in (0, 9, 10, 15)]
+    ['-', '-', '--', '--']
+    """
+    import matplotlib
+
+    colour = matplotlib.colormaps["tab10"](i % 10)
+    return colour, THRUSTER_STYLES[(i // 10) % len(THRUSTER_STYLES)]
+
+
+def pulse_text(scenario: Scenario | None, pulsed: bool) -> str:
+    """How the thrusters fire, for a title: continuous, or the pulse mode and its options.
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import default_scenario
+    >>> pulse_text(default_scenario(pulses={"mode": "schmitt", "min_on_time": 0.02}), True)
+    'pulsed: schmitt, min_on_time 0.02'
+    """
+    pulses = None if scenario is None else scenario.pulses
+    if pulses is None:
+        return "pulsed" if pulsed else "continuous thrust"
+    opts = [f"{k} {v}" for k, v in pulses.items() if k != "mode"]
+    return ", ".join([f"pulsed: {pulses.get('mode', 'default mode')}", *opts])
+
+
+def _mark_events(axes: Sequence[Any], scenario: Scenario | None) -> None:
+    """A black line at each failure (solid) and at its detection (dotted), on every panel."""
+    if scenario is None:
+        return
+    for ev in scenario.events:
+        what = "off" if ev.kind == "off" else f"stuck at {ev.thrust:g} N"
+        for k, ax in enumerate(axes):
+            first = k == 0
+            ax.axvline(
+                ev.time,
+                color="k",
+                lw=1.0,
+                ls="-",
+                label=f"{ev.thruster} {what} at {ev.time:g} s" if first else None,
+            )
+            ax.axvline(
+                ev.time + ev.delay,
+                color="k",
+                lw=1.0,
+                ls=":",
+                label=f"{ev.thruster} detected at {ev.time + ev.delay:g} s" if first else None,
+            )
+
+
 def plot_simulation(
     results: Sequence[SimResult],
     labels: Sequence[str] | None = None,
     settling: Settling | None = None,
+    scenario: Scenario | None = None,
 ) -> Figure:
     """Attitude and position error against time for every run, and thrust histories.
 
     The top two panels overlay every run (log scale; errors below 1e-6 drawn at
-    1e-6, the settling thresholds dashed). Below, one panel per run shows the thrust
-    each thruster commands (continuous thrust) or its on-time (pulsed), against time.
+    1e-6), with the settling thresholds dashed and their values in the legend; the title
+    says how the thrusters fire (continuous, or the pulse mode and its options). Below,
+    one panel per run shows the thrust each thruster commands (continuous thrust) or its
+    on-time (pulsed), against time, each thruster its own colour and line style
+    (:func:`thruster_style`). Failures (solid black) and their detection by the allocator
+    (dotted black) are marked on every panel.
 
     Parameters
     ----------
     results : sequence of SimResult
-        The runs, e.g. from :func:`thrustalloc.sim.simulate`.
+        The runs, e.g. the :class:`~thrustalloc.sim.Simulation` of
+        :func:`thrustalloc.sim.simulate` (whose scenario is then the default of
+        ``scenario``).
     labels : sequence of str, optional
         Legend labels; default the allocator names.
     settling : Settling, optional
-        Thresholds drawn as dashed lines.
+        Thresholds drawn as dashed lines; default the scenario's.
+    scenario : Scenario, optional
+        Gives the pulse mode, the events and the thresholds.
     """
     plt = require_matplotlib()
+    scenario = scenario if scenario is not None else getattr(results, "scenario", None)
+    if settling is None and scenario is not None:
+        settling = scenario.settling
     labels = list(labels) if labels is not None else [r.allocator for r in results]
     k = len(results)
     fig, axes = plt.subplots(
-        2 + k, 1, figsize=(9, 5 + 1.9 * k), sharex=True, constrained_layout=True
+        2 + k, 1, figsize=(9, 5 + 1.9 * k), sharex=True, constrained_layout=True, squeeze=False
     )
+    axes = axes[:, 0]
     ax_att, ax_pos = axes[0], axes[1]
     styles = ("-", "--", ":", "-.")
     for j, (r, label) in enumerate(zip(results, labels)):
@@ -58,35 +137,44 @@ def plot_simulation(
         ax_att.semilogy(rec.time, _floor(rec.attitude_error_deg, 1e-6), **kw)
         ax_pos.semilogy(rec.time, _floor(rec.position_error_m, 1e-6), **kw)
     if settling is not None:
-        ax_att.axhline(settling.attitude_deg, color="k", ls="--", lw=0.8, label="threshold")
-        ax_pos.axhline(settling.position_m, color="k", ls="--", lw=0.8, label="threshold")
+        a, p = settling.attitude_deg, settling.position_m
+        ax_att.axhline(a, color="k", ls="--", lw=0.8, label=f"threshold {a:g}°")
+        ax_pos.axhline(p, color="k", ls="--", lw=0.8, label=f"threshold {p:g} m")
+    _mark_events(axes, scenario)
     ax_att.set_ylabel("attitude error (°)")
     ax_pos.set_ylabel("position error (m)")
-    ax_att.set_title(f"{results[0].scenario}: errors to the target" if results else "")
+    pulsed = any(r.record.on_times is not None for r in results)
+    name = results[0].scenario if results else ""
+    ax_att.set_title(f"{name}: errors to the target; {pulse_text(scenario, pulsed)}")
     ax_att.legend(loc="upper right", fontsize="small", ncols=min(k + 1, 5))
     ax_pos.legend(loc="upper right", fontsize="small", ncols=min(k + 1, 5))
     for ax in (ax_att, ax_pos):
         ax.grid(True, which="both", alpha=0.3)
     for ax, r, label in zip(axes[2:], results, labels):
-        rec = r.record
-        t = rec.time[:-1]
-        pulsed = rec.on_times is not None
-        values = rec.on_times * 1e3 if pulsed else rec.thrusts * 1e3  # type: ignore[operator]
-        cmap = plt.get_cmap("tab20")
-        names = rec.names or tuple(f"#{i + 1}" for i in range(values.shape[1]))
-        for i in range(values.shape[1]):
-            ax.step(t, values[:, i], where="post", lw=0.7, color=cmap(i % 20), label=names[i])
-        if values.shape[1] <= 20:
-            ax.legend(loc="upper right", fontsize="x-small", ncols=10, handlelength=1.0)
-        ax.set_ylabel("on-time (ms)" if pulsed else "thrust (mN)")
-        ax.set_title(
-            f"{label}: {'on-time' if pulsed else 'commanded thrust'} of each of the "
-            f"{values.shape[1]} thrusters",
-            fontsize="small",
-        )
-        ax.grid(True, alpha=0.3)
+        _thrust_panel(ax, r, label)
     axes[-1].set_xlabel("time (s)")
     return fig
+
+
+def _thrust_panel(ax: Any, result: SimResult, label: str) -> None:
+    """Each thruster's commanded thrust, or on-time when pulsed, against time."""
+    rec = result.record
+    t = rec.time[:-1]
+    pulsed = rec.on_times is not None
+    values = rec.on_times * 1e3 if pulsed else rec.thrusts * 1e3  # type: ignore[operator]
+    names = rec.names or tuple(f"#{i + 1}" for i in range(values.shape[1]))
+    for i in range(values.shape[1]):
+        colour, ls = thruster_style(i)
+        ax.step(t, values[:, i], where="post", lw=0.8, color=colour, ls=ls, label=names[i])
+    if values.shape[1] <= 40:
+        ax.legend(loc="upper right", fontsize="x-small", ncols=8, handlelength=2.0)
+    ax.set_ylabel("on-time (ms)" if pulsed else "thrust (mN)")
+    ax.set_title(
+        f"{label}: {'on-time' if pulsed else 'commanded thrust'} of each of the "
+        f"{values.shape[1]} thrusters",
+        fontsize="small",
+    )
+    ax.grid(True, alpha=0.3)
 
 
 _METRIC_LABELS = {

@@ -1,0 +1,184 @@
+"""The closed-loop CDOP study: its statistics, its committed data, and the page quoting them."""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import thrustalloc as ta
+from thrustalloc.sim import run
+from thrustalloc.sim.cdop_study import (
+    METRICS,
+    active_set_parts,
+    baseline_errors,
+    cdop_campaign,
+    cdop_statistics,
+    hold_scenario,
+    read_rows,
+    study_allocators,
+)
+from thrustalloc.spanning import positive_span
+
+ROOT = Path(__file__).resolve().parents[2]
+DATA = ROOT / "docs" / "guide" / "data"
+PAGE = ROOT / "docs" / "guide" / "cdop-closed-loop.md"
+
+
+def _rows(rng, groups):
+    """Synthetic runs: (label, cdop, error mean, error spread, count) per allocator."""
+    rows = []
+    for label, c, mean, spread, count in groups:
+        for k in range(count):
+            rows.append(
+                {
+                    "allocator": label,
+                    "mean_cdop": c + 0.01 * rng.normal(),
+                    **{m: mean + spread * rng.normal() for m in METRICS},
+                    "run": k,
+                }
+            )
+    return rows
+
+
+def _ranks(v):
+    order = np.argsort(v)
+    r = np.empty(len(v))
+    r[order] = np.arange(len(v))
+    return r
+
+
+# ---------------------------------------------------------------------- statistics
+def test_statistics_against_independent_computations():
+    rng = np.random.default_rng(3)
+    rows = _rows(rng, [("a", 2.0, 0.10, 0.02, 20), ("b", 3.0, 0.14, 0.02, 20)])
+    s = cdop_statistics(rows, n_boot=400, seed=1)["rms_attitude_error_deg"]
+    x = np.array([r["mean_cdop"] for r in rows])
+    y = np.array([r["rms_attitude_error_deg"] for r in rows])
+    assert s["slope"] == pytest.approx(np.polyfit(x, y, 1)[0], rel=1e-12)
+    rho = np.corrcoef(_ranks(x), _ranks(y))[0, 1]  # Spearman: Pearson of the ranks
+    assert s["spearman_rho"] == pytest.approx(rho, rel=1e-12)
+    # the p-value against a permutation test of the same statistic
+    perm = np.array(
+        [np.corrcoef(_ranks(x), _ranks(rng.permutation(y)))[0, 1] for _ in range(4000)]
+    )
+    assert s["spearman_p"] == pytest.approx(np.mean(np.abs(perm) >= abs(rho)), abs=0.01)
+    lo, hi = s["slope_ci95"]
+    assert 0 < lo < s["slope"] < hi and s["error_with_cdop"] == "rises"
+    for label, group in (("a", rows[:20]), ("b", rows[20:])):
+        g = s["by_allocator"][label]
+        values = [r["rms_attitude_error_deg"] for r in group]
+        assert g["mean"] == pytest.approx(np.mean(values), rel=1e-12)
+        half = 1.96 * np.std(values, ddof=1) / math.sqrt(len(values))
+        assert g["mean_ci95"][0] == pytest.approx(g["mean"] - half, abs=0.35 * half)
+        assert g["mean_ci95"][1] == pytest.approx(g["mean"] + half, abs=0.35 * half)
+
+
+def test_statistics_say_when_there_is_no_trend_or_a_falling_one():
+    rng = np.random.default_rng(4)
+    flat = _rows(rng, [("a", 2.0, 0.1, 0.05, 15), ("b", 3.0, 0.1, 0.05, 15)])
+    s = cdop_statistics(flat, n_boot=500)["rms_position_error_m"]
+    assert s["slope_ci95"][0] < 0 < s["slope_ci95"][1] and s["error_with_cdop"] == "no clear trend"
+    falling = _rows(rng, [("a", 2.0, 0.3, 0.01, 10), ("b", 3.0, 0.1, 0.01, 10)])
+    assert cdop_statistics(falling, n_boot=200)["final_position_error_m"]["error_with_cdop"] == (
+        "falls"
+    )
+    with_nan = [*flat, {**flat[0], "rms_position_error_m": math.nan}]
+    assert cdop_statistics(with_nan, n_boot=50)["rms_position_error_m"]["runs"] == len(flat)
+
+
+# ---------------------------------------------------------------------- the study's parts
+def test_study_allocators_and_their_spanning():
+    cfg = ta.load_config("paper16")
+    variants = {label: (name, opts) for label, name, opts in study_allocators(cfg)}
+    assert set(variants) == {"lp", "qp", "nullspace", "pinv", "pinv7"}
+    subset = variants["pinv7"][1]["subset"]
+    assert len(subset) == 7 and ta.cdop(cfg, subset) == pytest.approx(2.7422618, rel=1e-7)
+    assert not positive_span(cfg, cfg.index(subset))  # why its answers leave the limits
+    with warnings.catch_warnings():  # subset_size would warn of exactly that
+        warnings.simplefilter("ignore")
+        from thrustalloc.subset_search import smallest_cdop_subset
+
+        assert sorted(cfg.names[i] for i in smallest_cdop_subset(cfg, 7)) == sorted(subset)
+
+
+def test_baselines_parts_and_campaign_rows_agree():
+    sc = hold_scenario(duration=20.0)
+    variants = [("lp", "lp", {}), ("pinv", "pinv", {})]
+    base = baseline_errors(sc, variants)
+    assert base["lp"]["rms_attitude_error_deg"] < 1e-4 and base["lp"]["out_of_limits_steps"] == 0
+    assert base["pinv"]["out_of_limits_steps"] == sc.steps
+    rows = cdop_campaign(sc, variants, runs=2, seed=5)
+    assert [(r["allocator"], r["run"]) for r in rows] == [
+        ("lp", 0), ("lp", 1), ("pinv", 0), ("pinv", 1),
+    ]  # fmt: skip
+    assert rows[0]["rms_attitude_error_deg"] > 100 * base["lp"]["rms_attitude_error_deg"]
+    assert rows[0]["rms_attitude_error_deg"] != rows[1]["rms_attitude_error_deg"]
+    parts = active_set_parts(run(sc, ta.allocator("lp", sc.layout)), sc.layout)
+    assert parts["torque_part"] < parts["force_part"] and 1 <= parts["thrusters"] <= 16
+    assert parts["firing_cdop"] <= parts["cdop"] * 1.5
+
+
+# ---------------------------------------------------------------------- committed data
+@pytest.fixture(scope="module")
+def study():
+    rows = read_rows(DATA / "cdop_closed_loop.csv")
+    summary = json.loads((DATA / "cdop_closed_loop.json").read_text(encoding="utf-8"))
+    return rows, summary
+
+
+def test_the_committed_study_has_its_runs(study):
+    rows, summary = study
+    labels = [a["label"] for a in summary["allocators"]]
+    assert labels == ["lp", "qp", "nullspace", "pinv", "pinv7"]
+    assert summary["runs_per_allocator"] >= 64
+    for sigma in summary["sigmas_N"]:
+        for label in labels:
+            runs = [r["run"] for r in rows if r["sigma_N"] == sigma and r["allocator"] == label]
+            assert runs == list(range(summary["runs_per_allocator"]))
+    assert summary["executing"] == ["lp", "qp", "nullspace"]
+    assert all(r["out_of_limits_steps"] == 0 for r in rows if r["allocator"] in ("lp", "qp"))
+
+
+def test_the_committed_statistics_are_those_of_the_committed_runs(study):
+    rows, summary = study
+    for sigma in summary["sigmas_N"]:
+        mine = [
+            r for r in rows if r["sigma_N"] == sigma and r["allocator"] in summary["executing"]
+        ]
+        stats = summary["statistics"][f"{sigma:g}"]["executing"]
+        again = cdop_statistics(mine, n_boot=stats["n_boot"], seed=stats["seed"])
+        assert json.loads(json.dumps(again)) == stats
+
+
+@pytest.mark.slow
+def test_a_committed_run_is_flown_again_to_the_bit(study):
+    rows, summary = study
+    sigma = summary["sigmas_N"][0]
+    duration = summary["scenario"]["duration_s"]
+    (again,) = cdop_campaign(
+        hold_scenario(sigma, duration), [("qp", "qp", {})], runs=1, seed=summary["seed"]
+    )
+    (logged,) = [
+        r for r in rows if r["sigma_N"] == sigma and r["allocator"] == "qp" and not r["run"]
+    ]
+    assert {k: again[k] for k in logged} == logged
+
+
+def test_the_page_quotes_the_committed_numbers(study):
+    _, summary = study
+    page = PAGE.read_text(encoding="utf-8")
+    for sigma in summary["sigmas_N"]:
+        stats = summary["statistics"][f"{sigma:g}"]["executing"]
+        for metric in METRICS[:2]:
+            s = stats[metric]
+            assert f"ρ = {s['spearman_rho']:+.2f}" in page, (sigma, metric)
+            assert f"[{s['slope_ci95'][0]:+.3g}, {s['slope_ci95'][1]:+.3g}]" in page
+            for label, g in s["by_allocator"].items():
+                lo, hi = g["mean_ci95"]
+                assert f"{g['mean']:.3g} [{lo:.3g}, {hi:.3g}]" in page, (sigma, metric, label)
+    assert f"{summary['runs_per_allocator']} runs per allocator" in page
