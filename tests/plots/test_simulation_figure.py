@@ -79,7 +79,7 @@ def test_failures_and_their_detection_are_marked_on_every_panel(pulsed):
 def test_sixteen_thruster_lines_differ_in_colour_or_style_and_show_the_record(pulsed):
     fig = plot_simulation(pulsed)
     names = pulsed.scenario.layout.names
-    for ax, result in zip(fig.axes[2:], pulsed):
+    for ax, result in zip(fig.axes[2:], pulsed, strict=True):
         lines = [ln for ln in ax.get_lines() if ln.get_label() in names]
         assert [ln.get_label() for ln in lines] == list(names)
         pairs = {(to_hex(ln.get_color()), ln.get_linestyle()) for ln in lines}
@@ -95,7 +95,7 @@ def test_cli_plot_draws_the_scenario(tmp_path, monkeypatch):
     import thrustalloc.plots.allocations as figures
 
     drawn = []
-    monkeypatch.setattr(figures, "save_figure", lambda fig, path: drawn.append(fig))
+    monkeypatch.setattr(figures, "save_figure", lambda fig, _path: drawn.append(fig))
     path = tmp_path / "sc.toml"
     path.write_text(
         textwrap.dedent(

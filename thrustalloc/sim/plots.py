@@ -130,7 +130,7 @@ def plot_simulation(
     axes = axes[:, 0]
     ax_att, ax_pos = axes[0], axes[1]
     styles = ("-", "--", ":", "-.")
-    for j, (r, label) in enumerate(zip(results, labels)):
+    for j, (r, label) in enumerate(zip(results, labels, strict=True)):
         rec = r.record
         # runs that coincide stay visible: each its own dash pattern, later ones thinner
         kw = {"label": label, "ls": styles[j % 4], "lw": 1.8 - 0.3 * (j % 4)}
@@ -150,7 +150,7 @@ def plot_simulation(
     ax_pos.legend(loc="upper right", fontsize="small", ncols=min(k + 1, 5))
     for ax in (ax_att, ax_pos):
         ax.grid(True, which="both", alpha=0.3)
-    for ax, r, label in zip(axes[2:], results, labels):
+    for ax, r, label in zip(axes[2:], results, labels, strict=True):
         _thrust_panel(ax, r, label)
     axes[-1].set_xlabel("time (s)")
     return fig
@@ -224,12 +224,12 @@ def plot_cdop_errors(
         squeeze=False,
     )
     colours = plt.get_cmap("tab10")
-    for row_axes, sigma in zip(axes, sigmas):
+    for row_axes, sigma in zip(axes, sigmas, strict=True):
         mine = [r for r in rows if math.isnan(sigma) or float(r.get("sigma_N", math.nan)) == sigma]
         used = [r for r in mine if str(r["allocator"]) in fitted]
         stats = cdop_statistics(used, n_boot=500)
         every = stats if len(used) == len(mine) else cdop_statistics(mine, n_boot=500)
-        for ax, metric in zip(row_axes, metrics):
+        for ax, metric in zip(row_axes, metrics, strict=True):
             means = every[metric]["by_allocator"]
             _cdop_panel(ax, (mine, used), (stats[metric], means), metric, labels, fitted, colours)
             ax.set_title(
