@@ -16,6 +16,7 @@ run 0) to --out, and the figure to --figure.
 
     python benchmarks/cdop_closed_loop.py [--runs 64] [--seed 0] [--scheduler local:2]
         [--out docs/guide/data] [--figure docs/guide/cdop-closed-loop.png]
+    python benchmarks/cdop_closed_loop.py --tables FILE.json   # the docs page's tables
 """
 
 from __future__ import annotations
@@ -42,7 +43,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--boot", type=int, default=2000, help="bootstrap resamples")
     ap.add_argument("--out", default=str(ROOT / "docs" / "guide" / "data"))
     ap.add_argument("--figure", default=str(ROOT / "docs" / "guide" / "cdop-closed-loop.png"))
+    ap.add_argument("--tables", metavar="JSON", help="print the Markdown tables of a study")
     args = ap.parse_args(argv)
+    if args.tables:
+        import json
+
+        print(markdown(json.loads(Path(args.tables).read_text(encoding="utf-8"))))
+        return 0
 
     import thrustalloc as ta
     from thrustalloc.plots import save_figure
@@ -137,11 +144,13 @@ def report(summary: dict, metrics: tuple[str, ...]) -> None:
         everyone = groups["all"]
         print(f"\nsigma {sigma} N")
         head = f"{'allocator':10} {'CDOP':>6} {'torque':>6} {'force':>6} {'firing':>6}"
+        head += f" {'bias µN·m':>9} {'spread':>7}"
         print(head + "".join(f" {m.replace('_error', ''):>26}" for m in metrics))
         for label, p in summary["parts_of_run_0"][sigma].items():
             line = (
                 f"{label:10} {everyone[metrics[0]]['by_allocator'][label]['mean_cdop']:6.3f} "
-                f"{p['torque_part']:6.3f} {p['force_part']:6.3f} {p['firing_cdop']:6.3f}"
+                f"{p['torque_part']:6.3f} {p['force_part']:6.3f} {p['firing_cdop']:6.3f} "
+                f"{p['torque_bias'] * 1e6:9.3g} {p['torque_spread'] * 1e6:7.3g}"
             )
             for m in metrics:
                 g = everyone[m]["by_allocator"][label]
@@ -156,7 +165,54 @@ def report(summary: dict, metrics: tuple[str, ...]) -> None:
                   f"{s['spearman_rho']:+.3f} (p = {s['spearman_p']:.2g}); allocators' means "
                   f"rho {s['allocator_spearman_rho']:+.2f}: {s['error_with_cdop']}")  # fmt: skip
     print("\nCDOP, torque, force: mean active-set CDOP and its torque and force parts; firing:")
-    print("CDOP of the thrusters that fired (run 0); errors: mean [95 % interval]")
+    print("CDOP of the thrusters that fired; bias, spread: of the torque error (run 0);")
+    print("errors: mean [95 % interval]")
+
+
+def markdown(summary: dict) -> str:
+    """Per error size: a table of the allocators, and the statistics over those in the fit."""
+    out = []
+    for sigma, groups in summary["statistics"].items():
+        ex, every = groups["executing"], groups["all"]
+        parts = summary["parts_of_run_0"][sigma]
+        out += [
+            f"sigma = {sigma} N:",
+            "",
+            "| allocator | mean CDOP | torque part (m) | force part | torque error bias, "
+            "spread (µN·m) | RMS pointing (°) | RMS position (m) | final pointing (°) "
+            "| final position (m) |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for label, p in parts.items():
+            src = ex if label in summary["executing"] else every
+            cells = []
+            for m in ("rms_attitude_error_deg", "rms_position_error_m",
+                      "final_attitude_error_deg", "final_position_error_m"):  # fmt: skip
+                g = src[m]["by_allocator"][label]
+                cells.append(f"{g['mean']:.3g} [{g['mean_ci95'][0]:.3g}, {g['mean_ci95'][1]:.3g}]")
+            cdop = src["rms_attitude_error_deg"]["by_allocator"][label]["mean_cdop"]
+            out.append(
+                f"| {label} | {cdop:.3f} | {p['torque_part']:.3f} | {p['force_part']:.3f} | "
+                f"{p['torque_bias'] * 1e6:.3g}, {p['torque_spread'] * 1e6:.3g} | "
+                + " | ".join(cells)
+                + " |"
+            )
+        out += [
+            "",
+            "| error | slope per unit CDOP [95 %] | Spearman ρ (p), runs | "
+            "ρ of the allocators' means | error with CDOP |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        for m in ("rms_attitude_error_deg", "rms_position_error_m",
+                  "final_attitude_error_deg", "final_position_error_m"):  # fmt: skip
+            s = ex[m]
+            out.append(
+                f"| {m} | {s['slope']:+.3g} [{s['slope_ci95'][0]:+.3g}, {s['slope_ci95'][1]:+.3g}]"
+                f" | ρ = {s['spearman_rho']:+.2f} (p = {s['spearman_p']:.2g}), {s['runs']} "
+                f"| {s['allocator_spearman_rho']:+.2f} | {s['error_with_cdop']} |"
+            )
+        out.append("")
+    return "\n".join(out)
 
 
 if __name__ == "__main__":

@@ -118,9 +118,20 @@ def test_baselines_parts_and_campaign_rows_agree():
     ]  # fmt: skip
     assert rows[0]["rms_attitude_error_deg"] > 100 * base["lp"]["rms_attitude_error_deg"]
     assert rows[0]["rms_attitude_error_deg"] != rows[1]["rms_attitude_error_deg"]
-    parts = active_set_parts(run(sc, ta.allocator("lp", sc.layout)), sc.layout)
+    parts = active_set_parts(run(sc, ta.allocator("qp", sc.layout)), sc.layout)
     assert parts["torque_part"] < parts["force_part"] and 1 <= parts["thrusters"] <= 16
     assert parts["firing_cdop"] <= parts["cdop"] * 1.5
+    # the random part of the torque error: sigma times the torque part of CDOP, less what
+    # the cut at zero thrust takes away from the errors of small commands
+    sigma = sc.errors.sigma
+    assert 0.6 < parts["torque_spread"] / (sigma * parts["torque_part"]) < 1.05
+    assert 0.6 < parts["force_spread"] / (sigma * parts["force_part"]) < 1.05
+    exact = active_set_parts(
+        run(sc.replace(errors=None), ta.allocator("qp", sc.layout)), sc.layout
+    )
+    # without errors only the solver's tolerance is left (qp: about 1e-9 N·m)
+    assert max(exact[k] for k in ("torque_bias", "force_bias", "torque_spread")) < 1e-4 * sigma
+    assert exact["firing_cdop"] == pytest.approx(exact["cdop"], rel=1e-12)
 
 
 # ---------------------------------------------------------------------- committed data

@@ -234,8 +234,13 @@ def active_set_parts(result: SimResult, layout: ThrusterConfig) -> dict[str, flo
     ``cdop``, ``torque_part`` :math:`\sqrt{\sum_S \lVert a_i\rVert^2}` (m) and
     ``force_part`` :math:`\sqrt{\sum_S \lVert b_i\rVert^2}` of the allocator's active set
     S (at each step :math:`\mathrm{CDOP}^2` is the sum of their squares), ``firing_cdop``
-    of the thrusters that really fired (a positive impulse), and ``thrusters``, the mean
-    size of the active set.
+    of the thrusters that really fired (an impulse above ``ACTIVE_RTOL * f_max`` times the
+    period: execution errors can cut a command to zero), ``thrusters``, the mean
+    size of the active set; and of the wrench error, what the thrusters gave (the layout's
+    ``D`` times each period's mean thrust: exact for thrusters as the layout has them)
+    less what the controller asked: ``torque_bias`` and ``force_bias``, the norms of its
+    mean over the run (N·m, N), and ``torque_spread`` and ``force_spread``, the RMS norms
+    of its deviation from that mean.
 
     Examples
     --------
@@ -251,13 +256,21 @@ def active_set_parts(result: SimResult, layout: ThrusterConfig) -> dict[str, flo
     active = np.abs(rec.thrusts) > ACTIVE_RTOL * layout.f_max
     a2 = np.einsum("ij,ij->j", layout.A, layout.A)
     b2 = np.einsum("ij,ij->j", layout.B, layout.B)
-    firing = rec.impulse > 0.0
+    period = float(rec.time[1] - rec.time[0])
+    firing = rec.impulse > ACTIVE_RTOL * layout.f_max * period
+    error = (rec.impulse / period) @ layout.D.T - rec.wrench
+    bias = error.mean(axis=0)
+    square = (error - bias) ** 2
     return {
         "cdop": float(np.mean([cdop(layout, np.flatnonzero(s)) for s in active])),
         "torque_part": float(np.mean(np.sqrt(active @ a2))),
         "force_part": float(np.mean(np.sqrt(active @ b2))),
         "firing_cdop": float(np.mean([cdop(layout, np.flatnonzero(s)) for s in firing])),
         "thrusters": float(active.sum(axis=1).mean()),
+        "torque_bias": float(np.linalg.norm(bias[:3])),
+        "force_bias": float(np.linalg.norm(bias[3:])),
+        "torque_spread": float(np.sqrt(square[:, :3].sum(axis=1).mean())),
+        "force_spread": float(np.sqrt(square[:, 3:].sum(axis=1).mean())),
     }
 
 
