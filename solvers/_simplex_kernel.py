@@ -50,7 +50,8 @@ artificial bound is returned as :data:`UNCERTAIN` for the caller to hand elsewhe
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from .jitcache import njit
 
 #: Status codes returned by :func:`simplex` (and stored in ``iw``).
 OPTIMAL = 0

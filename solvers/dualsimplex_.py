@@ -25,14 +25,18 @@ that error.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
 from .base import Backend, Prepared, stack_rows
+from .jitcache import compile_notice
 from .problems import LP, QP, FloatArray, SolverStatus
 
 __all__ = ["ElasticChain", "SimplexBackend"]
+
+_KERNEL = str(Path(__file__).with_name("_simplex_kernel.py"))  # the compiled source
 
 _RAW = {0: "optimal", 1: "infeasible", 2: "iteration limit", 3: "singular basis", 4: "uncertain"}
 
@@ -120,7 +124,8 @@ class _SimplexPrepared(Prepared):
         self._F, self._I = F, iw
         self.m, self.N = m, N
         self._simplex = kernel.simplex
-        self.run()  # compiles or loads the kernel now, not on the first hot-path solve
+        with compile_notice("simplex", _KERNEL, "the LP simplex kernel", 20):
+            self.run()  # compiles or loads the kernel now, not on the first hot-path solve
         self._I[3] = 0
         return True
 
@@ -316,16 +321,17 @@ class ElasticChain:
         iters = np.empty(k, dtype=np.int64)
         errors = np.empty(k)
         duals = np.empty((k, self.parts[0].m))
-        self._chain_batch(
-            *self._args,
-            np.ascontiguousarray(W, dtype=float),
-            out,
-            phase,
-            status,
-            iters,
-            errors,
-            duals,
-        )
+        with compile_notice("simplex-batch", _KERNEL, "the LP batch loop", 4):
+            self._chain_batch(
+                *self._args,
+                np.ascontiguousarray(W, dtype=float),
+                out,
+                phase,
+                status,
+                iters,
+                errors,
+                duals,
+            )
         return out, phase, status, iters, errors, duals
 
 

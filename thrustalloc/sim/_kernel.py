@@ -49,7 +49,11 @@ COMPILED = numba is not None
 
 
 def _jit(func: Callable[..., Any]) -> Callable[..., Any]:
-    return numba.njit(cache=True)(func) if numba is not None else func
+    if numba is None:
+        return func
+    from thrustalloc.solvers.jitcache import njit  # cached outside the package folder
+
+    return njit(cache=True)(func)
 
 
 @_jit

@@ -223,10 +223,14 @@ def _warm_up(kernel: Any) -> float:
         return 0.0
     import time
 
+    from thrustalloc.sim import _kernel
+    from thrustalloc.solvers.jitcache import compile_notice
+
     t0 = time.perf_counter()
     x = np.zeros(13)
     x[6] = 1.0
-    kernel(x, np.full(1, 1e-3), np.zeros((1, 6)), 1e-3, 1.0, np.eye(3), np.eye(3))
+    with compile_notice("sim", _kernel.__file__, "the rigid-body integrator", 5):
+        kernel(x, np.full(1, 1e-3), np.zeros((1, 6)), 1e-3, 1.0, np.eye(3), np.eye(3))
     _WARM["seconds"] = time.perf_counter() - t0
     return _WARM["seconds"]
 
