@@ -32,9 +32,11 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
+    "matplotlib.sphinxext.plot_directive",
     "numpydoc",
     "sphinxcontrib.programoutput",
     "clidoc",
+    "allocdoc",
     "optional_pages",
 ]
 
@@ -241,3 +243,7 @@ def _by_suffix(app, env, node, contnode):
 def setup(app) -> None:
     app.connect("autodoc-process-docstring", _data_docstring, priority=400)
     app.connect("missing-reference", _by_suffix)
+
+plot_html_show_source_link = False
+plot_html_show_formats = False
+plot_formats = [("png", 100)]
