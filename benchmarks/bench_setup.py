@@ -51,7 +51,7 @@ def main() -> int:
         XDG_CACHE_HOME=str(cache),
     )
     log = tmp / "log.txt"
-    install = ['pip install .', "thrustalloc compare", "thrustalloc compare"]
+    install = ["pip install .", "thrustalloc compare", "thrustalloc compare"]
     test = ['pip install -e ".[test]"'] + ([] if args.no_tests else ["python -m pytest"])
     steps = install + test if args.order == "readme" else test + install
     print(f"fresh clone and venv in {tmp} (log: {log}), order: {args.order}")

@@ -244,6 +244,7 @@ def setup(app) -> None:
     app.connect("autodoc-process-docstring", _data_docstring, priority=400)
     app.connect("missing-reference", _by_suffix)
 
+
 plot_html_show_source_link = False
 plot_html_show_formats = False
 plot_formats = [("png", 100)]

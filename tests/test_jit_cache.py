@@ -81,8 +81,19 @@ def installed(tmp_path_factory) -> Path:
     """The package installed from a wheel into a folder of its own (no dependencies)."""
     target = tmp_path_factory.mktemp("site")
     subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-index",
-         "--no-build-isolation", "--target", str(target), str(ROOT)],
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-index",
+            "--no-build-isolation",
+            "--target",
+            str(target),
+            str(ROOT),
+        ],
         check=True,
         capture_output=True,
     )
@@ -109,7 +120,10 @@ def _simulate(folder: Path, alloc: str, env: dict[str, str], **kw):
     scenario.write_text(SCENARIO.format(alloc=alloc))
     return subprocess.run(
         [sys.executable, "-m", "thrustalloc", "simulate", str(scenario)],
-        env=env, cwd=folder, text=True, **kw,
+        env=env,
+        cwd=folder,
+        text=True,
+        **kw,
     )
 
 
@@ -135,7 +149,11 @@ def _on_terminal(cmd_env: dict[str, str], folder: Path) -> tuple[int, str]:
 def test_kernel_cache_lands_in_the_cache_folder_and_says_so(installed, tmp_path):
     check = subprocess.run(
         [sys.executable, "-c", "import thrustalloc; print(thrustalloc.__file__)"],
-        env=_child_env(installed), cwd=tmp_path, capture_output=True, text=True, check=True,
+        env=_child_env(installed),
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        check=True,
     )
     assert check.stdout.strip().startswith(str(installed))
     before = _files(installed)
@@ -171,8 +189,14 @@ def _read_only(paths: list[Path], argv: list[str]) -> list[str] | None:
     if unshare is None:
         return None
     probe = subprocess.run(
-        [unshare, "-m", "sh", "-c", f"mount --bind {paths[0]} {paths[0]} && "
-         f"mount -o remount,bind,ro {paths[0]} && ! touch {paths[0]}/probe"],
+        [
+            unshare,
+            "-m",
+            "sh",
+            "-c",
+            f"mount --bind {paths[0]} {paths[0]} && "
+            f"mount -o remount,bind,ro {paths[0]} && ! touch {paths[0]}/probe",
+        ],
         capture_output=True,
     )
     if probe.returncode != 0:

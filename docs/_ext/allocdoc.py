@@ -50,7 +50,9 @@ class AllocatorOptions(SphinxDirective):
                 f"     - ``{backend}``",
             ]
         container = __import__("docutils").nodes.container()
-        nested_parse_with_titles(self.state, StringList(lines, source="allocator-options"), container)
+        nested_parse_with_titles(
+            self.state, StringList(lines, source="allocator-options"), container
+        )
         return container.children
 
 

@@ -60,7 +60,9 @@ class CliDirective(SphinxDirective):
             lines += [f"   {line}".rstrip() for line in help_text(sub).splitlines()]
             lines.append("")
         container = nodes.container()
-        nested_parse_with_titles(self.state, StringList(lines, source=self.arguments[0]), container)
+        nested_parse_with_titles(
+            self.state, StringList(lines, source=self.arguments[0]), container
+        )
         return container.children
 
 

@@ -1,8 +1,10 @@
-"""Every ```python block of README.md runs as written and gives the values it claims.
+"""Every ```python block of README.md and of docs/**/*.md runs as written and gives the
+values it claims.
 
-The blocks run in order in one namespace, as a reader would type them into one session
-(a later block may use names an earlier one defined), in a temporary folder. A block
-fenced ```python no-run is not run; the test reports it as skipped and says so.
+The blocks of one page run in order in one namespace, as a reader would type them into
+one session (a later block may use names an earlier one defined), in a temporary
+folder of that page. A block fenced ```python no-run is not run; the test reports it
+as skipped and says so.
 
 What a comment claims: a comment after an *expression* statement states its value::
 
@@ -32,7 +34,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+SKIP_DIRS = {"_build", "jupyter_execute", "notebooks", "_templates", "api"}
+DOC_PAGES = sorted(
+    p
+    for p in (ROOT / "docs").rglob("*.md")
+    if not SKIP_DIRS & set(p.relative_to(ROOT / "docs").parts)
+)
+PAGES = [ROOT / "README.md", *DOC_PAGES]
 NO_RUN = "no-run"
 UNITS = ("N·m", "N", "m", "s", "ms", "µs", "us", "%", "rad", "deg", "°")
 
@@ -41,11 +50,12 @@ _FENCE = re.compile(r"^```(\w[\w-]*)?([^\n`]*)$")
 
 @dataclass(frozen=True)
 class Block:
-    """A fenced ```python block of the README."""
+    """A fenced ```python block of a page."""
 
     line: int  # first line of code, 1-based
     info: str  # the fence's info string after "python"
     code: str
+    page: str = "README.md"
 
     @property
     def runs(self) -> bool:
@@ -72,7 +82,15 @@ def python_blocks(text: str) -> list[Block]:
     return blocks
 
 
-BLOCKS = python_blocks(README.read_text(encoding="utf-8"))
+def _page_name(path: Path) -> str:
+    return str(path.relative_to(ROOT))
+
+
+BLOCKS = [
+    Block(b.line, b.info, b.code, _page_name(page))
+    for page in PAGES
+    for b in python_blocks(page.read_text(encoding="utf-8"))
+]
 
 
 # ---------------------------------------------------------------------- claims
@@ -238,11 +256,11 @@ def run_block(block: Block, ns: dict[str, Any]) -> int:
 
     Returns the number of values checked.
     """
-    tree = ast.parse(block.code, filename=f"README.md:{block.line}")
+    tree = ast.parse(block.code, filename=f"{block.page}:{block.line}")
     source_lines = block.code.splitlines()
     checked = 0
     for node in tree.body:
-        where = f"README.md line {block.line + node.lineno - 1}"
+        where = f"{block.page} line {block.line + node.lineno - 1}"
         comment = _comment_on_last_line(source_lines, node)
         if not isinstance(node, ast.Expr) or not comment:
             code = compile(ast.Module([node], []), where, "exec")
@@ -273,33 +291,43 @@ def run_block(block: Block, ns: dict[str, Any]) -> int:
 
 # ---------------------------------------------------------------------- the tests
 @pytest.fixture(scope="module")
-def session(tmp_path_factory):
-    """One namespace for the README, run in a scratch folder; blocks run at most once."""
-    folder = tmp_path_factory.mktemp("readme")
-    return {"ns": {"__name__": "__readme__"}, "done": set(), "folder": folder}
+def sessions(tmp_path_factory):
+    """One namespace and scratch folder per page; each block runs at most once."""
+    return {"tmp": tmp_path_factory, "pages": {}}
 
 
-def _run_upto(index: int, session, monkeypatch) -> int:
+def _session(sessions, page: str) -> dict[str, Any]:
+    if page not in sessions["pages"]:
+        folder = sessions["tmp"].mktemp(page.replace("/", "_").replace(".", "_"))
+        sessions["pages"][page] = {"ns": {"__name__": "__doc__"}, "done": set(), "folder": folder}
+    return sessions["pages"][page]
+
+
+def _run_upto(index: int, sessions, monkeypatch) -> int:
+    page = BLOCKS[index].page
+    session = _session(sessions, page)
     monkeypatch.chdir(session["folder"])
     checked = 0
     for i, block in enumerate(BLOCKS[: index + 1]):
-        if i in session["done"] or not block.runs:
+        if block.page != page or i in session["done"] or not block.runs:
             continue
         session["done"].add(i)
         checked = run_block(block, session["ns"])
     return checked
 
 
-def test_readme_has_python_blocks():
-    assert len([b for b in BLOCKS if b.runs]) >= 2
+def test_pages_have_python_blocks():
+    assert len([b for b in BLOCKS if b.runs and b.page == "README.md"]) >= 1
+    pages = {b.page for b in BLOCKS if b.runs}
+    assert len(pages) >= 10, pages  # README and the pages of the guide
 
 
-@pytest.mark.parametrize("index", range(len(BLOCKS)), ids=[f"line{b.line}" for b in BLOCKS])
-def test_readme_python_block(index, session, monkeypatch):
+@pytest.mark.parametrize("index", range(len(BLOCKS)), ids=[f"{b.page}:{b.line}" for b in BLOCKS])
+def test_python_block(index, sessions, monkeypatch):
     block = BLOCKS[index]
     if not block.runs:
-        pytest.skip(f"README.md line {block.line}: block fenced ```python {NO_RUN}, not run")
-    _run_upto(index, session, monkeypatch)
+        pytest.skip(f"{block.page} line {block.line}: block fenced ```python {NO_RUN}, not run")
+    _run_upto(index, sessions, monkeypatch)
 
 
 # ---------------------------------------------------------------------- the checker itself

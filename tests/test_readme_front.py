@@ -1,0 +1,51 @@
+"""The README is the front door: short, the set-up and test commands, live links."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+
+
+def test_readme_is_at_most_200_lines():
+    assert len(README.splitlines()) <= 200
+
+
+def test_readme_states_the_set_up_and_test_commands():
+    assert "pip install . && thrustalloc compare" in README
+    assert 'pip install -e ".[test]" && python -m pytest' in README  # what .ci/run runs
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    assert 'pip install -e ".[test]" && python -m pytest' in ci
+
+
+def test_readme_links_point_at_files_that_exist():
+    links = re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", README)
+    local = [link for link in links if "://" not in link]
+    assert len(local) >= 10
+    missing = [link for link in local if not (ROOT / link).exists()]
+    assert not missing
+
+
+@pytest.mark.slow
+def test_readme_figure_is_what_its_block_draws(tmp_path):
+    pytest.importorskip("matplotlib", reason="matplotlib (plot extra) is not installed")
+    from matplotlib.testing.compare import compare_images
+
+    import thrustalloc as ta
+    from thrustalloc.allocators.saturation import policy_sweep
+    from thrustalloc.plots import plot_saturation, save_figure
+
+    assert "![saturation policies on demand 5](docs/saturation.png)" in README
+    config = ta.load_config("paper16")
+    C5 = ta.load_demands("paper-table1").wrenches[4]
+    import numpy as np
+
+    records = policy_sweep(config, C5, np.linspace(0.5, 4.0, 71))
+    fresh = tmp_path / "saturation.png"
+    save_figure(plot_saturation(records, reach=1.0), fresh)
+    diff = compare_images(str(ROOT / "docs" / "saturation.png"), str(fresh), tol=2.0)
+    assert diff is None, diff
