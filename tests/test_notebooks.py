@@ -1,7 +1,14 @@
-"""Every notebook in notebooks/ runs top to bottom in a fresh kernel."""
+"""The notebooks: stored clean, and (with THRUSTALLOC_LONG=1) run top to bottom here.
+
+The documentation build (tests/test_docs_build.py) executes every notebook in a fresh
+kernel and fails on the first failing cell, so the default suite does not run them a
+second time; ``THRUSTALLOC_LONG=1`` runs them here too, without Sphinx.
+"""
 
 from __future__ import annotations
 
+import json
+import os
 from pathlib import Path
 
 import pytest
@@ -14,6 +21,11 @@ PATHS = sorted(NOTEBOOKS.glob("*.ipynb"))
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(
+    os.environ.get("THRUSTALLOC_LONG") != "1",
+    reason="the docs build executes the notebooks (tests/test_docs_build.py); "
+    "THRUSTALLOC_LONG=1 runs them here too",
+)
 @pytest.mark.parametrize("path", PATHS, ids=[p.name for p in PATHS])
 def test_notebook_runs(path: Path) -> None:
     nb = nbformat.read(path, as_version=4)
@@ -37,3 +49,12 @@ def test_compare_notebook_is_stored_without_outputs() -> None:
     for cell in nb.cells:
         if cell.cell_type == "code":
             assert cell.outputs == [] and cell.execution_count is None
+
+
+@pytest.mark.parametrize("path", PATHS, ids=[p.name for p in PATHS])
+def test_no_stored_output_carries_a_warning(path: Path) -> None:
+    nb = nbformat.read(path, as_version=4)
+    for k, cell in enumerate(nb.cells):
+        for output in cell.get("outputs", []):
+            text = json.dumps(output)
+            assert "Warning" not in text, f"{path.name} cell {k}: {text[:200]}"

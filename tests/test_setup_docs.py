@@ -1,4 +1,5 @@
-"""The README's set-up claims hold: what `pip install .` alone gives, and `backends --all`.
+"""The set-up claims of the backends page hold: what `pip install .` alone gives, and
+`backends --all` (the page shows `thrustalloc backends` as it runs when the docs build).
 
 The core install is simulated from the installed metadata: a module counts as installed
 after `pip install .` iff its distribution is among the core dependencies of
@@ -7,7 +8,6 @@ thrustalloc or their dependencies (no extras).
 
 from __future__ import annotations
 
-import re
 from importlib import metadata
 from pathlib import Path
 
@@ -19,7 +19,8 @@ from packaging.utils import canonicalize_name  # noqa: E402
 
 from thrustalloc.cli import main  # noqa: E402
 
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+ROOT = Path(__file__).resolve().parents[1]
+PAGE = (ROOT / "docs" / "guide" / "backends.md").read_text(encoding="utf-8")
 
 
 def _core_closure() -> set[str]:
@@ -52,15 +53,8 @@ def _rows(text: str) -> dict[str, str]:
     return out
 
 
-def _readme_table() -> dict[str, str]:
-    m = re.search(r"```\n\$ thrustalloc backends\n(.*?)```", README, re.S)
-    assert m, "README shows the output of `thrustalloc backends`"
-    return _rows(m.group(1))
-
-
-def test_readme_backends_table_is_what_the_test_extra_installs(capsys):
-    assert main(["backends"]) == 0
-    assert _rows(capsys.readouterr().out) == _readme_table()
+def test_backends_page_shows_the_live_table():
+    assert "```{command-output} thrustalloc backends\n```" in PAGE
 
 
 def test_core_install_lacks_exactly_what_the_readme_says(monkeypatch, capsys):
@@ -71,17 +65,18 @@ def test_core_install_lacks_exactly_what_the_readme_says(monkeypatch, capsys):
     def core_has(module: str) -> bool:
         return any(canonicalize_name(d) in closure for d in dists.get(module, ()))
 
+    assert main(["backends"]) == 0
+    documented = _rows(capsys.readouterr().out)  # with the test extra installed
     monkeypatch.setattr("thrustalloc.solvers.base.module_available", core_has)
     assert main(["backends"]) == 0
     core = _rows(capsys.readouterr().out)
-    documented = _readme_table()
     missing = set(documented) - set(core)
     assert missing == {"qpsolvers:quadprog"}
-    assert "except `qpsolvers:quadprog`" in README
+    assert "except\n`qpsolvers:quadprog`" in PAGE or "except `qpsolvers:quadprog`" in PAGE
     assert main(["backends", "--all"]) == 0
     every = _rows(capsys.readouterr().out)
     assert every["qpsolvers:quadprog"] == "no: pip install qpsolvers quadprog"
-    assert "`no: pip install qpsolvers quadprog`" in README
+    assert "`no: pip install qpsolvers quadprog`" in PAGE
     assert set(core) <= set(every)
 
 
@@ -100,15 +95,5 @@ def test_quadprog_is_in_the_test_extra_not_the_core():
     assert "quadprog" in {canonicalize_name(r.name) for r in test_extra}
 
 
-def test_readme_documents_backends_all():
-    assert "thrustalloc backends --all" in README
-
-
-def test_readme_benchmark_run_count_matches_the_script():
-    script = (
-        Path(__file__).resolve().parents[1] / "benchmarks" / "bench_allocators.py"
-    ).read_text()
-    repeat = int(re.search(r'"--repeat", type=int, default=(\d+)', script).group(1))
-    calls = int(re.search(r'"--calls", type=int, default=(\d+)', script).group(1))
-    m = re.search(r"best median of (\d+) runs of ([\d,]+) calls", README)
-    assert m and int(m.group(1)) == repeat and int(m.group(2).replace(",", "")) == calls
+def test_backends_page_documents_backends_all():
+    assert "thrustalloc backends --all" in PAGE

@@ -19,36 +19,29 @@ from sphinx.util.nodes import nested_parse_with_titles
 def _options(cls: type) -> str:
     params = inspect.signature(cls.__init__).parameters.values()
     keyword = [p for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY]
-    return ", ".join(f"``{p.name}={p.default!r}``" for p in keyword) or "none"
+    return ", ".join(f"`{p.name}={p.default!r}`" for p in keyword) or "none"
 
 
 class AllocatorOptions(SphinxDirective):
-    """The table of registered allocators."""
+    """The table of registered allocators (MyST Markdown: use it in a .md page)."""
 
     def run(self) -> list[Any]:
         import thrustalloc as ta
 
         config = ta.load_config("paper16")
         lines = [
-            ".. list-table::",
-            "   :header-rows: 1",
-            "   :widths: 10 20 55 15",
-            "",
-            "   * - name",
-            "     - class",
-            "     - keyword options (defaults)",
-            "     - backend on paper16",
+            "| name | class | keyword options (defaults) | backend on paper16 |",
+            "|---|---|---|---|",
         ]
         for name in ta.available_allocators():
             alloc = ta.allocator(name, config)
             cls = type(alloc)
             backend = alloc.options.get("backend") or "-"
-            lines += [
-                f"   * - ``{name}``",
-                f"     - :class:`~{cls.__module__.rsplit('.', 1)[0]}.{cls.__name__}`",
-                f"     - {_options(cls)}",
-                f"     - ``{backend}``",
-            ]
+            public = cls.__module__.rsplit(".", 1)[0]
+            lines.append(
+                f"| `{name}` | {{class}}`~{public}.{cls.__name__}` | {_options(cls)} "
+                f"| `{backend}` |"
+            )
         container = __import__("docutils").nodes.container()
         nested_parse_with_titles(
             self.state, StringList(lines, source="allocator-options"), container
