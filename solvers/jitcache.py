@@ -108,8 +108,11 @@ def cache_dir() -> Path | None:
 
 def _ours(py_file: str) -> bool:
     """Whether ``py_file`` is a module of this package (installed or checked out)."""
-    try:
-        return Path(py_file).resolve().is_relative_to(_PACKAGE_ROOT)
+    path = Path(py_file)
+    try:  # "<string>", "<ipython-...>" and other placeholders are no module's file
+        return (
+            path.is_absolute() and path.is_file() and path.resolve().is_relative_to(_PACKAGE_ROOT)
+        )
     except OSError:
         return False
 
@@ -162,7 +165,8 @@ def njit(*, cache: bool = True, **options: Any) -> Callable[[Callable[..., Any]]
     Parameters
     ----------
     cache : bool
-        Cache the machine code when :func:`cache_dir` has a folder (False: never).
+        Cache the machine code when :func:`cache_dir` has a folder and the function
+        is one of this package's (False: never).
     **options
         Passed to :func:`numba.njit` (``nogil``, ...).
 
@@ -183,7 +187,13 @@ def njit(*, cache: bool = True, **options: Any) -> Callable[[Callable[..., Any]]
     import numba
 
     _install_locator()
-    return numba.njit(cache=cache and cache_dir() is not None, **options)
+
+    def decorate(func: Callable[..., Any]) -> Any:
+        # only this package's kernels are cached (the locator knows no other file)
+        ours = cache and _ours(func.__code__.co_filename) and cache_dir() is not None
+        return numba.njit(cache=ours, **options)(func)
+
+    return decorate
 
 
 _DONE: set[str] = set()

@@ -229,3 +229,14 @@ def test_read_only_install_and_home_still_simulate(installed, tmp_path):
     assert "10/0/0/0" in row, out.stdout  # ten optimal answers
     assert out.stdout.splitlines()[-1] == "simplex optimal", out.stdout  # compiled, no fallback
     assert not list(home.rglob("*")) and not list(tmp.rglob("*"))
+
+
+def test_njit_caches_only_this_packages_functions(tmp_path, monkeypatch):
+    pytest.importorskip("numba", reason="numba is not installed")
+    monkeypatch.setenv(jitcache.ENV, str(tmp_path / "cache"))
+    namespace: dict[str, object] = {}
+    exec("def twice(x):\n    return 2.0 * x\n", namespace)  # no source file: not ours
+    twice = jitcache.njit()(namespace["twice"])
+    assert twice(1.5) == 3.0
+    assert twice._cache.__class__.__name__ == "NullCache"  # compiled, not cached
+    assert not list((tmp_path / "cache").rglob("*.nbi"))
