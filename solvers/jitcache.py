@@ -117,18 +117,28 @@ def _ours(py_file: str) -> bool:
         return False
 
 
-_LOCATOR: list[type] = []
+_LOCATOR: list[type | None] = []  # the installed locator, or None: none could be
 
 
-def _install_locator() -> None:
-    """Put a numba cache locator first that sends this package's kernels to cache_dir()."""
+def _install_locator() -> bool:
+    """Put a numba cache locator first that sends this package's kernels to cache_dir().
+
+    Returns False when this numba's caching module does not have the classes used
+    (they are numba internals): the kernels are then compiled without a cache rather
+    than cached beside the installed source.
+    """
     if _LOCATOR:
-        return
+        return _LOCATOR[0] is not None
     from numba.core import caching
 
-    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
-    base = getattr(caching, "_CacheLocator", None) or caching.CacheLocator
-    mixin = caching._SourceFileBackedLocatorMixin
+    try:
+        impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
+        base = getattr(caching, "_CacheLocator", None) or caching.CacheLocator
+        mixin = caching._SourceFileBackedLocatorMixin
+        impl._locator_classes.insert  # noqa: B018 - the list the locator goes into
+    except AttributeError:
+        _LOCATOR.append(None)
+        return False
 
     class ThrustallocCacheLocator(mixin, base):  # type: ignore[misc,valid-type]
         """Caches a thrustalloc kernel in :func:`cache_dir`, outside the package."""
@@ -157,6 +167,7 @@ def _install_locator() -> None:
 
     impl._locator_classes.insert(0, ThrustallocCacheLocator)
     _LOCATOR.append(ThrustallocCacheLocator)
+    return True
 
 
 def njit(*, cache: bool = True, **options: Any) -> Callable[[Callable[..., Any]], Any]:
@@ -186,11 +197,12 @@ def njit(*, cache: bool = True, **options: Any) -> Callable[[Callable[..., Any]]
     """
     import numba
 
-    _install_locator()
+    located = _install_locator()
 
     def decorate(func: Callable[..., Any]) -> Any:
         # only this package's kernels are cached (the locator knows no other file)
-        ours = cache and _ours(func.__code__.co_filename) and cache_dir() is not None
+        ours = located and cache and _ours(func.__code__.co_filename)
+        ours = ours and cache_dir() is not None
         return numba.njit(cache=ours, **options)(func)
 
     return decorate
