@@ -36,6 +36,8 @@ def site(tmp_path_factory) -> Path:
             "-W",
             "--keep-going",
             "-q",
+            "-j",
+            "2",  # two reader processes: notebooks and command outputs overlap
             "-b",
             "html",
             "-d",
