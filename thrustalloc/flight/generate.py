@@ -1,0 +1,341 @@
+"""The data of a layout's lp allocator and the C source made from it.
+
+:func:`flight_data` computes, from a layout and the ``lp`` allocator's options, every
+number the C code needs, exactly as :class:`~thrustalloc.allocators.lp.LpAllocator`
+computes it (scaled thrusts ``u = F / f_max``, wrench rows ``W_v C / f_ref``, the
+tie-broken fuel weights, the crash bases of the three LPs, the verdict's tolerances);
+:func:`render` fills the templates in ``templates/`` with them. Every double is written
+with ``%.17g``, so the C constants are the Python values bit for bit.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from dataclasses import dataclass
+from importlib import resources
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from thrustalloc.allocation import LIMIT_RTOL
+from thrustalloc.allocators.base import HUGE_FACTOR
+from thrustalloc.allocators.limits import rate_limit
+from thrustalloc.allocators.lp import (
+    ERROR_ATOL,
+    ERROR_RTOL,
+    TIE_BREAK,
+    TIGHT_RESIDUAL,
+    LpAllocator,
+)
+from thrustalloc.allocators.verdict import CERT_RTOL, WRENCH_RTOL, wrench_scale
+from thrustalloc.config import ThrusterConfig
+from thrustalloc.diagnostics import resolve_length
+from thrustalloc.errors import ConfigError, OptionError
+
+__all__ = ["ITERATION_BOUND", "FlightData", "flight_data", "render", "valid_prefix"]
+
+FloatArray = NDArray[np.float64]
+
+#: Seed of the fixed pseudo-random tie-break of the fuel weights (as ``lp`` draws it).
+TIE_SEED = 20110101
+
+#: The iteration bound of one call is ``a * (n + 13) + b`` pivots (``n`` thrusters).
+ITERATION_BOUND = (20, 200)
+
+_PREFIX = re.compile(r"[a-z_][a-z0-9_]{0,39}")
+
+
+@dataclass(frozen=True, eq=False)
+class FlightData:
+    """Everything the generated C code holds as ``static const`` data.
+
+    Attributes
+    ----------
+    config : ThrusterConfig
+        The layout.
+    options : dict
+        The ``lp`` options it was made with (``weights``, ``length``, ``max_rate``,
+        ``dt``), as the library's allocator stores them.
+    arrays : dict of str to ndarray
+        Named float arrays (``D``, ``A0``, ``A1``, ``A2`` column-major, ``C0``..``C2``,
+        ``RS``, ``CS``, ``WV``, ``F_MIN``, ``F_MAX``, ``RATED``, ``SLACK`` and, with a
+        rate limit, ``STEP``).
+    cold : tuple of ndarray
+        The crash bases of the three LPs.
+    scalars : dict of str to float
+        ``HUGE``, ``WRENCH_TOL``, ``TIGHT_TOL``, ``F_REF``, ``LENGTH`` and the
+        library's ``ERROR_RTOL``, ``ERROR_ATOL``, ``CERT_RTOL``, ``LIMIT_RTOL``.
+    """
+
+    config: ThrusterConfig
+    options: dict[str, Any]
+    arrays: dict[str, FloatArray]
+    cold: tuple[NDArray[np.int64], ...]
+    scalars: dict[str, float]
+
+    @property
+    def rate_limited(self) -> bool:
+        """True when the allocator has a rate limit (``max_rate`` and ``dt``)."""
+        return "STEP" in self.arrays
+
+
+def valid_prefix(prefix: object) -> str:
+    """``prefix`` if it can name the C files and functions, else :class:`OptionError`.
+
+    Parameters
+    ----------
+    prefix : object
+        Lower-case C identifier of at most 40 characters (``[a-z_][a-z0-9_]*``).
+
+    Returns
+    -------
+    str
+        The prefix.
+
+    Raises
+    ------
+    OptionError
+        For anything else, naming the fix.
+
+    Examples
+    --------
+    >>> valid_prefix("adcs_thrusters")
+    'adcs_thrusters'
+    """
+    if isinstance(prefix, str) and _PREFIX.fullmatch(prefix):
+        return prefix
+    raise OptionError(
+        f"prefix {prefix!r}: give a lower-case C identifier of at most 40 characters "
+        "(letters a-z, digits, '_', not starting with a digit), e.g. thrustalloc_lp"
+    )
+
+
+def _crash_basis(A: FloatArray, prefer: NDArray[np.int64]) -> NDArray[np.int64]:
+    """``m`` linearly independent columns of ``A``, taken greedily in ``prefer`` order."""
+    m = A.shape[0]
+    Q = np.zeros((m, 0))
+    chosen: list[int] = []
+    for j in prefer:
+        v = A[:, j] - Q @ (Q.T @ A[:, j])
+        v = v - Q @ (Q.T @ v)
+        nv = float(np.linalg.norm(v))
+        if nv > 1e-8 * max(1.0, float(np.linalg.norm(A[:, j]))):
+            Q = np.hstack([Q, (v / nv)[:, None]])
+            chosen.append(int(j))
+            if len(chosen) == m:
+                return np.array(chosen, dtype=np.int64)
+    raise ConfigError(
+        f"the layout's D has rank {len(chosen)} < 6: the flight allocator needs thrusters "
+        "that make every wrench direction (check the layout with `thrustalloc check`)"
+    )
+
+
+def _crash_order(n: int, total: int, slacks: int) -> NDArray[np.int64]:
+    """Slack columns first, then those with an infinite bound, then the thrusts."""
+    first = np.arange(total - slacks, total)
+    infinite = np.arange(n, total - slacks)
+    return np.concatenate([first, infinite, np.arange(n)]).astype(np.int64)
+
+
+def flight_data(
+    config: ThrusterConfig,
+    *,
+    weights: ArrayLike | None = None,
+    length: float | None = None,
+    max_rate: ArrayLike | None = None,
+    dt: float | None = None,
+) -> FlightData:
+    """The data of the ``lp`` allocator of ``config`` with these options.
+
+    The options are checked by building the library's own
+    :class:`~thrustalloc.allocators.lp.LpAllocator` with them (its messages, its rules).
+
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The layout.
+    weights, length, max_rate, dt
+        The ``lp`` options of the same names.
+
+    Returns
+    -------
+    FlightData
+
+    Raises
+    ------
+    OptionError
+        An option the ``lp`` allocator refuses.
+    ConfigError
+        A layout whose ``D`` has rank below 6.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> data = flight_data(ta.load_config("paper16"))
+    >>> data.arrays["A2"].shape, data.rate_limited
+    ((203,), False)
+    """
+    if not isinstance(config, ThrusterConfig):
+        raise OptionError(f"config must be a ThrusterConfig, found {type(config).__name__}")
+    alloc = LpAllocator(config, weights=weights, length=length, max_rate=max_rate, dt=dt)
+    n = config.n
+    w = np.ones(n) if alloc.weights is None else np.array(alloc.weights, dtype=float)
+    L = resolve_length(config, length)
+    wv = np.array([1 / L] * 3 + [1.0] * 3)
+    f_scale = np.array(config.f_max)
+    f_ref = float(config.f_max.max())
+    rs = wv / f_ref
+    M = rs[:, None] * config.D * f_scale
+    g = np.random.default_rng(TIE_SEED).uniform(0.25, 1.0, n)
+    cost = w * f_scale / f_ref * (1 + TIE_BREAK * g)
+    A1 = np.hstack([M, -np.eye(6), np.eye(6)])
+    c1 = np.concatenate([np.zeros(n), np.ones(12)])
+    A2 = np.zeros((7, n + 13))
+    A2[:6, : n + 12] = A1
+    A2[6, : n + 12] = c1
+    A2[6, n + 12] = 1.0
+    c2 = np.concatenate([cost, np.zeros(13)])
+    cold = (
+        _crash_basis(M, np.arange(n, dtype=np.int64)),
+        _crash_basis(A1, _crash_order(n, n + 12, 0)),
+        _crash_basis(A2, _crash_order(n, n + 13, 1)),
+    )
+    tol = WRENCH_RTOL * wrench_scale(config)
+    arrays = {
+        "D": np.array(config.D).ravel(),
+        "A0": M.T.ravel(),
+        "A1": A1.T.ravel(),
+        "A2": A2.T.ravel(),
+        "C0": cost,
+        "C1": c1,
+        "C2": c2,
+        "RS": rs,
+        "CS": f_scale,
+        "WV": wv,
+        "F_MIN": np.array(config.f_min),
+        "F_MAX": np.array(config.f_max),
+        "RATED": config.f_max * (1 + LIMIT_RTOL),
+        "SLACK": LIMIT_RTOL * config.f_max,
+    }
+    rate = rate_limit(config, max_rate, dt, "lp")[0]
+    if rate is not None:
+        arrays["STEP"] = np.array(rate.step, dtype=float)
+    scalars = {
+        "HUGE": HUGE_FACTOR * float((np.abs(config.D) @ config.f_max).max()),
+        "WRENCH_TOL": tol,
+        "TIGHT_TOL": tol * TIGHT_RESIDUAL,
+        "F_REF": f_ref,
+        "LENGTH": L,
+        "ERROR_RTOL": ERROR_RTOL,
+        "ERROR_ATOL": ERROR_ATOL,
+        "CERT_RTOL": CERT_RTOL,
+        "LIMIT_RTOL": LIMIT_RTOL,
+    }
+    options = {k: alloc.options[k] for k in ("weights", "length", "max_rate", "dt")}
+    return FlightData(config, options, arrays, cold, scalars)
+
+
+# ---------------------------------------------------------------------- C text
+def c_double(v: float) -> str:
+    """A double as C source that reads back to the same bits (``%.17g``, ``INFINITY``)."""
+    if np.isposinf(v):
+        return "INFINITY"
+    if np.isneginf(v):
+        return "-INFINITY"
+    if not np.isfinite(v):
+        raise ValueError("NaN has no place in the flight data")
+    text = "%.17g" % v
+    return text if any(ch in text for ch in ".en") else text + ".0"
+
+
+def _block(name: str, values: Any, kind: str = "double", per_line: int = 4) -> str:
+    items = [c_double(float(v)) if kind == "double" else str(int(v)) for v in values]
+    lines = [
+        "    " + ", ".join(items[k : k + per_line]) + ","
+        for k in range(0, len(items), per_line)
+    ]
+    body = "\n".join(lines)
+    return f"static const {kind} {name}[{len(items)}] = {{\n{body}\n}};\n"
+
+
+def _template(name: str) -> str:
+    return resources.files("thrustalloc.flight").joinpath("templates", name).read_text()
+
+
+def _comment(text: str) -> str:
+    """``text`` made safe inside a C block comment."""
+    return text.replace("*/", "* /").replace("/*", "/ *")
+
+
+def data_source(data: FlightData) -> str:
+    """The ``static const`` data block of the C file (and its digest line)."""
+    parts = [_block(k, v) for k, v in data.arrays.items()]
+    parts += [_block(f"COLD{k}", c, "int", 8) for k, c in enumerate(data.cold)]
+    s = data.scalars
+    defines = [
+        f"#define TIGHT_TOL {c_double(s['TIGHT_TOL'])}",
+        f"#define F_REF {c_double(s['F_REF'])}",
+        f"#define ERROR_RTOL {c_double(s['ERROR_RTOL'])}",
+        f"#define ERROR_ATOL {c_double(s['ERROR_ATOL'])}",
+        f"#define CERT_RTOL {c_double(s['CERT_RTOL'])}",
+    ]
+    return "\n".join(defines) + "\n\n" + "\n".join(parts)
+
+
+def render(data: FlightData, prefix: str, version: str) -> tuple[str, str]:
+    """The header and the C source for ``data``, with names ``prefix_*``.
+
+    Parameters
+    ----------
+    data : FlightData
+        From :func:`flight_data`.
+    prefix : str
+        Lower-case C identifier (see :func:`valid_prefix`).
+    version : str
+        The thrustalloc version written in the header.
+
+    Returns
+    -------
+    header, source : str
+    """
+    prefix = valid_prefix(prefix)
+    block = data_source(data)
+    digest = hashlib.sha256(block.encode()).hexdigest()[:16]
+    a, b = ITERATION_BOUND
+    s = data.scalars
+    names = ", ".join(data.config.names)
+    fields = {
+        "@LAYOUT@": f"sha256:{digest}",
+        "@VERSION@": version,
+        "@OPTIONS@": _comment(", ".join(f"{k}={v!r}" for k, v in data.options.items())),
+        "@LENGTH@": c_double(s["LENGTH"]),
+        "@LIMIT_RTOL@": c_double(s["LIMIT_RTOL"]),
+        "@NAMES@": _comment(names),
+        "@N@": str(data.config.n),
+        "@ITER_A@": str(a),
+        "@ITER_B@": str(b),
+        "@RATE@": "1" if data.rate_limited else "0",
+        "@HUGE@": c_double(s["HUGE"]),
+        "@WRENCH_TOL@": c_double(s["WRENCH_TOL"]),
+    }
+    header = _template("lp.h.in")
+    for key, value in fields.items():
+        header = header.replace(key, value)
+    intro = (
+        f"/* {prefix}.c: generated by thrustalloc {version} from the layout sha256:{digest}"
+        " (see the header). Do not edit. */\n"
+        "#include <math.h>\n#include <string.h>\n\n"
+        f'#include "{prefix}.h"\n\n'
+        f"#define NT {prefix.upper()}_N\n"
+        "#define DBL_BIG 1.7976931348623157e308\n"
+        f"#define WRENCH_TOL {prefix.upper()}_WRENCH_TOL\n\n"
+        f"typedef {prefix}_lp LP;\ntypedef {prefix}_state WORK;\n\n"
+    )
+    source = intro + block + "\n" + _template("kernel.c.in") + "\n" + _template("allocator.c.in")
+    out = []
+    for text in (header, source):
+        text = text.replace("@p@", prefix).replace("@P@", prefix.upper())
+        out.append(text)
+    return out[0], out[1]
