@@ -36,6 +36,7 @@ from thrustalloc.failures import (
     failure_limits,
 )
 from thrustalloc.files import Demands, load_config, load_demands, save_config, save_demands
+from thrustalloc.flight import export_c
 from thrustalloc.montecarlo import monte_carlo, subset_study
 from thrustalloc.pulses import PulseModulator
 from thrustalloc.sim import simulate
@@ -75,6 +76,7 @@ __all__ = [
     "check_layout",
     "com_sweep",
     "compare",
+    "export_c",
     "failed_allocator",
     "failure_limits",
     "failure_tolerance",

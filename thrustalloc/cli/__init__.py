@@ -12,13 +12,13 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from thrustalloc.cli import backends, cdop, check, compare, montecarlo, simulate
+from thrustalloc.cli import backends, cdop, check, compare, export_c, montecarlo, simulate
 from thrustalloc.errors import ThrustAllocError
 
 __all__ = ["main"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = (compare, cdop, check, montecarlo, simulate, backends)
+COMMANDS = (compare, cdop, check, montecarlo, simulate, export_c, backends)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -21,9 +21,9 @@ from pathlib import Path
 from thrustalloc.errors import BackendError, BackendNotFound
 
 __all__ = [
+    "STRICT_FLAGS",
     "CompileError",
     "CompilerNotFound",
-    "STRICT_FLAGS",
     "build_library",
     "cache_dir",
     "compile_c",
@@ -88,8 +88,8 @@ def require_compiler() -> str:
 def _writable(folder: Path) -> bool:
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        probe = tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-", delete=True)
-        probe.close()
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
+            pass
     except OSError:
         return False
     return True

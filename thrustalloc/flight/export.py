@@ -111,10 +111,8 @@ def export_c(
     True
     """
     prefix = valid_prefix(prefix)
-    from thrustalloc import __version__
-
     data = flight_data(config, weights=weights, length=length, max_rate=max_rate, dt=dt)
-    header, source = render(data, prefix, __version__)
+    header, source = render(data, prefix)
     folder = _out_dir(out)
     h, c = folder / f"{prefix}.h", folder / f"{prefix}.c"
     try:

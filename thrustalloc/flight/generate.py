@@ -13,7 +13,7 @@ from __future__ import annotations
 import hashlib
 import re
 from dataclasses import dataclass
-from importlib import resources
+from importlib import metadata, resources
 from typing import Any
 
 import numpy as np
@@ -246,15 +246,14 @@ def c_double(v: float) -> str:
         return "-INFINITY"
     if not np.isfinite(v):
         raise ValueError("NaN has no place in the flight data")
-    text = "%.17g" % v
+    text = f"{v:.17g}"
     return text if any(ch in text for ch in ".en") else text + ".0"
 
 
 def _block(name: str, values: Any, kind: str = "double", per_line: int = 4) -> str:
     items = [c_double(float(v)) if kind == "double" else str(int(v)) for v in values]
     lines = [
-        "    " + ", ".join(items[k : k + per_line]) + ","
-        for k in range(0, len(items), per_line)
+        "    " + ", ".join(items[k : k + per_line]) + "," for k in range(0, len(items), per_line)
     ]
     body = "\n".join(lines)
     return f"static const {kind} {name}[{len(items)}] = {{\n{body}\n}};\n"
@@ -284,7 +283,15 @@ def data_source(data: FlightData) -> str:
     return "\n".join(defines) + "\n\n" + "\n".join(parts)
 
 
-def render(data: FlightData, prefix: str, version: str) -> tuple[str, str]:
+def package_version() -> str:
+    """The installed thrustalloc version (written in the generated header)."""
+    try:
+        return metadata.version("thrustalloc")
+    except metadata.PackageNotFoundError:  # pragma: no cover - always installed
+        return "unknown"
+
+
+def render(data: FlightData, prefix: str, version: str | None = None) -> tuple[str, str]:
     """The header and the C source for ``data``, with names ``prefix_*``.
 
     Parameters
@@ -293,14 +300,15 @@ def render(data: FlightData, prefix: str, version: str) -> tuple[str, str]:
         From :func:`flight_data`.
     prefix : str
         Lower-case C identifier (see :func:`valid_prefix`).
-    version : str
-        The thrustalloc version written in the header.
+    version : str, optional
+        The version written in the header (default :func:`package_version`).
 
     Returns
     -------
     header, source : str
     """
     prefix = valid_prefix(prefix)
+    version = package_version() if version is None else version
     block = data_source(data)
     digest = hashlib.sha256(block.encode()).hexdigest()[:16]
     a, b = ITERATION_BOUND

@@ -25,6 +25,7 @@ from thrustalloc.allocators.batch import AllocationBatch, check_wrenches
 from thrustalloc.allocators.limits import limit_tables, parse_limits, rate_limit
 from thrustalloc.config import ThrusterConfig, wrench_and_size
 from thrustalloc.errors import OptionError
+from thrustalloc.flight.abi import state_type
 from thrustalloc.flight.compiler import build_library
 from thrustalloc.flight.generate import ITERATION_BOUND, flight_data, render, valid_prefix
 
@@ -37,38 +38,8 @@ STATUSES = (Status.OPTIMAL, Status.SATURATED, Status.FAILED)
 #: C status code -> code of :data:`thrustalloc.allocators.batch.STATUS_CODES`.
 _BATCH_CODE = np.array([0, 1, 3], dtype=np.int8)
 
-_D = ctypes.c_double
 _I = ctypes.c_int
 _P = ctypes.c_void_p
-
-
-def state_type(n: int) -> type[ctypes.Structure]:
-    """A ctypes mirror of ``prefix_state`` for ``n`` thrusters (checked against sizeof)."""
-    cols = n + 13
-
-    class Lp(ctypes.Structure):
-        _fields_ = [  # noqa: RUF012 - ctypes reads the class attribute
-            ("x", _D * cols),
-            ("d", _D * cols),
-            ("lb", _D * cols),
-            ("ub", _D * cols),
-            ("binv", _D * 49),
-            ("b", _D * 7),
-            ("objective", _D),
-            ("basis", _I * 7),
-            ("state", _I * cols),
-            ("valid", _I),
-            ("duals", _I),
-            ("since", _I),
-        ]
-
-    fields: list[tuple[str, Any]] = [("lp", Lp * 3)]
-    fields += [(name, _D * n) for name in ("f_min_set", "f_max_set", "f_min", "f_max")]
-    fields += [(name, _D * n) for name in ("lo", "hi", "prev")]
-    fields += [("has_prev", _I), ("iterations", _I), ("budget", _I), ("error", _D)]
-    fields += [("alpha", _D * cols)] + [(name, _D * 7) for name in ("rho", "col", "w", "r", "y")]
-    fields += [("fact", _D * 98), ("cand", _I * cols), ("flips", _I * cols)]
-    return type("State", (ctypes.Structure,), {"_fields_": fields})
 
 
 def _rebuild(
@@ -136,12 +107,10 @@ class FlightAllocator:
         prefix: str = "thrustalloc_lp",
     ) -> None:
         self.prefix = valid_prefix(prefix)
-        from thrustalloc import __version__
-
         data = flight_data(config, weights=weights, length=length, max_rate=max_rate, dt=dt)
         self._config = config
         self._options = MappingProxyType(dict(data.options))
-        self.header, self.source = render(data, self.prefix, __version__)
+        self.header, self.source = render(data, self.prefix)
         self.library = build_library(self.prefix, self.header, self.source)
         self._bind(ctypes.CDLL(str(self.library)))
         n = config.n

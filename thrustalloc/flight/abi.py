@@ -1,0 +1,60 @@
+"""The C side's memory as ctypes sees it: a mirror of ``prefix_state``.
+
+The loader checks the mirror's size against ``prefix_state_size()`` before it uses it,
+so a header and a mirror that drift apart fail at load, not in a call.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from typing import Any
+
+__all__ = ["state_type"]
+
+_D = ctypes.c_double
+_I = ctypes.c_int
+
+
+def state_type(n: int) -> type[ctypes.Structure]:
+    """A ctypes mirror of ``prefix_state`` for ``n`` thrusters.
+
+    Parameters
+    ----------
+    n : int
+        Thrusters.
+
+    Returns
+    -------
+    type
+        A :class:`ctypes.Structure` with the fields of the header, in its order.
+
+    Examples
+    --------
+    >>> ctypes.sizeof(state_type(16)) > 0
+    True
+    """
+    cols = n + 13
+
+    class Lp(ctypes.Structure):
+        _fields_ = [
+            ("x", _D * cols),
+            ("d", _D * cols),
+            ("lb", _D * cols),
+            ("ub", _D * cols),
+            ("binv", _D * 49),
+            ("b", _D * 7),
+            ("objective", _D),
+            ("basis", _I * 7),
+            ("state", _I * cols),
+            ("valid", _I),
+            ("duals", _I),
+            ("since", _I),
+        ]
+
+    fields: list[tuple[str, Any]] = [("lp", Lp * 3)]
+    fields += [(name, _D * n) for name in ("f_min_set", "f_max_set", "f_min", "f_max")]
+    fields += [(name, _D * n) for name in ("lo", "hi", "prev")]
+    fields += [("has_prev", _I), ("iterations", _I), ("budget", _I), ("error", _D)]
+    fields += [("alpha", _D * cols)] + [(name, _D * 7) for name in ("rho", "col", "w", "r", "y")]
+    fields += [("fact", _D * 98), ("cand", _I * cols), ("flips", _I * cols)]
+    return type("State", (ctypes.Structure,), {"_fields_": fields})
