@@ -259,7 +259,8 @@ def _block(name: str, values: Any, kind: str = "double", per_line: int = 4) -> s
     return f"static const {kind} {name}[{len(items)}] = {{\n{body}\n}};\n"
 
 
-def _template(name: str) -> str:
+def template(name: str) -> str:
+    """The text of ``templates/name`` (a file of this package)."""
     return resources.files("thrustalloc.flight").joinpath("templates", name).read_text()
 
 
@@ -328,7 +329,7 @@ def render(data: FlightData, prefix: str, version: str | None = None) -> tuple[s
         "@HUGE@": c_double(s["HUGE"]),
         "@WRENCH_TOL@": c_double(s["WRENCH_TOL"]),
     }
-    header = _template("lp.h.in")
+    header = template("lp.h.in")
     for key, value in fields.items():
         header = header.replace(key, value)
     intro = (
@@ -341,7 +342,7 @@ def render(data: FlightData, prefix: str, version: str | None = None) -> tuple[s
         f"#define WRENCH_TOL {prefix.upper()}_WRENCH_TOL\n\n"
         f"typedef {prefix}_lp LP;\ntypedef {prefix}_state WORK;\n\n"
     )
-    source = intro + block + "\n" + _template("kernel.c.in") + "\n" + _template("allocator.c.in")
+    source = intro + block + "\n" + template("kernel.c.in") + "\n" + template("allocator.c.in")
     out = []
     for text in (header, source):
         text = text.replace("@p@", prefix).replace("@P@", prefix.upper())
