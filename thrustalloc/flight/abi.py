@@ -54,7 +54,9 @@ def state_type(n: int) -> type[ctypes.Structure]:
     fields: list[tuple[str, Any]] = [("lp", Lp * 3)]
     fields += [(name, _D * n) for name in ("f_min_set", "f_max_set", "f_min", "f_max")]
     fields += [(name, _D * n) for name in ("lo", "hi", "prev")]
-    fields += [("has_prev", _I), ("iterations", _I), ("budget", _I), ("error", _D)]
-    fields += [("alpha", _D * cols)] + [(name, _D * 7) for name in ("rho", "col", "w", "r", "y")]
+    fields += [("has_prev", _I), ("bounds_set", _I), ("iterations", _I), ("budget", _I)]
+    fields += [("error", _D)]
+    fields += [(name, _D * cols) for name in ("alpha", "t_lo", "t_hi", "a_abs")]
+    fields += [(name, _D * 7) for name in ("rho", "col", "w", "r", "y")]
     fields += [("fact", _D * 98), ("cand", _I * cols), ("flips", _I * cols)]
     return type("State", (ctypes.Structure,), {"_fields_": fields})
