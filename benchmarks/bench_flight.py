@@ -205,7 +205,7 @@ def main() -> None:
             s: median_us(lp.allocate, w[: args.py_calls], args.repeat) for s, w in streams.items()
         }
         dq = {s: median_us(daqp, w[: args.py_calls], args.repeat) for s, w in streams.items()}
-        fuzz = run_fuzz(cfg, args.fuzz_calls, sanitize=False)
+        fuzz = run_fuzz(cfg, args.fuzz_calls, sanitize=False, retime=True)
         san = run_fuzz(cfg, args.sanitized_calls, sanitize=True, seed=7)
         rows[n] = (c, py, dq, sizes, fuzz, san)
         print(f"  {n} thrusters measured (streams made in {made:.0f} s)", flush=True)

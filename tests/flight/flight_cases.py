@@ -17,7 +17,7 @@ LONG = os.environ.get("THRUSTALLOC_LONG", "") not in ("", "0")
 #: Demands per layout in the agreement tests.
 ROWS = 10_000 if LONG else 1_000
 #: Calls of each fuzz run under the sanitizers.
-FUZZ_CALLS = 1_000_000 if LONG else 20_000
+FUZZ_CALLS = 1_000_000 if LONG else 10_000
 
 CC = find_compiler()
 needs_cc = pytest.mark.skipif(

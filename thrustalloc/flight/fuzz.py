@@ -48,7 +48,7 @@ class FuzzReport:
         on a finite demand), ``at_bound`` (calls that used the whole iteration bound),
         ``bad`` (answers that broke a check), ``refused`` (invalid limits refused),
         ``max_iterations``, ``bound``, ``max_ns``, ``mean_ns`` (as timed in the run) and
-        ``worst_ns``: the 16 slowest calls and the one with the most pivots, each re-timed
+        ``worst_ns`` (with ``retime``): the 16 slowest calls and the one with the most pivots, each re-timed
         from the state it started from (least of 200 runs), the largest of these.
     returncode : int
         The program's exit code (non-zero on a bad answer or a sanitizer report).
@@ -68,7 +68,9 @@ def _rows(values: ArrayLike, per_line: int = 4) -> str:
     )
 
 
-def fuzz_source(config: ThrusterConfig, prefix: str, calls: int, seed: int = 1) -> str:
+def fuzz_source(
+    config: ThrusterConfig, prefix: str, calls: int, seed: int = 1, retime: bool = False
+) -> str:
     """The harness program for the pair ``prefix.h``/``prefix.c`` of ``config``.
 
     Parameters
@@ -81,6 +83,9 @@ def fuzz_source(config: ThrusterConfig, prefix: str, calls: int, seed: int = 1) 
         Calls to make.
     seed : int, default 1
         Seed of the harness's xorshift generator (non-zero).
+    retime : bool, default False
+        Keep the state before each call and re-time the slowest calls at the end
+        (``worst_ns``; 0 when False).
 
     Returns
     -------
@@ -92,6 +97,7 @@ def fuzz_source(config: ThrusterConfig, prefix: str, calls: int, seed: int = 1) 
         "@FMAX@": _rows(config.f_max),
         "@CALLS@": str(int(calls)),
         "@SEED@": str(int(seed) or 1),
+        "@RETIME@": "200" if retime else "0",
     }
     text = template("fuzz.c.in")
     for key, value in fields.items():
@@ -108,6 +114,7 @@ def run_fuzz(
     max_rate: ArrayLike | None = None,
     dt: float | None = None,
     opt: str = "-O2",
+    retime: bool = False,
 ) -> FuzzReport:
     """Build the pair of ``config`` and the harness, run ``calls`` fuzzed calls.
 
@@ -125,6 +132,8 @@ def run_fuzz(
         A rate limit, as the ``lp`` options.
     opt : str, default "-O2"
         Optimisation flag of an unsanitized build.
+    retime : bool, default False
+        Re-time the slowest calls from their own state (``counts["worst_ns"]``).
 
     Returns
     -------
@@ -152,7 +161,7 @@ def run_fuzz(
         work = Path(tmp)
         (work / f"{prefix}.h").write_text(header)
         (work / f"{prefix}.c").write_text(source)
-        (work / "fuzz.c").write_text(fuzz_source(config, prefix, calls, seed))
+        (work / "fuzz.c").write_text(fuzz_source(config, prefix, calls, seed, retime))
         program = work / "fuzz"
         compile_c([work / f"{prefix}.c", work / "fuzz.c"], program, flags, cc)
         env = dict(os.environ)
