@@ -49,7 +49,7 @@ def test_the_pair_compiles_with_every_warning_as_an_error(tmp_path, opt, rate):
 
 
 def test_only_math_and_string_are_included(pair):
-    folder, src = pair
+    _folder, src = pair
     includes = re.findall(r"#include\s*[<\"]([^>\"]+)[>\"]", src.source.read_text())
     assert sorted(includes) == ["math.h", "pair.h", "string.h"]
     assert "#include" not in src.header.read_text()
@@ -71,7 +71,7 @@ def _symbols(obj) -> list[tuple[str, str]]:
 
 
 def test_no_dynamic_memory_no_io_no_writable_data(pair, tmp_path):
-    folder, src = pair
+    _folder, src = pair
     obj = tmp_path / "pair.o"
     compile_c([src.source], obj, (*STRICT_FLAGS, "-Werror", "-O2", "-c"))
     symbols = _symbols(obj)

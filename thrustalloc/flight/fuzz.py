@@ -48,8 +48,9 @@ class FuzzReport:
         on a finite demand), ``at_bound`` (calls that used the whole iteration bound),
         ``bad`` (answers that broke a check), ``refused`` (invalid limits refused),
         ``max_iterations``, ``bound``, ``max_ns``, ``mean_ns`` (as timed in the run) and
-        ``worst_ns`` (with ``retime``): the 16 slowest calls and the one with the most pivots, each re-timed
-        from the state it started from (least of 200 runs), the largest of these.
+        ``worst_ns`` (with ``retime``): the 16 slowest calls and the one with the most
+        pivots, each re-timed from the state it started from (least of 200 runs), the
+        largest of these.
     returncode : int
         The program's exit code (non-zero on a bad answer or a sanitizer report).
     stderr : str

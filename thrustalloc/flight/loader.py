@@ -216,6 +216,26 @@ class FlightAllocator:
             name = self._config.names[code - 1]
             raise OptionError(f"set_limits: {name}: the flight code refuses these limits")
 
+    def set_limits_raw(self, f_min: ArrayLike | None, f_max: ArrayLike | None) -> int:
+        """C ``prefix_set_limits`` with no check on the Python side (``None`` keeps a side).
+
+        Returns
+        -------
+        int
+            0, or 1 + the index of the first thruster whose limits the C code refused
+            (nothing changes then).
+        """
+        args = [
+            None if v is None else np.ascontiguousarray(np.asarray(v, dtype=float).reshape(-1))
+            for v in (f_min, f_max)
+        ]
+        for a in args:
+            if a is not None and a.shape != (self._config.n,):
+                raise OptionError(f"set_limits_raw: expected {self._config.n} values")
+        ptrs = [None if a is None else a.ctypes.data for a in args]
+        with self._lock:
+            return int(self._fn["set_limits"](self._ptr, *ptrs))
+
     def reset_limits(self) -> None:
         """Back to the layout's limits."""
         with self._lock:
