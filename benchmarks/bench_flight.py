@@ -210,22 +210,25 @@ def main() -> None:
         rows[n] = (c, py, dq, sizes, fuzz, san)
         print(f"  {n} thrusters measured (streams made in {made:.0f} s)", flush=True)
     print(
-        f"\nper call, microseconds: C = generated code (-O2), best mean of {args.repeat} "
-        f"passes of {args.calls} calls [median / p99 / max of a pass timed call by call]; "
-        f"lp = the library's allocate(), daqp = raw daqp.Model (median of {args.py_calls})"
+        f"\nper call, microseconds: C cpu = generated code (-O2), best mean of {args.repeat} "
+        f"passes of {args.calls} calls in process CPU time (CLOCK_PROCESS_CPUTIME_ID: time "
+        "the process was descheduled by the machine's other load does not count), C wall = "
+        "the same passes in CLOCK_MONOTONIC; p50 / p99 / max of a pass timed call by call "
+        f"(wall); lp = the library's allocate(), daqp = raw daqp.Model (median of "
+        f"{args.py_calls}); x p16 = C cpu over paper16's"
     )
     print(
-        f"{'n':>3s} {'stream':>10s} {'C mean':>7s} {'C p50':>6s} {'C p99':>6s} {'C max':>7s} "
-        f"{'lp':>6s} {'daqp':>6s} {'lp/C':>6s} {'x p16':>6s}  statuses (opt/sat/failed)"
+        f"{'n':>3s} {'stream':>10s} {'C cpu':>7s} {'C wall':>7s} {'p50':>6s} {'p99':>6s} "
+        f"{'max':>8s} {'lp':>6s} {'daqp':>6s} {'lp/C':>5s} {'x p16':>6s}  opt/sat/failed"
     )
     for n, (c, py, dq, *_rest) in rows.items():
         for s in ("trajectory", "random"):
             r = c[s]
-            ratio = r["mean_ns"] / rows[16][0][s]["mean_ns"]
+            ratio = r["cpu_ns"] / rows[16][0][s]["cpu_ns"]
             print(
-                f"{n:3d} {s:>10s} {r['mean_ns'] / 1e3:7.3f} {r['p50_ns'] / 1e3:6.2f} "
-                f"{r['p99_ns'] / 1e3:6.2f} {r['max_ns'] / 1e3:7.1f} {py[s]:6.1f} {dq[s]:6.1f} "
-                f"{py[s] * 1e3 / r['mean_ns']:6.0f} {ratio:6.2f}  "
+                f"{n:3d} {s:>10s} {r['cpu_ns'] / 1e3:7.3f} {r['mean_ns'] / 1e3:7.3f} "
+                f"{r['p50_ns'] / 1e3:6.2f} {r['p99_ns'] / 1e3:6.2f} {r['max_ns'] / 1e3:8.1f} "
+                f"{py[s]:6.1f} {dq[s]:6.1f} {py[s] * 1e3 / r['cpu_ns']:5.0f} {ratio:6.2f}  "
                 f"{r['optimal']}/{r['saturated']}/{r['failed']}"
             )
     print(

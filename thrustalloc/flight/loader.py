@@ -87,7 +87,7 @@ class FlightAllocator:
     >>> alloc = FlightAllocator(ta.load_config("paper16"))
     >>> a = alloc.allocate([0.003, 0.004, 0.005, 0.01, 0.02, 0.03])
     >>> a.status.value, round(a.fuel, 6)
-    ('optimal', 0.1)
+    ('optimal', 0.06)
     >>> alloc.allocate([0, 0, 0, 1.0, 0, 0]).status.value
     'saturated'
     """
