@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 import thrustalloc as ta
-from thrustalloc.diagnostics import positive_span_lp
+from thrustalloc.spanning import positive_span_lp
 from thrustalloc.flight.compiler import STRICT_FLAGS, compile_c, require_compiler
 from thrustalloc.flight.fuzz import run_fuzz
 from thrustalloc.flight.generate import flight_data, render

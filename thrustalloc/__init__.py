@@ -10,14 +10,7 @@ from thrustalloc.allocators import Allocator, allocator, available_allocators
 from thrustalloc.analysis import check_layout, com_sweep, failure_tolerance, inscribed_ball
 from thrustalloc.compare import CompareRecord, Comparison, compare
 from thrustalloc.config import WRENCH_LABELS, ThrusterConfig
-from thrustalloc.diagnostics import (
-    cdop,
-    cdop_groups,
-    pinv_amplification,
-    positive_span,
-    smallest_cdop_controllable_subset,
-    smallest_cdop_subset,
-)
+from thrustalloc.diagnostics import cdop, pinv_amplification
 from thrustalloc.errors import (
     AllocationError,
     BackendError,
@@ -28,6 +21,7 @@ from thrustalloc.errors import (
     SchedulerError,
     ThrustAllocError,
 )
+from thrustalloc.execution_errors import monte_carlo, subset_study
 from thrustalloc.failures import (
     FailedAllocator,
     FailedLayout,
@@ -37,10 +31,16 @@ from thrustalloc.failures import (
 )
 from thrustalloc.files import Demands, load_config, load_demands, save_config, save_demands
 from thrustalloc.flight import export_c
-from thrustalloc.montecarlo import monte_carlo, subset_study
 from thrustalloc.pulses import PulseModulator
 from thrustalloc.sim import simulate
 from thrustalloc.solvers import available_backends
+from thrustalloc.spanning import positive_span
+from thrustalloc.subset_search import (
+    cdop_groups,
+    controllable_cdop_groups,
+    smallest_cdop_controllable_subset,
+    smallest_cdop_subset,
+)
 
 __version__ = "0.1.0"
 
@@ -76,6 +76,7 @@ __all__ = [
     "check_layout",
     "com_sweep",
     "compare",
+    "controllable_cdop_groups",
     "export_c",
     "failed_allocator",
     "failure_limits",

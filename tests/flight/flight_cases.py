@@ -10,7 +10,7 @@ import pytest
 import thrustalloc as ta
 from thrustalloc.allocation import limit_violations
 from thrustalloc.allocators.verdict import WRENCH_RTOL, wrench_scale
-from thrustalloc.diagnostics import positive_span_lp
+from thrustalloc.spanning import positive_span_lp
 from thrustalloc.flight import find_compiler
 
 LONG = os.environ.get("THRUSTALLOC_LONG", "") not in ("", "0")

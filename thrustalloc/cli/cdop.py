@@ -17,10 +17,11 @@ from numpy.typing import NDArray
 from thrustalloc.cli._args import check_output_path
 from thrustalloc.cli._format import FORMATS, to_csv, to_json, to_table
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.diagnostics import column_norms_sq, subset_rank
+from thrustalloc.diagnostics import column_norms_sq, layout_rank
 from thrustalloc.errors import OptionError, ThrustAllocError
 from thrustalloc.files import load_config
 from thrustalloc.parallel import Scheduler, parse_positive_int, resolve_scheduler
+from thrustalloc.spanning import positive_span
 from thrustalloc.subsets import DEFAULT_CHUNK
 from thrustalloc.sweeps import iter_cdop_blocks
 
@@ -133,7 +134,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 def explain_empty(config: ThrusterConfig, sizes: list[int], controllable: bool) -> str:
     """Why no subset of these sizes counts: one line for the reader."""
     listed = _size_text(sizes)
-    rank = int(subset_rank(config, np.arange(config.n)[None, :])[0])
+    rank = layout_rank(config)
     if rank < 6:
         return f"no subset has rank 6: the layout's D has rank {rank}"
     if controllable:
@@ -142,8 +143,6 @@ def explain_empty(config: ThrusterConfig, sizes: list[int], controllable: bool) 
                 f"no subset of {listed} thrusters can positively span R^6: "
                 "that takes at least 7 thrusters"
             )
-        from thrustalloc.diagnostics import positive_span
-
         if not positive_span(config):
             return (
                 "no subset positively spans R^6: the whole layout does not (see thrustalloc check)"
@@ -178,16 +177,18 @@ def _stream_format(
             k = b[0]
             rows = [
                 textwrap.indent(json.dumps({"size": k, "cdop": v, "subsets": c}, indent=2), "  ")
-                for v, c in zip(b[1].tolist(), b[2].tolist())
+                for v, c in zip(b[1].tolist(), b[2].tolist(), strict=True)
             ]
             return ("" if first else ",\n") + ",\n".join(rows)
 
         return "[\n", block_json, "\n]\n"
     if fmt == "csv":
 
-        def block_csv(b: Block, first: bool) -> str:
+        def block_csv(b: Block, _first: bool) -> str:
             k = b[0]
-            return "".join(f"{k},{v:.17g},{c}\n" for v, c in zip(b[1].tolist(), b[2].tolist()))
+            return "".join(
+                f"{k},{v:.17g},{c}\n" for v, c in zip(b[1].tolist(), b[2].tolist(), strict=True)
+            )
 
         return "size,cdop,subsets\n", block_csv, ""
     # widths fixed in advance from what the rows can hold
@@ -198,10 +199,11 @@ def _stream_format(
     header = f"{'thrusters':>{w1}}  {'CDOP':>{w2}}  {'subsets':>{w3}}\n"
     header += f"{'-' * w1}  {'-' * w2}  {'-' * w3}\n"
 
-    def block_table(b: Block, first: bool) -> str:
+    def block_table(b: Block, _first: bool) -> str:
         k = f"{b[0]:>{w1}}"
         return "".join(
-            f"{k}  {v:>{w2}.4f}  {c:>{w3}}\n" for v, c in zip(b[1].tolist(), b[2].tolist())
+            f"{k}  {v:>{w2}.4f}  {c:>{w3}}\n"
+            for v, c in zip(b[1].tolist(), b[2].tolist(), strict=True)
         )
 
     return header, block_table, ""
@@ -233,7 +235,7 @@ def _write(
         records = [
             {"size": k, "cdop": v, "subsets": c}
             for k, vs, cs in held
-            for v, c in zip(vs.tolist(), cs.tolist())
+            for v, c in zip(vs.tolist(), cs.tolist(), strict=True)
         ]
         if fmt == "json":
             text = to_json(records)
