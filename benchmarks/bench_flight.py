@@ -39,10 +39,10 @@ from pathlib import Path
 import numpy as np
 
 import thrustalloc as ta
-from thrustalloc.spanning import positive_span_lp
 from thrustalloc.flight.compiler import STRICT_FLAGS, compile_c, require_compiler
 from thrustalloc.flight.fuzz import run_fuzz
 from thrustalloc.flight.generate import flight_data, render
+from thrustalloc.spanning import positive_span_lp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_allocators import median_us, random_stream, raw_daqp, trajectory_stream

@@ -10,8 +10,8 @@ import pytest
 import thrustalloc as ta
 from thrustalloc.allocation import limit_violations
 from thrustalloc.allocators.verdict import WRENCH_RTOL, wrench_scale
-from thrustalloc.spanning import positive_span_lp
 from thrustalloc.flight import find_compiler
+from thrustalloc.spanning import positive_span_lp
 
 LONG = os.environ.get("THRUSTALLOC_LONG", "") not in ("", "0")
 #: Demands per layout in the agreement tests.
