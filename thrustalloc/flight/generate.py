@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import re
+import textwrap
 from dataclasses import dataclass
 from importlib import metadata, resources
 from typing import Any
@@ -269,6 +270,12 @@ def _comment(text: str) -> str:
     return text.replace("*/", "* /").replace("/*", "/ *")
 
 
+def _wrapped(text: str) -> str:
+    """``text`` for a block comment, in lines of at most 88 characters."""
+    lines = textwrap.wrap(_comment(text), 84, break_on_hyphens=False)
+    return "\n * ".join(lines)
+
+
 def data_source(data: FlightData) -> str:
     """The ``static const`` data block of the C file (and its digest line)."""
     parts = [_block(k, v) for k, v in data.arrays.items()]
@@ -318,10 +325,10 @@ def render(data: FlightData, prefix: str, version: str | None = None) -> tuple[s
     fields = {
         "@LAYOUT@": f"sha256:{digest}",
         "@VERSION@": version,
-        "@OPTIONS@": _comment(", ".join(f"{k}={v!r}" for k, v in data.options.items())),
-        "@LENGTH@": c_double(s["LENGTH"]),
-        "@LIMIT_RTOL@": c_double(s["LIMIT_RTOL"]),
-        "@NAMES@": _comment(names),
+        "@OPTIONS@": _wrapped(", ".join(f"{k}={v!r}" for k, v in data.options.items())),
+        "@LENGTH@": f"{s['LENGTH']:.9g}",
+        "@LIMIT_RTOL@": f"{s['LIMIT_RTOL']:g}",
+        "@NAMES@": _wrapped(names),
         "@N@": str(data.config.n),
         "@ITER_A@": str(a),
         "@ITER_B@": str(b),
