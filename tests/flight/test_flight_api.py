@@ -255,3 +255,20 @@ def test_random_layouts_load(tmp_path):
     assert fa.state_bytes > FlightAllocator(ta.load_config("paper16")).state_bytes
     w = cfg.D @ (0.5 * (cfg.f_min + cfg.f_max))
     assert fa.allocate(w).status is ta.Status.OPTIMAL
+
+
+def test_the_iteration_bound_ends_a_call_with_failed_and_f_min(paper16, monkeypatch):
+    import thrustalloc.flight.generate as generate
+    import thrustalloc.flight.loader as loader
+
+    monkeypatch.setattr(generate, "ITERATION_BOUND", (0, 2))
+    monkeypatch.setattr(loader, "ITERATION_BOUND", (0, 2))
+    fa = FlightAllocator(paper16, prefix="bounded")
+    assert "#define BOUNDED_MAX_ITERATIONS (0 * (BOUNDED_N + 13) + 2)" in fa.header
+    fa.set_limits(f_min={4: 0.01})
+    results = [fa.allocate(w) for w in demands(paper16, 60, np.random.default_rng(1))[0]]
+    failed = [a for a in results if a.status.value == "failed"]
+    assert failed and all(a.iterations <= 2 for a in results)
+    for a in failed:
+        assert np.array_equal(a.thrusts, fa.f_min) and a.thrusts[4] == 0.01
+        assert "within 2 pivots" in a.message
