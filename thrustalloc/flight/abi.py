@@ -9,10 +9,22 @@ from __future__ import annotations
 import ctypes
 from typing import Any
 
-__all__ = ["state_type"]
+__all__ = ["bind", "state_type"]
 
 _D = ctypes.c_double
 _I = ctypes.c_int
+_P = ctypes.c_void_p
+
+#: The exported functions and their argument types (``prefix_`` + name).
+FUNCTIONS = (
+    ("init", [_P]),
+    ("allocate", [_P, _P, _P]),
+    ("allocate_many", [_P, _I, _P, _P, _P, _P]),
+    ("set_limits", [_P, _P, _P]),
+    ("reset_limits", [_P]),
+    ("set_previous", [_P, _P]),
+    ("state_size", []),
+)
 
 
 def state_type(n: int) -> type[ctypes.Structure]:
@@ -60,3 +72,40 @@ def state_type(n: int) -> type[ctypes.Structure]:
     fields += [(name, _D * 7) for name in ("rho", "col", "w", "r", "y")]
     fields += [("fact", _D * 98), ("cand", _I * cols), ("flips", _I * cols)]
     return type("State", (ctypes.Structure,), {"_fields_": fields})
+
+
+def bind(lib: ctypes.CDLL, prefix: str, n: int) -> tuple[dict[str, Any], ctypes.Structure]:
+    """The library's functions, typed, and a zeroed state of the checked mirror type.
+
+    Parameters
+    ----------
+    lib : ctypes.CDLL
+        The loaded library of a generated pair.
+    prefix : str
+        Its prefix.
+    n : int
+        Thrusters.
+
+    Returns
+    -------
+    functions : dict
+        Name (without the prefix) to ctypes function.
+    state : ctypes.Structure
+        A state to pass to them (not yet initialised).
+
+    Raises
+    ------
+    RuntimeError
+        The mirror's size is not ``prefix_state_size()``.
+    """
+    fn = {}
+    for name, args in FUNCTIONS:
+        f = getattr(lib, f"{prefix}_{name}")
+        f.argtypes = args
+        f.restype = ctypes.c_ulong if name == "state_size" else _I
+        fn[name] = f
+    State = state_type(n)
+    size = int(fn["state_size"]())
+    if ctypes.sizeof(State) != size:
+        raise RuntimeError(f"{prefix}_state is {size} bytes, its mirror {ctypes.sizeof(State)}")
+    return fn, State()

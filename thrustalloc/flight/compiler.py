@@ -118,7 +118,7 @@ def cache_dir() -> Path:
 def compile_c(
     sources: list[Path], output: Path, flags: tuple[str, ...], cc: str | None = None
 ) -> None:
-    """Run the C compiler on ``sources`` (linking ``-lm``); :class:`CompileError` on failure.
+    r"""Run the C compiler on ``sources`` (linking ``-lm``); :class:`CompileError` on failure.
 
     Parameters
     ----------
@@ -130,6 +130,20 @@ def compile_c(
         Compiler flags (e.g. :data:`LIBRARY_FLAGS`).
     cc : str, optional
         The compiler (default :func:`require_compiler`).
+
+    Raises
+    ------
+    CompileError
+        The compiler failed or warned (its messages are in the exception).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> _ = (folder / "ok.c").write_text("int f(void) { return 1; }\n")
+    >>> compile_c([folder / "ok.c"], folder / "ok.o", (*STRICT_FLAGS, "-c"))
+    >>> (folder / "ok.o").is_file()
+    True
     """
     cc = cc or require_compiler()
     cmd = [cc, *flags, *map(str, sources), "-o", str(output), "-lm"]
@@ -155,6 +169,21 @@ def build_library(prefix: str, header: str, source: str) -> Path:
     -------
     Path
         The library, reused while the text, the compiler and the flags are the same.
+
+    Raises
+    ------
+    CompilerNotFound
+        No C compiler.
+    CompileError
+        The code does not compile without warnings.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> from thrustalloc.flight.generate import flight_data, render
+    >>> lib = build_library("doc", *render(flight_data(ta.load_config("paper16")), "doc"))
+    >>> lib.suffix, lib.parent == cache_dir()
+    ('.so', True)
     """
     cc = require_compiler()
     key = hashlib.sha256(

@@ -26,6 +26,14 @@ class FlightSource:
         The prefix of every C name.
     n : int
         Thrusters (``PREFIX_N``).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import thrustalloc as ta
+    >>> src = ta.export_c(ta.load_config("paper16"), tempfile.mkdtemp(), "gnc")
+    >>> src.prefix, src.n, src.header.suffix
+    ('gnc', 16, '.h')
     """
 
     header: Path

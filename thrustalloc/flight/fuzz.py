@@ -92,6 +92,13 @@ def fuzz_source(
     -------
     str
         C source.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> text = fuzz_source(ta.load_config("paper16"), "adcs", 1000)
+    >>> "adcs_allocate(&s, w, x)" in text, "long calls = 1000;" in text
+    (True, True)
     """
     fields = {
         "@D@": _rows(config.D.ravel()),

@@ -240,7 +240,13 @@ def flight_data(
 
 # ---------------------------------------------------------------------- C text
 def c_double(v: float) -> str:
-    """A double as C source that reads back to the same bits (``%.17g``, ``INFINITY``)."""
+    """A double as C source that reads back to the same bits (``%.17g``, ``INFINITY``).
+
+    Examples
+    --------
+    >>> c_double(0.1), c_double(2.0), c_double(float("inf"))
+    ('0.10000000000000001', '2.0', 'INFINITY')
+    """
     if np.isposinf(v):
         return "INFINITY"
     if np.isneginf(v):
@@ -314,6 +320,13 @@ def render(data: FlightData, prefix: str, version: str | None = None) -> tuple[s
     Returns
     -------
     header, source : str
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> header, source = render(flight_data(ta.load_config("paper16")), "adcs")
+    >>> "#define ADCS_N 16" in header, "int adcs_allocate(" in source
+    (True, True)
     """
     prefix = valid_prefix(prefix)
     version = package_version() if version is None else version

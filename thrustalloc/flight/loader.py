@@ -25,7 +25,7 @@ from thrustalloc.allocators.batch import AllocationBatch, check_wrenches
 from thrustalloc.allocators.limits import limit_tables, parse_limits, rate_limit
 from thrustalloc.config import ThrusterConfig, wrench_and_size
 from thrustalloc.errors import OptionError
-from thrustalloc.flight.abi import state_type
+from thrustalloc.flight.abi import bind
 from thrustalloc.flight.compiler import build_library
 from thrustalloc.flight.generate import ITERATION_BOUND, flight_data, render, valid_prefix
 
@@ -37,9 +37,6 @@ FloatArray = NDArray[np.float64]
 STATUSES = (Status.OPTIMAL, Status.SATURATED, Status.FAILED)
 #: C status code -> code of :data:`thrustalloc.allocators.batch.STATUS_CODES`.
 _BATCH_CODE = np.array([0, 1, 3], dtype=np.int8)
-
-_I = ctypes.c_int
-_P = ctypes.c_void_p
 
 
 def _rebuild(
@@ -112,7 +109,9 @@ class FlightAllocator:
         self._options = MappingProxyType(dict(data.options))
         self.header, self.source = render(data, self.prefix)
         self.library = build_library(self.prefix, self.header, self.source)
-        self._bind(ctypes.CDLL(str(self.library)))
+        self._lib = ctypes.CDLL(str(self.library))
+        self._fn, self._state = bind(self._lib, self.prefix, config.n)
+        self._ptr = ctypes.addressof(self._state)
         n = config.n
         a, b = ITERATION_BOUND
         #: Pivots one call may use (the header's ``PREFIX_MAX_ITERATIONS``).
@@ -123,31 +122,6 @@ class FlightAllocator:
         self._out = np.empty(n)
         self._lock = threading.Lock()
         self._fn["init"](self._ptr)
-
-    def _bind(self, lib: ctypes.CDLL) -> None:
-        p = self.prefix
-        fn = {}
-        for name, args in (
-            ("init", [_P]),
-            ("allocate", [_P, _P, _P]),
-            ("allocate_many", [_P, _I, _P, _P, _P, _P]),
-            ("set_limits", [_P, _P, _P]),
-            ("reset_limits", [_P]),
-            ("set_previous", [_P, _P]),
-            ("state_size", []),
-        ):
-            f = getattr(lib, f"{p}_{name}")
-            f.argtypes = args
-            f.restype = ctypes.c_ulong if name == "state_size" else _I
-            fn[name] = f
-        self._fn = fn
-        self._lib = lib
-        State = state_type(self._config.n)
-        size = int(fn["state_size"]())
-        if ctypes.sizeof(State) != size:
-            raise RuntimeError(f"{p}_state is {size} bytes, its mirror {ctypes.sizeof(State)}")
-        self._state = State()
-        self._ptr = ctypes.addressof(self._state)
 
     # ------------------------------------------------------------------ interface
     @property
@@ -198,6 +172,14 @@ class FlightAllocator:
         ------
         OptionError
             Limits the library refuses (the same rules the C code applies).
+
+        Examples
+        --------
+        >>> import thrustalloc as ta
+        >>> alloc = FlightAllocator(ta.load_config("paper16"))
+        >>> alloc.set_limits(f_max={"T1": 0.0, "T2": 0.02})
+        >>> alloc.limits[1][:3].tolist()
+        [0.0, 0.02, 0.04]
         """
         with self._lock:
             lo, hi = parse_limits(
@@ -273,6 +255,14 @@ class FlightAllocator:
         thrusts : ndarray, shape (n,)
         iterations : int
             Pivots used.
+
+        Examples
+        --------
+        >>> import thrustalloc as ta
+        >>> alloc = FlightAllocator(ta.load_config("paper16"))
+        >>> status, thrusts, iterations = alloc.allocate_raw([float("nan")] * 6)
+        >>> status.value, float(thrusts.max()), iterations
+        ('failed', 0.0, 0)
         """
         w = np.ascontiguousarray(np.asarray(wrench, dtype=float).reshape(6))
         with self._lock:
@@ -335,6 +325,13 @@ class FlightAllocator:
         DemandError
             As :meth:`Allocator.allocate_batch
             <thrustalloc.allocators.base.Allocator.allocate_batch>`.
+
+        Examples
+        --------
+        >>> import thrustalloc as ta
+        >>> alloc = FlightAllocator(ta.load_config("paper16"))
+        >>> alloc.allocate_batch([[0, 0, 0, 0.01, 0, 0], [0, 0, 0, 1.0, 0, 0]]).counts()
+        {'optimal': 1, 'saturated': 1, 'out_of_limits': 0, 'failed': 0}
         """
         t0 = perf_counter()
         W = np.ascontiguousarray(check_wrenches(wrenches))
