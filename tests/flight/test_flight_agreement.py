@@ -75,7 +75,7 @@ def test_a_rate_limit_agrees_on_every_row(config):
         F = np.clip(F + rng.normal(0, 0.01, config.n) * config.f_max, 0, config.f_max)
         W[i] = config.D @ F * (rng.uniform(1.5, 4) if rng.random() < 0.05 else 1.0)
     problems, identical = compare(
-        fa, lp, W, limits=lambda i: random_limits(config, rng), every=200
+        fa, lp, W, limits=lambda _i: random_limits(config, rng), every=200
     )
     assert not problems, _report(problems)
     assert identical >= 0.99 * len(W)

@@ -91,7 +91,7 @@ def test_bad_limits_raise_and_change_nothing(paper16, f_min, f_max, match):
     before = fa.limits
     with pytest.raises(OptionError, match=match):
         fa.set_limits(f_min, f_max)
-    assert all(np.array_equal(x, y) for x, y in zip(before, fa.limits))
+    assert all(np.array_equal(x, y) for x, y in zip(before, fa.limits, strict=True))
 
 
 def test_the_c_code_refuses_bad_limits_by_itself(paper16):
@@ -130,7 +130,7 @@ def test_pickles_by_rebuilding_with_its_limits(paper16):
     fa.set_limits(lo, hi)
     copy = pickle.loads(pickle.dumps(fa))
     assert copy.options["weights"] == fa.options["weights"]
-    assert all(np.array_equal(x, y) for x, y in zip(copy.limits, fa.limits))
+    assert all(np.array_equal(x, y) for x, y in zip(copy.limits, fa.limits, strict=True))
     W, _ = demands(paper16, 50, rng, lo, hi)
     fresh = FlightAllocator(paper16, weights=np.linspace(1, 2, 16))
     fresh.set_limits(lo, hi)
@@ -249,7 +249,7 @@ def test_libraries_are_cached_per_source(paper16, tmp_path, monkeypatch):
     assert first.allocate(w).thrusts[0] == 0.0
 
 
-def test_random_layouts_load(tmp_path):
+def test_random_layouts_load():
     cfg = layout("random28")
     fa = FlightAllocator(cfg)
     assert fa.state_bytes > FlightAllocator(ta.load_config("paper16")).state_bytes

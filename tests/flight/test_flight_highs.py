@@ -28,7 +28,7 @@ def least_fuel(D, C, lo, hi):
         np.ones(D.shape[1]),
         A_eq=D,
         b_eq=C,
-        bounds=list(zip(lo, hi)),
+        bounds=list(zip(lo, hi, strict=True)),
         method="highs",
         options=TIGHT,
     )
@@ -44,7 +44,7 @@ def elastic(D, C, lo, hi, wv, error=None):
     n = D.shape[1]
     A = np.hstack([D, -np.eye(6), np.eye(6)])
     weights = np.concatenate([wv, wv])
-    bounds = list(zip(lo, hi)) + [(0, None)] * 12
+    bounds = list(zip(lo, hi, strict=True)) + [(0, None)] * 12
     if error is None:
         c = np.concatenate([np.zeros(n), weights])
         res = linprog(c, A_eq=A, b_eq=C, bounds=bounds, method="highs", options=TIGHT)
@@ -73,7 +73,7 @@ def test_least_fuel_and_nearest_wrench_agree_with_highs(name):
         lo, hi = (cfg.f_min, cfg.f_max) if block == 0 else random_limits(cfg, rng)
         fa.set_limits(lo, hi)
         W, kinds = demands(cfg, 25, rng, lo, hi)
-        for w, kind in zip(W, kinds):
+        for w, kind in zip(W, kinds, strict=True):
             a = fa.allocate(w)
             size = np.abs(w).max()
             target = w * (huge / size) if size > huge else w
