@@ -146,7 +146,7 @@ def test_backend_applies_to_allocators_that_take_one(paper16, table1):
         for r in res.by_allocator(name):
             if takes and r.allocation is not None:
                 assert r.backend == backend, name
-            if not takes:
+            if not takes and name != "onoff":  # onoff names the solver that answered
                 assert r.backend == "", name
     assert res.summary("pinv").backend == ""
 
@@ -186,7 +186,7 @@ def test_options_reach_the_allocator(paper16, table1):
 
 
 def test_an_allocator_that_cannot_be_built_is_recorded_failed(paper16, table1):
-    with pytest.raises(ta.ThrustAllocError) as built:
+    with pytest.raises(ta.ThrustAllocError, match="no subset of 3 thrusters") as built:
         ta.allocator("pinv", paper16, subset_size=3)  # no 3 thrusters have rank 6
     res = ta.compare(paper16, table1, options={"pinv": {"subset_size": 3}})
     for r in res.by_allocator("pinv"):

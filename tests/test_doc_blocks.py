@@ -36,10 +36,16 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SKIP_DIRS = {"_build", "jupyter_execute", "notebooks", "_templates", "api"}
+# pages whose blocks their own test module runs (with rules of its own)
+OWN_TESTS = {
+    "docs/guide/plant.md": "tests/test_docs_plant.py",
+    "docs/guide/flight.md": "tests/flight/test_flight_docs.py",
+}
 DOC_PAGES = sorted(
     p
     for p in (ROOT / "docs").rglob("*.md")
     if not SKIP_DIRS & set(p.relative_to(ROOT / "docs").parts)
+    and str(p.relative_to(ROOT)) not in OWN_TESTS
 )
 PAGES = [ROOT / "README.md", *DOC_PAGES]
 NO_RUN = "no-run"
