@@ -106,6 +106,18 @@ nitpick_ignore = [
     ("py:data", "MAX_DEMANDS"),
     ("py:data", "MAX_DEMAND_BYTES"),
     ("py:data", "MAX_NAME_LENGTH"),
+    ("py:func", "thrustalloc.allocators.options.check_options"),
+    ("py:class", "thrustalloc.allocators.ontimes.OnOffAllocation"),
+    ("py:class", "OnOffBatch"),
+    ("py:func", "thrustalloc.spanning.subset_positive_span"),
+    ("py:func", "thrustalloc.sweeps.iter_cdop_blocks"),
+    ("py:func", "parse_int"),
+    ("py:func", "thrustalloc.execution_errors"),
+    ("py:func", "thrustalloc.montecarlo.subset_study"),
+    ("py:func", "scenario_from_dict"),
+    ("py:mod", "wiring"),
+    ("py:mod", "scenario"),
+    ("py:mod", "thrustalloc.schedulers"),
 ]
 
 # Command output ---------------------------------------------------------------
