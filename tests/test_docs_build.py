@@ -77,10 +77,11 @@ def test_cli_reference_is_the_parsers_help(site):
     parser = build_parser()
     (sub,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     assert len(sub.choices) >= 6
-    for name, command in sub.choices.items():
-        assert f"usage: thrustalloc {name}" in text, name
+    for name, command in sub.choices.items():  # an alias maps to its command's parser
+        assert f"usage: {command.prog}" in text, name
+        assert f"thrustalloc {name}" in text, name
         for option in command._option_string_actions:
-            assert option in text, f"thrustalloc {name} {option}"
+            assert option in text, f"{command.prog} {option}"
 
 
 @pytest.mark.slow

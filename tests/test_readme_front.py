@@ -33,8 +33,6 @@ def test_readme_links_point_at_files_that_exist():
 @pytest.mark.slow
 def test_readme_figure_is_what_its_block_draws(tmp_path):
     pytest.importorskip("matplotlib", reason="matplotlib (plot extra) is not installed")
-    from matplotlib.testing.compare import compare_images
-
     import thrustalloc as ta
     from thrustalloc.allocators.saturation import policy_sweep
     from thrustalloc.plots import plot_saturation, save_figure
@@ -47,5 +45,29 @@ def test_readme_figure_is_what_its_block_draws(tmp_path):
     records = policy_sweep(config, C5, np.linspace(0.5, 4.0, 71))
     fresh = tmp_path / "saturation.png"
     save_figure(plot_saturation(records, reach=1.0), fresh)
-    diff = compare_images(str(ROOT / "docs" / "saturation.png"), str(fresh), tol=2.0)
-    assert diff is None, diff
+    # the tight bounding box may differ by a pixel between font builds: the best
+    # alignment within 2 pixels, compared pixel by pixel (a sweep of 15 points instead
+    # of 71 is RMS 4.5, a shorter range 31)
+    expected = _rgb(ROOT / "docs" / "saturation.png")
+    actual = _rgb(fresh)
+    rms = min(_shifted_rms(expected, actual, dy, dx) for dy in range(-2, 3) for dx in range(-2, 3))
+    assert rms < 3.0, (
+        f"docs/saturation.png differs from what the README's block draws: RMS {rms:.1f}"
+    )
+
+
+def _shifted_rms(a, b, dy: int, dx: int) -> float:
+    from matplotlib.testing.compare import calculate_rms
+
+    b = b[max(dy, 0) :, max(dx, 0) :]
+    a = a[max(-dy, 0) :, max(-dx, 0) :]
+    h, w = min(a.shape[0], b.shape[0]), min(a.shape[1], b.shape[1])
+    return float(calculate_rms(a[:h, :w], b[:h, :w]))
+
+
+def _rgb(path: Path):
+    import numpy as np
+    from matplotlib.image import imread
+
+    image = imread(path)[..., :3]
+    return (image * 255).round().astype(np.int16)

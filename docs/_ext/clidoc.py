@@ -52,10 +52,21 @@ class CliDirective(SphinxDirective):
         module, _, func = self.arguments[0].partition(":")
         parser = getattr(importlib.import_module(module), func)()
         lines: list[str] = []
-        for name, sub in {parser.prog: parser, **subcommands(parser)}.items():
-            label = "cli-" + name.split()[-1]
+        names: dict[int, list[str]] = {}  # parser -> its names (an alias shares the parser)
+        parsers = {parser.prog: parser, **subcommands(parser)}
+        for name, sub in parsers.items():
+            names.setdefault(id(sub), []).append(name.split()[-1])
+        done: set[int] = set()
+        for sub in parsers.values():
+            if id(sub) in done:
+                continue
+            done.add(id(sub))
             title = sub.prog
-            lines += [f".. _{label}:", "", title, UNDERLINE * len(title), ""]
+            lines += [f".. _cli-{name}:" for name in names[id(sub)]]
+            lines += ["", title, UNDERLINE * len(title), ""]
+            if len(names[id(sub)]) > 1:
+                also = ", ".join(f"``thrustalloc {n}``" for n in names[id(sub)][1:])
+                lines += [f"Also: {also}.", ""]
             lines += [".. code-block:: text", ""]
             lines += [f"   {line}".rstrip() for line in help_text(sub).splitlines()]
             lines.append("")
