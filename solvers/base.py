@@ -397,23 +397,3 @@ class Backend(abc.ABC):
     def __repr__(self) -> str:
         kinds = ",".join(sorted(self.kinds))
         return f"<Backend {self.name!r} kinds={kinds} approximate={sorted(self.approximate)}>"
-
-
-def stack_rows(problem: LP | QP) -> tuple[FloatArray, int, int]:
-    """Stack ``A_eq`` over ``A_ub`` as one dense matrix.
-
-    Parameters
-    ----------
-    problem : LP or QP
-        The problem.
-
-    Returns
-    -------
-    A : ndarray, shape (m_eq + m_ub, n)
-        Equality rows first.
-    m_eq, m_ub : int
-        Row counts.
-    """
-    blocks = [a for a in (problem.A_eq, problem.A_ub) if a is not None]
-    A = np.vstack(blocks) if blocks else np.zeros((0, problem.n))
-    return np.ascontiguousarray(A, dtype=float), problem.m_eq, problem.m_ub

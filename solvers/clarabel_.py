@@ -16,8 +16,9 @@ import numpy as np
 
 from thrustalloc.errors import BackendError
 
-from .base import Backend, Prepared, stack_rows
-from .problems import LP, QP, FloatArray, SolverStatus
+from .base import Backend, Prepared
+from .problems import LP, QP, FloatArray, SolverStatus, stack_rows
+from .registry import register
 
 __all__ = ["ClarabelBackend"]
 
@@ -150,3 +151,6 @@ class ClarabelBackend(Backend):
 
     def _prepare(self, problem: LP | QP, settings: dict[str, Any]) -> Prepared:
         return _ClarabelPrepared(self.name, problem, settings)
+
+
+register(ClarabelBackend())

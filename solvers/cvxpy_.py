@@ -17,6 +17,7 @@ import numpy as np
 
 from .base import Backend, Prepared
 from .problems import LP, QP, FloatArray, SolverStatus
+from .registry import register, register_family
 
 __all__ = ["CvxpyBackend", "backends"]
 
@@ -214,3 +215,12 @@ def installed_solver(solver: str) -> CvxpyBackend | None:
     import cvxpy as cp
 
     return CvxpyBackend(solver) if solver in cp.installed_solvers() else None
+
+
+def _installed_by_name(solver: str) -> CvxpyBackend | None:
+    """``cvxpy:<SOLVER>`` outside the table: cvxpy's upper-case solver names only."""
+    return installed_solver(solver) if solver and solver == solver.upper() else None
+
+
+register(*backends())
+register_family("cvxpy:", _installed_by_name)

@@ -17,8 +17,9 @@ from numpy.typing import ArrayLike
 
 from thrustalloc.errors import BackendError
 
-from .base import Backend, Prepared, stack_rows
-from .problems import LP, QP, FloatArray, SolverStatus
+from .base import Backend, Prepared
+from .problems import LP, QP, FloatArray, SolverStatus, stack_rows
+from .registry import register
 
 __all__ = ["DaqpBackend"]
 
@@ -165,7 +166,7 @@ class DaqpBackend(Backend):
     same relative order. Set ``lp_bound_margin=0`` to pass the bounds unchanged.
     Labelled approximate for LPs: objectives agree with HiGHS to about 1e-8 relative
     only (measured up to 3e-8 on random 16-variable LPs), short of the 1e-8 the project
-    asks of an exact backend; the ``explicit`` backend is the fast exact LP choice.
+    asks of an exact backend; the ``simplex`` backend is the fast exact LP choice.
     QPs are exact.
     """
 
@@ -178,3 +179,6 @@ class DaqpBackend(Backend):
 
     def _prepare(self, problem: LP | QP, settings: dict[str, Any]) -> Prepared:
         return _DaqpPrepared(self.name, problem, settings)
+
+
+register(DaqpBackend())

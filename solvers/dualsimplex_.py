@@ -29,10 +29,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .base import Backend, Prepared, stack_rows
-from .problems import LP, QP, FloatArray, SolverStatus
+from .base import Backend, Prepared
+from .problems import LP, QP, FloatArray, SolverStatus, stack_rows
+from .registry import get_backend, register
 
-__all__ = ["ElasticChain", "SimplexBackend"]
+__all__ = ["ElasticChain", "SimplexBackend", "elastic_chain"]
 
 _RAW = {0: "optimal", 1: "infeasible", 2: "iteration limit", 3: "singular basis", 4: "uncertain"}
 
@@ -126,8 +127,6 @@ class _SimplexPrepared(Prepared):
 
     def _fallback_prepared(self) -> Prepared:
         if self._fallback is None:
-            from . import get_backend  # the package registry (no cycle at import time)
-
             self._fallback = get_backend(self._fallback_name).prepare(
                 self.problem, **self._fallback_settings
             )
@@ -329,6 +328,41 @@ class ElasticChain:
         return out, phase, status, iters, errors, duals
 
 
+def elastic_chain(
+    exact: Prepared,
+    nearest: Prepared,
+    at_error: Prepared,
+    rs: FloatArray,
+    cs: FloatArray,
+    rtol: float,
+    atol: float,
+) -> ElasticChain | None:
+    """One compiled call for an LP and its elastic forms, when their backend has one.
+
+    See :class:`ElasticChain` for the problems and the arguments.
+
+    Returns
+    -------
+    ElasticChain or None
+        None unless all three problems are prepared on the ``simplex`` kernel with the
+        elastic shapes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from thrustalloc.solvers import LP, get_backend
+    >>> highs = get_backend("highs")
+    >>> lp = LP([1.0, 1.0], A_eq=[[1.0, -1.0]], b_eq=[0.0], lb=[0, 0], ub=[1, 1])
+    >>> p = highs.prepare(lp)
+    >>> elastic_chain(p, p, p, np.ones(1), np.ones(2), 0.0, 0.0) is None  # not the kernel
+    True
+    """
+    try:
+        return ElasticChain(exact, nearest, at_error, rs, cs, rtol, atol)
+    except ValueError:
+        return None
+
+
 class SimplexBackend(Backend):
     """Compiled bounded dual simplex, exact, warm-started (see the module docstring).
 
@@ -355,3 +389,6 @@ class SimplexBackend(Backend):
 
     def _prepare(self, problem: LP | QP, settings: dict[str, Any]) -> Prepared:
         return _SimplexPrepared(self.name, problem, settings)
+
+
+register(SimplexBackend())

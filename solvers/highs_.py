@@ -20,8 +20,9 @@ import numpy as np
 
 from thrustalloc.errors import BackendError
 
-from .base import Backend, Prepared, stack_rows
-from .problems import LP, QP, FloatArray, SolverStatus
+from .base import Backend, Prepared
+from .problems import LP, QP, FloatArray, SolverStatus, stack_rows
+from .registry import register
 
 __all__ = ["HighsBackend"]
 
@@ -214,3 +215,6 @@ class HighsBackend(Backend):
 
     def _prepare(self, problem: LP | QP, settings: dict[str, Any]) -> Prepared:
         return _HighsPrepared(self.name, problem, settings)
+
+
+register(HighsBackend())

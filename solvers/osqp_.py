@@ -11,8 +11,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .base import Backend, Prepared, stack_rows
-from .problems import LP, QP, FloatArray, SolverStatus
+from .base import Backend, Prepared
+from .problems import LP, QP, FloatArray, SolverStatus, stack_rows
+from .registry import register
 
 __all__ = ["OsqpBackend"]
 
@@ -114,3 +115,6 @@ class OsqpBackend(Backend):
 
     def _prepare(self, problem: LP | QP, settings: dict[str, Any]) -> Prepared:
         return _OsqpPrepared(self.name, problem, settings)
+
+
+register(OsqpBackend())

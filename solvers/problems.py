@@ -22,7 +22,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["LP", "QP", "Solution", "SolverStatus"]
+__all__ = ["LP", "QP", "Solution", "SolverStatus", "stack_rows"]
 
 FloatArray = NDArray[np.float64]
 
@@ -123,7 +123,8 @@ class LP(_Constraints):
             raise ValueError(f"c: expected a vector, found shape {c_arr.shape}")
         object.__setattr__(self, "n", c_arr.shape[0])
         object.__setattr__(self, "c", c_arr)
-        for k, v in dict(A_eq=A_eq, b_eq=b_eq, A_ub=A_ub, b_ub=b_ub, lb=lb, ub=ub).items():
+        rows = {"A_eq": A_eq, "b_eq": b_eq, "A_ub": A_ub, "b_ub": b_ub, "lb": lb, "ub": ub}
+        for k, v in rows.items():
             object.__setattr__(self, k, v)
         self._check_constraints()
 
@@ -167,7 +168,8 @@ class QP(_Constraints):
         object.__setattr__(self, "n", n)
         object.__setattr__(self, "P", P_arr)
         object.__setattr__(self, "q", q_arr)
-        for k, v in dict(A_eq=A_eq, b_eq=b_eq, A_ub=A_ub, b_ub=b_ub, lb=lb, ub=ub).items():
+        rows = {"A_eq": A_eq, "b_eq": b_eq, "A_ub": A_ub, "b_ub": b_ub, "lb": lb, "ub": ub}
+        for k, v in rows.items():
             object.__setattr__(self, k, v)
         self._check_constraints()
 
@@ -238,3 +240,23 @@ class Solution:
             f"Solution(status={self.status.value}, objective={self.objective:.10g}, "
             f"iterations={self.iterations}, backend={self.backend!r}, x={self.x!r})"
         )
+
+
+def stack_rows(problem: LP | QP) -> tuple[FloatArray, int, int]:
+    """Stack ``A_eq`` over ``A_ub`` as one dense matrix.
+
+    Parameters
+    ----------
+    problem : LP or QP
+        The problem.
+
+    Returns
+    -------
+    A : ndarray, shape (m_eq + m_ub, n)
+        Equality rows first.
+    m_eq, m_ub : int
+        Row counts.
+    """
+    blocks = [a for a in (problem.A_eq, problem.A_ub) if a is not None]
+    A = np.vstack(blocks) if blocks else np.zeros((0, problem.n))
+    return np.ascontiguousarray(A, dtype=float), problem.m_eq, problem.m_ub

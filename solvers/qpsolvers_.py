@@ -19,6 +19,7 @@ import numpy as np
 
 from .base import Backend, Prepared
 from .problems import LP, QP, FloatArray, SolverStatus
+from .registry import register
 
 __all__ = ["QpsolversBackend", "backends"]
 
@@ -101,7 +102,8 @@ class _QpsolversPrepared(Prepared):
         self._x0: FloatArray | None = None
         self._settings = settings
 
-    def _solve(self, changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:
+    def _solve(self, _changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:
+        # the qpsolvers Problem holds the buffers: every solve reads all of them
         fixed = self.lb == self.ub
         qp, x0 = self._qp, self._x0 if self._warm else None
         if fixed.any():  # solvers such as quadprog fail on equal bounds: solve without them
@@ -189,3 +191,6 @@ def backends() -> list[QpsolversBackend]:
         In the order of the module's solver table.
     """
     return [QpsolversBackend(s) for s in _SOLVERS]
+
+
+register(*backends())

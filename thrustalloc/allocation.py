@@ -21,6 +21,7 @@ __all__ = [
     "LIMIT_RTOL",
     "Allocation",
     "Status",
+    "limit_band",
     "limit_violations",
 ]
 
@@ -57,6 +58,37 @@ class Status(str, enum.Enum):
         return self.value
 
 
+def limit_band(
+    rated: FloatArray, f_min: FloatArray, f_max: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The band of thrusts within limits: ``(f_min - s, f_max + s)``, ``s = LIMIT_RTOL * rated``.
+
+    The slack is relative to the rated thrust, so a thruster switched off (limits 0 and
+    0) still allows round-off.
+
+    Parameters
+    ----------
+    rated : ndarray, shape (n,)
+        The layout's ``f_max``, N.
+    f_min, f_max : ndarray, shape (n,)
+        The limits in force, N.
+
+    Returns
+    -------
+    lo, hi : ndarray, shape (n,)
+        A thrust ``F`` is within limits when ``lo <= F <= hi``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> lo, hi = limit_band(np.array([1.0]), np.array([0.0]), np.array([0.5]))
+    >>> float(lo[0]), float(hi[0])
+    (-1e-09, 0.500000001)
+    """
+    slack = LIMIT_RTOL * rated
+    return f_min - slack, f_max + slack
+
+
 def limit_violations(
     config: ThrusterConfig,
     thrusts: FloatArray,
@@ -76,9 +108,9 @@ def limit_violations(
     """
     f_min = config.f_min if f_min is None else f_min
     f_max = config.f_max if f_max is None else f_max
-    slack = LIMIT_RTOL * config.f_max  # of the rated thrust
-    low = thrusts < f_min - slack
-    high = thrusts > f_max + slack
+    lo, hi = limit_band(config.f_max, f_min, f_max)
+    low = thrusts < lo
+    high = thrusts > hi
     if not (low.any() or high.any()):
         return ""
     parts = []

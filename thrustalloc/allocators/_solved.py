@@ -29,13 +29,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import HUGE_FACTOR, Allocator, Answer
+from thrustalloc.allocators.batch import BatchRows
+from thrustalloc.allocators.rows import solved_rows
 from thrustalloc.allocators.verdict import Check, ReachResult
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import resolve_length
 from thrustalloc.errors import OptionError, ThrustAllocError
 from thrustalloc.solvers import LP, Prepared, SolverStatus, available_backends, get_backend
 
-__all__ = ["SolvedAllocator", "as_weights", "wrench_weights"]
+__all__ = ["SolvedAllocator", "Stage", "as_weights", "wrench_weights"]
 
 FloatArray = NDArray[np.float64]
 
@@ -51,26 +53,36 @@ def wrench_weights(config: ThrusterConfig, length: float | None = None) -> NDArr
 
 
 def _family(backend: str) -> str:
-    """The solver implementation behind a backend name (``explicit`` falls back on HiGHS)."""
+    """The solver implementation behind a backend name (``scipy`` is HiGHS)."""
     name = backend.split(":", 1)[-1].lower()
-    return "highs" if name in ("explicit", "highs", "scipy") else name
+    return "highs" if name in ("highs", "scipy") else name
 
 
 @dataclass(eq=False)
-class _Stage:
-    """One backend of the chain and the problems prepared on it."""
+class Stage:
+    """One backend of the chain and the problems prepared on it.
+
+    Attributes
+    ----------
+    backend : str
+        The backend's name.
+    problems : tuple of Prepared
+        The allocator's problems on it (its main one first).
+    reach : callable or None
+        The reach check for its answers (on a backend of another family), or None.
+    bounds : int
+        Version of the limits its problems hold.
+    fast : bool
+        True when the main problem has a fast path of its own (``Prepared.solve_x``).
+    """
 
     backend: str
     problems: tuple[Prepared, ...]
-    reach: Any = None  # the reach check of another family, or None
-    bounds: int = 0  # version of the limits its problems hold
+    reach: Any = None
+    bounds: int = 0
 
     def __post_init__(self) -> None:
-        first = self.problems[0]
-        #: the tables-only solve of an explicit backend, else None
-        self.vertex = getattr(first, "vertex", None)
-        # the first problem has another fast path (Prepared.solve_x) of its own
-        self.fast = self.vertex is None and type(first).solve_x is not Prepared.solve_x
+        self.fast = type(self.problems[0]).solve_x is not Prepared.solve_x
 
     def reset(self) -> None:
         for p in self.problems:
@@ -117,7 +129,7 @@ class SolvedAllocator(Allocator):
         self._f_ref = float(config.f_max.max())
         self._row_scale = self._wv / self._f_ref
         self._M = self._row_scale[:, None] * config.D * self._f_scale
-        self._stages: list[_Stage] = []
+        self._stages: list[Stage] = []
         self._reach_lps: list[tuple[str, Prepared]] = []
         self._memo = None
         self._found: tuple[str, FloatArray] | None = None
@@ -153,7 +165,7 @@ class SolvedAllocator(Allocator):
         for p in problems:
             p.set_bounds(lb, ub)
 
-    def _synced(self, stage: _Stage) -> _Stage:
+    def _synced(self, stage: Stage) -> Stage:
         if stage.bounds != self._bounds_version:
             self._sync(stage.problems)
             stage.bounds = self._bounds_version
@@ -187,7 +199,7 @@ class SolvedAllocator(Allocator):
                     )
                 continue
             settings = self.solver_settings if k == 0 else {}
-            self._stages.append(_Stage(name, self._build(name, settings)))
+            self._stages.append(Stage(name, self._build(name, settings)))
         # the reach check: HiGHS first (its Farkas ray is checked here, so its word is
         # not needed), then one backend of another family, whose status is trusted
         # only for answers from a family other than its own
@@ -205,9 +217,12 @@ class SolvedAllocator(Allocator):
 
     # ------------------------------------------------------------------ hot path
     def _solve_stage(
-        self, stage: _Stage, wrench: FloatArray, huge: bool
+        self, stage: Stage, wrench: FloatArray
     ) -> tuple[FloatArray | None, bool, int, str]:
         """Solve on one backend: ``(thrusts or None, claims_met, iterations, note)``.
+
+        ``wrench`` is the demand, or a huge one scaled to its direction (then
+        ``self._size > self._huge``).
 
         ``claims_met`` is True when the backend's answer is meant to meet the demand
         exactly (it is then rejected unless the verdict finds it met); ``note`` is the
@@ -219,7 +234,7 @@ class SolvedAllocator(Allocator):
         if self._size <= self._huge:  # the hot path: first backend, demand met
             stage = self._synced(self._stages[0])
             try:
-                first = self._solve_stage(stage, wrench, False)
+                first = self._solve_stage(stage, wrench)
             except Exception:
                 return self._through_chain(wrench, False)
             thrusts = first[0]
@@ -250,7 +265,7 @@ class SolvedAllocator(Allocator):
                     thrusts, claims_met, its, note = first
                     first = None
                 else:
-                    thrusts, claims_met, its, note = self._solve_stage(stage, target, huge)
+                    thrusts, claims_met, its, note = self._solve_stage(stage, target)
             except ThrustAllocError as exc:
                 reasons.append(f"{stage.backend}: {exc}")
                 stage.reset()
@@ -306,6 +321,23 @@ class SolvedAllocator(Allocator):
             why,
         )
 
+    def _solved_rows(
+        self,
+        W: FloatArray,
+        first: tuple[FloatArray, np.ndarray, np.ndarray, np.ndarray],
+        note: Any = None,
+        directions: FloatArray | None = None,
+    ) -> BatchRows:
+        """The batch statuses of the first backend's answers (``first``) for ``W``.
+
+        See :func:`~thrustalloc.allocators.rows.solved_rows`: rows the vectorised
+        verdict does not settle take the chain, one by one.
+        """
+        reach = self._stages[0].reach
+        return solved_rows(
+            self._verdict, W, first, reach, self._huge, self._answer_rows, note, directions
+        )
+
     # ------------------------------------------------------------------ reach check
     def _reach_check(self, backend: str) -> Any:
         """The reach function for answers of ``backend`` (None without reach LPs)."""
@@ -317,9 +349,8 @@ class SolvedAllocator(Allocator):
             if self._memo is None:  # one check per demand, whatever the backends
                 self._memo = (self._reach_solve(wrench),)
             found = self._memo[0]
-            if found is not None and found[0] is False and found[2][0] is not None:
-                if found[2][0] == family:  # only its status, and the same family
-                    return None
+            if found is not None and found[0] is False and found[2][0] == family:
+                return None  # only a status as evidence, from the same family
             return None if found is None else (found[0], found[1], found[2][1])
 
         return reach

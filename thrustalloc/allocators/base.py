@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import inspect
-import threading
-from abc import ABC, ABCMeta, abstractmethod
+import warnings
+from abc import abstractmethod
 from collections.abc import Mapping
 from time import perf_counter
 from types import MappingProxyType
@@ -13,14 +13,15 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from thrustalloc.allocation import LIMIT_RTOL, Allocation, Status
-from thrustalloc.allocators.batch import AllocationBatch, BatchRows, loop_batch, run_batch
-from thrustalloc.allocators.limits import RateLimit, limit_tables, parse_limits
-from thrustalloc.allocators.verdict import Verdict
-from thrustalloc.config import ThrusterConfig, locked, wrench_and_size
+from thrustalloc.allocation import Allocation, Status
+from thrustalloc.allocators.batch import AllocationBatch, BatchRows, check_wrenches
+from thrustalloc.allocators.rows import call_rows, loop_rows
+from thrustalloc.allocators.state import HUGE_FACTOR, AllocatorState
+from thrustalloc.config import ThrusterConfig, wrench_and_size
 from thrustalloc.errors import OptionError
 
 __all__ = [
+    "HUGE_FACTOR",
     "Allocator",
     "Answer",
     "allocator",
@@ -35,25 +36,11 @@ A = TypeVar("A", bound="type[Allocator]")
 
 FloatArray = NDArray[np.float64]
 
-#: A demand with a component larger than ``HUGE_FACTOR`` times the largest one the
-#: rated thrusts can make (``max_j sum_i |D_ji| f_max_i``) is *huge*: certainly out of
-#: reach, and solved for its direction at that size.
-HUGE_FACTOR = 10.0
-
 _FAILED = Status.FAILED
 
 #: What :meth:`Allocator._allocate` returns: thrusts, status, iterations, message,
 #: backend that answered ("" for closed forms), why earlier backends did not ("").
 Answer = tuple[FloatArray, Status, int, str, str, str]
-
-
-class _Sealed(ABCMeta):
-    """Seals an allocator once its ``__init__`` has run: public attributes are fixed."""
-
-    def __call__(cls, *args: Any, **kwargs: Any) -> Any:
-        obj = super().__call__(*args, **kwargs)
-        object.__setattr__(obj, "_sealed", True)
-        return obj
 
 
 def _rebuild(
@@ -74,7 +61,7 @@ def _plain(value: Any) -> Any:
     return dict(value) if isinstance(value, MappingProxyType) else value
 
 
-class Allocator(ABC, metaclass=_Sealed):
+class Allocator(AllocatorState):
     """Base class of every allocator.
 
     Subclasses take the layout and explicit keyword-only options in ``__init__``, store
@@ -91,201 +78,43 @@ class Allocator(ABC, metaclass=_Sealed):
 
     The limits in force are :attr:`f_min` and :attr:`f_max` (initially the config's);
     every answer is judged against them by the allocator's
-    :class:`~thrustalloc.allocators.verdict.Verdict`.
-    """
+    :class:`~thrustalloc.allocators.verdict.Verdict` (the limits, the lock and the
+    sealing are :class:`~thrustalloc.allocators.state.AllocatorState`'s).
 
-    #: Registered name.
-    name: ClassVar[str] = ""
+    Parameters
+    ----------
+    config : ThrusterConfig
+        The layout.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> lp = ta.allocator("lp", ta.load_config("paper16"))
+    >>> lp.allocate([0, 0, 0, 0.01, 0.01, 0.02]).status
+    <Status.OPTIMAL: 'optimal'>
+    """
 
     #: True for allocators whose answers promise to respect the limits (``lp``,
     #: ``qp``): they never return ``out_of_limits``, only a bounded command.
     claims_limits: ClassVar[bool] = False
 
+    #: Former option names still taken by ``__init__`` (with a ``DeprecationWarning``),
+    #: each to its new name; they are not in :meth:`option_names`.
+    renamed_options: ClassVar[Mapping[str, str]] = MappingProxyType({})
+
     def __init__(self, config: ThrusterConfig) -> None:
-        if not isinstance(config, ThrusterConfig):
-            raise OptionError(
-                f"{self.name}: config must be a ThrusterConfig, found {type(config).__name__}"
-            )
-        self._config = config
+        super().__init__(config)
         self._options: Mapping[str, Any] | None = None
-        self._lock = threading.Lock()
-        self._rate: RateLimit | None = None  # set by allocators with a max_rate option
-        self._set_limit_arrays(config.f_min, config.f_max)
-        # the limits set (set_limits); those in force differ only inside a rate window
-        self._f_min_set, self._f_max_set = self._f_min_now, self._f_max_now
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if not name.startswith("_") and self.__dict__.get("_sealed", False):
-            raise AttributeError(
-                f"{type(self).__name__}.{name} cannot be set after construction; "
-                "build a new allocator with the options you want"
-            )
-        object.__setattr__(self, name, value)
-
-    # ------------------------------------------------------------------ limits
-    def _set_limit_arrays(self, f_min: ArrayLike, f_max: ArrayLike) -> None:
-        """Install the limits in force: the one place they change.
-
-        Sets the private read-only arrays behind :attr:`f_min` / :attr:`f_max`, the
-        slack bounds ``_lo``/``_hi`` (``LIMIT_RTOL * f_max`` outside them) and a new
-        verdict (:meth:`_make_verdict`). Subclasses that prepared solver problems
-        push the new bounds into them in :meth:`_limits_changed`.
-        """
-        f_min_now = locked(f_min)
-        f_max_now = locked(f_max)
-        slack = LIMIT_RTOL * self._config.f_max  # of the rated thrust (an off thruster too)
-        verdict = self.__dict__.get("_verdict")
-        verdict = (
-            self._make_verdict_for(f_min_now, f_max_now)
-            if verdict is None
-            else verdict.with_limits(f_min_now, f_max_now)
-        )
-        fixed = f_min_now == f_max_now  # off or stuck on
-        huge = self.__dict__.get("_huge")
-        if huge is None:
-            # demands with a component larger than this are certainly out of reach for
-            # any limits within [0, rated f_max]: sum_i |D_ji| f_max_i bounds component j
-            rated = np.abs(self._config.D) @ self._config.f_max
-            huge = HUGE_FACTOR * float(rated.max())
-        # one update of the private state (the sealed __setattr__ costs per attribute)
-        self.__dict__.update(
-            _f_min_now=f_min_now,
-            _f_max_now=f_max_now,
-            _lo=f_min_now - slack,
-            _hi=f_max_now + slack,
-            _verdict=verdict,
-            _huge=huge,
-            _size=0.0,  # max |C_j| of the demand being allocated (set under the lock)
-            _any_fixed=bool(fixed.any()),
-            _fixed=fixed,
-        )
-        self._limits_changed()
-
-    def _snap(self, thrusts: FloatArray) -> None:
-        """Put fixed thrusters exactly at their value, in place, when within round-off.
-
-        Only thrusts within ``LIMIT_RTOL * f_max`` of the value are moved; anything
-        farther is left as it is (the verdict has judged it already).
-        """
-        i = np.flatnonzero(self._fixed)
-        value = self._f_min_now[i]
-        t = thrusts[i]
-        if not np.array_equal(t, value):
-            close = np.abs(t - value) <= LIMIT_RTOL * self._config.f_max[i]
-            thrusts[i[close]] = value[close]
-
-    def _make_verdict_for(self, f_min: FloatArray, f_max: FloatArray) -> Verdict:
-        """:meth:`_make_verdict` for limits not installed yet (the first ones)."""
-        self.__dict__.update(_f_min_now=f_min, _f_max_now=f_max)
-        return self._make_verdict()
-
-    def _make_verdict(self) -> Verdict:
-        """The verdict for the current limits (subclasses state their own tolerance)."""
-        return Verdict(self._config, self._f_min_now, self._f_max_now)
-
-    def _limits_changed(self) -> None:
-        """Hook: the limits changed (prepared problems take the new bounds here)."""
-
-    def _restore_limits(self, f_min: FloatArray, f_max: FloatArray) -> None:
-        """Re-install limits after unpickling, when they differ from the config's."""
-        self.set_limits(f_min, f_max)
-
-    # -- per-cycle limits (thrustalloc.allocators.limits) -----------------------------
-    @property
-    def limits(self) -> tuple[FloatArray, FloatArray]:
-        """The limits set, ``(f_min, f_max)``, N (read-only arrays).
-
-        The layout's until :meth:`set_limits` changes them. :attr:`f_min` and
-        :attr:`f_max` are the same, except with a rate limit, where they are the
-        bounds of the last call (the rate window inside these limits).
-        """
-        return self._f_min_set, self._f_max_set
-
-    def set_limits(self, f_min: Any = None, f_max: Any = None) -> None:
-        """Change the thrust limits for every following call, without a rebuild.
-
-        Parameters
-        ----------
-        f_min, f_max : array_like of shape (n,), mapping, or None
-            New limits, N: one per thruster, or a mapping from thruster name (or
-            0-based index) to N that leaves the others as they are; ``None`` keeps
-            all. ``f_min = f_max = 0`` switches a thruster off, ``f_min = f_max = F_s``
-            holds it stuck on at ``F_s``. Limits may narrow the layout's rated range
-            ``[0, config.f_max]``, not widen it.
-
-        Raises
-        ------
-        OptionError
-            Wrong shape, unknown thruster, negative or non-finite limit,
-            ``f_max < f_min`` or ``f_max`` above the rated one; nothing changes.
-        """
-        tables = self.__dict__.get("_limit_tables")
-        if tables is None:
-            tables = self._limit_tables = limit_tables(self._config)
-        with self._lock:
-            lo, hi = parse_limits(
-                self._config,
-                f_min,
-                f_max,
-                self._f_min_set,
-                self._f_max_set,
-                lookup=tables[0],
-                rated=tables[1],
-            )
-            self._install_limits(lo, hi)
-
-    def reset_limits(self) -> None:
-        """Back to the layout's limits ``config.f_min``, ``config.f_max``."""
-        with self._lock:
-            self._install_limits(self._config.f_min, self._config.f_max)
-
-    def _install_limits(self, f_min: FloatArray, f_max: FloatArray) -> None:
-        """Make ``f_min``, ``f_max`` the limits set and in force (under the lock)."""
-        self._set_limit_arrays(f_min, f_max)
-        self._f_min_set, self._f_max_set = self._f_min_now, self._f_max_now
-
-    def set_previous(self, thrusts: ArrayLike | None) -> None:
-        """Set (or clear, with ``None``) the previous command the rate limit starts from.
-
-        By default it is the thrusts of the last ``optimal`` or ``saturated`` answer;
-        set it when the thrusters really fired something else. With ``None`` the next
-        call has no rate window (as the first call after construction).
-
-        Raises
-        ------
-        OptionError
-            The allocator has no rate limit, or ``thrusts`` is not ``n`` finite values.
-        """
-        rate = self._rate
-        if rate is None:
-            raise OptionError(
-                f"{self.name}: no rate limit to start from; build it with max_rate and dt"
-            )
-        with self._lock:
-            rate.set_previous(self._config, thrusts)
-
-    @property
-    def config(self) -> ThrusterConfig:
-        """The layout (read-only)."""
-        return self._config
-
-    @property
-    def f_min(self) -> FloatArray:
-        """Minimum thrust of each thruster now in force, N (read-only)."""
-        return self._f_min_now
-
-    @property
-    def f_max(self) -> FloatArray:
-        """Maximum thrust of each thruster now in force, N (read-only)."""
-        return self._f_max_now
 
     # ------------------------------------------------------------------ options
     @classmethod
     def option_names(cls) -> tuple[str, ...]:
-        """Names of the keyword-only options of ``__init__``."""
+        """Names of the keyword-only options of ``__init__`` (not the renamed ones)."""
         sig = inspect.signature(cls.__init__)
         return tuple(
-            p.name for p in sig.parameters.values() if p.kind is inspect.Parameter.KEYWORD_ONLY
+            p.name
+            for p in sig.parameters.values()
+            if p.kind is inspect.Parameter.KEYWORD_ONLY and p.name not in cls.renamed_options
         )
 
     @property
@@ -322,14 +151,11 @@ class Allocator(ABC, metaclass=_Sealed):
         with self._lock:
             rate = self._rate
             if rate is not None:  # the rate window becomes the limits of this call
-                rate.open(self)
-            self._size = size
+                bounds = rate.open(self._f_min_set, self._f_max_set)
+                if bounds is not None:
+                    self._set_limit_arrays(*bounds)
             try:
-                if size <= self._huge:
-                    thrusts, status, iterations, message, backend, why = self._allocate(w)
-                else:  # beyond any attainable wrench: closed forms may overflow, quietly
-                    with np.errstate(all="ignore"):
-                        thrusts, status, iterations, message, backend, why = self._allocate(w)
+                thrusts, status, iterations, message, backend, why = self._answer(w, size)
             except Exception as exc:  # whatever happens inside, a safe command
                 thrusts, status, iterations, backend = np.array(self._f_min_now), _FAILED, -1, ""
                 message = why = f"{type(exc).__name__}: {exc}"[:300] + "; the command is f_min"
@@ -352,6 +178,18 @@ class Allocator(ABC, metaclass=_Sealed):
             why,
         )
 
+    def _answer(self, w: FloatArray, size: float) -> Answer:
+        """:meth:`_allocate` for a validated wrench whose largest component is ``size``.
+
+        Called under the lock, by :meth:`allocate` and for each row a batch answers one
+        by one: the one place a huge demand is told apart.
+        """
+        self._size = size
+        if size <= self._huge:
+            return self._allocate(w)
+        with np.errstate(all="ignore"):  # beyond any attainable wrench: closed forms may overflow
+            return self._allocate(w)
+
     def allocate_batch(self, wrenches: ArrayLike) -> AllocationBatch:
         """Allocate each row of an array of shape (k, 6): one :class:`AllocationBatch`.
 
@@ -365,22 +203,69 @@ class Allocator(ABC, metaclass=_Sealed):
             For anything but a (k, 6) array of real finite numbers (each row is
             checked as :meth:`allocate` checks a wrench; the message names the row).
         """
-        return run_batch(self, wrenches)
+        t0 = perf_counter()
+        W = check_wrenches(wrenches)
+        if self._rate is not None or self._any_fixed:  # per-call state: allocate() per row
+            rows = call_rows(self, W)
+        else:
+            rows = self._allocate_batch(W)
+        return AllocationBatch(
+            rows.thrusts,
+            W,
+            rows.codes,
+            self.name,
+            self.config,
+            self.options,
+            self.backend,
+            perf_counter() - t0,
+            rows.iterations,
+            rows.messages,
+            rows.backends,
+            rows.lazy,
+            self.f_min,
+            self.f_max,
+        )
 
     def allocate_many(self, wrenches: ArrayLike) -> list[Allocation]:
-        """The rows of :meth:`allocate_batch` as a list of :class:`Allocation` objects."""
-        batch = self.allocate_batch(wrenches)
-        return [batch[i] for i in range(len(batch))]
+        """The rows of :meth:`allocate_batch` as a list of :class:`Allocation` objects.
+
+        .. deprecated::
+            Use ``list(alloc.allocate_batch(wrenches))``; ``allocate_many`` goes in the
+            next release.
+        """
+        warnings.warn(
+            "allocate_many is deprecated and goes in the next release; use "
+            "allocate_batch(wrenches) (list(...) of it gives the Allocation objects)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return list(self.allocate_batch(wrenches))
 
     def _allocate_batch(self, wrenches: FloatArray) -> BatchRows:
         """The rows' answers for validated wrenches (k, 6); takes the lock itself.
 
         The default runs the per-call path over the rows; allocators override it with
-        a vectorised or compiled form giving the same answers.
+        a vectorised or compiled form giving the same answers (the batch driver,
+        :mod:`thrustalloc.allocators.rows`, judges them).
         """
-        return loop_batch(self, wrenches)
+        return loop_rows(self._config.n, wrenches, self._answer_rows)
+
+    def _answer_rows(self, W: FloatArray, rows: np.ndarray, out: BatchRows) -> None:
+        """Answer ``rows`` of ``W`` one by one by the per-call path, into ``out`` (locks)."""
+        if not len(rows):
+            return
+        default = self.backend
+        with self._lock:
+            for i in rows:
+                w = W[i]
+                x, status, it, message, backend = self._answer(w, float(np.abs(w).max()))[:5]
+                out.set_row(int(i), x, status, it, message, backend, default)
 
     # ------------------------------------------------------------------ copies
+    def _restore_limits(self, f_min: FloatArray, f_max: FloatArray) -> None:
+        """Re-install limits after unpickling, when they differ from the config's."""
+        self.set_limits(f_min, f_max)
+
     def __reduce__(self) -> tuple[Any, ...]:
         options = {k: _plain(v) for k, v in self.options.items()}
         same = np.array_equal(self._f_min_set, self._config.f_min) and np.array_equal(

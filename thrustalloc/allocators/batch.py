@@ -1,4 +1,4 @@
-"""Many wrenches at once: :class:`AllocationBatch` and the batch driver.
+"""Many wrenches at once: the result types :class:`AllocationBatch` and :class:`BatchRows`.
 
 ``alloc.allocate_batch(wrenches)`` takes an array of shape ``(k, 6)`` and returns one
 :class:`AllocationBatch` of arrays. The answers are those of ``k`` calls of
@@ -7,7 +7,8 @@ start carries it from one row to the next, as in a loop), computed without a Pyt
 loop per wrench where the allocator offers it: the ``lp`` allocator runs its compiled
 kernel over the rows, ``pinv`` and ``nullspace`` are vectorised numpy, ``qp`` runs its
 solver over the rows with the per-row Python work taken out. Any other allocator is
-served by a loop over its own per-call method, with the same result type.
+served by a loop over its own per-call method, with the same result type (the batch
+driver is :mod:`thrustalloc.allocators.rows`).
 """
 
 from __future__ import annotations
@@ -15,23 +16,18 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
-from time import perf_counter
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import ACTIVE_RTOL, Allocation, Status, limit_violations
-from thrustalloc.allocators.verdict import CERT_RTOL, Check, Verdict
 from thrustalloc.config import WRENCH_LABELS, ThrusterConfig, wrench_and_size
 from thrustalloc.diagnostics import cdop
 from thrustalloc.errors import DemandError
 
-if TYPE_CHECKING:
-    from thrustalloc.allocators.base import Allocator
-
-__all__ = ["STATUS_CODES", "AllocationBatch", "BatchRows", "check_wrenches", "run_batch"]
+__all__ = ["STATUS_CODES", "AllocationBatch", "BatchRows", "check_wrenches", "rows_times"]
 
 FloatArray = NDArray[np.float64]
 
@@ -304,7 +300,29 @@ def check_wrenches(wrenches: ArrayLike) -> FloatArray:
 
 @dataclass
 class BatchRows:
-    """What an allocator's ``_allocate_batch`` returns (arrays become the batch's own)."""
+    """The rows' answers before they become an :class:`AllocationBatch` (its arrays).
+
+    Attributes
+    ----------
+    thrusts : ndarray, shape (k, n)
+        Thrusts of each row, N.
+    codes : ndarray of int8, shape (k,)
+        Status codes, indices into :data:`STATUS_CODES`.
+    iterations : ndarray of int, shape (k,)
+        Solver iterations per row.
+    messages, backends : dict of int to str
+        A row's message, and its backend where another than the allocator's answered.
+    lazy : callable, optional
+        ``lazy(i)``: row ``i``'s message when it is not in ``messages`` (``""``: none).
+
+    Examples
+    --------
+    >>> from thrustalloc import Status
+    >>> rows = BatchRows.empty(2, 3)
+    >>> rows.set_row(1, [0.0, 0.1, 0.2], Status.SATURATED, 4, "out of reach", "highs", "simplex")
+    >>> int(rows.codes[1]), rows.messages, rows.backends
+    (1, {1: 'out of reach'}, {1: 'highs'})
+    """
 
     thrusts: FloatArray
     codes: np.ndarray
@@ -313,227 +331,26 @@ class BatchRows:
     backends: dict[int, str] = field(default_factory=dict)
     lazy: Callable[[int], str] | None = None
 
+    @classmethod
+    def empty(cls, k: int, n: int) -> BatchRows:
+        """Rows for ``k`` wrenches of an ``n``-thruster layout, to be filled by :meth:`set_row`."""
+        return cls(np.empty((k, n)), np.empty(k, dtype=np.int8), np.empty(k, dtype=np.int64))
 
-def targets(alloc: Any, W: FloatArray) -> FloatArray:
-    """The rows as ``allocate()`` hands them to the solvers: a huge demand scaled down.
-
-    A demand whose largest component exceeds the allocator's ``_huge`` is solved for
-    its direction at that size (see :mod:`thrustalloc.allocators._solved`); the rows
-    are then answered in full by the per-call path, this only keeps the solvers' warm
-    starts in step with a loop of ``allocate()``.
-    """
-    size = np.abs(W).max(axis=1, initial=0.0)
-    huge = size > alloc._huge
-    if not huge.any():
-        return W
-    T = W.copy()
-    T[huge] *= (alloc._huge / size[huge])[:, None]
-    return T
-
-
-def answer_one(alloc: Allocator, w: FloatArray) -> tuple[Any, ...]:
-    """One row as ``allocate()`` computes it, without the ``Allocation`` (lock held)."""
-    size = float(np.abs(w).max())
-    alloc._size = size
-    if size <= alloc._huge:
-        return alloc._allocate(w)
-    with np.errstate(all="ignore"):
-        return alloc._allocate(w)
-
-
-def _slow_rows(alloc: Allocator, W: FloatArray, rows: np.ndarray, out: BatchRows) -> None:
-    """Answer ``rows`` one by one through the allocator's per-call path."""
-    if not len(rows):
-        return
-    with alloc._lock:
-        for i in rows:
-            x, status, it, message, backend = answer_one(alloc, W[i])[:5]
-            i = int(i)
-            out.thrusts[i] = x
-            out.codes[i] = _CODE[status]
-            out.iterations[i] = it
-            if message:
-                out.messages[i] = message
-            if backend and backend != alloc.backend:
-                out.backends[i] = backend
-
-
-def loop_batch(alloc: Allocator, W: FloatArray) -> BatchRows:
-    """The generic batch: the allocator's per-call path over the rows."""
-    k = W.shape[0]
-    out = BatchRows(
-        np.empty((k, alloc.config.n)), np.empty(k, dtype=np.int8), np.empty(k, dtype=np.int64)
-    )
-    _slow_rows(alloc, W, np.arange(k), out)
-    return out
-
-
-def _met(v: Verdict, T: FloatArray, W: FloatArray) -> tuple[np.ndarray, np.ndarray, FloatArray]:
-    """Rows met, rows inside the limits (finite), residual ``D F - C`` (6, k) (vectorised)."""
-    Tt = T.T
-    inside = np.logical_and.reduce(Tt >= v.lo[:, None], axis=0)
-    inside &= np.logical_and.reduce(Tt <= v.hi[:, None], axis=0)
-    with np.errstate(all="ignore"):
-        R = np.einsum("ij,kj->ik", v.D, T) - W.T
-        if v.l2:
-            Rw = R * v.wv[:, None]
-            ok = np.einsum("ij,ij->j", Rw, Rw) <= v._tol2
-        else:
-            ok = np.logical_and.reduce(np.abs(R) <= v.tol, axis=0)
-    return inside & ok, inside, R
-
-
-def _out_of_reach(
-    v: Verdict, W: FloatArray, R: FloatArray, extra: FloatArray | None = None
-) -> np.ndarray:
-    """:meth:`Verdict.out_of_reach` (cheap certificates) for rows of ``W``, vectorised.
-
-    ``extra`` (rows, 6) are more candidate directions (a solver's dual values), held to
-    the same test: ``y . C`` above the most the thrusters make along ``y``.
-    """
-    with np.errstate(all="ignore"):  # huge rows overflow here; they are not certified by it
-        tol = CERT_RTOL * (v.row_mag + np.abs(W))
-        found = np.any(W - v.row_max > tol, axis=1) | np.any(v.row_min - W > tol, axis=1)
-        gap = -R.T  # C - D F
-        candidates = [v.wv**2 * W, v.wv**2 * gap, v.wv * np.sign(gap)]
-        if extra is not None:
-            candidates.append(extra)
-        for Y in candidates:
-            P = np.einsum("kj,ji->ki", Y, v.D)
-            h = np.maximum(P * v.f_min, P * v.f_max)
-            margin = np.einsum("ij,ij->i", Y, W) - h.sum(axis=1)
-            size = np.einsum("ij,ij->i", np.abs(Y), np.abs(W)) + np.abs(h).sum(axis=1)
-            found |= np.isfinite(margin) & (margin > CERT_RTOL * size) & np.any(Y != 0, axis=1)
-    return found
-
-
-def closed_form_batch(alloc: Allocator, W: FloatArray, thrusts: FloatArray) -> BatchRows:
-    """Statuses of closed-form thrusts (``pinv``, ``nullspace``) by the vectorised verdict.
-
-    Met rows are ``optimal``, finite rows outside the limits ``out_of_limits``; any
-    other row (not finite, wrench missed, huge demand) goes through ``allocate()``'s
-    own path.
-    """
-    k = W.shape[0]
-    met, inside, _ = _met(alloc._verdict, thrusts, W)
-    finite = np.isfinite(thrusts).all(axis=1)
-    codes = np.where(met, OPTIMAL, OUT_OF_LIMITS).astype(np.int8)
-    out = BatchRows(np.ascontiguousarray(thrusts), codes, np.full(k, -1, dtype=np.int64))
-    slow = ~met & ~(finite & ~inside)
-    slow |= np.abs(W).max(axis=1, initial=0.0) > alloc._huge
-    _slow_rows(alloc, W, np.flatnonzero(slow), out)
-    return out
-
-
-def solved_batch(
-    alloc: Any,
-    W: FloatArray,
-    first: tuple[FloatArray, np.ndarray, np.ndarray, np.ndarray] | None,
-    note: Callable[[int], str] | None = None,
-    directions: FloatArray | None = None,
-) -> BatchRows:
-    """Statuses of a solver allocator's first-backend answers, by the vectorised verdict.
-
-    ``first`` is ``(thrusts, claims_met, settled, iterations)`` for every row, from
-    the first backend of the chain run over the rows; rows it did not settle, huge
-    demands and any answer the verdict does not accept at once go through
-    ``allocate()``'s own path (the rest of the chain, the feasibility check).
-    ``note(i)`` is the allocator's note on a saturated row (else the verdict's);
-    ``directions`` (k, 6), optional, are more candidate separating directions per row.
-    """
-    k = W.shape[0]
-    n = alloc.config.n
-    if first is None:
-        return loop_batch(alloc, W)
-    thrusts, claims, settled, iters = first
-    v = alloc._verdict
-    met, inside, R = _met(v, thrusts, W)
-    codes = np.full(k, FAILED, dtype=np.int8)
-    codes[met & settled] = OPTIMAL
-    maybe = settled & ~met & ~claims & inside
-    sat = np.zeros(k, dtype=bool)
-    if maybe.any():
-        rows = np.flatnonzero(maybe)
-        extra = None if directions is None else directions[rows]
-        sat[rows] = _out_of_reach(v, W[rows], R[:, rows], extra)
-    out = BatchRows(thrusts if thrusts.shape == (k, n) else np.empty((k, n)), codes, iters)
-    # rows no cheap certificate settles: the allocator's own verdict, with its
-    # independent feasibility check, on the same answer (as allocate() does)
-    reach = alloc._stages[0].reach
-    for i in np.flatnonzero(maybe & ~sat):
-        check, detail = v.judge(thrusts[i], W[i], reach)
-        if check is Check.MET:
-            codes[i] = OPTIMAL
-        elif check is Check.OUT_OF_REACH:
-            sat[i] = True
-            what = note(i) if note is not None else ""
-            out.messages[int(i)] = f"demand outside the attainable set: {what or detail}"
-    codes[sat] = SATURATED
-    if sat.any():
-        l2 = v.l2
-        wv = v.wv
-
-        def lazy(i: int) -> str:
-            if not sat[i]:
-                return ""
-            what = note(i) if note is not None else ""
-            if not what:
-                err = R[:, i]
-                err = float(np.linalg.norm(wv * err)) if l2 else float(np.abs(err).max())
-                what = f"weighted wrench error {err:.6g} N" if l2 else f"wrench error {err:.6g}"
-            return f"demand outside the attainable set: {what}"
-
-        out.lazy = lazy
-    slow = ~(codes == OPTIMAL) & ~sat
-    slow |= np.abs(W).max(axis=1, initial=0.0) > alloc._huge
-    _slow_rows(alloc, W, np.flatnonzero(slow), out)
-    return out
-
-
-def call_rows(alloc: Allocator, W: FloatArray) -> BatchRows:
-    """The rows through :meth:`Allocator.allocate` itself, one call each.
-
-    For the per-call state a batch kernel does not carry: a rate limit (each row's
-    window comes from the previous row's command) and thrusters held fixed (their
-    thrust set exactly).
-    """
-    k = W.shape[0]
-    out = BatchRows(
-        np.empty((k, alloc.config.n)), np.empty(k, dtype=np.int8), np.empty(k, dtype=np.int64)
-    )
-    for i in range(k):
-        a = alloc.allocate(W[i])
-        out.thrusts[i] = a.thrusts
-        out.codes[i] = _CODE[a.status]
-        out.iterations[i] = a.iterations
-        if a.message:
-            out.messages[i] = a.message
-        if a.backend and a.backend != alloc.backend:
-            out.backends[i] = a.backend
-    return out
-
-
-def run_batch(alloc: Allocator, wrenches: ArrayLike) -> AllocationBatch:
-    """Validate ``wrenches`` and allocate every row (see :meth:`Allocator.allocate_batch`)."""
-    t0 = perf_counter()
-    W = check_wrenches(wrenches)
-    if alloc._rate is not None or alloc._any_fixed:
-        rows = call_rows(alloc, W)
-    else:
-        rows = alloc._allocate_batch(W)
-    return AllocationBatch(
-        rows.thrusts,
-        W,
-        rows.codes,
-        alloc.name,
-        alloc.config,
-        alloc.options,
-        alloc.backend,
-        perf_counter() - t0,
-        rows.iterations,
-        rows.messages,
-        rows.backends,
-        rows.lazy,
-        alloc.f_min,
-        alloc.f_max,
-    )
+    def set_row(
+        self,
+        i: int,
+        thrusts: ArrayLike,
+        status: Status,
+        iterations: int,
+        message: str,
+        backend: str,
+        default_backend: str,
+    ) -> None:
+        """Write row ``i``'s answer (its backend only when not ``default_backend``)."""
+        self.thrusts[i] = thrusts
+        self.codes[i] = _CODE[status]
+        self.iterations[i] = iterations
+        if message:
+            self.messages[i] = message
+        if backend and backend != default_backend:
+            self.backends[i] = backend

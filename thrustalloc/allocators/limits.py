@@ -216,15 +216,20 @@ class RateLimit:
             )
         self.previous = f
 
-    def open(self, alloc: Any) -> None:
-        """Before a call (under the lock): make the window the limits in force."""
+    def open(self, f_min: FloatArray, f_max: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+        """Before a call: the limits in force for it, or None when they stay as they are.
+
+        ``f_min``, ``f_max`` are the limits set; the answer is the rate window inside
+        them, or the limits set themselves after a windowed call when there is no
+        previous command any more.
+        """
         if self.previous is not None:
-            lo, hi = self.window(alloc._f_min_set, alloc._f_max_set)
-            alloc._set_limit_arrays(lo, hi)
             self._windowed = True
-        elif self._windowed:  # back to the limits set
-            alloc._set_limit_arrays(alloc._f_min_set, alloc._f_max_set)
+            return self.window(f_min, f_max)
+        if self._windowed:  # back to the limits set
             self._windowed = False
+            return f_min, f_max
+        return None
 
     def close(self, thrusts: FloatArray, status: Any) -> None:
         """After a call: an executable answer is the previous command of the next."""

@@ -10,14 +10,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import Status
-from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
+from thrustalloc.allocators._solved import SolvedAllocator, Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
-from thrustalloc.allocators.batch import BatchRows, loop_batch, rows_times, solved_batch, targets
+from thrustalloc.allocators.batch import BatchRows, rows_times
 from thrustalloc.allocators.limits import rate_limit
+from thrustalloc.allocators.rows import huge_rows, scaled_rows
 from thrustalloc.allocators.saturation import check_policy, lp_problems, lp_saturated
 from thrustalloc.allocators.verdict import CERT_RTOL
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.solvers import LP, Prepared, SolverStatus, elastic_chain, get_backend
+from thrustalloc.solvers import LP, Prepared, SolverStatus, get_backend
+from thrustalloc.solvers.dualsimplex_ import elastic_chain
 
 __all__ = ["LpAllocator"]
 
@@ -134,7 +136,6 @@ class LpAllocator(SolvedAllocator):
         self._elastic: dict[str, Any] = {}  # backend -> its one-call form of the phases
         self._build_chain()
         first = self._stages[0]
-        self._vertex0 = first.vertex
         self._backend0 = first.backend
         # the simplex's one-call chain, with the verdict's "met" test compiled beside it
         self._chain0 = None if self._verdict.l2 else self._elastic.get(first.backend)
@@ -153,7 +154,7 @@ class LpAllocator(SolvedAllocator):
         lb_u, ub_u = self._bounds()
         zero6 = np.zeros(6)
         b = get_backend(backend)
-        if backend == "highs" or (backend == "explicit" and settings.get("fallback") is None):
+        if backend == "highs":
             # HiGHS answers from scratch each call: its warm start picks among equal
             # optima by the history of solves
             settings = {"warm_start": False, **settings}
@@ -226,29 +227,12 @@ class LpAllocator(SolvedAllocator):
                 return self._through_chain(wrench, False, (None, phase == 0, its, why))
             note = "" if phase == 0 else self._error_note(e_star)
             return self._through_chain(wrench, False, (thrusts, phase == 0, its, note))
-        # the control-loop case, inlined: the explicit tables of the first backend
-        # answer and the verdict finds the demand met; anything else takes the chain
-        vertex = self._vertex0
-        if vertex is not None and self._size <= self._huge:
-            try:
-                x = vertex(self._row_scale * wrench)
-                thrusts = None if x is None else x * self._f_scale
-            except Exception:  # a backend's own error: the chain takes it
-                return self._through_chain(wrench, False)
-            if thrusts is not None:
-                if self._verdict.met(thrusts, wrench):
-                    return thrusts, Status.OPTIMAL, 0, "", self._backend0, ""
-                return self._through_chain(wrench, False, (thrusts, True, 0, ""))
-            try:  # not in the tables: the rest of the first backend's solve
-                first = self._solve_stage(self._stages[0], wrench, False, tables=False)
-            except Exception:
-                return self._through_chain(wrench, False)
-            return self._through_chain(wrench, False, first)
         return super()._allocate(wrench)
 
     def _solve_stage(
-        self, stage: _Stage, wrench: NDArray[np.float64], huge: bool, tables: bool = True
+        self, stage: Stage, wrench: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
+        huge = self._size > self._huge  # the wrench is a huge demand scaled down
         chain = self._elastic.get(stage.backend)
         out_of_reach, iterations = False, 0
         if chain is not None:
@@ -269,10 +253,6 @@ class LpAllocator(SolvedAllocator):
         if not (huge or out_of_reach):  # out of reach: straight to the saturated answer
             if stage.fast:
                 x = exact.solve_x(b_eq=b)
-                if x is not None:
-                    return x * self._f_scale, True, 0, ""
-            elif tables and stage.vertex is not None:
-                x = stage.vertex(b)
                 if x is not None:
                     return x * self._f_scale, True, 0, ""
             sol = exact.solve(b_eq=b)
@@ -320,14 +300,14 @@ class LpAllocator(SolvedAllocator):
     def _allocate_batch(self, wrenches: NDArray[np.float64]) -> BatchRows:
         stage = self._stages[0]
         chain = self._elastic.get(stage.backend)
-        if self.saturation != "nearest":
-            return loop_batch(self, wrenches)  # the policies are solved phase by phase
-        if chain is None:
-            return solved_batch(self, wrenches, None)
-        T = targets(self, wrenches)
+        if self.saturation != "nearest" or chain is None:
+            # the policies are solved phase by phase; a backend without the compiled
+            # chain answers row by row
+            return super()._allocate_batch(wrenches)
+        T = scaled_rows(wrenches, self._huge)
         # a huge demand starts from the crash bases, as in allocate(): the rows are run
         # in segments that each begin at one
-        huge = set(np.flatnonzero(np.abs(wrenches).max(axis=1, initial=0.0) > self._huge))
+        huge = set(np.flatnonzero(huge_rows(wrenches, self._huge)))
         cuts = [0, *sorted(int(i) for i in huge if i > 0), len(T)]
         parts = []
         with self._lock:
@@ -352,8 +332,7 @@ class LpAllocator(SolvedAllocator):
             exact = phase[rows] == 0
             # an exact vertex to round-off; a saturated answer that does miss the demand
             settled[rows] = np.where(exact, err <= tol * TIGHT_RESIDUAL, err > tol)
-        return solved_batch(
-            self,
+        return self._solved_rows(
             wrenches,
             (thrusts, phase == 0, settled, iters),
             lambda i: self._error_note(float(errors[i])),

@@ -9,7 +9,8 @@ from numpy.typing import NDArray
 
 from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import Allocator, Answer, register
-from thrustalloc.allocators.batch import BatchRows, closed_form_batch, loop_batch
+from thrustalloc.allocators.batch import BatchRows
+from thrustalloc.allocators.rows import closed_form_rows
 from thrustalloc.allocators.verdict import Check
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import positive_null_vector, subset_rank
@@ -149,12 +150,12 @@ class NullspaceAllocator(Allocator):
     def _allocate_batch(self, wrenches: NDArray[np.float64]) -> BatchRows:
         v = self._v
         if v is None or not self._full_rank or self._t0 is not None:
-            return loop_batch(self, wrenches)  # no answer, or thrusters held fixed
+            return super()._allocate_batch(wrenches)  # no answer, or thrusters held fixed
         with np.errstate(all="ignore"):
             f0 = np.einsum("ij,kj->ik", self._pinv, wrenches)  # (n, k): steps on the long axis
             shift = np.max((self._f_min_now[:, None] - f0) / v[:, None], axis=0)
             f0 += shift * v[:, None]
-        return closed_form_batch(self, wrenches, f0.T)
+        return closed_form_rows(self._verdict, wrenches, f0.T, self._huge, self._answer_rows)
 
 
 def _shift(ratios: NDArray[np.float64]) -> float:

@@ -10,7 +10,8 @@ from numpy.typing import NDArray
 
 from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import Allocator, Answer, register
-from thrustalloc.allocators.batch import BatchRows, closed_form_batch, rows_times
+from thrustalloc.allocators.batch import BatchRows, rows_times
+from thrustalloc.allocators.rows import closed_form_rows
 from thrustalloc.allocators.verdict import Check
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import positive_span, smallest_cdop_subset, subset_rank
@@ -184,4 +185,4 @@ class PinvAllocator(Allocator):
             thrusts = rows_times(wrenches, self._map)
             if self._t0 is not None:  # thrusters held fixed: their thrust, the rest shared
                 thrusts += self._t0
-        return closed_form_batch(self, wrenches, thrusts)
+        return closed_form_rows(self._verdict, wrenches, thrusts, self._huge, self._answer_rows)

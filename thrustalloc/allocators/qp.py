@@ -9,16 +9,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import Status
-from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
+from thrustalloc.allocators._solved import SolvedAllocator, Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
-from thrustalloc.allocators.batch import (
-    BatchRows,
-    loop_batch,
-    rows_times,
-    solved_batch,
-    targets,
-)
+from thrustalloc.allocators.batch import BatchRows, rows_times
 from thrustalloc.allocators.limits import rate_limit
+from thrustalloc.allocators.rows import scaled_rows
 from thrustalloc.allocators.saturation import check_policy, qp_problems, qp_saturated
 from thrustalloc.allocators.verdict import Verdict
 from thrustalloc.config import ThrusterConfig
@@ -200,7 +195,7 @@ class QpAllocator(SolvedAllocator):
         return super()._allocate(wrench)
 
     def _solve_stage(
-        self, stage: _Stage, wrench: NDArray[np.float64], huge: bool
+        self, stage: Stage, wrench: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
         q = self._G @ wrench
         q += self._q0
@@ -237,9 +232,9 @@ class QpAllocator(SolvedAllocator):
 
     def _allocate_batch(self, wrenches: NDArray[np.float64]) -> BatchRows:
         if self.saturation != "nearest":
-            return loop_batch(self, wrenches)  # the policies are solved phase by phase
+            return super()._allocate_batch(wrenches)  # the policies: phase by phase
         k, n = wrenches.shape[0], self._config.n
-        Q = rows_times(targets(self, wrenches), self._G) + self._q0  # every row's cost
+        Q = rows_times(scaled_rows(wrenches, self._huge), self._G) + self._q0  # each row's cost
         thrusts = np.empty((k, n))
         settled = np.zeros(k, dtype=bool)
         iters = np.full(k, -1, dtype=np.int64)
@@ -270,4 +265,4 @@ class QpAllocator(SolvedAllocator):
                 else:
                     stage.reset()
         thrusts *= self._f_scale
-        return solved_batch(self, wrenches, (thrusts, np.zeros(k, dtype=bool), settled, iters))
+        return self._solved_rows(wrenches, (thrusts, np.zeros(k, dtype=bool), settled, iters))

@@ -42,7 +42,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from thrustalloc.allocation import LIMIT_RTOL, limit_violations
+from thrustalloc.allocation import limit_band, limit_violations
 from thrustalloc.config import ThrusterConfig
 
 __all__ = ["CERT_RTOL", "WRENCH_RTOL", "Check", "Verdict", "wrench_scale"]
@@ -119,9 +119,7 @@ class Verdict:
         self.D = np.array(config.D)
         self.f_min = f_min
         self.f_max = f_max
-        slack = LIMIT_RTOL * config.f_max  # of the rated thrust: 0 N stays 0 N +- round-off
-        self.lo = f_min - slack
-        self.hi = f_max + slack
+        self.lo, self.hi = limit_band(config.f_max, f_min, f_max)
         self.wv = np.ones(6) if row_weights is None else np.asarray(row_weights, float)
         self.wv2 = self.wv**2
         self.scale = wrench_scale(config)
@@ -165,12 +163,12 @@ class Verdict:
             row_max = np.maximum(Dp, Dm).sum(axis=1)
             row_min = np.minimum(Dp, Dm).sum(axis=1)
             row_mag = np.abs(Dp).sum(axis=1) + np.abs(Dm).sum(axis=1)
-        slack = LIMIT_RTOL * self.config.f_max
+        lo, hi = limit_band(self.config.f_max, f_min, f_max)
         d.update(
             f_min=f_min,
             f_max=f_max,
-            lo=f_min - slack,
-            hi=f_max + slack,
+            lo=lo,
+            hi=hi,
             row_max=row_max,
             row_min=row_min,
             row_mag=row_mag,
@@ -318,3 +316,55 @@ class Verdict:
                 candidates.append(self.wv * sign * big)
         candidates.append(self.wv2 * wrench)
         return any(self.separates(y, wrench) for y in candidates if np.any(y))
+
+    # ------------------------------------------------------------------ many rows
+    def met_rows(
+        self, T: FloatArray, W: FloatArray
+    ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], FloatArray]:
+        """:meth:`met` for the rows of ``T`` (k, n) and ``W`` (k, 6), vectorised.
+
+        Returns
+        -------
+        met : ndarray of bool, shape (k,)
+            Rows inside the limits (finite) whose wrench is met.
+        inside : ndarray of bool, shape (k,)
+            Rows inside the limits.
+        residual : ndarray, shape (6, k)
+            ``D F - C`` of each row.
+        """
+        Tt = T.T
+        inside = np.logical_and.reduce(Tt >= self.lo[:, None], axis=0)
+        inside &= np.logical_and.reduce(Tt <= self.hi[:, None], axis=0)
+        with np.errstate(all="ignore"):
+            R = np.einsum("ij,kj->ik", self.D, T) - W.T
+            if self.l2:
+                Rw = R * self.wv[:, None]
+                ok = np.einsum("ij,ij->j", Rw, Rw) <= self._tol2
+            else:
+                ok = np.logical_and.reduce(np.abs(R) <= self.tol, axis=0)
+        return inside & ok, inside, R
+
+    def out_of_reach_rows(
+        self, W: FloatArray, R: FloatArray, extra: FloatArray | None = None
+    ) -> NDArray[np.bool_]:
+        """:meth:`out_of_reach` (the cheap certificates) for the rows of ``W``, vectorised.
+
+        ``R`` (6, k) is the residual of each row's answer (its directions are tried, as
+        :meth:`out_of_reach` tries them); ``extra`` (k, 6), optional, are more candidate
+        directions (a solver's dual values), held to the same test: ``y . C`` above the
+        most the thrusters make along ``y``.
+        """
+        with np.errstate(all="ignore"):  # huge rows overflow here; they are not certified by it
+            tol = CERT_RTOL * (self.row_mag + np.abs(W))
+            found = np.any(W - self.row_max > tol, axis=1) | np.any(self.row_min - W > tol, axis=1)
+            gap = -R.T  # C - D F
+            candidates = [self.wv**2 * W, self.wv**2 * gap, self.wv * np.sign(gap)]
+            if extra is not None:
+                candidates.append(extra)
+            for Y in candidates:
+                P = np.einsum("kj,ji->ki", Y, self.D)
+                h = np.maximum(P * self.f_min, P * self.f_max)
+                margin = np.einsum("ij,ij->i", Y, W) - h.sum(axis=1)
+                size = np.einsum("ij,ij->i", np.abs(Y), np.abs(W)) + np.abs(h).sum(axis=1)
+                found |= np.isfinite(margin) & (margin > CERT_RTOL * size) & np.any(Y != 0, axis=1)
+        return found

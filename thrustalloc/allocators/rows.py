@@ -1,0 +1,256 @@
+"""The batch driver: statuses of many rows at once, and the rows that need the per-call path.
+
+An allocator's ``_allocate_batch`` computes every row's thrusts its own way (a compiled
+kernel, vectorised numpy, one solver call per row) and hands them here with what it
+owns: its :class:`~thrustalloc.allocators.verdict.Verdict`, the size beyond which a
+demand is *huge* and ``answer_rows(W, rows, out)``, its per-call path (the path of
+``allocate()``, under its lock) for the rows these functions do not settle. Nothing
+here reads an allocator's state: what it needs is passed in.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from thrustalloc.allocation import Allocation
+from thrustalloc.allocators.batch import FAILED, OPTIMAL, OUT_OF_LIMITS, SATURATED, BatchRows
+from thrustalloc.allocators.verdict import Check, ReachResult, Verdict
+from thrustalloc.config import ThrusterConfig
+
+__all__ = [
+    "call_rows",
+    "closed_form_rows",
+    "huge_rows",
+    "loop_rows",
+    "scaled_rows",
+    "solved_rows",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: ``answer_rows(W, rows, out)``: the allocator answers ``rows`` of ``W`` one by one
+#: through its per-call path and writes them into ``out``.
+AnswerRows = Callable[[FloatArray, np.ndarray, BatchRows], None]
+
+
+class Allocates(Protocol):
+    """What :func:`call_rows` uses of an allocator: its public per-call face."""
+
+    @property
+    def config(self) -> ThrusterConfig: ...
+
+    @property
+    def backend(self) -> str: ...
+
+    def allocate(self, wrench: FloatArray) -> Allocation: ...
+
+
+def huge_rows(W: FloatArray, huge: float) -> NDArray[np.bool_]:
+    """Rows whose largest component exceeds ``huge``: solved for their direction.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> huge_rows(np.array([[1.0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, -30.0]]), 10.0).tolist()
+    [False, True]
+    """
+    return np.abs(W).max(axis=1, initial=0.0) > huge
+
+
+def scaled_rows(W: FloatArray, huge: float) -> FloatArray:
+    """The rows as ``allocate()`` hands them to the solvers: a huge demand scaled down.
+
+    A demand whose largest component exceeds ``huge`` is solved for its direction at
+    that size (see :mod:`thrustalloc.allocators._solved`); such rows are then answered
+    in full by the per-call path, this only keeps the solvers' warm starts in step
+    with a loop of ``allocate()``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> scaled_rows(np.array([[0, 0, 0, 0, 40.0, -20.0]]), 10.0).tolist()
+    [[0.0, 0.0, 0.0, 0.0, 10.0, -5.0]]
+    """
+    size = np.abs(W).max(axis=1, initial=0.0)
+    huge_ = size > huge
+    if not huge_.any():
+        return W
+    T = W.copy()
+    T[huge_] *= (huge / size[huge_])[:, None]
+    return T
+
+
+def loop_rows(n: int, W: FloatArray, answer_rows: AnswerRows) -> BatchRows:
+    """The generic batch: every row of ``W`` through the per-call path.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from thrustalloc import Status
+    >>> def answer_rows(W, rows, out):
+    ...     for i in rows:
+    ...         out.set_row(int(i), [0.0], Status.OPTIMAL, -1, "", "", "")
+    >>> loop_rows(1, np.zeros((2, 6)), answer_rows).codes.tolist()
+    [0, 0]
+    """
+    out = BatchRows.empty(W.shape[0], n)
+    answer_rows(W, np.arange(W.shape[0]), out)
+    return out
+
+
+def call_rows(alloc: Allocates, W: FloatArray) -> BatchRows:
+    """The rows through ``alloc.allocate`` itself, one call each.
+
+    For the per-call state a batch kernel does not carry: a rate limit (each row's
+    window comes from the previous row's command) and thrusters held fixed (their
+    thrust set exactly).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import thrustalloc as ta
+    >>> rows = call_rows(ta.allocator("lp", ta.load_config("paper16")), np.zeros((2, 6)))
+    >>> rows.codes.tolist(), rows.thrusts.sum()
+    ([0, 0], 0.0)
+    """
+    out = BatchRows.empty(W.shape[0], alloc.config.n)
+    default = alloc.backend
+    for i in range(W.shape[0]):
+        a = alloc.allocate(W[i])
+        out.set_row(i, a.thrusts, a.status, a.iterations, a.message, a.backend, default)
+    return out
+
+
+def closed_form_rows(
+    verdict: Verdict, W: FloatArray, thrusts: FloatArray, huge: float, answer_rows: AnswerRows
+) -> BatchRows:
+    """Statuses of closed-form thrusts (``pinv``, ``nullspace``) by the vectorised verdict.
+
+    Met rows are ``optimal``, finite rows outside the limits ``out_of_limits``; any
+    other row (not finite, wrench missed, huge demand) goes through ``answer_rows``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import thrustalloc as ta
+    >>> cfg = ta.load_config("paper16")
+    >>> W = np.array([[0, 0, 0, 0.01, 0.01, 0.02]])
+    >>> T = W @ np.linalg.pinv(cfg.D).T  # the pseudo-inverse: some thrusts negative
+    >>> verdict = Verdict(cfg, cfg.f_min, cfg.f_max)
+    >>> closed_form_rows(verdict, W, T, 1e3, lambda W, rows, out: None).codes.tolist()
+    [2]
+    """
+    k = W.shape[0]
+    met, inside, _ = verdict.met_rows(thrusts, W)
+    finite = np.isfinite(thrusts).all(axis=1)
+    codes = np.where(met, OPTIMAL, OUT_OF_LIMITS).astype(np.int8)
+    out = BatchRows(np.ascontiguousarray(thrusts), codes, np.full(k, -1, dtype=np.int64))
+    slow = ~met & ~(finite & ~inside)
+    slow |= huge_rows(W, huge)
+    answer_rows(W, np.flatnonzero(slow), out)
+    return out
+
+
+def solved_rows(
+    verdict: Verdict,
+    W: FloatArray,
+    first: tuple[FloatArray, np.ndarray, np.ndarray, np.ndarray],
+    reach: Callable[[FloatArray], ReachResult] | None,
+    huge: float,
+    answer_rows: AnswerRows,
+    note: Callable[[int], str] | None = None,
+    directions: FloatArray | None = None,
+) -> BatchRows:
+    """Statuses of a solver allocator's first-backend answers, by the vectorised verdict.
+
+    Parameters
+    ----------
+    verdict : Verdict
+        The allocator's.
+    W : ndarray, shape (k, 6)
+        The demands.
+    first : tuple
+        ``(thrusts, claims_met, settled, iterations)`` for every row, from the first
+        backend of the chain run over the rows. Rows it did not settle, huge demands
+        and any answer the verdict does not accept at once go through ``answer_rows``
+        (the rest of the chain, the feasibility check).
+    reach : callable or None
+        The first backend's independent feasibility check (``Verdict.judge``'s).
+    huge : float
+        Size beyond which a demand is huge.
+    answer_rows : callable
+        The allocator's per-call path over rows.
+    note : callable, optional
+        ``note(i)``: the allocator's note on a saturated row (else the verdict's).
+    directions : ndarray, shape (k, 6), optional
+        More candidate separating directions per row.
+
+    Returns
+    -------
+    BatchRows
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import thrustalloc as ta
+    >>> cfg = ta.load_config("paper16")
+    >>> verdict = Verdict(cfg, cfg.f_min, cfg.f_max)
+    >>> first = (np.zeros((1, 16)), np.ones(1, bool), np.ones(1, bool), np.zeros(1, int))
+    >>> rows = solved_rows(verdict, np.zeros((1, 6)), first, None, 1e3, lambda *a: None)
+    >>> rows.codes.tolist()
+    [0]
+    """
+    k = W.shape[0]
+    n = verdict.n
+    thrusts, claims, settled, iters = first
+    met, inside, R = verdict.met_rows(thrusts, W)
+    codes = np.full(k, FAILED, dtype=np.int8)
+    codes[met & settled] = OPTIMAL
+    maybe = settled & ~met & ~claims & inside
+    sat = np.zeros(k, dtype=bool)
+    if maybe.any():
+        rows = np.flatnonzero(maybe)
+        extra = None if directions is None else directions[rows]
+        sat[rows] = verdict.out_of_reach_rows(W[rows], R[:, rows], extra)
+    out = BatchRows(thrusts if thrusts.shape == (k, n) else np.empty((k, n)), codes, iters)
+    # rows no cheap certificate settles: the allocator's own verdict, with its
+    # independent feasibility check, on the same answer (as allocate() does)
+    for i in np.flatnonzero(maybe & ~sat):
+        check, detail = verdict.judge(thrusts[i], W[i], reach)
+        if check is Check.MET:
+            codes[i] = OPTIMAL
+        elif check is Check.OUT_OF_REACH:
+            sat[i] = True
+            what = note(i) if note is not None else ""
+            out.messages[int(i)] = f"demand outside the attainable set: {what or detail}"
+    codes[sat] = SATURATED
+    if sat.any():
+        out.lazy = _saturated_note(verdict, R, sat, note)
+    slow = ~(codes == OPTIMAL) & ~sat
+    slow |= huge_rows(W, huge)
+    answer_rows(W, np.flatnonzero(slow), out)
+    return out
+
+
+def _saturated_note(
+    verdict: Verdict, R: FloatArray, sat: NDArray[np.bool_], note: Callable[[int], str] | None
+) -> Callable[[int], str]:
+    """The message of a saturated row, computed when it is read."""
+    l2 = verdict.l2
+    wv = verdict.wv
+
+    def lazy(i: int) -> str:
+        if not sat[i]:
+            return ""
+        what = note(i) if note is not None else ""
+        if not what:
+            err = R[:, i]
+            err = float(np.linalg.norm(wv * err)) if l2 else float(np.abs(err).max())
+            what = f"weighted wrench error {err:.6g} N" if l2 else f"wrench error {err:.6g}"
+        return f"demand outside the attainable set: {what}"
+
+    return lazy
