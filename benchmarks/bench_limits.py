@@ -41,7 +41,6 @@ from bench_allocators import trajectory_stream
 
 CASES = [
     ("lp", "simplex"),
-    ("lp", "explicit"),
     ("lp", "highs"),
     ("qp", "daqp"),
     ("pinv", None),

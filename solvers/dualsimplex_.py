@@ -165,11 +165,6 @@ class _SimplexPrepared(Prepared):
             return None, SolverStatus.INFEASIBLE, iters, "infeasible"
         return self._delegate()
 
-    @property
-    def objective_value(self) -> float:
-        """Objective of the kernel's last optimal solve."""
-        return float(self._F[2])
-
 
 def _warm_demands(m: int) -> tuple[FloatArray, FloatArray]:
     """Zero right-hand sides, writable and read-only: numba compiles one version each."""

@@ -84,7 +84,7 @@ def test_batch_rows_are_allocations_and_cdop_matches():
         else:
             assert not np.isfinite(batch.cdop[i])
     assert batch[-1].status is ref[-1].status
-    with pytest.raises(IndexError):
+    with pytest.raises(IndexError, match="out of range"):
         batch[len(W)]
 
 
@@ -106,7 +106,7 @@ def test_batch_arrays_are_read_only_and_batches_pickle():
     ):
         arr = getattr(batch, attr)
         assert not arr.flags.writeable, attr
-        with pytest.raises(ValueError):
+        with pytest.raises(ValueError, match="assignment destination is read-only"):
             arr[0] = arr[0]
     again = pickle.loads(pickle.dumps(batch))
     np.testing.assert_array_equal(again.thrusts, batch.thrusts)

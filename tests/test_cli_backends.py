@@ -1,8 +1,10 @@
 import json
 
+import pytest
+
 import thrustalloc as ta
 from thrustalloc.cli import main
-from thrustalloc.solvers import get_backend
+from thrustalloc.solvers import all_backends, get_backend
 
 
 def test_backends_json_lists_every_available_backend_with_its_labels(capsys):
@@ -25,8 +27,22 @@ def test_exact_filter_agrees_with_the_labels():
         assert not set(exact) & set(approx)
         assert all(not get_backend(b).is_approximate(kind) for b in exact)
     # the defaults of lp and qp are exact for their kind
-    assert "explicit" in ta.available_backends("lp", exact=True)
+    assert "simplex" in ta.available_backends("lp", exact=True)
     assert "daqp" in ta.available_backends("qp", exact=True)
+
+
+def test_the_retired_explicit_backend_is_unknown_and_the_error_names_the_valid_ones(
+    paper16, capsys
+):
+    valid = [b.name for b in all_backends()]
+    assert "explicit" not in valid
+    with pytest.raises(ta.BackendNotFound, match=r"unknown solver backend 'explicit'") as info:
+        ta.allocator("lp", paper16, backend="explicit")
+    assert all(name in str(info.value) for name in valid)
+    capsys.readouterr()
+    assert main(["compare", "--backend", "explicit"]) == 2
+    err = capsys.readouterr().err
+    assert "'explicit'" in err and "simplex" in err and "Traceback" not in err
 
 
 def test_backends_table_marks_approximate_kinds(capsys):

@@ -11,13 +11,13 @@ import functools
 
 import numpy as np
 import pytest
+from conftest import ALLOCATOR_CASES, qp_reference
 from scipy.optimize import linprog
 
 import thrustalloc as ta
-from thrustalloc.allocators import get_allocator_class
 from thrustalloc.allocators._solved import wrench_weights
 from thrustalloc.allocators.lp import ERROR_ATOL, ERROR_RTOL
-from thrustalloc.solvers import all_backends, get_backend
+from thrustalloc.solvers import QP, all_backends, get_backend
 
 N_RANDOM = 60  # per layout; 4 layouts -> 240 random demands, plus the paper's five
 LP_FUEL_RTOL = 1e-8
@@ -100,18 +100,6 @@ def reference(layout: str) -> dict[str, np.ndarray]:
     return {"feasible": np.array(feasible), "fuel": np.array(fuel)}
 
 
-def _cases() -> list[tuple[str, str | None]]:
-    cases = []
-    for name in ta.available_allocators():
-        cls = get_allocator_class(name)
-        if "backend" not in cls.option_names():
-            cases.append((name, None))
-            continue
-        kind = "lp" if name == "lp" else "qp"
-        cases += [(name, b) for b in ta.available_backends(kind)]
-    return cases
-
-
 def _approximate(backend: str | None, kind: str) -> bool:
     return backend is not None and get_backend(backend).is_approximate(kind)
 
@@ -124,7 +112,7 @@ def results(name: str, backend: str | None, layout: str) -> list[ta.Allocation]:
     return [alloc.allocate(w) for w in demands(layout)]
 
 
-CASES = _cases()
+CASES = ALLOCATOR_CASES  # every allocator on every installed backend of its kind
 LAYOUTS = ["paper16", "random12", "random16", "random20"]
 
 
@@ -193,22 +181,37 @@ def test_lp_uses_no_more_fuel_than_any_other_valid_answer(layout):
 
 
 @functools.cache
-def qp_reference(layout: str) -> np.ndarray:
-    """QP minimisers from quadprog (active set), an implementation independent of DAQP."""
-    return np.array([r.thrusts for r in results("qp", "qpsolvers:quadprog", layout)])
+def qp_minimisers(layout: str) -> np.ndarray:
+    """Thrusts minimising qp's stated objective, by quadprog called directly.
+
+    The problem as the ``qp`` docstring states it, in thrusts scaled by ``f_max``:
+    ``min ||Wv (D F - C)||^2 / f_ref^2 + eps ||F / f_max||^2`` within the limits
+    (``eps = 1e-6``, the default). quadprog is an active-set method independent of DAQP.
+    """
+    cfg = layouts()[layout]
+    wv = wrench_weights(cfg)
+    f_ref = cfg.f_max.max()
+    M = (wv / f_ref)[:, None] * cfg.D * cfg.f_max  # r = M u - Wv C / f_ref
+    P = 2.0 * (M.T @ M + 1e-6 * np.eye(cfg.n))
+    P = 0.5 * (P + P.T)
+    lb, ub = cfg.f_min / cfg.f_max, np.ones(cfg.n)
+    return np.array(
+        [
+            qp_reference(QP(P, -2.0 * M.T @ (wv * C / f_ref), lb=lb, ub=ub)) * cfg.f_max
+            for C in demands(layout)
+        ]
+    )
 
 
 @pytest.mark.parametrize("layout", LAYOUTS)
 @pytest.mark.parametrize("backend", ta.available_backends("qp"))
 def test_qp_thrusts_agree_across_backends(backend, layout):
-    if "qpsolvers:quadprog" not in ta.available_backends("qp"):
-        pytest.skip("quadprog (the independent QP reference) is not installed")
     if _approximate(backend, "qp"):
         pytest.skip(f"{backend} is labelled approximate (see available_backends docs)")
     cfg = layouts()[layout]
     got = np.array([r.thrusts for r in results("qp", backend, layout)])
     np.testing.assert_allclose(
-        got / cfg.f_max, qp_reference(layout) / cfg.f_max, atol=QP_X_ATOL, rtol=0
+        got / cfg.f_max, qp_minimisers(layout) / cfg.f_max, atol=QP_X_ATOL, rtol=0
     )
 
 

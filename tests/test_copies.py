@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import thrustalloc as ta
-from thrustalloc.failures import failed_allocator
+from thrustalloc.allocators.failed import failed_allocator
 
 DEMANDS = np.array(
     [
@@ -71,10 +71,10 @@ def test_every_allocation_pickles_and_deep_copies(paper16):
                 assert clone.message == result.message
                 assert clone.fallback_reason == result.fallback_reason
                 assert dict(clone.options) == dict(result.options)
-                with pytest.raises(TypeError):
+                with pytest.raises(TypeError, match="does not support item assignment"):
                     clone.options["x"] = 1  # type: ignore[index]
                 assert not clone.thrusts.flags.writeable
-                with pytest.raises(ValueError):
+                with pytest.raises(ValueError, match="cannot set WRITEABLE flag"):
                     clone.thrusts.setflags(write=True)
                 np.testing.assert_allclose(clone.achieved, result.achieved, atol=1e-15)
 
@@ -84,7 +84,7 @@ def test_configs_pickle_with_arrays_that_stay_read_only(paper16):
     for field in ("positions", "directions", "f_min", "f_max", "com", "A", "B", "D"):
         arr = getattr(clone, field)
         np.testing.assert_array_equal(arr, getattr(paper16, field))
-        with pytest.raises(ValueError):
+        with pytest.raises(ValueError, match="cannot set WRITEABLE flag"):
             arr.setflags(write=True)
 
 
@@ -126,20 +126,20 @@ def test_no_public_array_can_be_made_writeable_again(paper16):
         for name, arr in _public_arrays(obj):
             seen += 1
             assert not arr.flags.writeable, (type(obj).__name__, name)
-            with pytest.raises(ValueError):
+            with pytest.raises(ValueError, match="cannot set WRITEABLE flag"):
                 arr.setflags(write=True)
             base = arr.base
             while isinstance(base, np.ndarray):
-                with pytest.raises(ValueError):
+                with pytest.raises(ValueError, match="cannot set WRITEABLE flag"):
                     base.setflags(write=True)
                 base = base.base
     assert seen > 30
 
 
 def test_writing_to_d_is_refused_and_answers_stay_right(paper16):
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="cannot set WRITEABLE flag"):
         paper16.D.setflags(write=True)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="assignment destination is read-only"):
         paper16.D[0, 0] = 5.0
     result = ta.allocator("lp", paper16).allocate(DEMANDS[0])
     np.testing.assert_allclose(result.achieved, DEMANDS[0], atol=1e-12)
@@ -148,11 +148,11 @@ def test_writing_to_d_is_refused_and_answers_stay_right(paper16):
 def test_nullspace_vector_is_read_only_and_not_settable(paper16):
     ns = ta.allocator("nullspace", paper16)
     v = ns.null_vector
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="assignment destination is read-only"):
         v[0] = 1.0
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="cannot set WRITEABLE flag"):
         v.setflags(write=True)
-    with pytest.raises(AttributeError):
+    with pytest.raises(AttributeError, match="cannot be set after construction"):
         ns.null_vector = np.ones(paper16.n)  # type: ignore[misc]
     assert ns.allocate(DEMANDS[0]).status is ta.Status.OPTIMAL
 
@@ -162,7 +162,7 @@ def test_public_attributes_of_an_allocator_cannot_be_set(paper16, name):
     alloc = ta.allocator(name, paper16)
     before = alloc.allocate(DEMANDS[2])
     for attr in ("config", *alloc.option_names(), "anything_new"):
-        with pytest.raises(AttributeError):
+        with pytest.raises(AttributeError, match="cannot be set after construction"):
             setattr(alloc, attr, None)
     after = alloc.allocate(DEMANDS[2])
     _same(before, after)

@@ -7,7 +7,8 @@ import pytest
 from scipy.optimize import linprog
 
 import thrustalloc as ta
-from thrustalloc.failures import FailedAllocator, apply_failures, failed_allocator
+from thrustalloc.allocators.failed import FailedAllocator, failed_allocator
+from thrustalloc.failures import apply_failures
 
 FAILED = ["T1", "T12"]
 STUCK = {"T3": 0.02, "T10": 0.005}

@@ -111,10 +111,6 @@ def _inject(alloc: ta.Allocator, stage: int, problem: int, make_x) -> list[int]:
 
     prepared.solve = solve
     prepared.solve_x = lambda **_: solve().x  # the fast paths too
-    if alloc._stages[stage].vertex is not None:
-        alloc._stages[stage].vertex = lambda b: solve().x
-        if stage == 0:
-            alloc._vertex0 = alloc._stages[0].vertex
     return calls
 
 

@@ -10,14 +10,15 @@ from conftest import random_layout
 from scipy.optimize import linprog
 
 import thrustalloc as ta
+from thrustalloc.allocators.failed import FailedAllocator, failed_allocator
 from thrustalloc.diagnostics import characteristic_length
-from thrustalloc.failures import FailedAllocator, apply_failures, failed_allocator, failure_limits
+from thrustalloc.failures import apply_failures, failure_limits
 
 #: (allocator, backend) pairs with exact answers; None = closed form.
 EXACT = [
     ("pinv", None),
     ("nullspace", None),
-    ("lp", "explicit"),
+    ("lp", "simplex"),
     ("lp", "highs"),
     ("qp", "daqp"),
     ("qp", "qpsolvers:quadprog"),
@@ -54,7 +55,7 @@ def _fresh(name, backend, config, f_min, f_max, length):
         opts["length"] = length
     if name == "qp":
         # qp regularises thrusts scaled by the rated f_max; the same weights here
-        opts["thrust_weights"] = f_max / config.f_max
+        opts["weights"] = f_max / config.f_max
     return _build(name, backend, fresh_cfg, **opts)
 
 
@@ -111,7 +112,7 @@ def test_off_and_stuck_match_the_reduced_layout(name, backend):
         layout = apply_failures(config, [int(i) for i in off], {stuck_i: F_s})
         inner_opts = dict(opts)
         if name == "qp":
-            inner_opts["thrust_weights"] = np.ones(layout.working.n)
+            inner_opts["weights"] = np.ones(layout.working.n)
         reference = FailedAllocator(layout, _build(name, backend, layout.working, **inner_opts))
         for w in _demands(rng, config, *alloc.limits, 3):
             a, b = alloc.allocate(w), reference.allocate(w)
@@ -145,37 +146,6 @@ def test_limits_stay_on_the_compiled_simplex(paper16):
     assert prepared.fallbacks == 0  # every answer from the kernel, none from HiGHS
 
 
-def test_limits_do_not_rebuild_the_tables(paper16, monkeypatch):
-    alloc = ta.allocator("lp", paper16, backend="explicit")
-    prepared = alloc._stages[0].problems[0]  # explicit: least fuel, exact wrench
-    import thrustalloc.solvers.explicit_ as explicit
-
-    def no_rebuild(*args, **kwargs):
-        raise AssertionError("the bases were enumerated again")
-
-    monkeypatch.setattr(explicit, "_nonsingular_bases", no_rebuild)
-    rng = np.random.default_rng(2)
-    for _ in range(20):
-        f_max = paper16.f_max * rng.uniform(0.5, 1.0, paper16.n)
-        alloc.set_limits(f_max=f_max)
-        w = paper16.D @ rng.uniform(0, f_max)
-        a = alloc.allocate(w)
-        assert a.status is ta.Status.OPTIMAL
-        assert alloc._stages[0].problems[0] is prepared
-        assert a.backend == "explicit" and a.fallback_reason == ""
-        # answered from the tables, not by the fallback solver
-        sol = prepared.solve(b_eq=alloc._row_scale * w)
-        assert sol.raw_status == "optimal (explicit basis)"
-        ref = linprog(
-            np.ones(paper16.n),
-            A_eq=paper16.D,
-            b_eq=w,
-            bounds=list(zip(paper16.f_min, f_max)),
-            method="highs",
-        )
-        assert a.fuel == pytest.approx(ref.fun, rel=1e-9)
-
-
 def test_mapping_keeps_the_others_and_reset(paper16):
     alloc = ta.allocator("lp", paper16)
     alloc.set_limits(f_max={"T3": 0.02, 4: 0.01})
@@ -185,7 +155,7 @@ def test_mapping_keeps_the_others_and_reset(paper16):
     np.testing.assert_array_equal(f_min, paper16.f_min)
     alloc.set_limits(f_min={"T1": 0.001})  # f_max stays as set before
     assert alloc.limits[1][2] == 0.02 and alloc.limits[0][0] == 0.001
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="assignment destination is read-only"):
         alloc.limits[1][0] = 1.0  # read-only
     alloc.reset_limits()
     np.testing.assert_array_equal(alloc.limits[0], paper16.f_min)
@@ -403,7 +373,7 @@ def test_rate_window_is_in_force_and_limits_are_as_set(paper16):
 # ---------------------------------------------------------------------- solvers
 @pytest.mark.parametrize(
     ("backend", "kind"),
-    [("explicit", "lp"), ("highs", "lp"), ("daqp", "qp"), ("qpsolvers:quadprog", "qp")],
+    [("simplex", "lp"), ("highs", "lp"), ("daqp", "qp"), ("qpsolvers:quadprog", "qp")],
 )
 def test_set_bounds_equals_a_fresh_preparation(backend, kind):
     """Prepared.set_bounds then solve: the answer of a problem prepared with those bounds."""
@@ -441,18 +411,17 @@ def test_set_bounds_equals_a_fresh_preparation(backend, kind):
         assert np.all(a.x >= lb - 1e-9) and np.all(a.x <= ub + 1e-9)
 
 
-def test_explicit_through_many_small_bound_changes(paper16):
+def test_simplex_through_many_small_bound_changes(paper16):
     """One or two bounds changed per solve (failures, recoveries), 300 solves: the
-    tables' bound terms are updated, not rebuilt, and stay exact (scipy HiGHS)."""
+    kernel answers every one from its warm basis (none from HiGHS), exactly (scipy HiGHS)."""
     from thrustalloc.solvers import LP, get_backend
 
     rng = np.random.default_rng(9)
     n, D = paper16.n, paper16.D
     lb, ub = np.zeros(n), np.full(n, 0.04)
-    prepared = get_backend("explicit").prepare(
+    prepared = get_backend("simplex").prepare(
         LP(np.ones(n), A_eq=D, b_eq=np.zeros(6), lb=lb, ub=ub)
     )
-    fast = 0
     for _ in range(300):
         for i in rng.choice(n, size=int(rng.integers(1, 3)), replace=False):
             if rng.random() < 0.5:
@@ -467,8 +436,7 @@ def test_explicit_through_many_small_bound_changes(paper16):
         assert ref.status == 0 and sol.status.value == "optimal"
         assert sol.objective == pytest.approx(ref.fun, rel=1e-9, abs=1e-15)
         assert np.all(sol.x >= lb - 1e-12) and np.all(sol.x <= ub + 1e-12)
-        fast += sol.raw_status == "optimal (explicit basis)"
-    assert fast == 300
+    assert prepared.fallbacks == 0
 
 
 @pytest.mark.parametrize("name", ["lp", "qp"])

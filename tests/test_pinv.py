@@ -66,9 +66,9 @@ def test_pinv_rank_deficient_subset_warns_and_fails_on_unreachable_demand(paper1
 
 def test_allocation_is_immutable_and_carries_its_provenance(paper16):
     result = ta.allocator("pinv", paper16).allocate([0, 0, 0, 0.01, 0.01, 0.02])
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="assignment destination is read-only"):
         result.thrusts[0] = 1.0
-    with pytest.raises(AttributeError):
+    with pytest.raises(AttributeError, match="cannot assign to field"):
         result.status = ta.Status.OPTIMAL
     assert result.allocator == "pinv" and result.solve_time > 0
     assert dict(result.options) == {"subset": None, "subset_size": None}
@@ -79,7 +79,7 @@ def test_registry_and_bad_options(paper16):
     assert "pinv" in ta.available_allocators()
     with pytest.raises(ta.OptionError, match="unknown allocator 'nope'.*pinv"):
         ta.allocator("nope", paper16)
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="unexpected keyword argument 'sbset'"):
         ta.allocator("pinv", paper16, sbset=[1])
     with pytest.raises(ta.OptionError, match="not both"):
         ta.allocator("pinv", paper16, subset=[1], subset_size=7)

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from conftest import exact_cases
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog, lsq_linear
@@ -421,16 +422,11 @@ def check_huge_direction(ref: Reference, name: str, alloc: ta.Allocator, seed: i
 
 # ---------------------------------------------------------------------------- the tests
 def _cases() -> list[tuple[str, str | None, int]]:
-    cases: list[tuple[str, str | None, int]] = []
-    for name in ta.available_allocators():
-        kind = name if name in ("lp", "qp") else None
-        if kind is None:
-            cases.append((name, None, EXAMPLES))
-            continue
-        for backend in ta.available_backends(kind, exact=True):
-            slow = backend.startswith("cvxpy:")
-            cases.append((name, backend, SLOW_EXAMPLES if slow else EXAMPLES))
-    return cases
+    """Every allocator on every exact backend (conftest), fewer examples on cvxpy's."""
+    return [
+        (name, b, SLOW_EXAMPLES if b is not None and b.startswith("cvxpy:") else EXAMPLES)
+        for name, b in exact_cases()
+    ]
 
 
 @pytest.mark.parametrize(

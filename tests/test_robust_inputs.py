@@ -201,7 +201,7 @@ def test_edge_inputs_follow_the_oracle(
         if valid:
             np.testing.assert_array_equal(alloc.allocate(w).requested, expected_values(w))
         else:
-            with pytest.raises(ta.DemandError):
+            with pytest.raises(ta.DemandError, match="^wrench: expected"):
                 alloc.allocate(w)
 
 
@@ -216,6 +216,8 @@ def test_allocate_many_refuses_bad_rows_with_a_demand_error(
             [[1.0] * 6, [1.0] * 5],
             np.ones((2, 6), complex),
         ):
-            with pytest.raises(ta.DemandError):
+            many = pytest.warns(DeprecationWarning, match="allocate_batch")
+            with pytest.raises(ta.DemandError, match="^wrenches: "), many:
                 alloc.allocate_many(bad)
-        assert len(alloc.allocate_many(np.zeros((3, 6)))) == 3
+        with pytest.warns(DeprecationWarning, match="allocate_batch"):
+            assert len(alloc.allocate_many(np.zeros((3, 6)))) == 3

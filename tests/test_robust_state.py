@@ -19,6 +19,7 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import exact_cases
 
 import thrustalloc as ta
 
@@ -46,17 +47,7 @@ LAYOUTS = {
 }
 
 
-def _cases() -> list[tuple[str, str | None]]:
-    out: list[tuple[str, str | None]] = []
-    for name in ta.available_allocators():
-        if name in ("lp", "qp"):
-            out += [(name, b) for b in ta.available_backends(name, exact=True)]
-        else:
-            out.append((name, None))
-    return out
-
-
-CASES = _cases()
+CASES = exact_cases()  # every allocator on every exact backend of its kind
 IDS = [f"{n}-{b or 'closed-form'}" for n, b in CASES]
 
 

@@ -57,7 +57,7 @@ def just_outside(cfg: ta.ThrusterConfig, count: int, seed: int) -> list[tuple[fl
 
 
 @pytest.mark.parametrize("layout", list(LAYOUTS))
-@pytest.mark.parametrize("backend", ["explicit", "highs"])
+@pytest.mark.parametrize("backend", ["simplex", "highs"])
 def test_an_exact_saturated_answer_is_certified_without_a_fallback(
     layout: str, backend: str
 ) -> None:

@@ -11,7 +11,8 @@ from conftest import random_layout
 from scipy.optimize import linprog
 
 import thrustalloc as ta
-from thrustalloc.solvers import LP, SolverStatus, elastic_chain, get_backend
+from thrustalloc.solvers import LP, SolverStatus, get_backend
+from thrustalloc.solvers.dualsimplex_ import elastic_chain
 
 REL = 1e-9
 

@@ -7,11 +7,20 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import qp_reference, random_lp
 from scipy.optimize import linprog
 
 import thrustalloc.solvers as S
 from thrustalloc.errors import BackendError, BackendNotFound
-from thrustalloc.solvers import LP, QP, Solution, SolverStatus, available_backends, get_backend
+from thrustalloc.solvers import (
+    LP,
+    QP,
+    Solution,
+    SolverStatus,
+    available_backends,
+    get_backend,
+    registry,
+)
 from thrustalloc.solvers.base import Backend, Prepared
 
 LP_BACKENDS = available_backends("lp")
@@ -28,26 +37,12 @@ def _approx(name: str, kind: str) -> bool:
     return get_backend(name).is_approximate(kind)
 
 
-# -- random problems ------------------------------------------------------------------------
-def random_lp(rng, n=16, m_eq=6, m_ub=0, degenerate=False, box_only=False):
-    A = rng.standard_normal((m_eq, n))
-    ub = rng.uniform(0.5, 1.5, n)
-    lb = np.zeros(n)
-    x0 = rng.uniform(0, 1, n) * ub
-    if degenerate:
-        c = rng.integers(1, 3, n).astype(float)  # many equal costs
-        x0[rng.random(n) < 0.5] = 0.0  # start from a face: degenerate vertices
-    else:
-        c = rng.uniform(-1, 2, n)
-    kw = {}
-    if not box_only:
-        kw.update(A_eq=A, b_eq=A @ x0)
-    if m_ub:
-        G = rng.standard_normal((m_ub, n))
-        kw.update(A_ub=G, b_ub=G @ x0 + rng.uniform(0, 0.5, m_ub))
-    return LP(c, lb=lb, ub=ub, **kw)
+def solve_once(problem, name):
+    """Prepare and solve once (what the deprecated ``thrustalloc.solvers.solve`` did)."""
+    return get_backend(name).prepare(problem).solve()
 
 
+# -- random problems (random_lp: conftest) --------------------------------------------------
 def lp_reference(lp: LP):
     res = linprog(
         lp.c,
@@ -76,20 +71,6 @@ def random_qp(rng, n=16, m_eq=0, rank=None, eps=1.0):
         A = rng.standard_normal((m_eq, n))
         kw.update(A_eq=A, b_eq=A @ rng.uniform(0, 1, n))
     return QP(P, q, lb=np.zeros(n), ub=np.ones(n), **kw)
-
-
-def qp_reference(qp: QP) -> np.ndarray:
-    quadprog = pytest.importorskip("quadprog")
-    n = qp.n
-    C = [np.eye(n), -np.eye(n)]
-    b = [qp.lb, -qp.ub]
-    meq = 0
-    if qp.A_eq is not None:
-        C.insert(0, qp.A_eq.T)
-        b.insert(0, qp.b_eq)
-        meq = qp.m_eq
-    Cm = np.hstack([c if c.shape[0] == n else c.T for c in C])
-    return quadprog.solve_qp(np.array(qp.P), -np.array(qp.q), Cm, np.concatenate(b), meq)[0]
 
 
 def check_feasible(problem, sol: Solution, eq_tol: float) -> None:
@@ -123,7 +104,7 @@ def test_lp_objective_matches_highs(name):
         )
         ref = lp_reference(lp)
         assert ref.status == 0
-        sol = S.solve(lp, name)
+        sol = solve_once(lp, name)
         if _approx(name, "lp") and sol.status is SolverStatus.FAILED:
             failed += 1  # first-order method out of iterations at tight tolerances
             continue
@@ -144,7 +125,7 @@ def test_lp_infeasible_is_not_optimal(name):
     b = np.concatenate([lp0.b_eq, [lp0.ub.sum() + 1.0]])  # sum x > sum ub: infeasible
     lp = LP(lp0.c, A_eq=A, b_eq=b, lb=lp0.lb, ub=lp0.ub)
     assert lp_reference(lp).status == 2
-    sol = S.solve(lp, name)
+    sol = solve_once(lp, name)
     assert sol.status is not SolverStatus.OPTIMAL
     if not name.startswith(SLOW) and not _approx(name, "lp"):
         assert sol.status is SolverStatus.INFEASIBLE
@@ -158,7 +139,7 @@ def test_lp_prepared_updates_equal_fresh_solves(name):
     prepared = get_backend(name).prepare(lp)
     assert prepared.problem is lp
     first = prepared.solve()
-    assert first.objective == pytest.approx(S.solve(lp, name).objective, rel=1e-9, abs=1e-9)
+    assert first.objective == pytest.approx(solve_once(lp, name).objective, rel=1e-9, abs=1e-9)
     tol = 1e-4 if _approx(name, "lp") else 1e-8
     for i in range(_count(name, 30, 5)):
         x0 = rng.uniform(0, 1, 16) * lp.ub
@@ -181,7 +162,7 @@ def test_lp_prepared_updates_equal_fresh_solves(name):
             ub=prepared.ub,
         )
         ref = lp_reference(fresh_lp)
-        fresh = S.solve(fresh_lp, name)
+        fresh = solve_once(fresh_lp, name)
         assert sol.status is SolverStatus.OPTIMAL
         if fresh.status is SolverStatus.OPTIMAL:
             assert abs(sol.objective - fresh.objective) <= tol * max(1.0, abs(ref.fun))
@@ -198,7 +179,7 @@ def test_qp_minimiser_matches_quadprog(name):
     for i in range(_count(name, 30, 6)):
         qp = random_qp(rng, n=int(rng.integers(10, 41)), m_eq=6 if i % 2 else 0)
         ref = qp_reference(qp)
-        sol = S.solve(qp, name)
+        sol = solve_once(qp, name)
         assert sol.status is SolverStatus.OPTIMAL, (i, sol.raw_status)
         assert np.max(np.abs(sol.x - ref)) <= tol, i
         x = sol.x
@@ -212,7 +193,7 @@ def test_qp_ill_conditioned(name):
     for i in range(_count(name, 30, 6)):
         qp = random_qp(rng, n=16, rank=6, eps=1e-6)
         ref = qp_reference(qp)
-        sol = S.solve(qp, name)
+        sol = solve_once(qp, name)
         assert sol.status is SolverStatus.OPTIMAL, (i, sol.raw_status)
         f_ref = 0.5 * ref @ qp.P @ ref + qp.q @ ref
         f_tol = 1e-3 if get_backend(name).approximate >= {"lp", "qp"} else 1e-7
@@ -235,7 +216,7 @@ def test_qp_prepared_updates_equal_fresh_solves(name):
             kw["b_eq"] = qp.A_eq @ rng.uniform(0, 1, 16)
         sol = prepared.solve(**kw)
         fresh_qp = QP(qp.P, q, A_eq=qp.A_eq, b_eq=prepared.b_eq, lb=qp.lb, ub=qp.ub)
-        fresh = S.solve(fresh_qp, name)
+        fresh = solve_once(fresh_qp, name)
         assert sol.status is SolverStatus.OPTIMAL and fresh.status is SolverStatus.OPTIMAL
         assert np.max(np.abs(sol.x - fresh.x)) <= tol
         assert np.max(np.abs(sol.x - qp_reference(fresh_qp))) <= tol
@@ -244,11 +225,11 @@ def test_qp_prepared_updates_equal_fresh_solves(name):
 def test_vectors_of_the_wrong_kind_or_shape_are_refused():
     lp = random_lp(np.random.default_rng(7), n=8, m_eq=2)
     prepared = get_backend(LP_BACKENDS[0]).prepare(lp)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="takes c as cost"):
         prepared.solve(q=np.ones(8))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="no inequality rows"):
         prepared.solve(b_ub=np.ones(2))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"shape \(3,\)"):
         prepared.solve(b_eq=np.ones(3))
 
 
@@ -262,11 +243,31 @@ def test_lp_given_to_a_qp_only_backend_is_refused():
 
 # -- registry --------------------------------------------------------------------------------
 def test_unknown_backend_lists_valid_names():
-    with pytest.raises(BackendNotFound) as info:
+    with pytest.raises(BackendNotFound, match="unknown solver backend 'no-such-solver'") as info:
         get_backend("no-such-solver")
     for b in S.all_backends():
         assert b.name in str(info.value)
     assert isinstance(info.value, ImportError)
+
+
+def test_a_name_registers_once():
+    with pytest.raises(ValueError, match="'highs' is empty or already registered"):
+        registry.register(get_backend("highs"))
+    assert [b.name for b in S.all_backends()].count("highs") == 1
+
+
+def test_the_neutral_face_exports_no_backend_specific_and_no_deprecated_name():
+    assert "elastic_chain" not in S.__all__ and not hasattr(S, "elastic_chain")
+    assert "solve" not in S.__all__
+
+
+def test_solve_once_is_deprecated_and_still_answers():
+    lp = random_lp(np.random.default_rng(13), n=8, m_eq=2)
+    with pytest.warns(DeprecationWarning, match=r"get_backend\(backend\)\.prepare"):
+        sol = S.solve(lp, "highs")
+    ref = lp_reference(lp)
+    assert sol.status is SolverStatus.OPTIMAL
+    assert sol.objective == pytest.approx(ref.fun, rel=1e-9)
 
 
 def test_missing_backend_names_pip_command(monkeypatch):
@@ -279,7 +280,7 @@ def test_missing_backend_names_pip_command(monkeypatch):
         def _prepare(self, problem, settings):  # pragma: no cover - never reached
             raise AssertionError
 
-    monkeypatch.setitem(S._registry(), "missing", Missing())
+    monkeypatch.setitem(registry._REGISTRY, "missing", Missing())
     with pytest.raises(BackendNotFound, match="pip install thrustalloc-no-such-module-xyz"):
         get_backend("missing")
     with pytest.raises(BackendNotFound, match="pip install"):
@@ -339,5 +340,5 @@ def test_error_while_solving_is_a_backend_error():
 
 
 def test_prepared_is_abstract():
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="abstract"):
         Prepared("x", random_lp(np.random.default_rng(12)))  # type: ignore[abstract]

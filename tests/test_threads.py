@@ -53,7 +53,7 @@ def test_four_threads_give_the_serial_answers(paper16, name, backend):
 
 
 def test_threads_on_pinv_and_a_failed_layout(paper16):
-    from thrustalloc.failures import failed_allocator
+    from thrustalloc.allocators.failed import failed_allocator
 
     demands = _demands(paper16, 200, seed=5)
     for make in (

@@ -41,7 +41,7 @@ BAD = {
 @pytest.mark.parametrize("what", list(BAD))
 def test_anything_but_six_real_finite_numbers_raises_demand_error(paper16, name, what):
     alloc = ta.allocator(name, paper16)
-    with pytest.raises(ta.DemandError) as info:
+    with pytest.raises(ta.DemandError, match=r"expected shape \(6,\)") as info:
         alloc.allocate(BAD[what])
     message = str(info.value)
     assert "expected shape (6,)" in message and "found" in message
@@ -86,7 +86,7 @@ def test_real_numbers_in_any_container_are_taken_as_they_are(paper16, good):
     w = paper16.check_wrench(good)
     assert w.dtype == np.float64 and w.shape == (6,)
     np.testing.assert_array_equal(w, np.asarray(good, dtype=float))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="cannot set WRITEABLE flag"):
         w.setflags(write=True)
 
 
@@ -99,13 +99,24 @@ def test_the_caller_s_array_is_copied_not_kept(paper16):
 
 def test_allocate_many_checks_every_row(paper16):
     lp = ta.allocator("lp", paper16)
-    with pytest.raises(ta.DemandError, match="row 2"):
+    many = pytest.warns(DeprecationWarning, match="allocate_batch")
+    with pytest.raises(ta.DemandError, match="row 2"), many:
         lp.allocate_many([[0.0] * 6, [0.0] * 5])
-    with pytest.raises(ta.DemandError, match="row 2.*boolean"):
+    many = pytest.warns(DeprecationWarning, match="allocate_batch")
+    with pytest.raises(ta.DemandError, match="row 2.*boolean"), many:
         lp.allocate_many([[0] * 6, [True] * 6])
-    with pytest.raises(ta.DemandError, match="str"):
+    many = pytest.warns(DeprecationWarning, match="allocate_batch")
+    with pytest.raises(ta.DemandError, match="str"), many:
         lp.allocate_many("abcdef")
-    with pytest.raises(ta.DemandError, match=r"\(3, 5\)"):
+    many = pytest.warns(DeprecationWarning, match="allocate_batch")
+    with pytest.raises(ta.DemandError, match=r"\(3, 5\)"), many:
         lp.allocate_many(np.zeros((3, 5)))
-    assert len(lp.allocate_many(np.zeros((2, 6)))) == 2
-    assert lp.allocate_many([]) == []
+    with pytest.warns(DeprecationWarning, match="allocate_many is deprecated"):
+        rows = lp.allocate_many(np.zeros((2, 6)))
+    batch = lp.allocate_batch(np.zeros((2, 6)))
+    assert len(rows) == 2
+    for a, b in zip(rows, batch, strict=True):  # the rows of allocate_batch
+        np.testing.assert_array_equal(a.thrusts, b.thrusts)
+        assert a.status is b.status and a.message == b.message
+    with pytest.warns(DeprecationWarning, match="allocate_batch"):
+        assert lp.allocate_many([]) == []

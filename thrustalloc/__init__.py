@@ -7,6 +7,7 @@ and read the :class:`Allocation`: thrusts, status, residual, active set and its 
 
 from thrustalloc.allocation import ACTIVE_RTOL, LIMIT_RTOL, Allocation, Status
 from thrustalloc.allocators import Allocator, allocator, available_allocators
+from thrustalloc.allocators.failed import FailedAllocator, failed_allocator
 from thrustalloc.analysis import check_layout, com_sweep, failure_tolerance, inscribed_ball
 from thrustalloc.compare import CompareRecord, Comparison, compare
 from thrustalloc.config import WRENCH_LABELS, ThrusterConfig
@@ -28,13 +29,7 @@ from thrustalloc.errors import (
     SchedulerError,
     ThrustAllocError,
 )
-from thrustalloc.failures import (
-    FailedAllocator,
-    FailedLayout,
-    apply_failures,
-    failed_allocator,
-    failure_limits,
-)
+from thrustalloc.failures import FailedLayout, apply_failures, failure_limits
 from thrustalloc.files import Demands, load_config, load_demands, save_config, save_demands
 from thrustalloc.montecarlo import monte_carlo, subset_study
 from thrustalloc.pulses import PulseModulator

@@ -29,9 +29,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import Allocation, Status
 from thrustalloc.allocators.base import Allocator, available_allocators, get_allocator_class
+from thrustalloc.allocators.failed import FailedAllocator
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError, ThrustAllocError
-from thrustalloc.failures import FailedAllocator, FailedLayout, apply_failures
+from thrustalloc.failures import FailedLayout, apply_failures
 from thrustalloc.files import Demands
 
 __all__ = ["AllocatorSummary", "CompareRecord", "Comparison", "compare"]

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import inspect
+import warnings
 from collections.abc import Mapping, Sequence
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -21,6 +24,20 @@ from thrustalloc.errors import OptionError
 from thrustalloc.solvers import QP, Prepared, SolverStatus, get_backend
 
 __all__ = ["QpAllocator"]
+
+
+def _caller_outside() -> int:
+    """The ``stacklevel``, for the function calling this, of the first caller outside thrustalloc.
+
+    A warning from ``__init__`` then names the user's line, whether the allocator was
+    built directly, by :func:`~thrustalloc.allocator` or through a wrapper.
+    """
+    frame = inspect.currentframe()
+    level = 0
+    while frame is not None and frame.f_globals.get("__name__", "").startswith("thrustalloc"):
+        frame = frame.f_back
+        level += 1
+    return level
 
 
 @register
@@ -57,8 +74,8 @@ class QpAllocator(SolvedAllocator):
         The layout.
     eps : float, default 1e-6
         Regularisation weight (> 0).
-    thrust_weights : array_like, shape (n,), optional
-        ``W_u`` diagonal (default 1).
+    weights : array_like, shape (n,), optional
+        ``W_u`` diagonal: each thruster's weight in the regularisation (default 1).
     preferred : array_like, shape (n,), optional
         ``F_pref``, N (default 0).
     length : float, optional
@@ -85,18 +102,34 @@ class QpAllocator(SolvedAllocator):
         Backends tried in order when the chosen one gives no answer that passes the
         verdict (default :attr:`default_chain`: ``daqp``, ``qpsolvers:quadprog``,
         ``highs``, without the chosen one; ``()`` for none).
+    thrust_weights : array_like, shape (n,), optional
+        Former name of ``weights`` (deprecated: taken with a ``DeprecationWarning``
+        for one release; giving both is an error).
+
+    Raises
+    ------
+    OptionError
+        A bad option value, or both ``weights`` and ``thrust_weights``.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> qp = ta.allocator("qp", ta.load_config("paper16"), weights=[2.0] * 16)
+    >>> qp.allocate([0, 0, 0, 0.01, 0.01, 0.02]).status
+    <Status.OPTIMAL: 'optimal'>
     """
 
     name = "qp"
     default_backend = "daqp"
     default_chain = ("daqp", "qpsolvers:quadprog", "highs")
+    renamed_options = MappingProxyType({"thrust_weights": "weights"})
 
     def __init__(
         self,
         config: ThrusterConfig,
         *,
         eps: float = 1e-6,
-        thrust_weights: ArrayLike | None = None,
+        weights: ArrayLike | None = None,
         preferred: ArrayLike | None = None,
         length: float | None = None,
         residual_tol: float = 1e-4,
@@ -106,7 +139,20 @@ class QpAllocator(SolvedAllocator):
         backend: str | None = None,
         solver_settings: Mapping[str, Any] | None = None,
         fallbacks: Sequence[str] | None = None,
+        thrust_weights: ArrayLike | None = None,
     ) -> None:
+        if thrust_weights is not None:
+            if weights is not None:
+                raise OptionError(
+                    "qp: give weights, not both weights and thrust_weights (its former name)"
+                )
+            warnings.warn(
+                "qp: thrust_weights is deprecated and goes in the next release; "
+                "use weights (the same per-thruster weights)",
+                DeprecationWarning,
+                stacklevel=_caller_outside(),
+            )
+            weights = thrust_weights
         super().__init__(config, backend, solver_settings, fallbacks, length)
         self._rate, self.max_rate, self.dt = rate_limit(config, max_rate, dt, "qp")
         self.saturation = check_policy(saturation, "qp")
@@ -120,8 +166,8 @@ class QpAllocator(SolvedAllocator):
             raise OptionError(f"qp: residual_tol must be positive, found {residual_tol!r}")
         n = config.n
         self.eps = float(eps)
-        wu = as_weights(thrust_weights, n, "thrust_weights")
-        self.thrust_weights = None if thrust_weights is None else tuple(wu.tolist())
+        wu = as_weights(weights, n, "weights")
+        self.weights = None if weights is None else tuple(wu.tolist())
         try:
             f_pref = np.zeros(n) if preferred is None else np.asarray(preferred, dtype=float)
         except (TypeError, ValueError):
@@ -142,6 +188,16 @@ class QpAllocator(SolvedAllocator):
         self._verdict = self._make_verdict()
         self._build_chain()
         self._first = self._stages[0]
+
+    @property
+    def thrust_weights(self) -> tuple[float, ...] | None:
+        """Former name of :attr:`weights` (deprecated, goes in the next release)."""
+        warnings.warn(
+            "qp: thrust_weights is deprecated and goes in the next release; use weights",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.weights
 
     def _make_verdict(self) -> Verdict:
         if not hasattr(self, "residual_tol"):  # during the base class's set-up
