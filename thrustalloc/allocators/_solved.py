@@ -30,12 +30,13 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import HUGE_FACTOR, Allocator, Answer
 from thrustalloc.allocators.batch import BatchRows
+from thrustalloc.allocators.reach import Found, family, reach_lps, reach_solve
 from thrustalloc.allocators.rows import solved_rows
 from thrustalloc.allocators.verdict import Check, ReachResult
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import resolve_length
 from thrustalloc.errors import OptionError, ThrustAllocError
-from thrustalloc.solvers import LP, Prepared, SolverStatus, available_backends, get_backend
+from thrustalloc.solvers import LP, Prepared, available_backends, get_backend
 
 __all__ = ["SolvedAllocator", "Stage", "as_weights", "wrench_weights"]
 
@@ -50,12 +51,6 @@ def wrench_weights(config: ThrusterConfig, length: float | None = None) -> NDArr
     """
     L = resolve_length(config, length)
     return np.array([1 / L] * 3 + [1.0] * 3)
-
-
-def _family(backend: str) -> str:
-    """The solver implementation behind a backend name (``scipy`` is HiGHS)."""
-    name = backend.split(":", 1)[-1].lower()
-    return "highs" if name in ("highs", "scipy") else name
 
 
 @dataclass(eq=False)
@@ -200,18 +195,9 @@ class SolvedAllocator(Allocator):
                 continue
             settings = self.solver_settings if k == 0 else {}
             self._stages.append(Stage(name, self._build(name, settings)))
-        # the reach check: HiGHS first (its Farkas ray is checked here, so its word is
-        # not needed), then one backend of another family, whose status is trusted
-        # only for answers from a family other than its own
-        lp_installed = set(available_backends("lp"))
-        reach = self._reach_problem()
-        for name in self.reach_backends:
-            if name not in lp_installed or len(self._reach_lps) == 2:
-                continue
-            if self._reach_lps and _family(name) == _family(self._reach_lps[0][0]):
-                continue
-            settings = {"lp_bound_margin": 0.0} if name == "daqp" else {}
-            self._reach_lps.append((name, get_backend(name).prepare(reach, **settings)))
+        # the reach check (thrustalloc.allocators.reach): HiGHS first, then one backend
+        # of another family
+        self._reach_lps = reach_lps(self.reach_backends, self._reach_problem())
         for stage in self._stages:
             stage.reach = self._reach_check(stage.backend)
 
@@ -343,55 +329,29 @@ class SolvedAllocator(Allocator):
         """The reach function for answers of ``backend`` (None without reach LPs)."""
         if not self._reach_lps:
             return None
-        family = _family(backend)
+        own = family(backend)
 
         def reach(wrench: FloatArray) -> ReachResult:
             if self._memo is None:  # one check per demand, whatever the backends
                 self._memo = (self._reach_solve(wrench),)
             found = self._memo[0]
-            if found is not None and found[0] is False and found[2][0] == family:
+            if found is not None and found[0] is False and found[2][0] == own:
                 return None  # only a status as evidence, from the same family
             return None if found is None else (found[0], found[1], found[2][1])
 
         return reach
 
-    def _reach_solve(
-        self, wrench: FloatArray
-    ) -> tuple[bool, FloatArray | None, tuple[str | None, str]] | None:
-        """Feasibility LPs: tell whether ``wrench`` is within reach.
-
-        Returns ``(in_reach, thrusts, (family, note))``: ``family`` is None for a
-        verified Farkas certificate, else the family whose status is the only evidence.
-        """
-        b = self._row_scale * wrench
+    def _reach_solve(self, wrench: FloatArray) -> Found | None:
+        """Feasibility LPs on the bounds in force: whether ``wrench`` is within reach."""
         if self._reach_bounds != self._bounds_version:
             self._sync([p for _, p in self._reach_lps])
             self._reach_bounds = self._bounds_version
-        trusted: tuple[bool, None, tuple[str | None, str]] | None = None
-        for name, prepared in self._reach_lps:
-            try:
-                sol = prepared.solve(b_eq=b)
-            except ThrustAllocError:
-                prepared.reset()
-                continue
-            if sol.status is SolverStatus.INFEASIBLE:
-                ray = prepared.farkas()
-                if ray is not None:
-                    y = self._row_scale * ray[:6]
-                    if self._verdict.separates(y, wrench) or self._verdict.separates(-y, wrench):
-                        return False, None, (None, f"Farkas certificate from {name}, checked")
-                if trusted is None:
-                    trusted = (False, None, (_family(name), f"infeasible on {name}"))
-                continue
-            if sol.status is not SolverStatus.OPTIMAL:
-                prepared.reset()
-                continue
-            thrusts = sol.x * self._f_scale
-            if self._verdict.met(thrusts, wrench):
-                if self._found is None:
-                    self._found = (name, thrusts)
-                return True, thrusts, (None, f"{name} finds thrusts that meet it")
-        return trusted
+        found, answer = reach_solve(
+            self._reach_lps, wrench, self._row_scale, self._f_scale, self._verdict
+        )
+        if answer is not None and self._found is None:
+            self._found = answer
+        return found
 
 
 def as_weights(values: ArrayLike | None, n: int, what: str) -> NDArray[np.float64]:

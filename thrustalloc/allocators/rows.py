@@ -114,7 +114,7 @@ def call_rows(alloc: Allocates, W: FloatArray) -> BatchRows:
     >>> import numpy as np
     >>> import thrustalloc as ta
     >>> rows = call_rows(ta.allocator("lp", ta.load_config("paper16")), np.zeros((2, 6)))
-    >>> rows.codes.tolist(), rows.thrusts.sum()
+    >>> rows.codes.tolist(), float(rows.thrusts.sum())
     ([0, 0], 0.0)
     """
     out = BatchRows.empty(W.shape[0], alloc.config.n)
