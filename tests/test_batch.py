@@ -224,3 +224,18 @@ def test_batch_with_a_saturation_policy(name, policy, paper16):
     assert list(batch.status) == [r.status.value for r in ref]
     np.testing.assert_allclose(batch.thrusts, [r.thrusts for r in ref], rtol=0, atol=1e-8 * 0.04)
     assert (batch.status == "saturated").any()
+
+
+def test_a_batch_row_asks_the_reach_check_afresh(paper16):
+    """A row no cheap certificate settles gets the reach check of its own demand, under
+    the allocator's lock: no result left by an earlier demand is reused."""
+    qp = ta.allocator("qp", paper16)
+    inside = paper16.D @ (np.linspace(0.1, 0.9, paper16.n) * paper16.f_max)
+    far = np.array([0, 0, 0, 1.0, 0, 0])
+    qp._memo = (qp._reach_solve(far),)  # an earlier demand's result: out of reach
+    assert qp._memo[0][0] is False
+    # zero thrusts for the attainable demand: inside the limits, the demand missed
+    first = (np.zeros((1, paper16.n)), np.zeros(1, bool), np.ones(1, bool), np.zeros(1, int))
+    rows = qp._solved_rows(inside[None, :], first)
+    assert rows.codes.tolist() == [0]  # optimal: the per-call path answered, not saturated
+    np.testing.assert_allclose(rows.thrusts[0], qp.allocate(inside).thrusts, atol=1e-12)

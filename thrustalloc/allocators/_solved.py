@@ -319,7 +319,15 @@ class SolvedAllocator(Allocator):
         See :func:`~thrustalloc.allocators.rows.solved_rows`: rows the vectorised
         verdict does not settle take the chain, one by one.
         """
-        reach = self._stages[0].reach
+        stage_reach = self._stages[0].reach
+        reach = None
+        if stage_reach is not None:
+
+            def reach(wrench: FloatArray) -> ReachResult:
+                with self._lock:  # the reach LPs are solver state; each row is a new demand
+                    self._memo = None
+                    return stage_reach(wrench)
+
         return solved_rows(
             self._verdict, W, first, reach, self._huge, self._answer_rows, note, directions
         )
