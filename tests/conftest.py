@@ -1,6 +1,9 @@
-"""Shared fixtures and helpers: the paper's data, random layouts and problems, the cases."""
+"""Shared fixtures and helpers: the paper's data, random layouts and problems, a free
+local port, and the allocator x backend cases."""
 
 from __future__ import annotations
+
+import socket
 
 import numpy as np
 import pytest
@@ -53,6 +56,13 @@ def random_layout(rng: np.random.Generator, n: int, f_max: float = 1.0) -> ta.Th
     return ta.ThrusterConfig(
         names=tuple(f"R{i}" for i in range(n)), positions=pos, directions=dirs, f_max=f_max
     )
+
+
+def free_port() -> int:
+    """A local TCP port nothing listens on (bound once, then released)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 # ---------------------------------------------------------------------- allocator cases

@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import Allocation, Status
 from thrustalloc.allocators.batch import AllocationBatch, BatchRows, check_wrenches
+from thrustalloc.allocators.options import check_options
 from thrustalloc.allocators.rows import call_rows, loop_rows
 from thrustalloc.allocators.state import HUGE_FACTOR, AllocatorState
 from thrustalloc.config import ThrusterConfig, wrench_and_size
@@ -155,7 +156,9 @@ class Allocator(AllocatorState):
                 if bounds is not None:
                     self._set_limit_arrays(*bounds)
             try:
-                thrusts, status, iterations, message, backend, why = self._answer(w, size)
+                thrusts, status, iterations, message, backend, why = self._allocate_validated(
+                    w, size
+                )
             except Exception as exc:  # whatever happens inside, a safe command
                 thrusts, status, iterations, backend = np.array(self._f_min_now), _FAILED, -1, ""
                 message = why = f"{type(exc).__name__}: {exc}"[:300] + "; the command is f_min"
@@ -178,7 +181,7 @@ class Allocator(AllocatorState):
             why,
         )
 
-    def _answer(self, w: FloatArray, size: float) -> Answer:
+    def _allocate_validated(self, w: FloatArray, size: float) -> Answer:
         """:meth:`_allocate` for a validated wrench whose largest component is ``size``.
 
         Called under the lock, by :meth:`allocate` and for each row a batch answers one
@@ -258,7 +261,9 @@ class Allocator(AllocatorState):
         with self._lock:
             for i in rows:
                 w = W[i]
-                x, status, it, message, backend = self._answer(w, float(np.abs(w).max()))[:5]
+                x, status, it, message, backend = self._allocate_validated(
+                    w, float(np.abs(w).max())
+                )[:5]
                 out.set_row(int(i), x, status, it, message, backend, default)
 
     # ------------------------------------------------------------------ copies
@@ -318,6 +323,8 @@ def allocator(name: str, config: ThrusterConfig, **options: Any) -> Allocator:
     config : ThrusterConfig
         The layout.
     **options
-        The allocator's keyword options (an unknown one raises ``TypeError``).
+        The allocator's keyword options (an unknown one raises ``OptionError``, also a
+        ``TypeError``: :func:`~thrustalloc.allocators.options.check_options`).
     """
-    return get_allocator_class(name)(config, **options)
+    cls = get_allocator_class(name)
+    return cls(config, **check_options(cls, options))

@@ -13,7 +13,8 @@ from thrustalloc.allocators.batch import BatchRows
 from thrustalloc.allocators.rows import closed_form_rows
 from thrustalloc.allocators.verdict import Check
 from thrustalloc.config import ThrusterConfig, locked
-from thrustalloc.diagnostics import positive_null_vector, subset_rank
+from thrustalloc.diagnostics import subset_rank
+from thrustalloc.spanning import positive_null_vector
 
 __all__ = ["NullspaceAllocator"]
 

@@ -14,8 +14,10 @@ from thrustalloc.allocators.batch import BatchRows, rows_times
 from thrustalloc.allocators.rows import closed_form_rows
 from thrustalloc.allocators.verdict import Check
 from thrustalloc.config import ThrusterConfig, locked
-from thrustalloc.diagnostics import positive_span, smallest_cdop_subset, subset_rank
+from thrustalloc.diagnostics import subset_rank
 from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc.spanning import positive_span
+from thrustalloc.subset_search import smallest_cdop_subset
 
 __all__ = ["PinvAllocator"]
 
