@@ -79,7 +79,7 @@ def test_registry_and_bad_options(paper16):
     assert "pinv" in ta.available_allocators()
     with pytest.raises(ta.OptionError, match="unknown allocator 'nope'.*pinv"):
         ta.allocator("nope", paper16)
-    with pytest.raises(TypeError, match="unexpected keyword argument 'sbset'"):
+    with pytest.raises(TypeError, match="unknown option 'sbset'"):
         ta.allocator("pinv", paper16, sbset=[1])
     with pytest.raises(ta.OptionError, match="not both"):
         ta.allocator("pinv", paper16, subset=[1], subset_size=7)
