@@ -25,6 +25,7 @@ from thrustalloc.errors import (
 from thrustalloc.execution_errors import monte_carlo, subset_study
 from thrustalloc.failures import FailedLayout, apply_failures, failure_limits
 from thrustalloc.files import Demands, load_config, load_demands, save_config, save_demands
+from thrustalloc.flight import export_c
 from thrustalloc.pulses import PulseModulator
 from thrustalloc.sim import simulate
 from thrustalloc.solvers import available_backends
@@ -71,6 +72,7 @@ __all__ = [
     "com_sweep",
     "compare",
     "controllable_cdop_groups",
+    "export_c",
     "failed_allocator",
     "failure_limits",
     "failure_tolerance",
