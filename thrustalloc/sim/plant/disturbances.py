@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.errors import ConfigError
 from thrustalloc.sim.body import State, quat_to_matrix
-from thrustalloc.sim.plant.hill import HillFrame, _py, rotation_z, vector3
+from thrustalloc.sim.plant.hill import HillFrame, uncompiled, rotation_z, vector3
 
 __all__ = ["FORCE_FRAMES", "ConstantForce", "ConstantTorque", "Disturbance", "GravityGradient"]
 
@@ -201,7 +201,7 @@ class GravityGradient:
 
         J = np.asarray(inertia, dtype=float)
         out = np.empty(3)
-        _py(_kernel.gravity_gradient)(  # type: ignore[operator]
+        uncompiled(_kernel.gravity_gradient)(  # type: ignore[operator]
             self.orbit.mean_motion,
             self.orbit.radius,
             float(t),

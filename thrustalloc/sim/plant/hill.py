@@ -75,7 +75,7 @@ def vector3(value: ArrayLike, what: str) -> FloatArray:
     return arr
 
 
-def _py(func: object) -> object:
+def uncompiled(func: object) -> object:
     """The uncompiled twin of a kernel function (no numba compile on a Python call)."""
     return getattr(func, "py_func", func)
 
@@ -173,7 +173,7 @@ class HillFrame:
 
         x = np.concatenate([vector3(position, "position"), vector3(velocity, "velocity")])
         out = np.empty(3)
-        _py(_kernel.hill_acceleration)(  # type: ignore[operator]
+        uncompiled(_kernel.hill_acceleration)(  # type: ignore[operator]
             self.model_code, self.mean_motion, self.radius, x, out
         )
         return out
