@@ -99,13 +99,24 @@ def test_the_caller_s_array_is_copied_not_kept(paper16):
 
 def test_allocate_many_checks_every_row(paper16):
     lp = ta.allocator("lp", paper16)
-    with pytest.raises(ta.DemandError, match="row 2"):
+    many = pytest.warns(DeprecationWarning, match="allocate_batch")
+    with pytest.raises(ta.DemandError, match="row 2"), many:
         lp.allocate_many([[0.0] * 6, [0.0] * 5])
-    with pytest.raises(ta.DemandError, match="row 2.*boolean"):
+    many = pytest.warns(DeprecationWarning, match="allocate_batch")
+    with pytest.raises(ta.DemandError, match="row 2.*boolean"), many:
         lp.allocate_many([[0] * 6, [True] * 6])
-    with pytest.raises(ta.DemandError, match="str"):
+    many = pytest.warns(DeprecationWarning, match="allocate_batch")
+    with pytest.raises(ta.DemandError, match="str"), many:
         lp.allocate_many("abcdef")
-    with pytest.raises(ta.DemandError, match=r"\(3, 5\)"):
+    many = pytest.warns(DeprecationWarning, match="allocate_batch")
+    with pytest.raises(ta.DemandError, match=r"\(3, 5\)"), many:
         lp.allocate_many(np.zeros((3, 5)))
-    assert len(lp.allocate_many(np.zeros((2, 6)))) == 2
-    assert lp.allocate_many([]) == []
+    with pytest.warns(DeprecationWarning, match="allocate_many is deprecated"):
+        rows = lp.allocate_many(np.zeros((2, 6)))
+    batch = lp.allocate_batch(np.zeros((2, 6)))
+    assert len(rows) == 2
+    for a, b in zip(rows, batch, strict=True):  # the rows of allocate_batch
+        np.testing.assert_array_equal(a.thrusts, b.thrusts)
+        assert a.status is b.status and a.message == b.message
+    with pytest.warns(DeprecationWarning, match="allocate_batch"):
+        assert lp.allocate_many([]) == []
