@@ -26,6 +26,14 @@ with open(os.devnull, "w") as sink, contextlib.redirect_stdout(sink):
     code = main(argv)
 elapsed = time.perf_counter() - t0
 time.sleep(0.5)  # let worker processes of a local cluster be reaped
+try:  # a local cluster's forkserver (parent of its workers) lives until it is stopped
+    import psutil
+    kids = psutil.Process().children()
+    for kid in kids:
+        kid.terminate()
+    psutil.wait_procs(kids, timeout=10)
+except ImportError:
+    pass
 me = resource.getrusage(resource.RUSAGE_SELF)
 kids = resource.getrusage(resource.RUSAGE_CHILDREN)
 cpu = me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
@@ -59,8 +67,9 @@ def layout_file(n: int, folder: Path, seed: int = 0) -> Path:
 def measure(argv: list[str]) -> dict:
     """Run ``thrustalloc ARGV`` in a fresh process: exit code, seconds, peak MB, CPU seconds.
 
-    The CPU time adds the process's own and that of its reaped children (the worker
-    processes of a local Dask cluster), imports included.
+    The CPU time adds the process's own and that of its children (the worker
+    processes of a local Dask cluster, and the forkserver they are forked from, which
+    is stopped first so that it and they are counted), imports included.
     """
     out = subprocess.run(
         [sys.executable, "-c", _CHILD, json.dumps(argv)],
@@ -76,3 +85,31 @@ def measure(argv: list[str]) -> dict:
 def scratch() -> tempfile.TemporaryDirectory:
     """A temporary folder for layouts and outputs."""
     return tempfile.TemporaryDirectory(prefix="thrustalloc-bench-")
+
+
+_SPIN = r"""
+import sys, time
+t0 = time.perf_counter(); c0 = time.process_time()
+while time.perf_counter() - t0 < float(sys.argv[1]):
+    pass
+print(time.process_time() - c0)
+"""
+
+
+def cores_available(seconds: float = 1.5) -> tuple[float, float]:
+    """Cores this session gets with 1 and with 2 busy processes (CPU s per wall s).
+
+    On a machine shared with other sessions the kernel shares the CPU between sessions
+    (autogroups), not between processes: two processes of one session may get no more
+    than one does. The ratio of the two numbers bounds any speed-up from 2 workers.
+    """
+    found = []
+    for count in (1, 2):
+        procs = [
+            subprocess.Popen(
+                [sys.executable, "-c", _SPIN, str(seconds)], stdout=subprocess.PIPE, text=True
+            )
+            for _ in range(count)
+        ]
+        found.append(sum(float(p.communicate()[0]) for p in procs) / seconds)
+    return found[0], found[1]

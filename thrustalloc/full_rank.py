@@ -179,6 +179,7 @@ def sweep_context(
     rank: int = 6,
     controllable: bool = False,
     table: HyperplaneTable | None = None,
+    zero: NDArray[np.uint64] | None = None,
 ) -> SweepContext | None:
     """The chunk context of a sweep over subsets of these sizes.
 
@@ -194,6 +195,8 @@ def sweep_context(
         Recorded for the chunk function (count positively spanning subsets only).
     table : HyperplaneTable, optional
         Recorded for the positive-span test.
+    zero : ndarray of uint64, optional
+        :func:`zero_sets` of the layout when already computed (one pass less).
 
     Returns
     -------
@@ -214,7 +217,7 @@ def sweep_context(
     structural = rank == 6 and n <= 64
     deficient: dict[int, NDArray[np.uint64]] = {}
     if structural:
-        zero = zero_sets(config)
+        zero = zero_sets(config) if zero is None else zero
         for k in sizes:
             d = None if zero is None else deficient_subsets(config, k, zero)
             if d is None:

@@ -131,29 +131,13 @@ class ChunkRunner:
         if kind == "client":
             self._client = self.scheduler.client
             return
-        import logging
-
-        from distributed import Client, LocalCluster
+        from distributed import Client
 
         if kind == "local":
-            import dask
+            from thrustalloc.local_cluster import start_local_cluster
 
-            # Dask's default MALLOC_TRIM_THRESHOLD_ for workers fixes glibc's mmap
-            # threshold: every large numpy temporary is then mapped and unmapped afresh,
-            # which makes array-heavy chunks 2-3x slower than in-process.
             try:
-                with dask.config.set(
-                    {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
-                ):
-                    self._cluster = LocalCluster(
-                        n_workers=self.scheduler.workers,
-                        threads_per_worker=1,
-                        processes=True,
-                        # no dashboard; its HTTP server on a free port (8787 may be taken)
-                        dashboard_address=None,
-                        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                        silence_logs=logging.ERROR,
-                    )
+                self._cluster = start_local_cluster(self.scheduler.workers)
             except RuntimeError as exc:
                 raise SchedulerError(
                     f"scheduler local: the Dask cluster did not start ({exc}); in a script, "

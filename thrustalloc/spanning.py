@@ -12,6 +12,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from itertools import combinations
 from math import comb
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -118,7 +119,8 @@ def subset_positive_span(
     subset. Hence a rank-6 subset positively spans iff no hyperplane spanned by 5 of its
     columns has all its columns on one closed side. The hyperplanes of all 5-subsets of
     the layout are tabulated once (:func:`hyperplane_table`); each subset is then a few
-    bit-mask operations per 5-subset it contains.
+    bit-mask operations per 5-subset it contains, compiled by numba and stopping at the
+    first one-sided hyperplane (:mod:`thrustalloc._span_kernel`; numpy without numba).
 
     Parameters
     ----------
@@ -146,13 +148,23 @@ def subset_positive_span(
         table = hyperplane_table_or_none(config)
     if table is None:
         return np.array([positive_span_lp(config, s) for s in subsets], dtype=bool)
-    subsets = np.sort(subsets, axis=1)  # colex ranks need ascending members
+    if not (subsets[:, 1:] > subsets[:, :-1]).all():  # colex ranks need ascending members
+        subsets = np.sort(subsets, axis=1)
     full = subset_rank(config, subsets) == 6 if rank_ok is None else np.asarray(rank_ok, bool)
     bits = np.left_shift(np.int64(1), np.arange(config.n, dtype=np.int64))
     # non-spanning 5-subsets never block: give them both sides full
     pos = np.where(table.spanning, table.positive, -1)
     neg = np.where(table.spanning, table.negative, -1)
     binom = binomials(config.n, 5)[:, 1:]  # binom[c, i] = C(c, i + 1)
+    kernel = _compiled()
+    if kernel is not None:  # the same test, compiled: stops at the first one-sided facet
+        rows = np.flatnonzero(full)
+        found = np.zeros(len(rows), dtype=bool)
+        s = np.ascontiguousarray(subsets[rows], dtype=np.int64)
+        kernel(s, np.ascontiguousarray(pos), np.ascontiguousarray(neg),
+               np.ascontiguousarray(binom), bits, found)  # fmt: skip
+        out[rows] = found
+        return out
     local = np.array(list(combinations(range(size), 5)), dtype=np.intp)  # (c, 5)
     step = max(1, 1_000_000 // len(local))
     rows = np.flatnonzero(full)
@@ -168,6 +180,15 @@ def subset_positive_span(
         one_side = ((smask & pos[j]) == 0) | ((smask & neg[j]) == 0)
         out[r] = ~one_side.any(axis=1)
     return out & full
+
+
+def _compiled() -> Any:
+    """The compiled loop of :func:`subset_positive_span`, or None without numba."""
+    try:
+        from thrustalloc._span_kernel import positively_spanning
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return None
+    return positively_spanning
 
 
 def positive_span_lp(config: ThrusterConfig, active: Iterable[int | str] | None = None) -> bool:

@@ -1,0 +1,94 @@
+"""Local Dask clusters whose workers start warm and run at in-process speed.
+
+``scheduler="local"`` (:mod:`thrustalloc.parallel`) runs chunks of work on a
+``dask.distributed.LocalCluster`` of this machine. :func:`start_local_cluster` starts
+it the way that measured fastest on 2 cores (``python benchmarks/bench_campaign.py``):
+
+* **Workers forked from a warm server.** Started the default way (``spawn``), each
+  worker is a fresh interpreter that imports Dask, numpy and thrustalloc and loads
+  numba's compiled kernels before its first chunk: 2-3 s of CPU per worker on the
+  very cores that should be working, and as long again to stop. Here the workers are
+  forked from a ``forkserver`` process (started once per Python process) that has
+  imported :data:`PRELOAD` first, :mod:`thrustalloc.warm` among them, which loads
+  the kernels: a worker starts in a fraction of a second with all of it in memory.
+  Where the forkserver already runs without them (it was started by other code
+  first), workers still work and load the kernels on first use.
+* **One thread per worker, one BLAS thread.** Every worker is a single-threaded
+  process (a chunk is Python and small arrays: threads would only fight over the
+  GIL) and runs with ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` and
+  ``MKL_NUM_THREADS`` at 1 (Dask's own default), so two workers never ask for more
+  than the two cores. numba's threads are not used (no kernel is ``parallel``).
+* **No statistical profiler.** A Dask worker samples the stack of every thread every
+  10 ms for its dashboard; there is no dashboard here, and the sampling holds the GIL
+  that the chunk needs.
+* **Dask's malloc trim threshold unset.** Dask sets ``MALLOC_TRIM_THRESHOLD_`` for its
+  workers, which fixes glibc's mmap threshold: every large numpy temporary is then
+  mapped and unmapped afresh, which makes array-heavy chunks 2-3x slower than
+  in-process.
+
+Dask is imported only when a cluster is started.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+from typing import Any
+
+__all__ = ["PRELOAD", "start_local_cluster"]
+
+#: Modules the forkserver of local workers imports before it forks the first worker.
+PRELOAD = ("distributed", "numpy", "thrustalloc.warm")
+
+
+def _forkserver_preload() -> bool:
+    """Use the forkserver with :data:`PRELOAD` (False where there is no forkserver)."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return False
+    import dask
+    from distributed.utils import get_mp_context
+
+    with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+        ctx = get_mp_context()  # Dask's own preload is set once; ours replaces it
+    ctx.set_forkserver_preload(list(PRELOAD))  # no effect once the server runs
+    return True
+
+
+def start_local_cluster(workers: int) -> Any:
+    """Start a ``LocalCluster`` of ``workers`` single-threaded worker processes.
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes.
+
+    Returns
+    -------
+    distributed.LocalCluster
+        Running; close it with ``close()``.
+
+    Raises
+    ------
+    RuntimeError
+        Dask's own, when the workers cannot start (for example a script that starts a
+        cluster at import, outside ``if __name__ == "__main__":``).
+    """
+    import dask
+    from distributed import LocalCluster
+
+    settings: dict[str, Any] = {
+        "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+        "distributed.worker.profile.enabled": False,
+    }
+    if _forkserver_preload():
+        settings["distributed.worker.multiprocessing-method"] = "forkserver"
+    with dask.config.set(settings):
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            # no dashboard; its HTTP server on a free port (8787 may be taken)
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+            silence_logs=logging.ERROR,
+        )
