@@ -21,6 +21,7 @@ summary of the size. Everything is exact but the percentiles:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -38,6 +39,7 @@ __all__ = [
     "DISTINCT_LIMIT",
     "FINE_BINS",
     "ChunkStats",
+    "ListingBlock",
     "StatsContext",
     "chunk_stats",
     "counted_rows",
@@ -120,6 +122,26 @@ class StatsContext:
     best: int
 
 
+@dataclass(frozen=True, eq=False)
+class ListingBlock:
+    """The counted subsets of one chunk, in thruster-index (lexicographic) order.
+
+    Attributes
+    ----------
+    size : int
+    members : ndarray of int, shape (m, size)
+        Thruster indices, ascending along a row.
+    cdop : ndarray, shape (m,)
+    spanning : ndarray of bool, shape (m,) or None
+        None when positive span is not tested.
+    """
+
+    size: int
+    members: NDArray[np.intp]
+    cdop: Float
+    spanning: NDArray[np.bool_] | None
+
+
 @dataclass
 class ChunkStats:
     """A chunk's (or merged chunks') contribution to the summary of one size.
@@ -127,7 +149,8 @@ class ChunkStats:
     ``spanning`` is None when spanning subsets are not counted; ``distinct`` None once
     there are more than :data:`DISTINCT_LIMIT` distinct values (or they are not
     tracked); ``best`` holds ``(keys, lex ranks, members, cdop, spans)`` of the best
-    counted subsets in order.
+    counted subsets in order; ``rows`` is what the chunk's ``list_rows`` made of its
+    :class:`ListingBlock` (not merged).
     """
 
     size: int
@@ -141,6 +164,7 @@ class ChunkStats:
     hist: Int
     best: tuple[Int, Int, NDArray[np.intp], Float, NDArray[np.bool_]]
     distinct: tuple[Float, Int] | None
+    rows: Any = None
 
     def merge(self, other: ChunkStats, best: int) -> None:
         """Fold in a later chunk of the same size, keeping the ``best`` best subsets."""
@@ -219,21 +243,25 @@ def _hist(ctx: StatsContext, size: int, v: Float) -> tuple[int, Int]:
     return start, np.bincount(b - start).astype(np.int64)
 
 
-def chunk_stats(ctx: StatsContext, task: tuple[SubsetChunk, bool]) -> ChunkStats:
+def chunk_stats(
+    ctx: StatsContext, task: tuple[SubsetChunk, bool, Callable[[ListingBlock], Any] | None]
+) -> ChunkStats:
     """The contribution of one chunk (lex order) to its size's summary.
 
     Parameters
     ----------
     ctx : StatsContext
         The sweep's context.
-    task : (SubsetChunk, bool)
-        The chunk, and whether to return its distinct values.
+    task : (SubsetChunk, bool, callable or None)
+        The chunk, whether to return its distinct values, and ``list_rows``: when
+        given, ``list_rows(ListingBlock)`` of the chunk's counted subsets is returned
+        as ``rows``.
 
     Returns
     -------
     ChunkStats
     """
-    chunk, track = task
+    chunk, track, list_rows = task
     s, rank6, spans, cdop = counted_rows(ctx, chunk)
     pop = spans if ctx.controllable and spans is not None else rank6
     idx = np.flatnonzero(pop)
@@ -254,6 +282,11 @@ def chunk_stats(ctx: StatsContext, task: tuple[SubsetChunk, bool]) -> ChunkStats
         u, c = np.unique(v, return_counts=True)
         distinct = (u, c.astype(np.int64)) if len(u) <= DISTINCT_LIMIT else None
     start, hist = _hist(ctx, chunk.size, v)
+    rows = None
+    if list_rows is not None:
+        rows = list_rows(
+            ListingBlock(chunk.size, s[idx], v, None if spans is None else spans[idx])
+        )
     return ChunkStats(
         size=chunk.size,
         subsets=len(s),
@@ -266,4 +299,5 @@ def chunk_stats(ctx: StatsContext, task: tuple[SubsetChunk, bool]) -> ChunkStats
         hist=hist,
         best=best,
         distinct=distinct,
+        rows=rows,
     )

@@ -34,7 +34,7 @@ which tests each subset by linear programming.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from math import comb
 from typing import Any
@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 from thrustalloc.cdop_stats import (
     FINE_BINS,
     ChunkStats,
+    ListingBlock,
     StatsContext,
     chunk_stats,
     exact_keys,
@@ -242,6 +243,8 @@ def iter_cdop_summaries(
     chunk: int = DEFAULT_CHUNK,
     scheduler: Any = None,
     progress: bool | None = None,
+    list_rows: Callable[[ListingBlock], Any] | None = None,
+    on_rows: Callable[[Any], None] | None = None,
 ) -> Iterator[SizeSummary]:
     """Summarise the CDOP of every subset of each size, one size at a time.
 
@@ -263,6 +266,12 @@ def iter_cdop_summaries(
         Subsets per chunk (memory per chunk ~ 200 bytes per subset).
     scheduler, progress
         Where the chunks run and whether to show progress (:mod:`thrustalloc.parallel`).
+    list_rows, on_rows : callable, optional
+        The per-subset listing, streamed: ``list_rows`` (picklable, for Dask) turns
+        each chunk's counted subsets, a :class:`~thrustalloc.cdop_stats.ListingBlock`,
+        into something (text, say) where the chunk runs; ``on_rows`` gets it here, in
+        chunk order (by size, then thruster indices), before the size's summary is
+        yielded.
 
     Yields
     ------
@@ -292,7 +301,8 @@ def iter_cdop_summaries(
         parse_int(chunk, "chunk size"),
     )
     where = resolve_scheduler(scheduler)
-    return _summaries(config, sizes, controllable, opts, where, progress)
+    listing = (list_rows, on_rows) if list_rows is not None and on_rows is not None else None
+    return _summaries(config, sizes, controllable, opts, where, progress, listing)
 
 
 def _summaries(
@@ -302,8 +312,10 @@ def _summaries(
     opts: tuple[int, int, int, int],
     where: Any,
     progress: bool | None,
+    listing: tuple[Callable[[ListingBlock], Any], Callable[[Any], None]] | None,
 ) -> Iterator[SizeSummary]:
     best, bins, max_groups, chunk = opts
+    list_rows = None if listing is None else listing[0]
     n = config.n
     counted = "spanning" if controllable else "rank6"
     wide = [k for k in sizes if k >= 6]
@@ -327,7 +339,7 @@ def _summaries(
 
             def tasks(size: int = k, flag: list[bool] = track) -> Iterator[Any]:
                 for part in iter_subset_chunks(n, size, chunk):
-                    yield part, flag[0]
+                    yield part, flag[0], list_rows
 
             st: ChunkStats | None = None
             for part in runner.imap(
@@ -340,6 +352,9 @@ def _summaries(
                 desc=f"{k}-subsets of {n}",
                 unit="subset",
             ):
+                if listing is not None:
+                    listing[1](part.rows)
+                    part.rows = None
                 if st is None:
                     st = part
                 else:

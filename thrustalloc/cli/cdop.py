@@ -1,29 +1,39 @@
-"""``thrustalloc cdop``: distinct CDOP values of the full-rank subsets (the paper's Table 2)."""
+"""``thrustalloc cdop``: the CDOP of every subset of each size, summarised (and Table 2)."""
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
-import textwrap
-from collections.abc import Callable, Iterator
-from math import comb, sqrt
-from typing import TextIO
+from pathlib import Path
+from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
-
-from thrustalloc.cli._args import check_output_path
-from thrustalloc.cli._format import FORMATS, to_csv, to_json, to_table
+from thrustalloc.cdop_summary import (
+    BEST,
+    BINS,
+    MAX_GROUPS,
+    SizeSummary,
+    iter_cdop_summaries,
+)
+from thrustalloc.cli._args import check_output_paths
+from thrustalloc.cli._format import FORMATS, emit
+from thrustalloc.cli.cdop_listing import ListingWriter, listing_format
+from thrustalloc.cli.cdop_output import (
+    CSV_TABLES,
+    EPILOG,
+    summary_csv,
+    summary_json,
+    summary_table,
+)
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.diagnostics import column_norms_sq, layout_rank
+from thrustalloc.diagnostics import layout_rank
 from thrustalloc.errors import OptionError, ThrustAllocError
 from thrustalloc.files import load_config
 from thrustalloc.parallel import Scheduler, parse_positive_int, resolve_scheduler
+from thrustalloc.plots.allocations import FIGURE_FORMATS
 from thrustalloc.spanning import positive_span
 from thrustalloc.subsets import DEFAULT_CHUNK
-from thrustalloc.sweeps import iter_cdop_blocks
+from thrustalloc.validate import parse_int
 
 __all__ = [
     "add_parser",
@@ -33,14 +43,6 @@ __all__ = [
     "run",
     "scheduler_option",
 ]
-
-#: Groups collected before the table is written as a stream (fixed column widths).
-_BUFFERED = 100_000
-
-#: Rows formatted at a time when streaming.
-_SLICE = 20_000
-
-_COLUMNS = [("size", "thrusters", None), ("cdop", "CDOP", ".4f"), ("subsets", "subsets", None)]
 
 
 def parse_sizes(text: str, n: int) -> list[int]:
@@ -105,12 +107,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     """Register the ``cdop`` subcommand."""
     p = sub.add_parser(
         "cdop",
-        help="CDOP of every full-rank thruster subset, grouped by value (Table 2)",
+        help="CDOP of every thruster subset of each size: counts, percentiles, histogram, "
+        "best subsets, Table 2's groups",
         description=(
-            "For each subset size, every distinct CDOP value among the subsets whose D has "
-            "rank 6, and how many subsets have it. Subsets are enumerated in chunks, in "
-            "bounded memory; rows are written as each size completes."
+            "Sweep every subset of each size, in chunks and bounded memory, and summarise "
+            "its CDOP for a person to read (details below)."
         ),
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
         "config",
@@ -122,11 +126,32 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument(
         "--controllable",
         action="store_true",
-        help="count only subsets that positively span R^6 (6-DOF control with push-only "
-        "thrusters), not merely rank 6",
+        help="statistics over the subsets that positively span R^6 (6-DOF control with "
+        "push-only thrusters), not over every rank-6 subset",
+    )
+    p.add_argument("--best", default=str(BEST), help=f"best subsets per size (default {BEST})")
+    p.add_argument("--bins", default=str(BINS), help=f"most histogram bins (default {BINS})")
+    p.add_argument(
+        "--max-groups",
+        default=str(MAX_GROUPS),
+        help=f"show the grouped table of sizes with at most this many distinct CDOP values "
+        f"(default {MAX_GROUPS}; 0: never)",
     )
     p.add_argument("--format", choices=FORMATS, default="table", help="output format")
+    p.add_argument(
+        "--csv-table",
+        choices=tuple(CSV_TABLES),
+        default="summary",
+        help="the table --format csv writes (default: summary)",
+    )
     p.add_argument("--output", help="write to this file instead of standard output")
+    p.add_argument(
+        "--all",
+        action="store_true",
+        help="write every counted subset, one row each, to the --output file (streamed); "
+        "the summary goes to standard output",
+    )
+    p.add_argument("--plot", metavar="FILE", help="also save the histograms (.png, .svg, .pdf)")
     add_run_options(p)
     p.set_defaults(run=run)
 
@@ -164,137 +189,73 @@ def _size_text(sizes: list[int]) -> str:
     )
 
 
-Block = tuple[int, NDArray[np.float64], NDArray[np.int64]]
-
-
-def _stream_format(
-    fmt: str, config: ThrusterConfig, sizes: list[int]
-) -> tuple[str, Callable[[Block, bool], str], str]:
-    """Header, block formatter ``(block, first) -> text`` and footer of a streamed output."""
-    if fmt == "json":
-
-        def block_json(b: Block, first: bool) -> str:
-            k = b[0]
-            rows = [
-                textwrap.indent(json.dumps({"size": k, "cdop": v, "subsets": c}, indent=2), "  ")
-                for v, c in zip(b[1].tolist(), b[2].tolist(), strict=True)
-            ]
-            return ("" if first else ",\n") + ",\n".join(rows)
-
-        return "[\n", block_json, "\n]\n"
-    if fmt == "csv":
-
-        def block_csv(b: Block, _first: bool) -> str:
-            k = b[0]
-            return "".join(
-                f"{k},{v:.17g},{c}\n" for v, c in zip(b[1].tolist(), b[2].tolist(), strict=True)
-            )
-
-        return "size,cdop,subsets\n", block_csv, ""
-    # widths fixed in advance from what the rows can hold
-    top = sorted(column_norms_sq(config).tolist(), reverse=True)[: max(sizes)]
-    w1 = max(len("thrusters"), len(str(max(sizes))))
-    w2 = max(len("CDOP"), len(f"{sqrt(sum(top)):.4f}"))
-    w3 = max(len("subsets"), len(str(max(comb(config.n, k) for k in sizes))))
-    header = f"{'thrusters':>{w1}}  {'CDOP':>{w2}}  {'subsets':>{w3}}\n"
-    header += f"{'-' * w1}  {'-' * w2}  {'-' * w3}\n"
-
-    def block_table(b: Block, _first: bool) -> str:
-        k = f"{b[0]:>{w1}}"
-        return "".join(
-            f"{k}  {v:>{w2}.4f}  {c:>{w3}}\n"
-            for v, c in zip(b[1].tolist(), b[2].tolist(), strict=True)
-        )
-
-    return header, block_table, ""
-
-
-def _write(
-    out: TextIO,
-    blocks: Iterator[Block],
-    fmt: str,
-    config: ThrusterConfig,
-    sizes: list[int],
-    empty: Callable[[], str],
-) -> set[int]:
-    """Write every group; up to ``_BUFFERED`` rows exactly as the shared formatters do.
-
-    Larger results are streamed block by block with column widths fixed in advance.
-    An empty table is replaced by ``empty()``, the reason there are no rows.
-    """
-    seen: set[int] = set()
-    held: list[Block] = []
-    rows = 0
-    for b in blocks:
-        held.append(b)
-        seen.add(b[0])
-        rows += len(b[1])
-        if rows >= _BUFFERED:
-            break
-    else:  # everything fits: the shared formatters
-        records = [
-            {"size": k, "cdop": v, "subsets": c}
-            for k, vs, cs in held
-            for v, c in zip(vs.tolist(), cs.tolist(), strict=True)
-        ]
-        if fmt == "json":
-            text = to_json(records)
-        elif fmt == "csv":
-            text = to_csv(records, ["size", "cdop", "subsets"])
-        else:
-            text = to_table(records, _COLUMNS) if records else empty()
-        out.write(text.rstrip("\n") + "\n")
-        return seen
-    header, fmt_block, footer = _stream_format(fmt, config, sizes)
-    out.write(header)
-    first = True
-    for k, values, counts in _chain(held, blocks):
-        seen.add(k)
-        for i in range(0, len(values), _SLICE):  # bounded text in memory at once
-            out.write(fmt_block((k, values[i : i + _SLICE], counts[i : i + _SLICE]), first))
-            first = False
-    out.write(footer)
-    return seen
-
-
-def _chain(head: list[Block], rest: Iterator[Block]) -> Iterator[Block]:
-    yield from head
-    yield from rest
+def _listing(args: argparse.Namespace, target: Path, config: ThrusterConfig, sizes: list[int],
+             summarise: Any) -> list[SizeSummary]:  # fmt: skip
+    """Stream every counted subset to ``target`` (a ``.partial`` file renamed when whole)."""
+    form = listing_format(args.format, config, sizes)
+    partial = target.with_name(target.name + ".partial")
+    try:
+        with open(partial, "w", encoding="utf-8") as out:
+            writer = ListingWriter(out, form)
+            found = list(summarise(list_rows=form, on_rows=writer))
+            writer.close()
+        os.replace(partial, target)
+    except OSError as exc:  # e.g. the disk is full; the path itself was checked up front
+        raise OptionError(f"--output {target}: cannot write: {exc.strerror or exc}") from None
+    finally:
+        partial.unlink(missing_ok=True)
+    return found
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``thrustalloc cdop``."""
-    target = check_output_path(args.output, inputs=[args.config])
+    target, plot = check_output_paths(
+        [("--output", args.output, None), ("--plot", args.plot, FIGURE_FORMATS)],
+        inputs=[args.config],
+    )
+    if args.all and target is None:
+        raise OptionError("--all: give the file for every subset's row with --output FILE")
     config = load_config(args.config)
     sizes = parse_sizes(args.sizes, config.n)
-    chunk = parse_positive_int(args.chunk_size, "--chunk-size")
-    scheduler = scheduler_option(args.scheduler)
-    groups = iter_cdop_blocks(
-        config,
-        sizes,
-        controllable=args.controllable,
-        chunk=chunk,
-        scheduler=scheduler,
-        progress=False if args.quiet else None,
-    )
+    options = {
+        "controllable": args.controllable,
+        "best": parse_int(args.best, "--best", minimum=0),
+        "bins": parse_positive_int(args.bins, "--bins"),
+        "max_groups": parse_int(args.max_groups, "--max-groups", minimum=0),
+        "chunk": parse_positive_int(args.chunk_size, "--chunk-size"),
+        "scheduler": scheduler_option(args.scheduler),
+        "progress": False if args.quiet else None,
+    }
+    if plot is not None:
+        from thrustalloc.plots import require_matplotlib
 
-    def empty() -> str:
-        return explain_empty(config, sizes, args.controllable)
+        require_matplotlib()  # a missing matplotlib stops before any work
 
-    if target is None:
-        seen = _write(sys.stdout, groups, args.format, config, sizes, empty)
-    else:  # written beside the target and renamed when complete: never a partial file
-        partial = target.with_name(target.name + ".partial")
-        try:
-            with open(partial, "w", encoding="utf-8") as out:
-                seen = _write(out, groups, args.format, config, sizes, empty)
-            os.replace(partial, target)
-        except OSError as exc:  # e.g. the disk is full; the path itself was checked up front
-            raise OptionError(f"--output {target}: cannot write: {exc.strerror or exc}") from None
-        finally:
-            partial.unlink(missing_ok=True)
-    missing = [k for k in sizes if k not in seen]
-    if missing and (seen or args.format != "table"):
-        note = explain_empty(config, missing, args.controllable)
+    def summarise(**listing: Any) -> Any:
+        return iter_cdop_summaries(config, sizes, **options, **listing)
+
+    if args.all and target is not None:
+        summaries = _listing(args, target, config, sizes, summarise)
+    else:
+        summaries = list(summarise())
+    missing = [s.size for s in summaries if s.count == 0]
+    note = explain_empty(config, missing, args.controllable) if missing else None
+    counted = "spanning" if args.controllable else "rank6"
+    if args.format == "json":
+        text = summary_json(summaries, str(args.config), config.n, counted)
+    elif args.format == "csv":
+        text = summary_csv(summaries, args.csv_table)
+    elif len(missing) == len(summaries):
+        text, note = note or "", None  # nothing to tabulate: the reason alone
+    else:
+        text = summary_table(summaries, f"{args.config} ({config.n} thrusters)")
+    emit(text, None if args.all else target)
+    if note:
         print(f"thrustalloc cdop: note: {note}", file=sys.stderr)
+    if plot is not None:
+        from thrustalloc.plots.allocations import save_figure
+        from thrustalloc.plots.cdop import plot_cdop_histograms
+
+        if len(missing) < len(summaries):
+            save_figure(plot_cdop_histograms(summaries, title=str(args.config)), plot)
     return 0
