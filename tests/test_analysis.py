@@ -399,11 +399,10 @@ def test_cli_check_com_sweep_and_table(capsys):
 
 def test_cli_cdop_controllable(capsys, paper16):
     assert main(["cdop", "--controllable", "--sizes", "8", "--format", "json"]) == 0
-    rows = json.loads(capsys.readouterr().out)
-    assert rows and all(set(r) == {"size", "cdop", "subsets"} for r in rows)
-    assert sum(r["subsets"] for r in rows) == int(
-        subset_positive_span(paper16, np.concatenate(list(iter_subsets(16, 8)))).sum()
-    )
+    (size,) = json.loads(capsys.readouterr().out)["sizes"]
+    spanning = int(subset_positive_span(paper16, np.concatenate(list(iter_subsets(16, 8)))).sum())
+    assert size["spanning"] == size["count"] == spanning
+    assert sum(g["subsets"] for g in size["groups"]) == spanning
 
 
 @pytest.mark.parametrize(

@@ -77,14 +77,23 @@ def test_smallest_cdop_subset_is_minimal_full_rank_and_deterministic(paper16):
 
 def test_cli_cdop_json_and_csv(capsys):
     assert main(["cdop", "--sizes", "7-8", "--format", "json"]) == 0
-    records = json.loads(capsys.readouterr().out)
-    assert {tuple(sorted(r)) for r in records} == {("cdop", "size", "subsets")}
-    assert {r["size"] for r in records} == {7, 8}
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc) == {"layout", "thrusters", "counted", "fine_bins", "sizes"}
+    assert [s["size"] for s in doc["sizes"]] == [7, 8]
+    paper16 = ta.load_config("paper16")
+    for s in doc["sizes"]:
+        groups = ta.cdop_groups(paper16, [s["size"]])
+        assert s["groups"] == [{"cdop": g.cdop, "subsets": g.subsets} for g in groups]
+        assert s["rank6"] == s["count"] == sum(g.subsets for g in groups)
     assert main(["cdop", "paper16", "--sizes", "7", "--format", "csv"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0].startswith("size,subsets,rank6,spanning,counted,count,cdop_min,cdop_p5")
+    assert lines[1].startswith("7,11440,4096,0,rank6,4096,2.742")
+    assert main(["cdop", "paper16", "--sizes", "7", "--format", "csv", "--csv-table", "groups"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0] == "size,cdop,subsets"
     assert sum(int(line.split(",")[2]) for line in lines[1:]) == sum(
-        g.subsets for g in ta.cdop_groups(ta.load_config("paper16"), [7])
+        g.subsets for g in ta.cdop_groups(paper16, [7])
     )
 
 

@@ -1,13 +1,10 @@
 """``thrustalloc cdop`` and ``check``: bad input, empty results, streamed output."""
 
-import csv
-import io
 import json
 
 import pytest
 from conftest import free_port
 
-import thrustalloc.cli.cdop as cli_cdop
 from thrustalloc.cli import main
 
 
@@ -21,6 +18,10 @@ from thrustalloc.cli import main
         (["cdop", "--chunk-size", "0"], "--chunk-size '0': expected a positive integer"),
         (["cdop", "--chunk-size", "1.5"], "positive integer"),
         (["cdop", "--scheduler", "lcoal"], "--scheduler 'lcoal'"),
+        (["cdop", "--best", "-1"], "--best '-1': expected an integer >= 0"),
+        (["cdop", "--bins", "0"], "--bins '0': expected a positive integer"),
+        (["cdop", "--max-groups", "x"], "--max-groups 'x'"),
+        (["cdop", "--all"], "--all: give the file"),
         (["check", "--chunk-size", "-4"], "positive integer"),
         (["check", "--scheduler", "local:0"], "positive integer"),
     ],
@@ -38,7 +39,7 @@ def test_scheduler_that_does_not_answer_fails_before_any_work(capsys, monkeypatc
     def no_work(*args, **kwargs):
         raise AssertionError("work started")
 
-    monkeypatch.setattr("thrustalloc.sweeps._groups", no_work)
+    monkeypatch.setattr("thrustalloc.cdop_summary._summaries", no_work)
     monkeypatch.setattr("thrustalloc.analysis.report.facet_sweep", no_work)
     assert main([command, "--scheduler", f"tcp://127.0.0.1:{free_port()}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -60,30 +61,22 @@ def test_controllable_sizes_with_no_spanning_subset_are_explained(capsys):
 def test_sizes_partly_empty_keep_the_table_and_note_the_rest(capsys):
     assert main(["cdop", "--sizes", "5-6", "--format", "json"]) == 0
     cap = capsys.readouterr()
-    rows = json.loads(cap.out)
-    assert {r["size"] for r in rows} == {6}
+    sizes = json.loads(cap.out)["sizes"]
+    assert [(s["size"], s["count"] > 0) for s in sizes] == [(5, False), (6, True)]
     assert "note: no subset of 5 thrusters can have rank 6" in cap.err
-
-
-@pytest.mark.parametrize("fmt", ["table", "csv", "json"])
-def test_streamed_output_equals_the_buffered_output(capsys, monkeypatch, fmt):
-    assert main(["cdop", "--sizes", "6-10", "--format", fmt]) == 0
-    whole = capsys.readouterr().out
-    monkeypatch.setattr(cli_cdop, "_BUFFERED", 3)
-    assert main(["cdop", "--sizes", "6-10", "--format", fmt, "--chunk-size", "777"]) == 0
-    streamed = capsys.readouterr().out
-    if fmt == "json":
-        assert json.loads(streamed) == json.loads(whole)
-    elif fmt == "csv":
-        assert list(csv.reader(io.StringIO(streamed))) == list(csv.reader(io.StringIO(whole)))
-    else:  # same rows; columns may be wider (fixed in advance)
-        assert [line.split() for line in streamed.splitlines()] == [
-            line.split() for line in whole.splitlines()
-        ]
+    assert main(["cdop", "--sizes", "5-6"]) == 0
+    cap = capsys.readouterr()
+    assert "thrusters    CDOP  subsets" in cap.out  # size 6's groups
+    assert "note: no subset of 5 thrusters can have rank 6" in cap.err
 
 
 def test_output_file_is_written_whole(tmp_path, capsys):
     target = tmp_path / "t2.csv"
-    assert main(["cdop", "--format", "csv", "--output", str(target)]) == 0
+    assert main(["cdop", "--format", "csv", "--csv-table", "groups", "--output", str(target)]) == 0
     assert target.read_text().startswith("size,cdop,subsets\n7,2.742")
-    assert [p.name for p in tmp_path.iterdir()] == ["t2.csv"]
+    listing = tmp_path / "all.csv"
+    argv = ["cdop", "--sizes", "7", "--all", "--format", "csv", "--output", str(listing)]
+    assert main([*argv, "--quiet"]) == 0
+    assert capsys.readouterr().out.startswith("size,subsets")  # the summary on stdout
+    assert [p.name for p in sorted(tmp_path.iterdir())] == ["all.csv", "t2.csv"]  # no .partial
+    assert listing.read_text().count("\n") == 1 + 4096

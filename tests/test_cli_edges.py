@@ -23,7 +23,8 @@ FAST = {
     "montecarlo": ["--allocators", "lp", "--samples", "50"],
 }
 PLOTTING = ("compare", "montecarlo")
-FLAGS = [(c, "--output") for c in COMMANDS] + [(c, "--plot") for c in PLOTTING]
+FIGURES = ("compare", "cdop", "montecarlo")  # commands with --plot
+FLAGS = [(c, "--output") for c in COMMANDS] + [(c, "--plot") for c in FIGURES]
 
 
 def run(capsys, *argv):
@@ -76,14 +77,14 @@ def test_output_onto_a_directory_stops_before_any_work(
         one_line_exit_2(code, out, err, flag, "is a directory")
 
 
-@pytest.mark.parametrize("command", PLOTTING)
+@pytest.mark.parametrize("command", FIGURES)
 def test_plot_with_unknown_extension_stops_before_any_work(capsys, monkeypatch, tmp_path, command):
     refuse_work(monkeypatch)
     code, out, err = run(capsys, command, *FAST[command], "--plot", tmp_path / "fig.jpeg")
     one_line_exit_2(code, out, err, "--plot", ".jpeg", ".png")
 
 
-@pytest.mark.parametrize("command", PLOTTING)
+@pytest.mark.parametrize("command", FIGURES)
 def test_output_and_plot_on_the_same_file(capsys, monkeypatch, tmp_path, command):
     refuse_work(monkeypatch)
     f = tmp_path / "x.png"
@@ -153,13 +154,13 @@ def test_output_named_like_a_builtin_is_not_an_input(capsys, tmp_path, monkeypat
     monkeypatch.chdir(tmp_path)
     code, _, err = run(capsys, "cdop", "--sizes", "7", "--output", "paper16")
     assert code == 0, err
-    assert (tmp_path / "paper16").read_text().startswith("thrusters")
+    assert (tmp_path / "paper16").read_text().startswith("paper16 (16 thrusters)")
 
 
 def test_output_dash_is_standard_output(capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, out, _ = run(capsys, "cdop", "--sizes", "7", "--output", "-", "--format", "csv")
-    assert code == 0 and out.startswith("size,cdop,subsets")
+    assert code == 0 and out.startswith("size,subsets,rank6,spanning")
     assert not (tmp_path / "-").exists()
     code, out, err = run(capsys, "compare", "--allocators", "lp", "--plot", "-")
     one_line_exit_2(code, out, err, "--plot", "extension")
