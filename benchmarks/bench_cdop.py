@@ -1,16 +1,20 @@
-"""Time the Table 2 enumeration: paper16 in full, and large random layouts in a subprocess each.
+"""Time ``thrustalloc cdop``: paper16 in full, and random layouts in every format, each alone.
 
 Run: ``python benchmarks/bench_cdop.py [--repeat 5] [--thrusters 24,28,32] [--sizes 7-9]
-[--dask 28] [--controllable] [--quick]``.
+[--formats table,json,csv] [--dask 28] [--controllable] [--quick]``.
 
-* paper16, every subset of sizes 1-16 (65,535 subsets): target under 2 s.
-* ``thrustalloc cdop LAYOUT --sizes 7-9`` on random controllable layouts of 24, 28 and 32
-  thrusters, each in a fresh process (wall time and peak resident memory of that
-  process, output written to a file). Targets: 28 thrusters <= 60 s and <= 1 GB; 32
-  thrusters within 1 GB.
-* ``--dask 28``: the same command on 28 thrusters in-process and with
+* paper16, every subset of sizes 1-16 (65,535 subsets): the grouped table
+  (``ta.cdop_groups``) and the summary (``ta.cdop_summary``); target under 2 s.
+* ``thrustalloc cdop LAYOUT --sizes 7-9 --format F --output FILE`` on random
+  controllable layouts of 24, 28 and 32 thrusters, each in a fresh process (wall time,
+  CPU time and peak resident memory of that process). Targets: 28 thrusters <= 60 s
+  and <= 1 GB in every format.
+* ``--dask 28``: ``cdop`` (JSON) and ``check`` on 28 thrusters in-process and with
   ``--scheduler local:2`` (a LocalCluster of 2 workers, started and closed by the
   command, its start-up included), one after the other in the same run; target >= 1.6x.
+  The cores this session gets with 1 and with 2 busy processes are measured before and
+  after: on a shared machine Linux shares the CPU between sessions, not processes, and
+  their ratio bounds what two workers can give.
 
 The machine's load matters: run it when the machine is otherwise idle for clean numbers.
 """
@@ -18,11 +22,13 @@ The machine's load matters: run it when the machine is otherwise idle for clean 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from math import comb
+from pathlib import Path
 
-from _cases import layout_file, measure, scratch
+from _cases import cores_available, layout_file, measure, scratch
 
 import thrustalloc as ta
 
@@ -30,19 +36,17 @@ import thrustalloc as ta
 def paper16(repeat: int) -> None:
     config = ta.load_config("paper16")
     sizes = range(1, config.n + 1)
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        groups = ta.cdop_groups(config, sizes)
-        times.append(time.perf_counter() - t0)
-    subsets = sum(comb(config.n, k) for k in sizes)
-    full_rank = sum(g.subsets for g in groups)
-    print(
-        f"paper16: {subsets} subsets, {full_rank} of rank 6, {len(groups)} distinct "
-        f"(size, CDOP) groups; cdop_groups sizes 1-16: median "
-        f"{statistics.median(times):.3f} s, min {min(times):.3f} s over {repeat} runs "
-        "(target < 2 s)"
-    )
+    for name, fn in (("cdop_groups", ta.cdop_groups), ("cdop_summary", ta.cdop_summary)):
+        times = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            fn(config, sizes)
+            times.append(time.perf_counter() - t0)
+        print(
+            f"paper16, sizes 1-16 ({sum(comb(16, k) for k in sizes):,} subsets): {name} "
+            f"median {statistics.median(times):.3f} s, min {min(times):.3f} s over {repeat} "
+            "runs (target < 2 s)"
+        )
 
 
 def _sizes(text: str) -> list[int]:
@@ -50,11 +54,63 @@ def _sizes(text: str) -> list[int]:
     return list(range(int(lo), int(hi or lo) + 1))
 
 
+def share() -> float:
+    one, two = cores_available()
+    print(
+        f"  this session gets {one:.2f} cores with 1 busy process, {two:.2f} with 2 "
+        f"(load average {' '.join(f'{x:.1f}' for x in os.getloadavg())})"
+    )
+    return two / one
+
+
+def sweeps(args: argparse.Namespace, folder: Path) -> dict[tuple[int, str], dict]:
+    found = {}
+    modes = [[]] + ([["--controllable"]] if args.controllable else [])
+    for n in [int(x) for x in args.thrusters.split(",") if x]:
+        layout = str(layout_file(n, folder))
+        subsets = sum(comb(n, k) for k in _sizes(args.sizes))
+        for mode in modes:
+            for fmt in args.formats.split(","):
+                out = str(folder / f"out.{fmt}")
+                argv = ["cdop", layout, "--sizes", args.sizes, *mode, "--format", fmt]
+                r = measure([*argv, "--output", out, "--quiet"])
+                found[(n, fmt + " ".join(mode))] = r
+                print(
+                    f"cdop {n} thrusters --sizes {args.sizes} {' '.join(mode)} --format {fmt}: "
+                    f"{subsets:,} subsets: {r['seconds']:.1f} s ({r['cpu_s']:.1f} s CPU), "
+                    f"peak {r['peak_mb']:.0f} MB, output {os.path.getsize(out) / 1e3:.0f} kB"
+                )
+    return found
+
+
+def dask(n: int, sizes: str, folder: Path) -> dict[str, float]:
+    layout = str(layout_file(n, folder))
+    out = str(folder / "out.json")
+    print(f"--dask {n}: in-process against --scheduler local:2 (start-up included)")
+    bound = share()
+    ratios = {}
+    for name, argv in (
+        ("cdop", ["cdop", layout, "--sizes", sizes, "--format", "json", "--output", out]),
+        ("check", ["check", layout, "--format", "json", "--output", out]),
+    ):
+        here = measure([*argv, "--quiet"])
+        there = measure([*argv, "--quiet", "--scheduler", "local:2"])
+        ratios[name] = here["seconds"] / there["seconds"]
+        print(
+            f"  {name} {n} thrusters: in-process {here['seconds']:.1f} s ({here['cpu_s']:.1f} s "
+            f"CPU), local:2 {there['seconds']:.1f} s ({there['cpu_s']:.1f} s CPU, all "
+            f"processes): {ratios[name]:.2f}x (target >= 1.6x)"
+        )
+    ratios["bound"] = min(bound, share())
+    return ratios
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--thrusters", default="24,28,32", help="layout sizes, comma list")
     parser.add_argument("--sizes", default="7-9")
+    parser.add_argument("--formats", default="table,json,csv")
     parser.add_argument(
         "--dask", type=int, default=28, help="layout size of the Dask ratio (0: skip)"
     )
@@ -65,37 +121,29 @@ def main() -> None:
         args.repeat, args.thrusters, args.sizes, args.dask = 1, "24", "7-8", 0
     paper16(args.repeat)
     with scratch() as tmp:
-        from pathlib import Path
-
         folder = Path(tmp)
-        out = str(folder / "out.csv")
-        modes = [[]] + ([["--controllable"]] if args.controllable else [])
-        for n in [int(x) for x in args.thrusters.split(",") if x]:
-            layout = str(layout_file(n, folder))
-            subsets = sum(comb(n, k) for k in _sizes(args.sizes))
-            for mode in modes:
-                argv = ["cdop", layout, "--sizes", args.sizes, *mode, "--format", "csv"]
-                r = measure([*argv, "--output", out, "--quiet"])
-                rows = sum(1 for _ in open(out)) - 1
-                print(
-                    f"cdop {n} thrusters --sizes {args.sizes} {' '.join(mode)}: "
-                    f"{subsets:,} subsets, {rows:,} groups: {r['seconds']:.1f} s, "
-                    f"peak {r['peak_mb']:.0f} MB (in-process)"
-                )
-        if args.dask:
-            n = args.dask
-            layout = str(layout_file(n, folder))
-            for mode in modes:
-                argv = ["cdop", layout, "--sizes", args.sizes, *mode, "--format", "csv"]
-                here = measure([*argv, "--output", out, "--quiet"])
-                there = measure([*argv, "--output", out, "--quiet", "--scheduler", "local:2"])
-                print(
-                    f"cdop {n} thrusters --sizes {args.sizes} {' '.join(mode)}: in-process "
-                    f"{here['seconds']:.1f} s ({here['cpu_s']:.1f} s CPU), LocalCluster of 2 "
-                    f"workers {there['seconds']:.1f} s ({there['cpu_s']:.1f} s CPU, all "
-                    f"processes; start-up included): {here['seconds'] / there['seconds']:.2f}x "
-                    "(target >= 1.6x; wall time less than CPU time / 2 needs two idle cores)"
-                )
+        found = sweeps(args, folder)
+        ratios = dask(args.dask, args.sizes, folder) if args.dask else {}
+    print()
+    print("| what | before | now | goal |")
+    print("|---|---|---|---|")
+    n = 28 if any(k[0] == 28 for k in found) else max(k[0] for k in found)
+    cells = ", ".join(
+        f"{fmt} {r['seconds']:.1f} s / {r['peak_mb']:.0f} MB"
+        for (m, fmt), r in found.items()
+        if m == n
+    )
+    before = "328 s (`--format json`)" if (n, args.sizes) == (28, "7-9") else "-"
+    print(
+        f"| `cdop --sizes {args.sizes}`, random {n} thrusters | {before} | {cells} | "
+        "<= 60 s and <= 1 GB in every format |"
+    )
+    if ratios:
+        print(
+            f"| `cdop` / `check`, {args.dask} thrusters, LocalCluster of 2 workers | - | "
+            f"{ratios['cdop']:.2f}x / {ratios['check']:.2f}x in-process, start-up included "
+            f"(the machine allowed {ratios['bound']:.2f}x) | >= 1.6x |"
+        )
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ and read the :class:`Allocation`: thrusts, status, residual, active set and its 
 from thrustalloc.allocation import ACTIVE_RTOL, LIMIT_RTOL, Allocation, Status
 from thrustalloc.allocators import Allocator, allocator, available_allocators
 from thrustalloc.analysis import check_layout, com_sweep, failure_tolerance, inscribed_ball
+from thrustalloc.cdop_summary import cdop_summary
 from thrustalloc.compare import CompareRecord, Comparison, compare
 from thrustalloc.config import WRENCH_LABELS, ThrusterConfig
 from thrustalloc.diagnostics import cdop, pinv_amplification
@@ -72,6 +73,7 @@ __all__ = [
     "available_backends",
     "cdop",
     "cdop_groups",
+    "cdop_summary",
     "check_layout",
     "com_sweep",
     "compare",
