@@ -66,3 +66,51 @@ def test_warm_loads_every_kernel_in_a_fresh_process():
     assert out.stdout.strip() == (
         "0.0 ['numba', 'thrustalloc._span_kernel', 'thrustalloc.sim._kernel']"
     )
+
+
+def slow_chunk(x):
+    import os
+    import time
+
+    time.sleep(0.5)
+    return x, os.getpid()
+
+
+def failing_chunk(x):
+    raise ValueError(f"chunk {x} failed")
+
+
+def test_chunks_run_here_while_the_cluster_starts_and_keep_their_order():
+    import os
+
+    import psutil
+
+    from thrustalloc.parallel import ChunkRunner, map_chunks
+
+    before = {p.pid for p in psutil.Process().children(recursive=True)}
+    out = map_chunks(slow_chunk, range(20), scheduler="local:2")
+    assert [x for x, _ in out] == list(range(20))
+    where = [pid == os.getpid() for _, pid in out]
+    assert where[0]  # the first chunk starts here at once, before any worker is up
+    assert not all(where)  # and the workers took the later ones
+    assert where == sorted(where, reverse=True)  # here first, then on the workers
+    # a map that is over before the workers are up ran here; the cluster is still closed
+    with ChunkRunner("local:2") as runner:
+        assert runner.map(lambda x: x + 1, range(3)) == [1, 2, 3]
+    assert runner._cluster is None
+    # no worker is left (the forkserver stays, as multiprocessing's servers do, till exit)
+    left = [
+        p
+        for p in psutil.Process().children(recursive=True)
+        if p.pid not in before
+        and not any(k in " ".join(p.cmdline()) for k in ("forkserver", "resource_tracker"))
+    ]
+    _, alive = psutil.wait_procs(left, timeout=10)
+    assert alive == []
+
+
+def test_an_error_in_a_chunk_run_here_is_raised_as_on_the_cluster():
+    from thrustalloc.parallel import map_chunks
+
+    with pytest.raises(ValueError, match="chunk 0 failed"):
+        map_chunks(failing_chunk, range(4), scheduler="local:2")

@@ -26,6 +26,11 @@ it the way that measured fastest on 2 cores (``python benchmarks/bench_campaign.
   mapped and unmapped afresh, which makes array-heavy chunks 2-3x slower than
   in-process.
 
+While the cluster starts (in a background thread, :class:`ClusterStart`), the first
+chunks of work run in this process (:func:`run_while_starting`), so that the start-up
+takes almost nothing from the time to the answer; a map that ends before the workers
+are up has simply run in-process.
+
 Dask is imported only when a cluster is started.
 """
 
@@ -33,9 +38,12 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import threading
+from collections.abc import Callable, Generator, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor, wait
 from typing import Any
 
-__all__ = ["PRELOAD", "start_local_cluster"]
+__all__ = ["PRELOAD", "ClusterStart", "run_while_starting", "start_local_cluster"]
 
 #: Modules the forkserver of local workers imports before it forks the first worker.
 PRELOAD = ("distributed", "numpy", "thrustalloc.warm")
@@ -92,3 +100,97 @@ def start_local_cluster(workers: int) -> Any:
             scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
             silence_logs=logging.ERROR,
         )
+
+
+class ClusterStart:
+    """A local cluster being started in a background thread (:func:`start_local_cluster`).
+
+    While it starts (2-3 s of CPU on one core), the chunks of work can run in this
+    process (:func:`run_while_starting`), so the start-up costs almost nothing.
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes.
+    """
+
+    def __init__(self, workers: int) -> None:
+        self._done = threading.Event()
+        self._cluster: Any = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(
+            target=self._run, args=(workers,), name="thrustalloc-cluster-start", daemon=True
+        )
+        self._thread.start()
+
+    def _run(self, workers: int) -> None:
+        try:
+            self._cluster = start_local_cluster(workers)
+        except BaseException as exc:  # handed to result()
+            self._error = exc
+        finally:
+            self._done.set()
+
+    def done(self) -> bool:
+        """Whether the start has finished (the cluster runs, or it failed)."""
+        return self._done.is_set()
+
+    def result(self) -> Any:
+        """The running cluster, once started; the start's own error if it failed."""
+        self._done.wait()
+        if self._error is not None:
+            raise self._error
+        return self._cluster
+
+
+def run_while_starting(
+    start: ClusterStart,
+    call: Callable[[Any], Any],
+    chunks: Iterator[Any],
+    weight: Callable[[Any], int],
+    bar: Any,
+) -> Generator[Any, None, tuple[list[tuple[Future[Any], int]], bool]]:
+    """Run chunks in this process, one at a time, until the cluster is up; yield their results.
+
+    Each chunk runs in a thread so that the moment the cluster is up is seen at once:
+    the chunk then running is handed back unfinished (it goes on here while the workers
+    take the next ones), so no worker waits for it.
+
+    Parameters
+    ----------
+    start : ClusterStart
+        The cluster being started.
+    call : callable
+        ``call(chunk)`` runs one chunk.
+    chunks : iterator
+        Drawn one at a time.
+    weight : callable
+        Progress units of a chunk.
+    bar : tqdm
+        Updated as chunks finish.
+
+    Returns
+    -------
+    running : list of (Future, int)
+        The chunk still running here when the cluster came up (at most one) and its units.
+    exhausted : bool
+        Every chunk was drawn.
+    """
+    pool = ThreadPoolExecutor(1, thread_name_prefix="thrustalloc-chunk")
+    try:
+        while not start.done():
+            try:
+                chunk = next(chunks)
+            except StopIteration:
+                return [], True
+            future = pool.submit(call, chunk)
+            units = weight(chunk)
+            while not future.done():
+                if start.done():
+                    return [(future, units)], False
+                wait([future], timeout=0.02)
+            bar.update(units)
+            yield future.result()
+        return [], False
+    finally:
+        pool.shutdown(wait=False)

@@ -34,6 +34,7 @@ terminal and the work lasts longer than :data:`PROGRESS_DELAY` seconds.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
@@ -114,10 +115,16 @@ class ChunkRunner:
         self._client: Any = None
         self._cluster: Any = None
         self._own_client = False
+        self._starting: Any = None  # a local cluster starting in the background
 
     # ----------------------------------------------------------------- lifecycle
     def __enter__(self) -> ChunkRunner:
-        self.start()
+        if self.scheduler.kind == "local":  # started in the background; chunks run here meanwhile
+            from thrustalloc.local_cluster import ClusterStart
+
+            self._starting = ClusterStart(self.scheduler.workers)
+        else:
+            self.start()
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -134,10 +141,12 @@ class ChunkRunner:
         from distributed import Client
 
         if kind == "local":
-            from thrustalloc.local_cluster import start_local_cluster
+            from thrustalloc.local_cluster import ClusterStart
 
             try:
-                self._cluster = start_local_cluster(self.scheduler.workers)
+                if self._starting is None:
+                    self._starting = ClusterStart(self.scheduler.workers)
+                self._cluster = self._starting.result()
             except RuntimeError as exc:
                 raise SchedulerError(
                     f"scheduler local: the Dask cluster did not start ({exc}); in a script, "
@@ -158,9 +167,12 @@ class ChunkRunner:
         """Close the client and cluster this runner started (not a client it was given)."""
         if self._own_client and self._client is not None:
             self._client.close()
+        if self._cluster is None and self._starting is not None:  # never used: let it start
+            with contextlib.suppress(Exception):
+                self._cluster = self._starting.result()
         if self._cluster is not None:
             self._cluster.close()
-        self._client = self._cluster = None
+        self._client = self._cluster = self._starting = None
         self._own_client = False
 
     @property
@@ -230,15 +242,27 @@ class ChunkRunner:
     ) -> Iterator[R]:
         from distributed import wait
 
+        it = iter(chunks)
+        pending: deque[tuple[Any, int]] = deque()
+        exhausted = False
+        if self._starting is not None and self._cluster is None:
+            from thrustalloc.local_cluster import run_while_starting
+
+            def call(chunk: C) -> R:
+                return fn(chunk) if context is None else fn(context, chunk)
+
+            running, exhausted = yield from run_while_starting(
+                self._starting, call, it, (lambda c: 1) if weight is None else weight, bar
+            )
+            pending.extend(running)  # still running here: its result comes first
+            if exhausted and not pending:
+                return
         self.start()
         client = self._client
         args: tuple[Any, ...] = ()
         if context is not None:
             args = (client.scatter(context, broadcast=True, hash=False),)
         window = 2 * self.workers + 1
-        pending: deque[tuple[Any, int]] = deque()
-        it = iter(chunks)
-        exhausted = False
         try:
             while True:
                 while not exhausted and len(pending) < window:
@@ -252,12 +276,13 @@ class ChunkRunner:
                 if not pending:
                     return
                 head, units = pending[0]
-                if not head.done():
+                if not head.done() and hasattr(head, "key"):  # a Dask future
                     wait([f for f, _ in pending], return_when="FIRST_COMPLETED")
                     continue
                 pending.popleft()
-                result = head.result()
-                head.release()
+                result = head.result()  # one that runs here: waits for it
+                if hasattr(head, "release"):
+                    head.release()
                 bar.update(units)
                 yield result
         finally:
