@@ -37,7 +37,9 @@ def check_pulses(pulses: Mapping[str, Any], layout: ThrusterConfig, period: floa
     Raises
     ------
     ConfigError
-        When ``thrustalloc.pulses`` is missing, or an option is unknown or invalid.
+        When ``thrustalloc.pulses`` is missing, or an option is unknown or invalid, or
+        ``off_pulsing`` is on (the loop gives the modulator thrusts, not the changes from
+        full thrust off-pulsing takes).
 
     Examples
     --------
@@ -56,6 +58,11 @@ def check_pulses(pulses: Mapping[str, Any], layout: ThrusterConfig, period: floa
         if p.kind is inspect.Parameter.KEYWORD_ONLY
     ]
     unknown_keys(pulses, valid, "pulses")
+    if pulses.get("off_pulsing"):
+        raise ConfigError(
+            "pulses: off_pulsing = true takes changes from full thrust, but the loop gives "
+            "the modulator the allocator's thrusts; remove off_pulsing"
+        )
     try:
         PulseModulator(layout.f_max, period, **pulses)
     except (ValueError, TypeError) as exc:
