@@ -139,7 +139,7 @@ def cvxpy_lp(config: ta.ThrusterConfig, solver: str | None) -> Callable[[np.ndar
     F = cp.Variable(config.n)
     C = cp.Parameter(6)
     prob = cp.Problem(
-        cp.Minimize(cp.sum(F)), [config.D @ F == C, F >= config.f_min, F <= config.f_max]
+        cp.Minimize(cp.sum(F)), [config.D @ F == C, config.f_min <= F, config.f_max >= F]
     )
 
     def solve(w: np.ndarray) -> None:

@@ -89,7 +89,8 @@ def test_cli_cdop_json_and_csv(capsys):
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0].startswith("size,subsets,rank6,spanning,counted,count,cdop_min,cdop_p5")
     assert lines[1].startswith("7,11440,4096,0,rank6,4096,2.742")
-    assert main(["cdop", "paper16", "--sizes", "7", "--format", "csv", "--csv-table", "groups"]) == 0
+    argv = ["cdop", "paper16", "--sizes", "7", "--format", "csv", "--csv-table", "groups"]
+    assert main(argv) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0] == "size,cdop,subsets"
     assert sum(int(line.split(",")[2]) for line in lines[1:]) == sum(

@@ -252,7 +252,7 @@ class ChunkRunner:
                 return fn(chunk) if context is None else fn(context, chunk)
 
             running, exhausted = yield from run_while_starting(
-                self._starting, call, it, (lambda c: 1) if weight is None else weight, bar
+                self._starting, call, it, (lambda _chunk: 1) if weight is None else weight, bar
             )
             pending.extend(running)  # still running here: its result comes first
             if exhausted and not pending:

@@ -151,7 +151,7 @@ def test_direction_qp_is_the_least_norm_at_lambda():
             F = cp.Variable(config.n)
             prob = cp.Problem(
                 cp.Minimize(cp.sum_squares(F)),
-                [config.D @ F == a.achieved, F >= config.f_min, F <= config.f_max],
+                [a.achieved == config.D @ F, config.f_min <= F, config.f_max >= F],
             )
             prob.solve(solver=cp.CLARABEL)
             assert prob.status == "optimal"
@@ -212,7 +212,7 @@ def test_torque_first_qp_against_cvxpy():
             if a.status is not ta.Status.SATURATED:
                 continue
             F = cp.Variable(config.n)
-            box = [F >= config.f_min, F <= config.f_max]
+            box = [config.f_min <= F, config.f_max >= F]
             p1 = cp.Problem(cp.Minimize(cp.norm(A @ F - C[:3])), box)
             p1.solve(solver=cp.CLARABEL)
             e_t = p1.value

@@ -57,7 +57,7 @@ def test_failed_answers_draw_no_bars(with_failures, paper16):
         assert "nullspace: failed (no bars)" in ax.get_title(loc="right")
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert "nullspace (failed: nothing drawn)" in labels
-    assert "thrust (N)" == fig.axes[0].get_ylabel()
+    assert fig.axes[0].get_ylabel() == "thrust (N)"
 
 
 def test_failed_answers_are_not_points_in_the_cdop_figure(with_failures):

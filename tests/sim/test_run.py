@@ -337,8 +337,7 @@ class RebuildOnLimits:
 
     def allocate(self, w):
         self.t += 0.1
-        a = self.inner.allocate(w)
-        return a
+        return self.inner.allocate(w)
 
 
 def test_failure_seen_by_plant_at_once_and_by_allocator_after_the_delay(paper16):

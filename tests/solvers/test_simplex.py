@@ -117,7 +117,7 @@ def test_bound_and_cost_changes_match_highs(seed):
         fixed = rng.random(n) < 0.05
         hi[fixed] = lo[fixed]  # some variables fixed (lb == ub)
         b = M @ rng.uniform(0, 0.8, n)
-        kw = dict(b_eq=b, lb=lo, ub=hi)
+        kw = {"b_eq": b, "lb": lo, "ub": hi}
         if k % 7 == 0:
             kw["c"] = rng.uniform(-0.5, 1.5, n)
         a, h = s0.solve(**kw), h0.solve(**kw)

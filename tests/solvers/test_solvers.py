@@ -44,7 +44,7 @@ def solve_once(problem, name):
 
 # -- random problems (random_lp: conftest) --------------------------------------------------
 def lp_reference(lp: LP):
-    res = linprog(
+    return linprog(
         lp.c,
         A_eq=lp.A_eq,
         b_eq=lp.b_eq,
@@ -53,7 +53,6 @@ def lp_reference(lp: LP):
         bounds=list(zip(lp.lb, lp.ub)),
         method="highs",
     )
-    return res
 
 
 def random_qp(rng, n=16, m_eq=0, rank=None, eps=1.0):

@@ -76,7 +76,7 @@ def basilisk_on_times(
             self.payload = messaging.THRArrayCmdForceMsgPayload()
             self.k = 0
 
-        def Reset(self, CurrentSimNanos: int) -> None:
+        def Reset(self, CurrentSimNanos: int) -> None:  # noqa: ARG002 (Basilisk calls it so)
             self.k = 0
 
         def UpdateState(self, CurrentSimNanos: int) -> None:

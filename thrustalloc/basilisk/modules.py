@@ -223,7 +223,7 @@ def _wrench_module_class() -> type:
             self._torque = messaging.CmdTorqueBodyMsgPayload()
             self._force = messaging.CmdForceBodyMsgPayload()
 
-        def Reset(self, CurrentSimNanos: int) -> None:
+        def Reset(self, CurrentSimNanos: int) -> None:  # noqa: ARG002 (Basilisk calls it so)
             for name in self.inputs:
                 if not getattr(self, name).isLinked():
                     raise OptionError(f"{self.label}: {name} is not linked")

@@ -60,7 +60,7 @@ def plot_layout(
     failed_idx = set(config.index(list(failed)).tolist())
     stuck_map = dict(stuck) if isinstance(stuck, Mapping) else dict.fromkeys(stuck)
     stuck_idx = dict(zip(config.index(list(stuck_map)).tolist(), stuck_map.values()))
-    active_idx = set(int(i) for i in active) if active is not None else None
+    active_idx = {int(i) for i in active} if active is not None else None
 
     pos = config.positions
     span = float(np.ptp(np.vstack([pos, config.com[None, :]]), axis=0).max()) or 1.0

@@ -111,7 +111,7 @@ class PDController:
         self._kdp = body.mass * 2 * g.position_damping * g.position_bandwidth
         self._qt_conj = quat_conj(self.target_attitude)
 
-    def __call__(self, state: State, t: float) -> FloatArray:
+    def __call__(self, state: State, t: float) -> FloatArray:  # noqa: ARG002 (the controller interface)
         """Body-frame wrench ``[Tx, Ty, Tz, Fx, Fy, Fz]`` for ``state`` at time ``t``."""
         qe = quat_mul(self._qt_conj, state.attitude)
         sign = 1.0 if qe[0] >= 0 else -1.0
