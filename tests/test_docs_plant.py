@@ -1,7 +1,7 @@
 """docs/guide/plant.md: every python block runs and gives the values its comments claim.
 
 The blocks run in order in one namespace, with the claim rules of the README's test
-(``tests/test_readme.py``). Blocks fenced ```python basilisk need Basilisk and are
+(``tests/test_doc_blocks.py``). Blocks fenced ```python basilisk need Basilisk and are
 skipped, saying so, when it is not installed (an error with
 THRUSTALLOC_REQUIRE_BASILISK=1). Then the docstring examples of the plant's modules run
 as doctests.
@@ -16,7 +16,7 @@ import os
 from pathlib import Path
 
 import pytest
-from test_readme import python_blocks, run_block
+from test_doc_blocks import python_blocks, run_block
 
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "guide" / "plant.md"
 BLOCKS = python_blocks(PAGE.read_text(encoding="utf-8"))

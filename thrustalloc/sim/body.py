@@ -225,14 +225,19 @@ def _warm_up(kernel: Any, env: FloatArray | None = None) -> float:
         return 0.0
     import time
 
+    from thrustalloc.sim import _kernel
+    from thrustalloc.solvers.jitcache import compile_notice
+
     t0 = time.perf_counter()
     x = np.zeros(13)
     x[6] = 1.0
     args = (np.full(1, 1e-3), np.zeros((1, 6)), 1e-3, 1.0, np.eye(3), np.eye(3))
-    if env is None:
-        kernel(x, *args)
-    else:
-        kernel(x, 0.0, *args, np.zeros_like(env))
+    label = "sim" if env is None else "sim-environment"
+    with compile_notice(label, _kernel.__file__, "the rigid-body integrator", 5):
+        if env is None:
+            kernel(x, *args)
+        else:
+            kernel(x, 0.0, *args, np.zeros_like(env))
     _WARM[key] = time.perf_counter() - t0
     return _WARM[key]
 
