@@ -12,8 +12,18 @@ A node whose LP optimum has some ``0 < x_i < s_i`` branches on the most violated
 ``i``: ``x_i = 0`` or ``x_i >= s_i``; one with too many nonzeros branches on a
 nonzero variable not yet forced on. Nodes are taken best bound first (the LP
 objectives are lower bounds), deeper first among equal bounds. A node LP is the
-prepared problem re-solved with new bounds: on the compiled dual simplex
-(:mod:`thrustalloc.solvers.dualsimplex_`) a bound change costs a few warm pivots.
+prepared problem re-solved with new bounds.
+
+On the compiled dual simplex (:mod:`thrustalloc.solvers.dualsimplex_`) the whole
+search is compiled (:mod:`thrustalloc.solvers.branch_tree`): a bound change costs a
+few warm pivots, the clock is read between chunks of nodes, and the relaxation is
+strengthened. :meth:`SemiContinuous.prepare` then adds one row per equality row
+``a x = beta``, with ``P = sum_{a_i > 0} a_i x_i``: a variable that is nonzero is at
+least ``s_i``, so when ``beta > 0`` some ``a_i > 0`` is nonzero and ``P >= m+`` (the
+least ``a_i s_i``), and when moreover ``m+ > beta`` some ``a_i < 0`` is nonzero too,
+so ``P >= m- + beta``; the same with the signs swapped for ``beta < 0``. Each node
+computes these bounds afresh over the variables it has not switched off. Each node
+also fixes variables by reduced cost for its subtree.
 
 The search stops when the best bound left is within ``rtol`` of the incumbent (then
 ``status`` is optimal and ``bound`` is that lower bound), when the tree is empty and no
@@ -38,12 +48,13 @@ from __future__ import annotations
 import heapq
 from dataclasses import dataclass
 from time import perf_counter
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .base import Prepared
-from .problems import SolverStatus
+from .problems import LP, SolverStatus
 
 __all__ = ["BranchResult", "SemiContinuous"]
 
@@ -82,6 +93,10 @@ class BranchResult:
 class SemiContinuous:
     """Branch and bound over one prepared LP ``min c x, A x = b, lb <= x <= ub``.
 
+    On the ``simplex`` backend the search is compiled (:mod:`._branch_kernel`): nodes
+    cost a few warm dual pivots each, and the clock is read between chunks of
+    :attr:`chunk` nodes. On any other backend it runs here, one ``solve`` per node.
+
     Parameters
     ----------
     lp : Prepared
@@ -89,8 +104,56 @@ class SemiContinuous:
         per node (the first ``n`` variables are the semi-continuous ones).
     """
 
-    def __init__(self, lp: Prepared) -> None:
+    #: Nodes of the compiled search between two looks at the clock.
+    chunk = 64
+
+    def __init__(self, lp: Prepared, cut_rows: int = 0) -> None:
         self.lp = lp
+        self.cut_rows = int(cut_rows)
+        self._tree: Any = None
+        if getattr(lp, "kernel_arrays", None) is not None:
+            from .branch_tree import CompiledTree
+
+            self._tree = CompiledTree(lp, self.cut_rows)
+
+    @classmethod
+    def prepare(cls, lp: LP, backend: str = "simplex", *, cuts: bool = True) -> SemiContinuous:
+        """Prepare the relaxation ``lp`` (equality rows and bounds only) for the search.
+
+        Parameters
+        ----------
+        lp : LP
+            ``min c x, A_eq x = b_eq, lb <= x <= ub``.
+        backend : str
+            An exact LP backend; ``"simplex"`` runs the compiled search.
+        cuts : bool
+            Add the rows of the module notes (``simplex`` only).
+
+        Returns
+        -------
+        SemiContinuous
+
+        Raises
+        ------
+        ValueError
+            ``lp`` has inequality rows or no equality rows.
+        """
+        from . import get_backend  # the package registry (no cycle at import time)
+
+        if lp.A_ub is not None or lp.A_eq is None:
+            raise ValueError("SemiContinuous.prepare: expected equality rows and bounds only")
+        k = lp.m_eq if cuts and backend == "simplex" else 0
+        if k:
+            lp = LP(
+                lp.c,
+                A_eq=lp.A_eq,
+                b_eq=lp.b_eq,
+                A_ub=-np.maximum(lp.A_eq, 0.0),
+                b_ub=np.zeros(k),
+                lb=lp.lb,
+                ub=lp.ub,
+            )
+        return cls(get_backend(backend).prepare(lp), k)
 
     def _node(
         self, b: FloatArray, lo: FloatArray, hi: FloatArray
@@ -138,6 +201,12 @@ class SemiContinuous:
         -------
         BranchResult
         """
+        if self._tree is not None:
+            return BranchResult(
+                *self._tree.solve(
+                    b, lb, ub, least, cap, rtol, max_nodes, deadline, guesses, self.chunk
+                )
+            )
         best, best_x, nodes = np.inf, None, 0
         for on in guesses:  # incumbents from patterns: on within [least, ub], off at 0
             lo = np.where(on, np.maximum(lb, least), 0.0)
@@ -202,3 +271,4 @@ class SemiContinuous:
                 if free.any():  # the smallest nonzero that is not forced on
                     return int(np.argmin(np.where(free, u, np.inf)))
         return -1
+

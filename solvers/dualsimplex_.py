@@ -167,6 +167,16 @@ class _SimplexPrepared(Prepared):
         return self._delegate()
 
     @property
+    def kernel_arrays(self) -> tuple[FloatArray, np.ndarray] | None:
+        """The kernel's two state arrays ``(F, iw)`` (None when the kernel is not in use).
+
+        For compiled code built on the kernel (the branch and bound of
+        :mod:`thrustalloc.solvers.branch`): the buffers ``lb``, ``ub``, ``b_eq`` are
+        views into ``F``; the layout is :func:`~thrustalloc.solvers._simplex_kernel.layout`.
+        """
+        return (self._F, self._I) if self.kernel else None
+
+    @property
     def objective_value(self) -> float:
         """Objective of the kernel's last optimal solve."""
         return float(self._F[2])

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from thrustalloc.allocators.ontimes import MODES
 from thrustalloc.errors import OptionError
-from thrustalloc.solvers import LP, get_backend
+from thrustalloc.solvers import LP
 from thrustalloc.solvers.branch import SemiContinuous
 from thrustalloc.solvers.highs_milp_ import MILP, PreparedMILP
 
@@ -146,7 +146,7 @@ class OnOffModels:
         zero6, none = np.zeros(6), np.zeros(n, bool)
         relax = MILP(cost, M, zero6, zero6, np.zeros(n), np.ones(n), none).prepare()
         lp = LP(cost, A_eq=M, b_eq=zero6, lb=np.zeros(n), ub=np.ones(n))
-        branch = SemiContinuous(get_backend("simplex").prepare(lp))
+        branch = SemiContinuous.prepare(lp, "simplex")
         return cls(exact, nearest, fuel, relax, branch, n, cap is not None)
 
     @property

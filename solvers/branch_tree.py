@@ -1,0 +1,117 @@
+"""The compiled branch and bound of :class:`~thrustalloc.solvers.branch.SemiContinuous`.
+
+:class:`CompiledTree` holds the node arrays of :mod:`thrustalloc.solvers._branch_kernel`
+for one problem prepared on the ``simplex`` backend, allocated once (grown when a
+larger node budget asks for it), and runs the search in chunks of nodes with a look at
+the clock between them. Importing this module imports numba.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _branch_kernel as kernel
+from .base import Prepared
+from .problems import SolverStatus
+
+__all__ = ["CompiledTree"]
+
+FloatArray = NDArray[np.float64]
+#: ``(x, status, objective, bound, nodes)``.
+Found = tuple[FloatArray | None, SolverStatus, float, float, int]
+
+
+class CompiledTree:
+    """The compiled search over one prepared problem (see the module notes).
+
+    Parameters
+    ----------
+    lp : Prepared
+        Prepared on the ``simplex`` backend, kernel in use (``lp.kernel_arrays``).
+    cut_rows : int
+        The last ``cut_rows`` inequality rows of ``lp`` are ``-max(a, 0) x <= -rhs``
+        for its first ``cut_rows`` equality rows ``a``; the search sets ``rhs``.
+    """
+
+    def __init__(self, lp: Prepared, cut_rows: int) -> None:
+        arrays = getattr(lp, "kernel_arrays", None)
+        if arrays is None or lp.b_eq is None:
+            raise ValueError("CompiledTree: needs equality rows on the simplex kernel")
+        self.lp = lp
+        self.F, self.iw = arrays
+        self.n = n = lp.n
+        A = np.asarray(lp.problem.A_eq, dtype=float)
+        self.cut_a = np.ascontiguousarray(A[:cut_rows])
+        self._beta = np.zeros(cut_rows)
+        self.ti, self.tf = np.zeros(6, dtype=np.int64), np.zeros(3)
+        # nonzero below SNAP counts as zero: a row value that small proves no firing
+        self.tf[2] = 4.0 * n * kernel.SNAP * max(1.0, float(np.abs(A).max()))
+        self.xbest = np.zeros(n)
+        self._none = np.zeros((0, n), dtype=np.int8)
+        self._alloc(256)
+        # compile (or load) both kernels now, not on the first search of a control loop
+        zero, one = np.zeros(n), np.ones(n)
+        self.solve(np.zeros(lp.b_eq.shape[0]), zero, one, zero, None, 1e-9, 4, np.inf, (), 4)
+        lp.reset()
+
+    def _alloc(self, size: int) -> None:
+        self.codes = np.zeros((size, self.n), dtype=np.int8)
+        self.key, self.tie = np.zeros(size), np.zeros(size, dtype=np.int64)
+        self.heap, self.free = np.zeros(size, dtype=np.int64), np.zeros(size, dtype=np.int64)
+
+    def solve(
+        self,
+        b: FloatArray,
+        lb: FloatArray,
+        ub: FloatArray,
+        least: FloatArray,
+        cap: int | None,
+        rtol: float,
+        max_nodes: int,
+        deadline: float,
+        guesses: tuple[NDArray[np.bool_], ...],
+        chunk: int,
+    ) -> Found:
+        """As :meth:`~thrustalloc.solvers.branch.SemiContinuous.solve`, in chunks of nodes.
+
+        Returns
+        -------
+        tuple
+            ``(x, status, objective, bound, nodes)``, the fields of a ``BranchResult``.
+        """
+        from time import perf_counter
+
+        if perf_counter() > deadline:
+            return None, SolverStatus.FAILED, np.inf, -np.inf, 0
+        if self.key.shape[0] < max_nodes + 2:
+            self._alloc(max_nodes + 2)
+        lb = np.ascontiguousarray(lb, dtype=float)
+        ub = np.ascontiguousarray(ub, dtype=float)
+        least = np.ascontiguousarray(least, dtype=float)
+        np.copyto(self.lp.b_eq, b)  # type: ignore[arg-type]
+        np.copyto(self._beta, self.lp.b_eq[: self._beta.shape[0]])  # type: ignore[index]
+        self.ti[4] = -1 if cap is None else int(cap)
+        g = np.array(guesses, dtype=np.int8).reshape(-1, self.n) if guesses else self._none
+        tree = (self.codes, self.key, self.tie, self.heap, self.free, self.ti, self.tf)
+        rows = (self.F, self.iw, lb, ub, least, self.cut_a, self._beta)
+        kernel.start(*rows, g, *tree, self.xbest, float(rtol))
+        while True:
+            st = kernel.step(*rows, *tree, self.xbest, int(max_nodes), int(chunk))
+            if st != kernel.MORE or perf_counter() > deadline:
+                break
+        np.copyto(self.lp.lb, lb)  # the bounds as they were given, for any later solve
+        np.copyto(self.lp.ub, ub)
+        return self._result(st)
+
+    def _result(self, st: int) -> Found:
+        ti, nodes = self.ti, int(self.ti[3])
+        best = float(self.tf[0])
+        x = self.xbest.copy() if ti[5] else None
+        open_bound = float(self.key[self.heap[0]]) if ti[0] > 0 else np.inf
+        if st == kernel.DONE:
+            if x is None:
+                return None, SolverStatus.INFEASIBLE, np.inf, np.inf, nodes
+            return x, SolverStatus.OPTIMAL, best, min(best, open_bound), nodes
+        bound = min(best, open_bound if ti[0] > 0 else -np.inf)
+        return x, SolverStatus.FAILED, best, bound, nodes
