@@ -199,6 +199,78 @@ def _branch_var(x, lb, least, code, cap):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def _penalties(F, iw, r, v, up_to):  # pragma: no cover - compiled
+    """Least rises of the LP value when the basic variable of row ``r`` (value ``v``)
+    goes down to 0 or up to ``up_to``: its value change times the first dual ratio
+    (one dual simplex step from the node's basis; a lower bound on the child's LP).
+
+    Returns ``(down, up)``; 0 where no entering variable was found (no claim).
+    """
+    m = iw[0]
+    N = iw[1]
+    o_lb = HF + N
+    o_ub = HF + 2 * N
+    o_binv = HF + 4 * N + m
+    o_d = o_binv + m * m
+    o_a = o_d + N
+    o_state = HI + m
+    t_down = np.inf  # x_p above its new upper bound 0: sigma = -1
+    t_up = np.inf  # x_p below its new lower bound: sigma = +1
+    for j in range(N):
+        s = iw[o_state + j]
+        if s == 0 or F[o_lb + j] == F[o_ub + j]:
+            continue
+        a = 0.0
+        for k in range(m):
+            a += F[o_binv + r * m + k] * F[o_a + k * N + j]
+        if abs(a) <= 1e-11:
+            continue
+        dj = F[o_d + j]
+        low = s == 1 or s == 3
+        dd = dj if low else -dj
+        if dd < 0.0:
+            dd = 0.0
+        t = dd / abs(a)
+        # eligible for sigma = +1: at a lower bound with a < 0, at an upper with a > 0
+        if (low and a < 0.0) or (not low and a > 0.0):
+            t_up = min(t_up, t)
+        else:
+            t_down = min(t_down, t)
+    down = v * t_down if t_down < np.inf else 0.0
+    up = (up_to - v) * t_up if t_up < np.inf else 0.0
+    return down, up
+
+
+@njit(cache=True, nogil=True)
+def _choose(F, iw, x, lb, least, code, cap, pen):  # pragma: no cover - compiled
+    """Branching variable by the product of its two penalties (``pen`` gets them);
+    the most violated one when no penalty says more; -1 when ``x`` keeps every rule."""
+    i = _branch_var(x, lb, least, code, cap)
+    pen[0] = 0.0
+    pen[1] = 0.0
+    if i < 0:
+        return i
+    m = iw[0]
+    n = least.shape[0]
+    best = -1.0
+    for r in range(m):
+        j = iw[HI + r]
+        if j >= n:
+            continue
+        u = x[j]
+        if not (u > SNAP and u < least[j] - SNAP):
+            continue
+        down, up = _penalties(F, iw, r, u, max(least[j], lb[j]))
+        score = max(down, 1e-12) * max(up, 1e-12)
+        if score > best:
+            best = score
+            i = j
+            pen[0] = down
+            pen[1] = up
+    return i
+
+
+@njit(cache=True, nogil=True)
 def start(F, iw, lb, ub, least, cut_a, cut_beta, guesses, codes, key, tie, heap, free, ti, tf, xbest, rtol):  # pragma: no cover - compiled
     """Reset the tree, try each guessed pattern (rows of ``guesses``) for an incumbent,
     and put the root in the heap. Returns the node LPs solved."""
@@ -251,9 +323,10 @@ def step(F, iw, lb, ub, least, cut_a, cut_beta, codes, key, tie, heap, free, ti,
     o_state = HI + m
     rtol = tf[1]
     done = 0
+    pen = np.zeros(2)
     while ti[0] > 0:
         best = tf[0]
-        thr = best - rtol * abs(best)
+        thr = best - rtol * abs(best) if best < np.inf else np.inf
         top = heap[0]
         if key[top] >= thr:
             return DONE
@@ -280,7 +353,7 @@ def step(F, iw, lb, ub, least, cut_a, cut_beta, codes, key, tie, heap, free, ti,
             ti[1] += 1
             continue
         x = F[o_x : o_x + n]
-        i = _branch_var(x, lb, least, code, ti[4])
+        i = _choose(F, iw, x, lb, least, code, ti[4], pen)
         if i < 0:
             tf[0] = obj
             ti[5] = 1
@@ -299,20 +372,28 @@ def step(F, iw, lb, ub, least, cut_a, cut_beta, codes, key, tie, heap, free, ti,
                     code[j] = _OFF
                 elif s == 2 and dj < 0.0 and obj - dj * ub[j] >= thr:
                     code[j] = _ON
-        # children: on (in this slot) and, when x_i may be 0, off (a new slot)
-        if lb[i] <= 0.0:
+        # children: on (in this slot) and, when x_i may be 0, off (a new slot); each
+        # bounded below by the node's value plus its penalty, dropped when that is
+        # past the incumbent
+        k_off = obj + pen[0]
+        k_on = obj + pen[1]
+        if lb[i] <= 0.0 and k_off < thr:
             ti[1] -= 1
             other = free[ti[1]]
             for j in range(n):
                 codes[other, j] = code[j]
             codes[other, i] = _OFF
-            key[other] = obj
+            key[other] = k_off
             ti[2] += 1
             tie[other] = -ti[2]
             _push(heap, key, tie, ti, other)
-        code[i] = _ON
-        key[slot] = obj
-        ti[2] += 1
-        tie[slot] = -ti[2]
-        _push(heap, key, tie, ti, slot)
+        if k_on < thr:
+            code[i] = _ON
+            key[slot] = k_on
+            ti[2] += 1
+            tie[slot] = -ti[2]
+            _push(heap, key, tie, ti, slot)
+        else:
+            free[ti[1]] = slot
+            ti[1] += 1
     return DONE
