@@ -315,8 +315,8 @@ class PreparedMILP:
                 self._start.col_value = start
                 self._start.value_valid = True
                 h.setSolution(self._start)
-        limit = float(time_limit)
-        h.setOptionValue("time_limit", limit + h.getRunTime() if np.isfinite(limit) else np.inf)
+        # HiGHS (1.7 on) measures its time limit from the start of each run
+        h.setOptionValue("time_limit", max(float(time_limit), 0.0))
         t0 = perf_counter()
         if h.run() == self._error:
             raise BackendError("highs MILP: Highs.run returned an error")
