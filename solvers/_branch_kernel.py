@@ -174,7 +174,9 @@ def _admissible(x, least, cap):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def _branch_var(x, lb, least, code, cap):  # pragma: no cover - compiled
-    """The variable to branch on (-1 when ``x`` keeps every rule); as the Python search."""
+    """The variable to branch on; -1 when ``x`` keeps every rule, -2 when more than
+    ``cap`` are nonzero and every one of them is held on (no point of the node keeps
+    the cap); as the Python search."""
     n = least.shape[0]
     best = -1.0
     i = -1
@@ -191,6 +193,7 @@ def _branch_var(x, lb, least, code, cap):  # pragma: no cover - compiled
     if i >= 0 or cap < 0 or on <= cap:
         return i
     small = np.inf
+    i = -2
     for j in range(n):  # too many fire: the smallest nonzero not forced on
         if x[j] > SNAP and lb[j] <= 0.0 and code[j] != _ON and x[j] < small:
             small = x[j]
@@ -250,6 +253,8 @@ def _choose(F, iw, x, lb, least, code, cap, pen):  # pragma: no cover - compiled
     pen[1] = 0.0
     if i < 0:
         return i
+    if not (x[i] < least[i] - SNAP):
+        return i  # a cap branch: the variable is nonzero and keeps its threshold
     m = iw[0]
     n = least.shape[0]
     best = -1.0
@@ -354,6 +359,10 @@ def step(F, iw, lb, ub, least, cut_a, cut_beta, codes, key, tie, heap, free, ti,
             continue
         x = F[o_x : o_x + n]
         i = _choose(F, iw, x, lb, least, code, ti[4], pen)
+        if i == -2:
+            free[ti[1]] = slot
+            ti[1] += 1
+            continue
         if i < 0:
             tf[0] = obj
             ti[5] = 1

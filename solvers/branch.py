@@ -231,6 +231,8 @@ class SemiContinuous:
                 continue
             obj, x = got
             i = self._branch(x, lo, least, cap)
+            if i == -2:
+                continue  # more than the cap are held on: no point of this node
             if i < 0:
                 best, best_x = obj, x
                 continue
@@ -257,7 +259,8 @@ class SemiContinuous:
 
     @staticmethod
     def _branch(x: FloatArray, lo: FloatArray, least: FloatArray, cap: int | None) -> int:
-        """The variable to branch on, or -1 when ``x`` keeps every rule."""
+        """The variable to branch on, -1 when ``x`` keeps every rule, -2 when more than
+        ``cap`` are nonzero and all of them are held on."""
         n = least.shape[0]
         u = x[:n]
         short = (u > SNAP) & (u < least - SNAP)
@@ -268,7 +271,8 @@ class SemiContinuous:
             on = u > SNAP
             if np.count_nonzero(on) > cap:
                 free = on & (lo <= 0)
-                if free.any():  # the smallest nonzero that is not forced on
-                    return int(np.argmin(np.where(free, u, np.inf)))
+                if not free.any():
+                    return -2
+                return int(np.argmin(np.where(free, u, np.inf)))  # smallest not held on
         return -1
 
