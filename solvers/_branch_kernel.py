@@ -7,24 +7,16 @@ on the ``simplex`` backend.
 The node LPs are the kernel's problem (:mod:`thrustalloc.solvers._simplex_kernel`)
 with new bounds written into its ``F`` array: any basis dual feasible for one set of
 bounds is so for every other, so each node starts from the basis the previous node
-left, and its solve is a few dual pivots. Nodes are kept in preallocated arrays:
+left, and its solve is a few dual pivots. The data of a search, in few arrays:
 
-``codes`` (int8, ``(cap, n)``)
-    per node and variable: 0 free (``lb <= x <= ub``), 1 off (``x = 0``), 2 on
-    (``max(lb, s) <= x <= ub``);
-``key`` (float64, ``cap``), ``tie`` (int64, ``cap``)
-    the node's lower bound (its parent's LP value) and a tie-break (deeper first);
-``heap`` (int64, ``cap``), ``free`` (int64, ``cap``)
-    a binary heap of node slots by ``(key, tie)``, and the stack of unused slots;
-``ti`` (int64)
-    ``heap size, free slots, counter, nodes solved, cap (-1 none), incumbent found``;
-``tf`` (float64)
-    ``incumbent value, rtol``; and ``xbest`` (n), the incumbent.
-
-Each solved node also fixes variables by reduced cost for its subtree: a variable at
-0 whose reduced cost ``d_j`` times its threshold ``s_j`` lifts the node's bound past
-the incumbent is fixed off, one at its upper bound whose ``-d_j ub_j`` does is fixed
-on (the node's dual solution bounds every box inside the node's).
+``bnd`` (3, n): ``lb``, ``ub``, ``s`` (least nonzero value) of the variables;
+``cuts`` (k, n + 1): the equality rows ``a`` of the strengthening rows and their
+``beta``; ``codes`` (int8, ``(cap, n)``): per node slot and variable 0 free, 1 off
+(``x = 0``), 2 on (``max(lb, s) <= x <= ub``); ``key`` (``cap``): the slot's lower
+bound; ``links`` (int64, ``(3, cap)``): the binary heap of slots by ``(key, tie)``,
+the stack of unused slots, the tie-breaks (deeper first); ``ti`` (int64): ``heap
+size, unused slots, counter, nodes solved, cap (-1 none), incumbent found``; ``tf``:
+``incumbent value, rtol, tiny`` then the incumbent (n).
 """
 
 from __future__ import annotations
@@ -32,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._branch_bounds import FREE, OFF, ON, cut_rhs, penalties
 from ._simplex_kernel import HF, HI, INFEASIBLE, OPTIMAL, simplex
 
 #: :func:`step` results.
@@ -43,8 +36,6 @@ LP_TROUBLE = 3  # a node LP the kernel could not settle
 #: A value within this of zero (or of its threshold) is taken as on it.
 SNAP = 1e-9
 
-_FREE, _OFF, _ON = 0, 1, 2
-
 
 @njit(cache=True, nogil=True)
 def _before(key, tie, a, b):  # pragma: no cover - compiled
@@ -52,7 +43,18 @@ def _before(key, tie, a, b):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _push(heap, key, tie, ti, slot):  # pragma: no cover - compiled
+def _release(links, ti, slot):  # pragma: no cover - compiled
+    links[1, ti[1]] = slot
+    ti[1] += 1
+
+
+@njit(cache=True, nogil=True)
+def _push(links, key, ti, slot, parent_key):  # pragma: no cover - compiled
+    heap = links[0]
+    tie = links[2]
+    key[slot] = parent_key
+    ti[2] += 1
+    tie[slot] = -ti[2]
     k = ti[0]
     heap[k] = slot
     ti[0] = k + 1
@@ -68,7 +70,9 @@ def _push(heap, key, tie, ti, slot):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _pop(heap, key, tie, ti):  # pragma: no cover - compiled
+def _pop(links, key, ti):  # pragma: no cover - compiled
+    heap = links[0]
+    tie = links[2]
     top = heap[0]
     size = ti[0] - 1
     ti[0] = size
@@ -91,46 +95,16 @@ def _pop(heap, key, tie, ti):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _cut_rhs(a, beta, lb, ub, least, code, tiny):  # pragma: no cover - compiled
-    """Least ``P = sum_{a_i > 0} a_i x_i`` of any point of the node with ``a x = beta``.
-
-    ``s_i = max(least_i, lb_i)`` is the least nonzero value of a variable that may be
-    nonzero (not off, ``s_i <= ub_i``); ``m+`` (``m-``) the least ``|a_i| s_i`` over
-    those with ``a_i > 0`` (``< 0``), ``N = P - beta``. With ``beta > 0``: ``P > 0``,
-    so ``P >= m+``; if ``m+ > beta`` then ``N > 0``, so ``N >= m-`` too. With
-    ``beta < 0`` the same with the sides swapped. ``inf`` when no point exists.
-    """
-    mp = np.inf
-    mn = np.inf
-    for i in range(a.shape[0]):
-        ai = a[i]
-        if ai == 0.0 or code[i] == _OFF:
-            continue
-        s = max(least[i], lb[i])
-        if s > ub[i] or s <= 0.0:
-            s = 0.0 if s <= 0.0 else np.inf
-        if ai > 0.0:
-            mp = min(mp, ai * s)
-        else:
-            mn = min(mn, -ai * s)
-    if beta > tiny:
-        if mp <= beta:
-            return beta
-        return max(mp, mn + beta)
-    if beta < -tiny:
-        if mn <= -beta:
-            return 0.0
-        return max(mp, mn + beta)
-    return 0.0
-
-
-@njit(cache=True, nogil=True)
-def _solve_node(F, iw, lb, ub, least, code, cut_a, cut_beta, tiny):  # pragma: no cover - compiled
+def _solve_node(F, iw, bnd, code, cuts, tiny):  # pragma: no cover - compiled
     """Bounds and cut rows of a node into ``F``, then the kernel (again cold if unsettled).
 
-    The last ``k = len(cut_beta)`` rows of the problem are ``-sum_{a_i > 0} a_i x_i
-    <= -rhs`` for the rows ``a = cut_a[k]`` with ``a x = cut_beta[k]``.
+    The last ``k = len(cuts)`` rows of the problem are ``-sum_{a_i > 0} a_i x_i
+    <= -rhs`` for the rows ``a x = beta`` of ``cuts``.
     """
+    lb = bnd[0]
+    ub = bnd[1]
+    least = bnd[2]
+    n = lb.shape[0]
     N = iw[1]
     m = iw[0]
     olb = HF + N
@@ -139,18 +113,18 @@ def _solve_node(F, iw, lb, ub, least, code, cut_a, cut_beta, tiny):  # pragma: n
         c = code[j]
         lo = lb[j]
         hi = ub[j]
-        if c == _OFF:
+        if c == OFF:
             hi = 0.0
-        elif c == _ON:
+        elif c == ON:
             lo = max(lo, least[j])
         if lo > hi:
             return INFEASIBLE
         F[olb + j] = lo
         F[oub + j] = hi
-    k = cut_beta.shape[0]
+    k = cuts.shape[0]
     ob = HF + 3 * N + m - k
     for r in range(k):
-        rhs = _cut_rhs(cut_a[r], cut_beta[r], lb, ub, least, code, tiny)
+        rhs = cut_rhs(cuts[r, :n], cuts[r, n], lb, ub, least, code, tiny)
         if rhs == np.inf:
             return INFEASIBLE
         F[ob + r] = -rhs
@@ -174,9 +148,11 @@ def _admissible(x, least, cap):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def _branch_var(x, lb, least, code, cap):  # pragma: no cover - compiled
-    """The variable to branch on; -1 when ``x`` keeps every rule, -2 when more than
-    ``cap`` are nonzero and every one of them is held on (no point of the node keeps
-    the cap); as the Python search."""
+    """The variable to branch on, as the Python search does.
+
+    -1 when ``x`` keeps every rule, -2 when more than ``cap`` are nonzero and every one
+    of them is held on (no point of the node keeps the cap).
+    """
     n = least.shape[0]
     best = -1.0
     i = -1
@@ -195,59 +171,18 @@ def _branch_var(x, lb, least, code, cap):  # pragma: no cover - compiled
     small = np.inf
     i = -2
     for j in range(n):  # too many fire: the smallest nonzero not forced on
-        if x[j] > SNAP and lb[j] <= 0.0 and code[j] != _ON and x[j] < small:
+        if x[j] > SNAP and lb[j] <= 0.0 and code[j] != ON and x[j] < small:
             small = x[j]
             i = j
     return i
 
 
 @njit(cache=True, nogil=True)
-def _penalties(F, iw, r, v, up_to):  # pragma: no cover - compiled
-    """Least rises of the LP value when the basic variable of row ``r`` (value ``v``)
-    goes down to 0 or up to ``up_to``: its value change times the first dual ratio
-    (one dual simplex step from the node's basis; a lower bound on the child's LP).
-
-    Returns ``(down, up)``; 0 where no entering variable was found (no claim).
-    """
-    m = iw[0]
-    N = iw[1]
-    o_lb = HF + N
-    o_ub = HF + 2 * N
-    o_binv = HF + 4 * N + m
-    o_d = o_binv + m * m
-    o_a = o_d + N
-    o_state = HI + m
-    t_down = np.inf  # x_p above its new upper bound 0: sigma = -1
-    t_up = np.inf  # x_p below its new lower bound: sigma = +1
-    for j in range(N):
-        s = iw[o_state + j]
-        if s == 0 or F[o_lb + j] == F[o_ub + j]:
-            continue
-        a = 0.0
-        for k in range(m):
-            a += F[o_binv + r * m + k] * F[o_a + k * N + j]
-        if abs(a) <= 1e-11:
-            continue
-        dj = F[o_d + j]
-        low = s == 1 or s == 3
-        dd = dj if low else -dj
-        if dd < 0.0:
-            dd = 0.0
-        t = dd / abs(a)
-        # eligible for sigma = +1: at a lower bound with a < 0, at an upper with a > 0
-        if (low and a < 0.0) or (not low and a > 0.0):
-            t_up = min(t_up, t)
-        else:
-            t_down = min(t_down, t)
-    down = v * t_down if t_down < np.inf else 0.0
-    up = (up_to - v) * t_up if t_up < np.inf else 0.0
-    return down, up
-
-
-@njit(cache=True, nogil=True)
 def _choose(F, iw, x, lb, least, code, cap, pen):  # pragma: no cover - compiled
-    """Branching variable by the product of its two penalties (``pen`` gets them);
-    the most violated one when no penalty says more; -1 when ``x`` keeps every rule."""
+    """The branching variable: the largest product of its two penalties (into ``pen``).
+
+    The most violated one when no penalty says more; -1 or -2 as :func:`_branch_var`.
+    """
     i = _branch_var(x, lb, least, code, cap)
     pen[0] = 0.0
     pen[1] = 0.0
@@ -265,7 +200,7 @@ def _choose(F, iw, x, lb, least, code, cap, pen):  # pragma: no cover - compiled
         u = x[j]
         if not (u > SNAP and u < least[j] - SNAP):
             continue
-        down, up = _penalties(F, iw, r, u, max(least[j], lb[j]))
+        down, up = penalties(F, iw, r, u, max(least[j], lb[j]))
         score = max(down, 1e-12) * max(up, 1e-12)
         if score > best:
             best = score
@@ -276,133 +211,119 @@ def _choose(F, iw, x, lb, least, code, cap, pen):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def start(F, iw, lb, ub, least, cut_a, cut_beta, guesses, codes, key, tie, heap, free, ti, tf, xbest, rtol):  # pragma: no cover - compiled
-    """Reset the tree, try each guessed pattern (rows of ``guesses``) for an incumbent,
-    and put the root in the heap. Returns the node LPs solved."""
+def start(F, iw, bnd, cuts, guesses, codes, key, links, ti, tf):  # pragma: no cover - compiled
+    """Reset the tree and put the root in the heap; the node LPs solved.
+
+    Each guessed pattern (a row of ``guesses``: 1 on, 0 off) is solved first, for an
+    incumbent.
+    """
+    lb = bnd[0]
     n = lb.shape[0]
     cap_nodes = key.shape[0]
     for k in range(cap_nodes):
-        free[k] = cap_nodes - 1 - k
+        links[1, k] = cap_nodes - 1 - k
     ti[0] = 0
     ti[1] = cap_nodes
     ti[2] = 0
     ti[3] = 0
     ti[5] = 0
     tf[0] = np.inf
-    tf[1] = rtol
     o_x = HF + 3 * iw[1] + iw[0]
-    trial = codes[free[ti[1] - 1]]
+    ti[1] -= 1
+    root = links[1, ti[1]]
+    trial = codes[root]
     for g in range(guesses.shape[0]):
         ok = True
         for j in range(n):
-            trial[j] = _ON if guesses[g, j] else _OFF
+            trial[j] = ON if guesses[g, j] else OFF
             if not guesses[g, j] and lb[j] > 0.0:
                 ok = False
         if not ok:
             continue
-        st = _solve_node(F, iw, lb, ub, least, trial, cut_a, cut_beta, tf[2])
+        st = _solve_node(F, iw, bnd, trial, cuts, tf[2])
         ti[3] += 1
-        if st == OPTIMAL and F[2] < tf[0] and _admissible(F[o_x : o_x + n], least, ti[4]):
+        if st == OPTIMAL and F[2] < tf[0] and _admissible(F[o_x : o_x + n], bnd[2], ti[4]):
             tf[0] = F[2]
             ti[5] = 1
-            for j in range(n):
-                xbest[j] = F[o_x + j]
-    ti[1] -= 1
-    root = free[ti[1]]
-    for j in range(n):
-        codes[root, j] = _FREE
-    key[root] = -np.inf
-    tie[root] = 0
-    _push(heap, key, tie, ti, root)
+            tf[3 : 3 + n] = F[o_x : o_x + n]
+    trial[:] = FREE
+    _push(links, key, ti, root, -np.inf)
     return ti[3]
 
 
 @njit(cache=True, nogil=True)
-def step(F, iw, lb, ub, least, cut_a, cut_beta, codes, key, tie, heap, free, ti, tf, xbest, max_nodes, chunk):  # pragma: no cover - compiled
-    """Process up to ``chunk`` nodes, best bound first; a status code (see the module)."""
-    n = lb.shape[0]
-    N = iw[1]
+def _fix(F, iw, bnd, code, i, obj, thr):  # pragma: no cover - compiled
+    """Fix variables of the node's subtree by reduced cost.
+
+    A variable at 0 whose reduced cost ``d_j`` times its threshold ``s_j`` lifts the
+    node's bound to the incumbent is fixed off, one at its upper bound whose ``-d_j
+    ub_j`` does is fixed on (the node's dual solution bounds every box inside it).
+    """
+    lb = bnd[0]
     m = iw[0]
-    o_x = HF + 3 * N + m
-    o_d = HF + 4 * N + m + m * m
-    o_state = HI + m
-    rtol = tf[1]
+    o_d = HF + 4 * iw[1] + m + m * m
+    for j in range(lb.shape[0]):
+        if code[j] != FREE or j == i or lb[j] > 0.0:
+            continue
+        s = iw[HI + m + j]
+        dj = F[o_d + j]
+        if s == 1 and dj > 0.0 and obj + dj * max(bnd[2, j] - lb[j], 0.0) >= thr:
+            code[j] = OFF
+        elif s == 2 and dj < 0.0 and obj - dj * bnd[1, j] >= thr:
+            code[j] = ON
+
+
+@njit(cache=True, nogil=True)
+def step(F, iw, bnd, cuts, codes, key, links, ti, tf, max_nodes, chunk):  # pragma: no cover
+    """Process up to ``chunk`` nodes, best bound first; a status code (see the module)."""
+    lb = bnd[0]
+    n = lb.shape[0]
+    o_x = HF + 3 * iw[1] + iw[0]
     done = 0
     pen = np.zeros(2)
     while ti[0] > 0:
         best = tf[0]
-        thr = best - rtol * abs(best) if best < np.inf else np.inf
-        top = heap[0]
-        if key[top] >= thr:
+        thr = best - tf[1] * abs(best) if best < np.inf else np.inf
+        if key[links[0, 0]] >= thr:
             return DONE
         if ti[3] >= max_nodes:
             return NODE_LIMIT
         if done >= chunk:
             return MORE
-        slot = _pop(heap, key, tie, ti)
+        slot = _pop(links, key, ti)
         code = codes[slot]
-        st = _solve_node(F, iw, lb, ub, least, code, cut_a, cut_beta, tf[2])
+        st = _solve_node(F, iw, bnd, code, cuts, tf[2])
         ti[3] += 1
         done += 1
-        if st == INFEASIBLE:
-            free[ti[1]] = slot
-            ti[1] += 1
-            continue
         if st != OPTIMAL:
-            free[ti[1]] = slot
-            ti[1] += 1
+            _release(links, ti, slot)
+            if st == INFEASIBLE:
+                continue
             return LP_TROUBLE
         obj = F[2]
-        if obj >= thr:
-            free[ti[1]] = slot
-            ti[1] += 1
-            continue
         x = F[o_x : o_x + n]
-        i = _choose(F, iw, x, lb, least, code, ti[4], pen)
-        if i == -2:
-            free[ti[1]] = slot
-            ti[1] += 1
-            continue
+        i = -2 if obj >= thr else _choose(F, iw, x, lb, bnd[2], code, ti[4], pen)
         if i < 0:
-            tf[0] = obj
-            ti[5] = 1
-            for j in range(n):
-                xbest[j] = x[j]
-            free[ti[1]] = slot
-            ti[1] += 1
+            if i == -1:  # keeps every rule: the new incumbent
+                tf[0] = obj
+                ti[5] = 1
+                tf[3 : 3 + n] = x
+            _release(links, ti, slot)
             continue
-        if ti[5] == 1:  # fix by reduced cost, for the subtree
-            for j in range(n):
-                if code[j] != _FREE or j == i or lb[j] > 0.0:
-                    continue
-                s = iw[o_state + j]
-                dj = F[o_d + j]
-                if s == 1 and dj > 0.0 and obj + dj * max(least[j] - lb[j], 0.0) >= thr:
-                    code[j] = _OFF
-                elif s == 2 and dj < 0.0 and obj - dj * ub[j] >= thr:
-                    code[j] = _ON
-        # children: on (in this slot) and, when x_i may be 0, off (a new slot); each
-        # bounded below by the node's value plus its penalty, dropped when that is
-        # past the incumbent
-        k_off = obj + pen[0]
-        k_on = obj + pen[1]
-        if lb[i] <= 0.0 and k_off < thr:
+        if ti[5] == 1:
+            _fix(F, iw, bnd, code, i, obj, thr)
+        # children: off (a new slot, when x_i may be 0) and on (this slot), each bounded
+        # below by the node's value plus its penalty, dropped when that reaches the
+        # incumbent
+        if lb[i] <= 0.0 and obj + pen[0] < thr:
             ti[1] -= 1
-            other = free[ti[1]]
-            for j in range(n):
-                codes[other, j] = code[j]
-            codes[other, i] = _OFF
-            key[other] = k_off
-            ti[2] += 1
-            tie[other] = -ti[2]
-            _push(heap, key, tie, ti, other)
-        if k_on < thr:
-            code[i] = _ON
-            key[slot] = k_on
-            ti[2] += 1
-            tie[slot] = -ti[2]
-            _push(heap, key, tie, ti, slot)
+            other = links[1, ti[1]]
+            codes[other] = code
+            codes[other, i] = OFF
+            _push(links, key, ti, other, obj + pen[0])
+        if obj + pen[1] < thr:
+            code[i] = ON
+            _push(links, key, ti, slot, obj + pen[1])
         else:
-            free[ti[1]] = slot
-            ti[1] += 1
+            _release(links, ti, slot)
     return DONE

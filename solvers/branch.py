@@ -259,8 +259,11 @@ class SemiContinuous:
 
     @staticmethod
     def _branch(x: FloatArray, lo: FloatArray, least: FloatArray, cap: int | None) -> int:
-        """The variable to branch on, -1 when ``x`` keeps every rule, -2 when more than
-        ``cap`` are nonzero and all of them are held on."""
+        """The variable to branch on.
+
+        -1 when ``x`` keeps every rule, -2 when more than ``cap`` are nonzero and all of
+        them are held on.
+        """
         n = least.shape[0]
         u = x[:n]
         short = (u > SNAP) & (u < least - SNAP)
@@ -275,4 +278,3 @@ class SemiContinuous:
                     return -2
                 return int(np.argmin(np.where(free, u, np.inf)))  # smallest not held on
         return -1
-

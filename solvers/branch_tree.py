@@ -42,12 +42,12 @@ class CompiledTree:
         self.F, self.iw = arrays
         self.n = n = lp.n
         A = np.asarray(lp.problem.A_eq, dtype=float)
-        self.cut_a = np.ascontiguousarray(A[:cut_rows])
-        self._beta = np.zeros(cut_rows)
-        self.ti, self.tf = np.zeros(6, dtype=np.int64), np.zeros(3)
+        self.cuts = np.zeros((cut_rows, n + 1))
+        self.cuts[:, :n] = A[:cut_rows]
+        self.bnd = np.zeros((3, n))
+        self.ti, self.tf = np.zeros(6, dtype=np.int64), np.zeros(3 + n)
         # nonzero below SNAP counts as zero: a row value that small proves no firing
         self.tf[2] = 4.0 * n * kernel.SNAP * max(1.0, float(np.abs(A).max()))
-        self.xbest = np.zeros(n)
         self._none = np.zeros((0, n), dtype=np.int8)
         self._alloc(256)
         # compile (or load) both kernels now, not on the first search of a control loop
@@ -57,8 +57,7 @@ class CompiledTree:
 
     def _alloc(self, size: int) -> None:
         self.codes = np.zeros((size, self.n), dtype=np.int8)
-        self.key, self.tie = np.zeros(size), np.zeros(size, dtype=np.int64)
-        self.heap, self.free = np.zeros(size, dtype=np.int64), np.zeros(size, dtype=np.int64)
+        self.key, self.links = np.zeros(size), np.zeros((3, size), dtype=np.int64)
 
     def solve(
         self,
@@ -86,29 +85,28 @@ class CompiledTree:
             return None, SolverStatus.FAILED, np.inf, -np.inf, 0
         if self.key.shape[0] < max_nodes + 2:
             self._alloc(max_nodes + 2)
-        lb = np.ascontiguousarray(lb, dtype=float)
-        ub = np.ascontiguousarray(ub, dtype=float)
-        least = np.ascontiguousarray(least, dtype=float)
+        bnd, n = self.bnd, self.n
+        bnd[0], bnd[1], bnd[2] = lb, ub, least
         np.copyto(self.lp.b_eq, b)  # type: ignore[arg-type]
-        np.copyto(self._beta, self.lp.b_eq[: self._beta.shape[0]])  # type: ignore[index]
+        self.cuts[:, n] = self.lp.b_eq[: self.cuts.shape[0]]  # type: ignore[index]
         self.ti[4] = -1 if cap is None else int(cap)
-        g = np.array(guesses, dtype=np.int8).reshape(-1, self.n) if guesses else self._none
-        tree = (self.codes, self.key, self.tie, self.heap, self.free, self.ti, self.tf)
-        rows = (self.F, self.iw, lb, ub, least, self.cut_a, self._beta)
-        kernel.start(*rows, g, *tree, self.xbest, float(rtol))
+        self.tf[1] = rtol
+        g = np.array(guesses, dtype=np.int8).reshape(-1, n) if guesses else self._none
+        tree = (self.codes, self.key, self.links, self.ti, self.tf)
+        kernel.start(self.F, self.iw, bnd, self.cuts, g, *tree)
         while True:
-            st = kernel.step(*rows, *tree, self.xbest, int(max_nodes), int(chunk))
+            st = kernel.step(self.F, self.iw, bnd, self.cuts, *tree, int(max_nodes), int(chunk))
             if st != kernel.MORE or perf_counter() > deadline:
                 break
-        np.copyto(self.lp.lb, lb)  # the bounds as they were given, for any later solve
-        np.copyto(self.lp.ub, ub)
+        np.copyto(self.lp.lb, bnd[0])  # the bounds as they were given, for any later solve
+        np.copyto(self.lp.ub, bnd[1])
         return self._result(st)
 
     def _result(self, st: int) -> Found:
         ti, nodes = self.ti, int(self.ti[3])
         best = float(self.tf[0])
-        x = self.xbest.copy() if ti[5] else None
-        open_bound = float(self.key[self.heap[0]]) if ti[0] > 0 else np.inf
+        x = self.tf[3:].copy() if ti[5] else None
+        open_bound = float(self.key[self.links[0, 0]]) if ti[0] > 0 else np.inf
         if st == kernel.DONE:
             if x is None:
                 return None, SolverStatus.INFEASIBLE, np.inf, np.inf, nodes

@@ -358,18 +358,14 @@ def test_compare_runs_it_through_the_registry(capsys):
     assert "onoff" in out and "lp" in out
 
 
-def test_simulate_takes_it_through_the_registry_as_period_average_thrusts():
-    """``simulate`` runs it unchanged, applying each answer's period-average thrust.
-
-    The impulse per period is the one the on-times deliver (``f_max * t``); the valve
-    timing itself (``on_times``) is not what the plant integrates yet.
-    """
+def test_simulate_takes_it_through_the_registry_with_its_valve_timing():
+    """``simulate`` runs it with the scenario's control period and fires its on-times."""
     from thrustalloc.sim import default_scenario, simulate
 
     sc = default_scenario(duration=3.0)
-    (r,) = simulate(sc, allocators=["onoff"], options={"onoff": {"period": sc.control_period}})
+    (r,) = simulate(sc, allocators=["onoff"])
     assert r.allocator == "onoff" and r.statuses["failed"] == 0
-    rec, P, fr = r.record, sc.control_period, sc.layout.f_max
-    np.testing.assert_allclose(rec.impulse, rec.thrusts * P, rtol=1e-12, atol=1e-15)
-    t = rec.thrusts / fr * P  # the on-times behind each period's thrusts
-    assert np.all((t < 1e-15) | (t >= TMIN * (1 - 1e-12))) and np.all(t <= P * (1 + 1e-12))
+    rec, fr = r.record, sc.layout.f_max
+    np.testing.assert_allclose(rec.impulse, rec.on_times * fr, rtol=1e-12, atol=1e-18)
+    t = rec.on_times
+    assert np.all((t == 0) | (t >= TMIN * (1 - 1e-12))) and np.all(t <= sc.control_period)

@@ -33,7 +33,7 @@ def brute(c, A, b, lb, ub, least, cap=None) -> float:
         hi = np.where(on, ub, 0.0)
         if (lo > hi).any():
             continue
-        r = linprog(c, A_eq=A, b_eq=b, bounds=list(zip(lo, hi)), method="highs")
+        r = linprog(c, A_eq=A, b_eq=b, bounds=list(zip(lo, hi, strict=True)), method="highs")
         if r.status == 0:
             best = min(best, r.fun)
     return best
@@ -132,8 +132,13 @@ def test_highs_time_limit_counts_from_each_run():
     n = 60  # a multi-dimensional knapsack HiGHS does not close in a second
     A = rng.uniform(0.5, 1.5, (3, n))
     p = MILP(
-        -rng.uniform(1, 2, n), A, np.full(3, -np.inf), np.full(3, 10.3),
-        np.zeros(n), np.ones(n), np.ones(n, bool),
+        -rng.uniform(1, 2, n),
+        A,
+        np.full(3, -np.inf),
+        np.full(3, 10.3),
+        np.zeros(n),
+        np.ones(n),
+        np.ones(n, bool),
     ).prepare()
     first = p.solve(time_limit=0.3)
     assert first.status is SolverStatus.FAILED and first.raw_status == "Time limit reached"

@@ -25,6 +25,7 @@ from thrustalloc.sim.dispersions import Dispersions, dispersed_scenario
 from thrustalloc.sim.run import run
 from thrustalloc.sim.scenario import Scenario, default_scenario
 from thrustalloc.sim.scenario_file import load_scenario
+from thrustalloc.sim.valves import with_control_period
 from thrustalloc.validate import parse_int, parse_positive_int
 
 __all__ = [
@@ -216,6 +217,7 @@ def campaign(
         raise OptionError(f"dispersions: expected Dispersions, found {type(dispersions).__name__}")
     names = allocator_names(allocators, scenario.allocators)
     opts = options_for(names, options, backend=backend, base=scenario.options)
+    opts = with_control_period(names, opts, scenario.control_period)
     sched = resolve_scheduler(scheduler)  # a bad address stops here, before any work
     chunks = [
         (name, tuple(range(start, min(start + chunk_size, runs))))

@@ -9,7 +9,9 @@ Each control step ``k`` (time ``t = k * control_period``):
 3. the allocator answers with ``allocate(wrench)``;
 4. continuous thrust: each thruster fires its commanded thrust for the whole period;
    pulsed: the modulator turns the thrusts into on-times and each thruster fires at its
-   ``f_max`` for its on-time from the start of the period;
+   ``f_max`` for its on-time from the start of the period; an answer that carries its
+   own on-times (the ``onoff`` allocator's) fires those, without the modulator
+   (:mod:`thrustalloc.sim.valves`);
 5. the plant integrates the period (RK4, see :mod:`thrustalloc.sim._kernel`), with
    failures acting from their own time.
 
@@ -39,6 +41,7 @@ from thrustalloc.sim.controller import PDController
 from thrustalloc.sim.modulator import make_modulator
 from thrustalloc.sim.results import SimRecord, SimResult, settling_time
 from thrustalloc.sim.scenario import Scenario
+from thrustalloc.sim.valves import check_period, valve_on_times
 
 __all__ = ["SimRecord", "SimResult", "run", "settling_time"]
 
@@ -204,6 +207,7 @@ def run(
     ((10, 16), 10)
     """
     _check_allocator(scenario, alloc)
+    check_period(alloc, scenario.control_period)
     t_start = time.perf_counter()
     if controller is None:
         controller = PDController(
@@ -236,7 +240,8 @@ def run(
     wrench = np.empty((K, 6))
     thrusts = np.empty((K, n))
     status = np.empty(K, dtype=object)
-    on_times = np.empty((K, n)) if modulator is not None else None
+    on_times = np.empty((K, n))
+    pulsed = modulator is not None
     impulse = np.empty((K, n))
     times_us = np.empty(K)
     clipped = 0
@@ -258,8 +263,13 @@ def run(
         limited = np.minimum(np.maximum(f, f_lo), f_hi)
         if np.any(np.abs(limited - f) > slack):
             clipped += 1
-        if modulator is None:
+        valves = valve_on_times(a, period)
+        if valves is not None:  # the allocator timed the valves itself
+            levels, on, pulsed = f_hi, valves, True
+            on_times[k] = on
+        elif modulator is None:
             levels, on = limited, full
+            on_times[k] = on
         else:
             on = on_times[k] = _on_times(modulator, limited, period)  # type: ignore[index]
             levels = f_hi
@@ -270,6 +280,15 @@ def run(
     att = attitude_error_deg(states[:, 6:10], scenario.target_attitude)
     pos = np.linalg.norm(states[:, 0:3] - scenario.target_position, axis=1)
     record = SimRecord(
-        tgrid, states, wrench, thrusts, status, on_times, impulse, att, pos, cfg.names
+        tgrid,
+        states,
+        wrench,
+        thrusts,
+        status,
+        on_times if pulsed else None,
+        impulse,
+        att,
+        pos,
+        cfg.names,
     )
     return _result(scenario, alloc, record, (clipped, times_us), plant, t_start)

@@ -18,6 +18,7 @@ from thrustalloc.sim.results import Simulation
 from thrustalloc.sim.run import Controller, run
 from thrustalloc.sim.scenario import Scenario, default_scenario
 from thrustalloc.sim.scenario_file import load_scenario
+from thrustalloc.sim.valves import with_control_period
 
 __all__ = ["simulate"]
 
@@ -78,6 +79,7 @@ def simulate(
         scenario = load_scenario(scenario)
     names = allocator_names(allocators, scenario.allocators)
     opts = options_for(names, options, backend=backend, base=scenario.options)
+    opts = with_control_period(names, opts, scenario.control_period)
     results = []
     for name in names:
         alloc = build(name, scenario.layout, **opts[name])
