@@ -369,3 +369,20 @@ def test_simulate_takes_it_through_the_registry_with_its_valve_timing():
     np.testing.assert_allclose(rec.impulse, rec.on_times * fr, rtol=1e-12, atol=1e-18)
     t = rec.on_times
     assert np.all((t == 0) | (t >= TMIN * (1 - 1e-12))) and np.all(t <= sc.control_period)
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "thrustalloc.allocators.onoff",
+        "thrustalloc.allocators.onoff_models",
+        "thrustalloc.allocators.ontimes",
+        "thrustalloc.solvers.branch",
+    ],
+)
+def test_examples_run(name):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(name), verbose=False)
+    assert result.attempted > 0 and result.failed == 0, (name, result)

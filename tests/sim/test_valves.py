@@ -61,3 +61,12 @@ def test_a_period_other_than_the_control_period_is_refused():
 def test_continuous_allocators_keep_no_on_times():
     (r,) = simulate(default_scenario(duration=0.5), ["lp"])
     assert r.record.on_times is None
+
+
+def test_examples_run():
+    import doctest
+
+    import thrustalloc.sim.valves as valves
+
+    result = doctest.testmod(valves, verbose=False)
+    assert result.attempted > 0 and result.failed == 0, result

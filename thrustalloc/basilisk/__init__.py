@@ -13,6 +13,9 @@ never by ``import thrustalloc`` or ``import thrustalloc.basilisk``.
   with any thrustalloc allocator, turns the thrusts into on-times with a
   :class:`~thrustalloc.pulses.PulseModulator` and writes ``THRArrayOnTimeCmdMsg``
   (:mod:`.modules`).
+- :func:`on_time_module` is the same for an allocator that answers with on-times (the
+  ``onoff`` allocator): its on-times go straight to ``THRArrayOnTimeCmdMsg``, no
+  modulator (:mod:`.ontimes`).
 - :func:`controller_module` wraps a controller callable ``(state, t) -> wrench`` (such
   as :class:`thrustalloc.sim.PDController`) as a module that reads the spacecraft state
   and writes the two wrench messages: attitude and translation guidance in one piece.
@@ -40,6 +43,7 @@ from thrustalloc.basilisk.modules import (
     guidance_module,
 )
 from thrustalloc.basilisk.modules import StepRecord as StepRecord
+from thrustalloc.basilisk.ontimes import on_time_module
 from thrustalloc.basilisk.scenario import BasiliskRun, run_scenario
 from thrustalloc.basilisk.thrusters import thruster_config_message, thruster_effector
 from thrustalloc.basilisk.wiring import check_wiring, schedule
@@ -52,6 +56,7 @@ __all__ = [
     "check_wiring",
     "controller_module",
     "guidance_module",
+    "on_time_module",
     "require_basilisk",
     "run_scenario",
     "schedule",

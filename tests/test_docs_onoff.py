@@ -1,0 +1,54 @@
+"""docs/guide/onoff.md: its closed-loop table is the one the benchmark script wrote.
+
+The page's table must be :func:`table` of the numbers in ``onoff_closed_loop.json``, as
+``benchmarks/closed_loop_onoff.py --write-docs`` writes both. With
+``THRUSTALLOC_LONG=1`` the manoeuvres are flown again and must give those numbers.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+GUIDE = ROOT / "docs" / "guide"
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location(
+        "closed_loop_onoff", ROOT / "benchmarks" / "closed_loop_onoff.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)  # type: ignore[union-attr]
+    return module
+
+
+def _saved() -> dict:
+    return json.loads((GUIDE / "onoff_closed_loop.json").read_text(encoding="utf-8"))
+
+
+def test_the_page_shows_the_table_of_the_saved_numbers():
+    script = _script()
+    page = (GUIDE / "onoff.md").read_text(encoding="utf-8")
+    start = page.index(script.MARK_BEGIN) + len(script.MARK_BEGIN)
+    shown = page[start : page.index(script.MARK_END)].strip()
+    rows = _saved()["rows"]
+    assert shown == script.table(rows)
+    runs = {(r["layout"], r["run"]) for r in rows}
+    for layout in ("paper16", "rcs12"):
+        for run in ("onoff", "lp + plain", "lp + schmitt", "lp + remainder"):
+            assert (layout, run) in runs
+    assert (GUIDE / "onoff_closed_loop.png").stat().st_size > 10_000
+
+
+@pytest.mark.skipif(os.environ.get("THRUSTALLOC_LONG") != "1", reason="THRUSTALLOC_LONG=1 only")
+def test_flying_again_gives_the_saved_numbers():
+    script, saved = _script(), _saved()
+    rows, _ = script.fly(saved["duration_s"])
+    for got, want in zip(rows, saved["rows"], strict=True):
+        for key in ("fuel_Ns", "final_m", "rms60_deg", "openings", "not_optimal"):
+            assert got[key] == pytest.approx(want[key], rel=1e-6, abs=1e-9), (got["run"], key)
