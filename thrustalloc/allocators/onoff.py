@@ -20,9 +20,10 @@ least fuel at that error; both are MILPs of the same rows with elastic columns. 
 problems are built once (:mod:`thrustalloc.solvers.highs_milp_`); a call changes the
 six demand rows, and the bounds when the limits changed.
 
-First a branch and bound over the continuous relaxation (the ``lp`` allocator's LP, on
-the compiled simplex; :mod:`thrustalloc.solvers.branch`); past its node budget HiGHS'
-MILP solver answers, and always for the nearest impulse.
+First a compiled branch and bound over the continuous relaxation
+(:mod:`thrustalloc.solvers.branch`: warm dual simplex per node, minimum-impulse rows,
+the previous answer's pattern as first incumbent); past its node budget HiGHS' MILP
+answers (started from that incumbent), and always for the nearest impulse.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from thrustalloc.allocators._solved import as_weights, wrench_weights
 from thrustalloc.allocators.base import Allocator, Answer, register
 from thrustalloc.allocators.batch import check_wrenches
 from thrustalloc.allocators.lp import ERROR_ATOL, ERROR_RTOL
-from thrustalloc.allocators.onoff_models import OnOffModels, check_choices, seconds
+from thrustalloc.allocators.onoff_models import OnOffModels, check_choices, gap_text, seconds
 from thrustalloc.allocators.onoff_models import gap as gap_of
 from thrustalloc.allocators.ontimes import (
     OnOffAllocation,
@@ -69,7 +70,7 @@ _OPT, _INF = SolverStatus.OPTIMAL, SolverStatus.INFEASIBLE
 
 @register
 class OnOffAllocator(Allocator):
-    r"""On-times of on/off valves: least fuel with a minimum on-time, by MILP on HiGHS.
+    r"""On-times of on/off valves: least fuel with a minimum on-time, by branch and bound.
 
     Thrust while a valve is open is the thruster's rated ``f_max`` (the layout's). The
     answer is an :class:`~thrustalloc.allocators.ontimes.OnOffAllocation`: ``thrusts``
@@ -90,7 +91,7 @@ class OnOffAllocator(Allocator):
     whose ``f_max`` limit is below its minimum on-time's thrust cannot fire. Thrusters
     held on by their limits count towards ``max_firing``; when they alone exceed it,
     the cap of that call is their number. Equal-fuel answers may differ with the warm
-    start (the previous answer).
+    start.
 
     Parameters
     ----------
@@ -113,7 +114,8 @@ class OnOffAllocator(Allocator):
     mip_gap : float, default 1e-9
         Largest relative optimality gap of an ``optimal`` (or ``saturated``) answer.
     time_limit : float, optional
-        Seconds one call may spend solving; past it the answer is ``failed`` unless
+        Seconds one call may spend solving (the branch and bound reads the clock every
+        64 nodes, HiGHS gets what is left); past it the answer is ``failed`` unless
         already proved. Default: none, so that answers depend on the demand alone and
         never on the machine's load; a control loop sets one (e.g. half the period).
     warm_start : bool, default True
@@ -211,21 +213,7 @@ class OnOffAllocator(Allocator):
             a = super().allocate(wrench)
             last = self._last
         times, gap = last if last is not None else (a.thrusts / self._fr * self.period, math.nan)
-        return OnOffAllocation(
-            a.thrusts,
-            a.requested,
-            a.status,
-            a.allocator,
-            a.config,
-            a.options,
-            a.backend,
-            a.solve_time,
-            a.iterations,
-            a.message,
-            a.fallback_reason,
-            on_times=times,
-            gap=gap,
-        )
+        return OnOffAllocation.of(a, times, gap)
 
     def allocate_batch(self, wrenches: ArrayLike) -> OnOffBatch:
         """Allocate each row of an array (k, 6) in turn: an :class:`OnOffBatch`.
@@ -305,9 +293,16 @@ class OnOffAllocator(Allocator):
             guesses=guesses,
         )
         self._infeasible = r.status is _INF
-        if r.status is not _OPT or r.x is None:
+        u = None if r.x is None else np.where(r.x > SNAP, r.x, 0.0)
+        if r.status is not _OPT and u is not None:
+            self._start = np.r_[u, (u > 0).astype(float)]  # HiGHS' start: this incumbent
+        if r.status is not _OPT and perf_counter() > deadline:
+            best = "" if u is None else ", " + gap_text(self._gap(u * self.period, r.bound))
+            return self._failed(
+                f"time limit after {r.nodes} branch-and-bound nodes{best}", r.nodes
+            )
+        if r.status is not _OPT or u is None:
             return None
-        u = np.where(r.x > SNAP, r.x, 0.0)
         t, _ = self._answer(u, u > 0)
         if t is None or not self._verdict.met(self._fr * (t / self.period), target):
             return None
@@ -340,7 +335,7 @@ class OnOffAllocator(Allocator):
             why = "its answer misses the demand"
         if why or gap > self.mip_gap:
             return self._failed(
-                f"least-fuel MILP ({sol.raw_status}): {why or _gap_text(gap)}", sol.nodes
+                f"least-fuel MILP ({sol.raw_status}): {why or gap_text(gap)}", sol.nodes
             )
         return self._done(t, Status.OPTIMAL, gap, sol.nodes, "")  # type: ignore[arg-type]
 
@@ -362,7 +357,7 @@ class OnOffAllocator(Allocator):
         e_star = near.objective
         gap_e = gap_of(e_star, near.bound, self._met_error)
         if gap_e > self.mip_gap:
-            return self._failed(f"{what} ({near.raw_status}): {_gap_text(gap_e)}", near.nodes)
+            return self._failed(f"{what} ({near.raw_status}): {gap_text(gap_e)}", near.nodes)
         self._fuel.set_rows(np.arange(6), b, b)
         bound = e_star * (1 + ERROR_RTOL) + ERROR_ATOL
         self._fuel.set_rows([self._models.err_row], [-np.inf], [bound])
@@ -373,7 +368,7 @@ class OnOffAllocator(Allocator):
         t, why = self._pattern(sol.x)
         gap = math.inf if t is None else max(gap_e, self._gap(t, sol.bound))
         if why or gap > self.mip_gap:
-            return self._failed(f"{what} ({sol.raw_status}): {why or _gap_text(gap)}", its)
+            return self._failed(f"{what} ({sol.raw_status}): {why or gap_text(gap)}", its)
         thrusts = self._fr * (t / self.period)  # type: ignore[operator]
         check, detail = self._verdict.judge(thrusts, target, self._reach)
         if check is Check.MET:
@@ -401,7 +396,3 @@ class OnOffAllocator(Allocator):
             if self._verdict.separates(y, wrench) or self._verdict.separates(-y, wrench):
                 return False, None, "Farkas certificate from HiGHS, checked"
         return None
-
-
-def _gap_text(gap: float) -> str:
-    return f"gap {gap:.3g} above mip_gap"

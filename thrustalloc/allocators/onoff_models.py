@@ -21,7 +21,7 @@ from thrustalloc.solvers import LP
 from thrustalloc.solvers.branch import SemiContinuous
 from thrustalloc.solvers.highs_milp_ import MILP, PreparedMILP
 
-__all__ = ["OnOffModels", "check_choices", "gap", "seconds"]
+__all__ = ["OnOffModels", "check_choices", "gap", "gap_text", "seconds"]
 
 FloatArray = NDArray[np.float64]
 
@@ -37,6 +37,17 @@ def gap(value: float, bound: float, floor: float) -> float:
     if not math.isfinite(value) or math.isnan(bound):
         return math.inf
     return max(0.0, value - bound) / max(abs(value), floor)
+
+
+def gap_text(gap: float) -> str:
+    """How a gap that breaks the promise is told.
+
+    Examples
+    --------
+    >>> gap_text(0.0123)
+    'gap 0.0123 above mip_gap'
+    """
+    return f"gap {gap:.3g} above mip_gap"
 
 
 def seconds(value: object, what: str) -> float:

@@ -66,6 +66,25 @@ class OnOffAllocation(Allocation):
         super().__init__(*args)
         self.__dict__.update(on_times=locked(on_times), gap=float(gap))
 
+    @classmethod
+    def of(cls, a: Allocation, on_times: ArrayLike, gap: float) -> OnOffAllocation:
+        """The allocation ``a`` with ``on_times`` (s) and ``gap``."""
+        return cls(
+            a.thrusts,
+            a.requested,
+            a.status,
+            a.allocator,
+            a.config,
+            a.options,
+            a.backend,
+            a.solve_time,
+            a.iterations,
+            a.message,
+            a.fallback_reason,
+            on_times=on_times,
+            gap=gap,
+        )
+
     def __reduce__(self) -> tuple[Any, ...]:
         rebuild, args = super().__reduce__()[:2]
         return (_rebuild_allocation, (rebuild, args, self.on_times, self.gap))
@@ -111,21 +130,7 @@ class OnOffBatch(AllocationBatch):
     def __getitem__(self, i: int) -> OnOffAllocation:
         a = super().__getitem__(i)
         i = range(len(self))[i]
-        return OnOffAllocation(
-            a.thrusts,
-            a.requested,
-            a.status,
-            a.allocator,
-            a.config,
-            a.options,
-            a.backend,
-            a.solve_time,
-            a.iterations,
-            a.message,
-            a.fallback_reason,
-            on_times=self.on_times[i],
-            gap=float(self.gaps[i]),
-        )
+        return OnOffAllocation.of(a, self.on_times[i], float(self.gaps[i]))
 
     def __reduce__(self) -> tuple[Any, ...]:
         rebuild, args = super().__reduce__()[:2]
