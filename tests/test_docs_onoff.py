@@ -1,6 +1,8 @@
-"""docs/guide/onoff.md: its closed-loop table is the one the benchmark script wrote.
+"""docs/guide/onoff.md: its code runs, its closed-loop table is the script's.
 
-The page's table must be :func:`table` of the numbers in ``onoff_closed_loop.json``, as
+Every python block runs in order in one namespace (blocks fenced ```python basilisk
+need Basilisk: skipped without it, an error with THRUSTALLOC_REQUIRE_BASILISK=1). The
+page's table must be :func:`table` of the numbers in ``onoff_closed_loop.json``, as
 ``benchmarks/closed_loop_onoff.py --write-docs`` writes both. With
 ``THRUSTALLOC_LONG=1`` the manoeuvres are flown again and must give those numbers.
 """
@@ -13,6 +15,7 @@ import os
 from pathlib import Path
 
 import pytest
+from test_readme import python_blocks, run_block
 
 ROOT = Path(__file__).resolve().parents[1]
 GUIDE = ROOT / "docs" / "guide"
@@ -25,6 +28,25 @@ def _script():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)  # type: ignore[union-attr]
     return module
+
+
+def test_page_runs_as_written(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    blocks = python_blocks((GUIDE / "onoff.md").read_text(encoding="utf-8"))
+    have = importlib.util.find_spec("Basilisk") is not None
+    ns: dict = {"__name__": "__onoff_page__"}
+    ran = 0
+    for block in blocks:
+        if "basilisk" in block.info.split() and not have:
+            if os.environ.get("THRUSTALLOC_REQUIRE_BASILISK") == "1":
+                raise ImportError("THRUSTALLOC_REQUIRE_BASILISK=1 but Basilisk is not installed")
+            continue
+        run_block(block, ns)
+        ran += 1
+    assert ran == (2 if have else 1)
+    assert "optimal" in capsys.readouterr().out
+    if have:
+        assert ns["module"].period == 0.1
 
 
 def _saved() -> dict:
