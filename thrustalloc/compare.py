@@ -26,12 +26,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocators.base import Allocator, get_allocator_class
+from thrustalloc.allocators.failed import FailedAllocator
 from thrustalloc.allocators.selection import allocator_names, options_for
 from thrustalloc.comparison import AllocatorSummary, CompareRecord, Comparison
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.demands import Demands
 from thrustalloc.errors import ThrustAllocError
-from thrustalloc.failures import FailedAllocator, FailedLayout, apply_failures
+from thrustalloc.failures import FailedLayout, apply_failures
 
 __all__ = ["AllocatorSummary", "CompareRecord", "Comparison", "compare"]
 

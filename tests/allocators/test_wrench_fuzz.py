@@ -216,6 +216,8 @@ def test_allocate_many_refuses_bad_rows_with_a_demand_error(
             [[1.0] * 6, [1.0] * 5],
             np.ones((2, 6), complex),
         ):
-            with pytest.raises(ta.DemandError, match=r"^wrenches: .*expected shape"):
+            many = pytest.warns(DeprecationWarning, match="allocate_batch")
+            with pytest.raises(ta.DemandError, match=r"^wrenches: .*expected shape"), many:
                 alloc.allocate_many(bad)
-        assert len(alloc.allocate_many(np.zeros((3, 6)))) == 3
+        with pytest.warns(DeprecationWarning, match="allocate_batch"):
+            assert len(alloc.allocate_many(np.zeros((3, 6)))) == 3

@@ -68,8 +68,9 @@ def check_options(
     thrustalloc.errors.OptionError: pinv: unknown option 'subset_sise'; its options are: subset, subset_size
     """  # noqa: E501
     valid = cls.option_names()
+    renamed = getattr(cls, "renamed_options", {})  # former names, still taken (deprecated)
     for key in options:
-        if key not in valid:
+        if key not in valid and key not in renamed:
             raise OptionError(
                 f"{where or cls.name}: unknown option {key!r}; its options are: "
                 f"{', '.join(valid) if valid else '(none)'}"
