@@ -71,7 +71,7 @@ class BranchResult:
     Attributes
     ----------
     x : ndarray or None
-        The best point found (the incumbent).
+        The semi-continuous variables of the best point found (the incumbent).
     status : SolverStatus
         ``OPTIMAL`` (gap within ``rtol``), ``INFEASIBLE`` (no point), or ``FAILED``
         (node or time limit).
@@ -107,27 +107,35 @@ class SemiContinuous:
     #: Nodes of the compiled search between two looks at the clock.
     chunk = 64
 
-    def __init__(self, lp: Prepared, cut_rows: int = 0) -> None:
+    def __init__(self, lp: Prepared, cut_rows: int = 0, semi: int | None = None) -> None:
         self.lp = lp
         self.cut_rows = int(cut_rows)
+        self.semi = lp.n if semi is None else int(semi)
         self._tree: Any = None
         if getattr(lp, "kernel_arrays", None) is not None:
             from .branch_tree import CompiledTree
 
-            self._tree = CompiledTree(lp, self.cut_rows)
+            self._tree = CompiledTree(lp, self.cut_rows, self.semi)
 
     @classmethod
-    def prepare(cls, lp: LP, backend: str = "simplex", *, cuts: bool = True) -> SemiContinuous:
-        """Prepare the relaxation ``lp`` (equality rows and bounds only) for the search.
+    def prepare(
+        cls, lp: LP, backend: str = "simplex", *, cuts: bool = True, semi: int | None = None
+    ) -> SemiContinuous:
+        """Prepare the relaxation ``lp`` for the search.
 
         Parameters
         ----------
         lp : LP
-            ``min c x, A_eq x = b_eq, lb <= x <= ub``.
+            ``min c x, A_eq x = b_eq (, A_ub x <= b_ub), lb <= x <= ub``.
         backend : str
             An exact LP backend; ``"simplex"`` runs the compiled search.
         cuts : bool
-            Add the rows of the module notes (``simplex`` only).
+            Add the rows of the module notes: on ``simplex``, for a problem without
+            inequality rows whose every column is semi-continuous (they would not hold
+            with continuous columns in the rows); otherwise none are added.
+        semi : int, optional
+            The first ``semi`` columns are semi-continuous (default: all); the others
+            keep their bounds.
 
         Returns
         -------
@@ -136,13 +144,15 @@ class SemiContinuous:
         Raises
         ------
         ValueError
-            ``lp`` has inequality rows or no equality rows.
+            ``lp`` has no equality rows.
         """
         from . import get_backend  # the package registry (no cycle at import time)
 
-        if lp.A_ub is not None or lp.A_eq is None:
-            raise ValueError("SemiContinuous.prepare: expected equality rows and bounds only")
-        k = lp.m_eq if cuts and backend == "simplex" else 0
+        if lp.A_eq is None:
+            raise ValueError("SemiContinuous.prepare: expected equality rows")
+        semi = lp.n if semi is None else int(semi)
+        valid = lp.A_ub is None and semi == lp.n
+        k = lp.m_eq if cuts and valid and backend == "simplex" else 0
         if k:
             lp = LP(
                 lp.c,
@@ -153,15 +163,16 @@ class SemiContinuous:
                 lb=lp.lb,
                 ub=lp.ub,
             )
-        return cls(get_backend(backend).prepare(lp), k)
+        return cls(get_backend(backend).prepare(lp), k, semi)
 
     def _node(
-        self, b: FloatArray, lo: FloatArray, hi: FloatArray
+        self, b: FloatArray, lo: FloatArray, hi: FloatArray, b_ub: FloatArray | None = None
     ) -> tuple[float, FloatArray] | None:
-        sol = self.lp.solve(b_eq=b, lb=lo, ub=hi)
+        self.lp.set_bounds(lo, hi)
+        sol = self.lp.solve(b_eq=b, b_ub=b_ub)
         if sol.status is not SolverStatus.OPTIMAL:
             return None
-        return sol.objective, sol.x
+        return sol.objective, sol.x[: self.semi]
 
     def solve(
         self,
@@ -175,6 +186,7 @@ class SemiContinuous:
         max_nodes: int = 10_000,
         deadline: float = np.inf,
         guesses: tuple[NDArray[np.bool_], ...] = (),
+        b_ub: FloatArray | None = None,
     ) -> BranchResult:
         """Solve for the right-hand side ``b`` and these bounds.
 
@@ -182,12 +194,12 @@ class SemiContinuous:
         ----------
         b : ndarray
             Equality right-hand side.
-        lb, ub : ndarray, shape (n,)
-            Bounds (``lb_i > 0`` forces ``x_i`` on).
-        least : ndarray, shape (n,)
+        lb, ub : ndarray, shape (semi,)
+            Bounds of the semi-continuous variables (``lb_i > 0`` forces ``x_i`` on).
+        least : ndarray, shape (semi,)
             Smallest nonzero value ``s_i`` (``s_i <= lb_i`` where ``lb_i > 0``).
         cap : int, optional
-            Most nonzero variables.
+            Most nonzero semi-continuous variables.
         rtol : float
             Relative gap at which the incumbent is accepted.
         max_nodes : int
@@ -196,12 +208,16 @@ class SemiContinuous:
             ``time.perf_counter()`` value to stop at.
         guesses : tuple of bool arrays
             On/off patterns to try first for an incumbent (e.g. the previous answer's).
+        b_ub : ndarray, optional
+            Right-hand side of the problem's own inequality rows (default: as they are).
 
         Returns
         -------
         BranchResult
         """
         if self._tree is not None:
+            if b_ub is not None:  # the kernel reads the buffer (a view of its arrays)
+                self.lp.b_ub[: len(b_ub)] = b_ub  # type: ignore[index]
             return BranchResult(
                 *self._tree.solve(
                     b, lb, ub, least, cap, rtol, max_nodes, deadline, guesses, self.chunk
@@ -212,7 +228,7 @@ class SemiContinuous:
             lo = np.where(on, np.maximum(lb, least), 0.0)
             hi = np.where(on, ub, 0.0)
             if np.all(lo <= hi) and not np.any(~on & (lb > 0)):
-                got = self._node(b, lo, hi)
+                got = self._node(b, lo, hi, b_ub)
                 nodes += 1
                 if got is not None and got[0] < best and self._admissible(got[1], least, cap):
                     best, best_x = got
@@ -225,7 +241,7 @@ class SemiContinuous:
             if nodes >= max_nodes or perf_counter() > deadline:
                 return BranchResult(best_x, SolverStatus.FAILED, best, bound, nodes)
             _, _, lo, hi = heapq.heappop(heap)
-            got = self._node(b, lo, hi)
+            got = self._node(b, lo, hi, b_ub)
             nodes += 1
             if got is None or got[0] >= best - rtol * abs(best):
                 continue

@@ -32,18 +32,20 @@ class CompiledTree:
     cut_rows : int
         The last ``cut_rows`` inequality rows of ``lp`` are ``-max(a, 0) x <= -rhs``
         for its first ``cut_rows`` equality rows ``a``; the search sets ``rhs``.
+    semi : int
+        The first ``semi`` columns are the semi-continuous ones.
     """
 
-    def __init__(self, lp: Prepared, cut_rows: int) -> None:
+    def __init__(self, lp: Prepared, cut_rows: int, semi: int) -> None:
         arrays = getattr(lp, "kernel_arrays", None)
         if arrays is None or lp.b_eq is None:
             raise ValueError("CompiledTree: needs equality rows on the simplex kernel")
         self.lp = lp
         self.F, self.iw = arrays
-        self.n = n = lp.n
+        self.n = n = semi
         A = np.asarray(lp.problem.A_eq, dtype=float)
         self.cuts = np.zeros((cut_rows, n + 1))
-        self.cuts[:, :n] = A[:cut_rows]
+        self.cuts[:, :n] = A[:cut_rows, :n]
         self.bnd = np.zeros((3, n))
         self.ti, self.tf = np.zeros(6, dtype=np.int64), np.zeros(3 + n)
         # nonzero below SNAP counts as zero: a row value that small proves no firing
@@ -98,8 +100,7 @@ class CompiledTree:
             st = kernel.step(self.F, self.iw, bnd, self.cuts, *tree, int(max_nodes), int(chunk))
             if st != kernel.MORE or perf_counter() > deadline:
                 break
-        np.copyto(self.lp.lb, bnd[0])  # the bounds as they were given, for any later solve
-        np.copyto(self.lp.ub, bnd[1])
+        self.lp.lb[:n], self.lp.ub[:n] = bnd[0], bnd[1]  # as given, for any later solve
         return self._result(st)
 
     def _result(self, st: int) -> Found:

@@ -200,7 +200,7 @@ def test_bang_mode_nearest_impulse_is_the_least_error_of_all_patterns():
         assert np.abs(a.residual * wv).sum() == pytest.approx(e_star, rel=1e-9)
         bound = e_star * (1 + ERROR_RTOL) + ERROR_ATOL * cfg.f_max.max()
         assert _fuel(a) == pytest.approx(fuel[err <= bound].min(), rel=1e-9)
-        assert "MILP's bound" in a.message
+        assert "proved bound" in a.message
 
 
 def test_the_cap_on_firing_thrusters_against_brute_force():
@@ -386,3 +386,33 @@ def test_examples_run(name):
 
     result = doctest.testmod(importlib.import_module(name), verbose=False)
     assert result.attempted > 0 and result.failed == 0, (name, result)
+
+
+def test_nearest_impulse_by_branch_and_bound_and_by_highs_agree():
+    """The compiled search of the nearest impulse and HiGHS' MILPs (node budget 0)."""
+    from thrustalloc.allocators.onoff_models import OnOffModels
+    from thrustalloc.allocators.onoff_nearest import NearestImpulse
+
+    cfg = LAYOUTS["box12"]()
+    fr, n = cfg.f_max, cfg.n
+    rs = wrench_weights(cfg) / fr.max()
+    M, cost, mu = rs[:, None] * cfg.D * fr, fr / fr.max(), np.full(n, TMIN / PERIOD)
+    models = OnOffModels.build(M, cost, mu, None, 1e-9)
+    models.set_limits(np.zeros(n), np.ones(n), np.zeros(n), None)
+    met = 1e-12
+    bounds = (np.zeros(n), np.ones(n), mu)
+    compiled = NearestImpulse(models, M, 1e-9, met, 3000)
+    highs = NearestImpulse(models, M, 1e-9, met, 0)
+    rng = np.random.default_rng(3)
+    for C in rng.normal(size=(5, 6)) * 2 * np.abs(cfg.D).sum(axis=1).max() * fr.max():
+        b = rs * C
+        a = compiled.solve(b, bounds, None, None, np.inf)
+        h = highs.solve(b, bounds, None, None, np.inf)
+        assert (a.by, h.by) == ("simplex", "highs") and a.why == h.why == ""
+        assert a.error == pytest.approx(h.error, rel=1e-8)
+        assert a.error_bound > 0 and a.error_gap <= 1e-9
+        ua, uh = a.x[:n], h.x[:n]
+        assert float(cost @ ua) == pytest.approx(float(cost @ uh), rel=1e-7)
+        for u in (ua, uh):
+            on = u > 1e-8
+            assert np.all(u[on] >= mu[on] - 1e-9) and np.all(u <= 1 + 1e-9)

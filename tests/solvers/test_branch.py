@@ -120,10 +120,79 @@ def test_guesses_start_the_search_and_limits_give_failed():
     np.testing.assert_array_equal(sc.lp.ub, ub)
 
 
-def test_prepare_refuses_inequality_rows():
-    lp = LP([1.0, 1.0], A_ub=[[1.0, 1.0]], b_ub=[1.0], lb=[0, 0], ub=[1, 1])
-    with pytest.raises(ValueError, match="equality rows and bounds only"):
-        SemiContinuous.prepare(lp)
+def test_continuous_columns_and_inequality_rows():
+    """The nearest point: least L1 row error with elastic columns, then least cost at it.
+
+    The elastic columns are continuous (``semi`` leaves them out) and the error bound is
+    an inequality row; brute force enumerates the patterns of the semi-continuous part.
+    """
+    rng = np.random.default_rng(4)
+    n, m = 6, 3
+    A = rng.normal(size=(m, n))
+    lb, ub, least = np.zeros(n), np.ones(n), np.full(n, 0.4)
+    E = np.hstack([A, -np.eye(m), np.eye(m)])
+    zero_c, err = np.zeros(n), np.ones(2 * m)
+    lo, hi = np.r_[lb, np.zeros(2 * m)], np.r_[ub, np.full(2 * m, np.inf)]
+    nearest = LP(np.r_[zero_c, err], A_eq=E, b_eq=np.zeros(m), lb=lo, ub=hi)
+    c = rng.uniform(0.5, 2.0, n)
+    fuel = LP(
+        np.r_[c, 0 * err],
+        A_eq=E,
+        b_eq=np.zeros(m),
+        A_ub=[np.r_[zero_c, err]],
+        b_ub=[1.0],
+        lb=lo,
+        ub=hi,
+    )
+    searches = {
+        backend: (
+            SemiContinuous.prepare(nearest, backend, semi=n),
+            SemiContinuous.prepare(fuel, backend, semi=n),
+        )
+        for backend in ("simplex", "highs")
+    }
+    assert searches["simplex"][0].cut_rows == 0 and searches["simplex"][1].cut_rows == 0
+    for _ in range(6):
+        b = A @ (rng.uniform(0, 0.3, n) * (rng.uniform(size=n) < 0.5)) * 4  # often too far
+        best_e = brute_elastic(np.zeros(n), A, b, least, None)
+        bound = best_e * (1 + 1e-9) + 1e-12
+        best_c = brute_elastic(c, A, b, least, bound)
+        for near, cheap in searches.values():
+            r = near.solve(b, lb, ub, least)
+            assert r.status is SolverStatus.OPTIMAL and r.x.shape == (n,)
+            assert r.objective == pytest.approx(best_e, rel=1e-9, abs=1e-12)
+            f = cheap.solve(b, lb, ub, least, b_ub=np.array([bound]))
+            assert f.status is SolverStatus.OPTIMAL
+            assert f.objective == pytest.approx(best_c, rel=1e-9, abs=1e-12)
+            assert np.abs(A @ f.x - b).sum() <= bound + 1e-10
+
+
+def brute_elastic(c, A, b, least, bound) -> float:
+    """Least ``c x`` (least L1 error ``|A x - b|`` when ``bound`` is None) over patterns."""
+    n, m = c.size, A.shape[0]
+    E = np.hstack([A, -np.eye(m), np.eye(m)])
+    best = np.inf
+    for on in itertools.product([False, True], repeat=n):
+        on = np.array(on)
+        bounds = [(s, 1.0) if o else (0.0, 0.0) for o, s in zip(on, least, strict=True)]
+        bounds += [(0.0, None)] * (2 * m)
+        if bound is None:
+            cost = np.r_[np.zeros(n), np.ones(2 * m)]
+            r = linprog(cost, A_eq=E, b_eq=b, bounds=bounds, method="highs")
+        else:
+            row = np.r_[np.zeros(n), np.ones(2 * m)][None, :]
+            r = linprog(
+                np.r_[c, np.zeros(2 * m)],
+                A_eq=E,
+                b_eq=b,
+                A_ub=row,
+                b_ub=[bound],
+                bounds=bounds,
+                method="highs",
+            )
+        if r.status == 0:
+            best = min(best, r.fun)
+    return best
 
 
 def test_highs_time_limit_counts_from_each_run():

@@ -22,8 +22,9 @@ six demand rows, and the bounds when the limits changed.
 
 First a compiled branch and bound over the continuous relaxation
 (:mod:`thrustalloc.solvers.branch`: warm dual simplex per node, minimum-impulse rows,
-the previous answer's pattern as first incumbent); past its node budget HiGHS' MILP
-answers (started from that incumbent), and always for the nearest impulse.
+the previous answer's pattern as first incumbent), and over its elastic forms for the
+nearest impulse (:mod:`thrustalloc.allocators.onoff_nearest`); past its node budget
+HiGHS' MILPs answer (started from the best pattern known).
 """
 
 from __future__ import annotations
@@ -39,9 +40,9 @@ from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import as_weights, wrench_weights
 from thrustalloc.allocators.base import Allocator, Answer, register
 from thrustalloc.allocators.batch import check_wrenches
-from thrustalloc.allocators.lp import ERROR_ATOL, ERROR_RTOL
 from thrustalloc.allocators.onoff_models import OnOffModels, check_choices, gap_text, seconds
 from thrustalloc.allocators.onoff_models import gap as gap_of
+from thrustalloc.allocators.onoff_nearest import NearestImpulse
 from thrustalloc.allocators.ontimes import (
     OnOffAllocation,
     OnOffBatch,
@@ -174,8 +175,11 @@ class OnOffAllocator(Allocator):
         self._models = OnOffModels.build(
             self._M, self._cost, self._tmin / self.period, self.max_firing, self.mip_gap
         )
-        self._exact, self._nearest, self._fuel = self._models.mips
+        self._exact = self._models.exact
         self._relax = self._models.relax
+        self._near = NearestImpulse(
+            self._models, self._M, self.mip_gap, self._met_error, BRANCH_NODES
+        )
         self._synced, self._infeasible = -1, False
 
     def _limits_changed(self) -> None:
@@ -344,47 +348,33 @@ class OnOffAllocator(Allocator):
 
     def _elastic(self, target: FloatArray, b: FloatArray, deadline: float, huge: bool) -> Answer:
         """Least error, then least fuel at that error; certified before ``saturated``."""
-        n = self._config.n
-        start = None
-        if self._start is not None:  # the previous pattern, with the slacks it needs now
-            r = self._M @ self._start[:n] - b
-            start = np.r_[self._start, np.maximum(r, 0.0), np.maximum(-r, 0.0)]
-        self._nearest.set_rows(np.arange(6), b, b)
-        near = self._solve(self._nearest, start, deadline)
-        what = "least-error MILP"
-        if near is None or near.x is None:
-            return self._failed(f"{what}: {'time limit' if near is None else near.raw_status}", 0)
-        e_star = near.objective
-        gap_e = gap_of(e_star, near.bound, self._met_error)
-        if gap_e > self.mip_gap:
-            return self._failed(f"{what} ({near.raw_status}): {gap_text(gap_e)}", near.nodes)
-        self._fuel.set_rows(np.arange(6), b, b)
-        bound = e_star * (1 + ERROR_RTOL) + ERROR_ATOL
-        self._fuel.set_rows([self._models.err_row], [-np.inf], [bound])
-        sol = self._solve(self._fuel, near.x, deadline)
-        its, what = near.nodes + (0 if sol is None else sol.nodes), "least fuel at the least error"
-        if sol is None or sol.x is None:
-            return self._failed(f"{what}: {'time limit' if sol is None else sol.raw_status}", its)
-        t, why = self._pattern(sol.x)
-        gap = math.inf if t is None else max(gap_e, self._gap(t, sol.bound))
+        bounds = (self._lo_u, self._hi_u, self._least / self.period)
+        start = self._start if self.warm_start else None
+        r = self._near.solve(b, bounds, self._cap, start, deadline)
+        if r.x is None:
+            return self._failed(r.why, r.nodes)
+        t, why = self._pattern(r.x)
+        gap = math.inf if t is None else max(r.error_gap, self._gap(t, r.fuel_bound))
         if why or gap > self.mip_gap:
-            return self._failed(f"{what} ({sol.raw_status}): {why or gap_text(gap)}", its)
+            what = "least fuel at the least error"
+            return self._failed(f"{what} ({r.by}): {why or gap_text(gap)}", r.nodes)
+        its, e_star, by = r.nodes, r.error, r.by
         thrusts = self._fr * (t / self.period)  # type: ignore[operator]
         check, detail = self._verdict.judge(thrusts, target, self._reach)
         if check is Check.MET:
-            return self._done(t, Status.OPTIMAL, gap, its, "")  # type: ignore[arg-type]
-        if check is Check.MISSED and near.bound > 2 * self._met_error:
+            return self._done(t, Status.OPTIMAL, gap, its, "", by)  # type: ignore[arg-type]
+        if check is Check.MISSED and r.error_bound > 2 * self._met_error:
             check = Check.OUT_OF_REACH
             detail = (
-                "no valve pattern meets it: the MILP's bound on the least weighted error is "
-                f"{near.bound * self._fr.max():.6g} N"
+                f"no valve pattern meets it: the proved bound ({by}) on the least weighted "
+                f"error is {r.error_bound * self._fr.max():.6g} N"
             )
         if check is not Check.OUT_OF_REACH:
             return self._failed(f"answer not certified: {detail}", its)
         note = f"weighted L1 impulse error {e_star * self._fr.max():.6g} N per period; {detail}"
         far = "far " if huge else ""
         message = f"demand {far}outside what the valves deliver: {note}"
-        return self._done(t, Status.SATURATED, gap, its, message)  # type: ignore[arg-type]
+        return self._done(t, Status.SATURATED, gap, its, message, by)  # type: ignore[arg-type]
 
     def _reach(self, wrench: FloatArray) -> ReachResult:
         """Out of reach of the continuous relaxation, by HiGHS' Farkas ray (checked)."""

@@ -107,7 +107,11 @@ def check_choices(
 class OnOffModels:
     """The problems: exact MILP, least error, least fuel at an error, relaxation, B&B.
 
-    Build with :meth:`build`; :meth:`set_limits` pushes bounds into all of them.
+    Build with :meth:`build`; :meth:`set_limits` pushes bounds into the MILPs and the
+    relaxation (the branch-and-bound searches take theirs per call): ``branch`` over
+    the relaxation, ``near_bb`` and ``fuel_bb`` over its elastic forms (columns
+    ``[u, s+, s-]``, the least error; the least fuel with ``sum s`` bounded by its one
+    inequality row).
     """
 
     exact: PreparedMILP
@@ -115,6 +119,8 @@ class OnOffModels:
     fuel: PreparedMILP
     relax: PreparedMILP
     branch: SemiContinuous
+    near_bb: SemiContinuous
+    fuel_bb: SemiContinuous
     n: int
     capped: bool
 
@@ -158,7 +164,21 @@ class OnOffModels:
         relax = MILP(cost, M, zero6, zero6, np.zeros(n), np.ones(n), none).prepare()
         lp = LP(cost, A_eq=M, b_eq=zero6, lb=np.zeros(n), ub=np.ones(n))
         branch = SemiContinuous.prepare(lp, "simplex")
-        return cls(exact, nearest, fuel, relax, branch, n, cap is not None)
+        Me, s = np.hstack([M, -np.eye(6), np.eye(6)]), np.ones(12)
+        lo_e, hi_e = np.zeros(n + 12), np.r_[np.ones(n), np.full(12, np.inf)]
+        near_lp = LP(np.r_[np.zeros(n), s], A_eq=Me, b_eq=zero6, lb=lo_e, ub=hi_e)
+        fuel_lp = LP(
+            np.r_[cost, 0 * s],
+            A_eq=Me,
+            b_eq=zero6,
+            A_ub=[np.r_[np.zeros(n), s]],
+            b_ub=[0.0],
+            lb=lo_e,
+            ub=hi_e,
+        )
+        near_bb = SemiContinuous.prepare(near_lp, "simplex", semi=n)
+        fuel_bb = SemiContinuous.prepare(fuel_lp, "simplex", semi=n)
+        return cls(exact, nearest, fuel, relax, branch, near_bb, fuel_bb, n, cap is not None)
 
     @property
     def mips(self) -> tuple[PreparedMILP, ...]:
