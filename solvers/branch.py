@@ -12,8 +12,18 @@ A node whose LP optimum has some ``0 < x_i < s_i`` branches on the most violated
 ``i``: ``x_i = 0`` or ``x_i >= s_i``; one with too many nonzeros branches on a
 nonzero variable not yet forced on. Nodes are taken best bound first (the LP
 objectives are lower bounds), deeper first among equal bounds. A node LP is the
-prepared problem re-solved with new bounds: on the compiled dual simplex
-(:mod:`thrustalloc.solvers.dualsimplex_`) a bound change costs a few warm pivots.
+prepared problem re-solved with new bounds.
+
+On the compiled dual simplex (:mod:`thrustalloc.solvers.dualsimplex_`) the whole
+search is compiled (:mod:`thrustalloc.solvers.branch_tree`): a bound change costs a
+few warm pivots, the clock is read between chunks of nodes, and the relaxation is
+strengthened. :meth:`SemiContinuous.prepare` then adds one row per equality row
+``a x = beta``, with ``P = sum_{a_i > 0} a_i x_i``: a variable that is nonzero is at
+least ``s_i``, so when ``beta > 0`` some ``a_i > 0`` is nonzero and ``P >= m+`` (the
+least ``a_i s_i``), and when moreover ``m+ > beta`` some ``a_i < 0`` is nonzero too,
+so ``P >= m- + beta``; the same with the signs swapped for ``beta < 0``. Each node
+computes these bounds afresh over the variables it has not switched off. Each node
+also fixes variables by reduced cost for its subtree.
 
 The search stops when the best bound left is within ``rtol`` of the incumbent (then
 ``status`` is optimal and ``bound`` is that lower bound), when the tree is empty and no
@@ -38,12 +48,13 @@ from __future__ import annotations
 import heapq
 from dataclasses import dataclass
 from time import perf_counter
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .base import Prepared
-from .problems import SolverStatus
+from .problems import LP, SolverStatus
 
 __all__ = ["BranchResult", "SemiContinuous"]
 
@@ -60,7 +71,7 @@ class BranchResult:
     Attributes
     ----------
     x : ndarray or None
-        The best point found (the incumbent).
+        The semi-continuous variables of the best point found (the incumbent).
     status : SolverStatus
         ``OPTIMAL`` (gap within ``rtol``), ``INFEASIBLE`` (no point), or ``FAILED``
         (node or time limit).
@@ -82,6 +93,10 @@ class BranchResult:
 class SemiContinuous:
     """Branch and bound over one prepared LP ``min c x, A x = b, lb <= x <= ub``.
 
+    On the ``simplex`` backend the search is compiled (:mod:`._branch_kernel`): nodes
+    cost a few warm dual pivots each, and the clock is read between chunks of
+    :attr:`chunk` nodes. On any other backend it runs here, one ``solve`` per node.
+
     Parameters
     ----------
     lp : Prepared
@@ -89,16 +104,75 @@ class SemiContinuous:
         per node (the first ``n`` variables are the semi-continuous ones).
     """
 
-    def __init__(self, lp: Prepared) -> None:
+    #: Nodes of the compiled search between two looks at the clock.
+    chunk = 64
+
+    def __init__(self, lp: Prepared, cut_rows: int = 0, semi: int | None = None) -> None:
         self.lp = lp
+        self.cut_rows = int(cut_rows)
+        self.semi = lp.n if semi is None else int(semi)
+        self._tree: Any = None
+        if getattr(lp, "kernel_arrays", None) is not None:
+            from .branch_tree import CompiledTree
+
+            self._tree = CompiledTree(lp, self.cut_rows, self.semi)
+
+    @classmethod
+    def prepare(
+        cls, lp: LP, backend: str = "simplex", *, cuts: bool = True, semi: int | None = None
+    ) -> SemiContinuous:
+        """Prepare the relaxation ``lp`` for the search.
+
+        Parameters
+        ----------
+        lp : LP
+            ``min c x, A_eq x = b_eq (, A_ub x <= b_ub), lb <= x <= ub``.
+        backend : str
+            An exact LP backend; ``"simplex"`` runs the compiled search.
+        cuts : bool
+            Add the rows of the module notes: on ``simplex``, for a problem without
+            inequality rows whose every column is semi-continuous (they would not hold
+            with continuous columns in the rows); otherwise none are added.
+        semi : int, optional
+            The first ``semi`` columns are semi-continuous (default: all); the others
+            keep their bounds.
+
+        Returns
+        -------
+        SemiContinuous
+
+        Raises
+        ------
+        ValueError
+            ``lp`` has no equality rows.
+        """
+        from . import get_backend  # the package registry (no cycle at import time)
+
+        if lp.A_eq is None:
+            raise ValueError("SemiContinuous.prepare: expected equality rows")
+        semi = lp.n if semi is None else int(semi)
+        valid = lp.A_ub is None and semi == lp.n
+        k = lp.m_eq if cuts and valid and backend == "simplex" else 0
+        if k:
+            lp = LP(
+                lp.c,
+                A_eq=lp.A_eq,
+                b_eq=lp.b_eq,
+                A_ub=-np.maximum(lp.A_eq, 0.0),
+                b_ub=np.zeros(k),
+                lb=lp.lb,
+                ub=lp.ub,
+            )
+        return cls(get_backend(backend).prepare(lp), k, semi)
 
     def _node(
-        self, b: FloatArray, lo: FloatArray, hi: FloatArray
+        self, b: FloatArray, lo: FloatArray, hi: FloatArray, b_ub: FloatArray | None = None
     ) -> tuple[float, FloatArray] | None:
-        sol = self.lp.solve(b_eq=b, lb=lo, ub=hi)
+        self.lp.set_bounds(lo, hi)
+        sol = self.lp.solve(b_eq=b, b_ub=b_ub)
         if sol.status is not SolverStatus.OPTIMAL:
             return None
-        return sol.objective, sol.x
+        return sol.objective, sol.x[: self.semi]
 
     def solve(
         self,
@@ -112,6 +186,7 @@ class SemiContinuous:
         max_nodes: int = 10_000,
         deadline: float = np.inf,
         guesses: tuple[NDArray[np.bool_], ...] = (),
+        b_ub: FloatArray | None = None,
     ) -> BranchResult:
         """Solve for the right-hand side ``b`` and these bounds.
 
@@ -119,12 +194,12 @@ class SemiContinuous:
         ----------
         b : ndarray
             Equality right-hand side.
-        lb, ub : ndarray, shape (n,)
-            Bounds (``lb_i > 0`` forces ``x_i`` on).
-        least : ndarray, shape (n,)
+        lb, ub : ndarray, shape (semi,)
+            Bounds of the semi-continuous variables (``lb_i > 0`` forces ``x_i`` on).
+        least : ndarray, shape (semi,)
             Smallest nonzero value ``s_i`` (``s_i <= lb_i`` where ``lb_i > 0``).
         cap : int, optional
-            Most nonzero variables.
+            Most nonzero semi-continuous variables.
         rtol : float
             Relative gap at which the incumbent is accepted.
         max_nodes : int
@@ -133,17 +208,27 @@ class SemiContinuous:
             ``time.perf_counter()`` value to stop at.
         guesses : tuple of bool arrays
             On/off patterns to try first for an incumbent (e.g. the previous answer's).
+        b_ub : ndarray, optional
+            Right-hand side of the problem's own inequality rows (default: as they are).
 
         Returns
         -------
         BranchResult
         """
+        if self._tree is not None:
+            if b_ub is not None:  # the kernel reads the buffer (a view of its arrays)
+                self.lp.b_ub[: len(b_ub)] = b_ub  # type: ignore[index]
+            return BranchResult(
+                *self._tree.solve(
+                    b, lb, ub, least, cap, rtol, max_nodes, deadline, guesses, self.chunk
+                )
+            )
         best, best_x, nodes = np.inf, None, 0
         for on in guesses:  # incumbents from patterns: on within [least, ub], off at 0
             lo = np.where(on, np.maximum(lb, least), 0.0)
             hi = np.where(on, ub, 0.0)
             if np.all(lo <= hi) and not np.any(~on & (lb > 0)):
-                got = self._node(b, lo, hi)
+                got = self._node(b, lo, hi, b_ub)
                 nodes += 1
                 if got is not None and got[0] < best and self._admissible(got[1], least, cap):
                     best, best_x = got
@@ -156,12 +241,14 @@ class SemiContinuous:
             if nodes >= max_nodes or perf_counter() > deadline:
                 return BranchResult(best_x, SolverStatus.FAILED, best, bound, nodes)
             _, _, lo, hi = heapq.heappop(heap)
-            got = self._node(b, lo, hi)
+            got = self._node(b, lo, hi, b_ub)
             nodes += 1
             if got is None or got[0] >= best - rtol * abs(best):
                 continue
             obj, x = got
             i = self._branch(x, lo, least, cap)
+            if i == -2:
+                continue  # more than the cap are held on: no point of this node
             if i < 0:
                 best, best_x = obj, x
                 continue
@@ -188,7 +275,11 @@ class SemiContinuous:
 
     @staticmethod
     def _branch(x: FloatArray, lo: FloatArray, least: FloatArray, cap: int | None) -> int:
-        """The variable to branch on, or -1 when ``x`` keeps every rule."""
+        """The variable to branch on.
+
+        -1 when ``x`` keeps every rule, -2 when more than ``cap`` are nonzero and all of
+        them are held on.
+        """
         n = least.shape[0]
         u = x[:n]
         short = (u > SNAP) & (u < least - SNAP)
@@ -199,6 +290,7 @@ class SemiContinuous:
             on = u > SNAP
             if np.count_nonzero(on) > cap:
                 free = on & (lo <= 0)
-                if free.any():  # the smallest nonzero that is not forced on
-                    return int(np.argmin(np.where(free, u, np.inf)))
+                if not free.any():
+                    return -2
+                return int(np.argmin(np.where(free, u, np.inf)))  # smallest not held on
         return -1

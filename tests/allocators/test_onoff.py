@@ -200,7 +200,7 @@ def test_bang_mode_nearest_impulse_is_the_least_error_of_all_patterns():
         assert np.abs(a.residual * wv).sum() == pytest.approx(e_star, rel=1e-9)
         bound = e_star * (1 + ERROR_RTOL) + ERROR_ATOL * cfg.f_max.max()
         assert _fuel(a) == pytest.approx(fuel[err <= bound].min(), rel=1e-9)
-        assert "MILP's bound" in a.message
+        assert "proved bound" in a.message
 
 
 def test_the_cap_on_firing_thrusters_against_brute_force():
@@ -358,18 +358,61 @@ def test_compare_runs_it_through_the_registry(capsys):
     assert "onoff" in out and "lp" in out
 
 
-def test_simulate_takes_it_through_the_registry_as_period_average_thrusts():
-    """``simulate`` runs it unchanged, applying each answer's period-average thrust.
-
-    The impulse per period is the one the on-times deliver (``f_max * t``); the valve
-    timing itself (``on_times``) is not what the plant integrates yet.
-    """
+def test_simulate_takes_it_through_the_registry_with_its_valve_timing():
+    """``simulate`` runs it with the scenario's control period and fires its on-times."""
     from thrustalloc.sim import default_scenario, simulate
 
     sc = default_scenario(duration=3.0)
-    (r,) = simulate(sc, allocators=["onoff"], options={"onoff": {"period": sc.control_period}})
+    (r,) = simulate(sc, allocators=["onoff"])
     assert r.allocator == "onoff" and r.statuses["failed"] == 0
-    rec, P, fr = r.record, sc.control_period, sc.layout.f_max
-    np.testing.assert_allclose(rec.impulse, rec.thrusts * P, rtol=1e-12, atol=1e-15)
-    t = rec.thrusts / fr * P  # the on-times behind each period's thrusts
-    assert np.all((t < 1e-15) | (t >= TMIN * (1 - 1e-12))) and np.all(t <= P * (1 + 1e-12))
+    rec, fr = r.record, sc.layout.f_max
+    np.testing.assert_allclose(rec.impulse, rec.on_times * fr, rtol=1e-12, atol=1e-18)
+    t = rec.on_times
+    assert np.all((t == 0) | (t >= TMIN * (1 - 1e-12))) and np.all(t <= sc.control_period)
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "thrustalloc.allocators.onoff",
+        "thrustalloc.allocators.onoff_models",
+        "thrustalloc.allocators.ontimes",
+        "thrustalloc.solvers.branch",
+    ],
+)
+def test_examples_run(name):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(name), verbose=False)
+    assert result.attempted > 0 and result.failed == 0, (name, result)
+
+
+def test_nearest_impulse_by_branch_and_bound_and_by_highs_agree():
+    """The compiled search of the nearest impulse and HiGHS' MILPs (node budget 0)."""
+    from thrustalloc.allocators.onoff_models import OnOffModels
+    from thrustalloc.allocators.onoff_nearest import NearestImpulse
+
+    cfg = LAYOUTS["box12"]()
+    fr, n = cfg.f_max, cfg.n
+    rs = wrench_weights(cfg) / fr.max()
+    M, cost, mu = rs[:, None] * cfg.D * fr, fr / fr.max(), np.full(n, TMIN / PERIOD)
+    models = OnOffModels.build(M, cost, mu, None, 1e-9)
+    models.set_limits(np.zeros(n), np.ones(n), np.zeros(n), None)
+    met = 1e-12
+    bounds = (np.zeros(n), np.ones(n), mu)
+    compiled = NearestImpulse(models, M, 1e-9, met, 3000)
+    highs = NearestImpulse(models, M, 1e-9, met, 0)
+    rng = np.random.default_rng(3)
+    for C in rng.normal(size=(5, 6)) * 2 * np.abs(cfg.D).sum(axis=1).max() * fr.max():
+        b = rs * C
+        a = compiled.solve(b, bounds, None, None, np.inf)
+        h = highs.solve(b, bounds, None, None, np.inf)
+        assert (a.by, h.by) == ("simplex", "highs") and a.why == h.why == ""
+        assert a.error == pytest.approx(h.error, rel=1e-8)
+        assert a.error_bound > 0 and a.error_gap <= 1e-9
+        ua, uh = a.x[:n], h.x[:n]
+        assert float(cost @ ua) == pytest.approx(float(cost @ uh), rel=1e-7)
+        for u in (ua, uh):
+            on = u > 1e-8
+            assert np.all(u[on] >= mu[on] - 1e-9) and np.all(u <= 1 + 1e-9)
