@@ -183,14 +183,20 @@ def _deny_reads(monkeypatch, path):
     chmod 000 does not stop root (which runs CI containers), so the permission error
     is injected where the file is opened.
     """
-    real_open = open
+    real_open, real_os_open = open, os.open
 
     def fake_open(file, *args, **kwargs):
         if os.fspath(file) == os.fspath(path):
             raise PermissionError(13, "Permission denied", os.fspath(path))
         return real_open(file, *args, **kwargs)
 
+    def fake_os_open(file, *args, **kwargs):
+        if os.fspath(file) == os.fspath(path):
+            raise PermissionError(13, "Permission denied", os.fspath(path))
+        return real_os_open(file, *args, **kwargs)
+
     monkeypatch.setattr("builtins.open", fake_open)
+    monkeypatch.setattr("os.open", fake_os_open)
 
 
 @pytest.mark.parametrize("fmt", LAYOUT_FORMATS)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import codecs
 import json
+import os
 import re
 import reprlib
 import stat
@@ -28,6 +29,7 @@ __all__ = [
     "MAX_LAYOUT_BYTES",
     "MAX_NAME_LENGTH",
     "MAX_NESTING",
+    "MAX_SCENARIO_BYTES",
     "MAX_THRUSTERS",
     "MAX_YAML_NODES",
     "QUOTE_LIMIT",
@@ -45,6 +47,8 @@ __all__ = [
 MAX_LAYOUT_BYTES = 512 * 1024
 #: Most thrusters a layout file may list.
 MAX_THRUSTERS = 1024
+#: Largest scenario file read, bytes (a scenario with 1,000 events takes about 100 kB).
+MAX_SCENARIO_BYTES = 1024 * 1024
 #: Largest demand file read, bytes.
 MAX_DEMAND_BYTES = 16 * 1024 * 1024
 #: Most demands (rows) a demand file may hold.
@@ -159,14 +163,42 @@ def _size_text(n: int) -> str:
     return f"{n} bytes"
 
 
-def read_text(path: Path, what: str, error: type[Exception], max_bytes: int) -> str:
+def _read_regular(path: Path, what: str, error: type[Exception], max_bytes: int) -> bytes:
+    """At most ``max_bytes + 1`` bytes of ``path``, opened without blocking.
+
+    The file is opened non-blocking and checked again on the open descriptor, so a
+    file swapped for a FIFO or a device after the first check is refused, not waited on.
+    """
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    try:
+        fd = os.open(path, flags)
+    except PermissionError:
+        raise error(f"{path}: cannot read: permission denied") from None
+    except (OSError, ValueError) as exc:
+        raise error(f"{path}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise error(f"{path}: is not a regular file, expected a {what} file")
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            return fh.read(max_bytes + 1)
+    except PermissionError:
+        raise error(f"{path}: cannot read: permission denied") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
+
+
+def read_text(
+    path: Path, what: str, error: type[Exception], max_bytes: int, *, allow_empty: bool = False
+) -> str:
     """The UTF-8 text of a regular file of at most ``max_bytes``, or ``error``.
 
     Refused, each with one line naming ``path``: a missing or unreadable file, a
     directory or other non-regular file (a FIFO would block), a file above the size
     limit, UTF-16/UTF-32 text, NUL bytes (binary, or UTF-16 without a byte-order mark),
-    bytes that are not UTF-8, control characters, and an empty file. A UTF-8
-    byte-order mark is accepted and dropped.
+    bytes that are not UTF-8, control characters, and an empty file (unless
+    ``allow_empty``). A UTF-8 byte-order mark is accepted and dropped.
     """
     try:
         st = path.stat()
@@ -183,13 +215,7 @@ def read_text(path: Path, what: str, error: type[Exception], max_bytes: int) -> 
     limit_text = f"the limit for a {what} file is {_size_text(max_bytes)}"
     if st.st_size > max_bytes:
         raise error(f"{path}: file is {_size_text(st.st_size)}, too large ({limit_text})")
-    try:
-        with open(path, "rb") as fh:
-            data = fh.read(max_bytes + 1)
-    except PermissionError:
-        raise error(f"{path}: cannot read: permission denied") from None
-    except OSError as exc:
-        raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
+    data = _read_regular(path, what, error, max_bytes)
     if len(data) > max_bytes:
         raise error(f"{path}: file is too large ({limit_text})")
     for bom, name in _BOMS:
@@ -215,7 +241,7 @@ def read_text(path: Path, what: str, error: type[Exception], max_bytes: int) -> 
             f"{path}: line {line}: control character U+{ord(bad.group()):04X}; expected "
             f"a plain-text {what} file"
         )
-    if not text.strip():
+    if not text.strip() and not allow_empty:
         raise error(f"{path}: file is empty, expected a {what}")
     return text
 

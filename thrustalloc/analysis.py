@@ -162,8 +162,8 @@ def axis_extremes(config: ThrusterConfig) -> list[AxisExtremes]:
                 AxisExtremes(
                     axis=f"{'+' if sign > 0 else '-'}{WRENCH_LABELS[k]}",
                     unit=_UNITS[k],
-                    support=float(support[j]),
-                    pure=None if pure is None else float(pure),
+                    support=float(support[j]) + 0.0,  # + 0.0: never a negative zero
+                    pure=None if pure is None else float(pure) + 0.0,
                 )
             )
     return out

@@ -40,6 +40,7 @@ from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
 from thrustalloc.errors import SchedulerError
+from thrustalloc.interrupts import sigint_blocked, sigint_held
 from thrustalloc.schedulers import CONNECT_TIMEOUT, Scheduler, resolve_scheduler
 from thrustalloc.validate import parse_positive_int
 
@@ -124,25 +125,43 @@ class ChunkRunner:
         self.close()
 
     def start(self) -> None:
-        """Start the cluster or connect to it (no-op in-process or when started)."""
+        """Start the cluster or connect to it (no-op in-process or when started).
+
+        The worker processes of a local cluster are started with Ctrl-C blocked
+        (:func:`~thrustalloc.interrupts.sigint_blocked`): a Ctrl-C at the terminal
+        interrupts this process, which closes the cluster; the workers print nothing.
+        """
         kind = self.scheduler.kind
         if kind == "inprocess" or self._client is not None:
             return
         if kind == "client":
             self._client = self.scheduler.client
             return
+        try:
+            self._start_dask(kind)
+        except BaseException:  # Ctrl-C while starting: nothing started is left running
+            self.close()
+            raise
+
+    def _start_dask(self, kind: str) -> None:
         import logging
 
         from distributed import Client, LocalCluster
 
+        self._own_client = True  # what starts here is closed by close()
         if kind == "local":
             import dask
 
             # Dask's default MALLOC_TRIM_THRESHOLD_ for workers fixes glibc's mmap
             # threshold: every large numpy temporary is then mapped and unmapped afresh,
             # which makes array-heavy chunks 2-3x slower than in-process.
+            # multiprocessing's resource tracker, when it starts, unblocks SIGINT in the
+            # thread that starts it: started first, it leaves the block below in place.
+            from multiprocessing import resource_tracker
+
+            resource_tracker.ensure_running()
             try:
-                with dask.config.set(
+                with sigint_blocked(), dask.config.set(
                     {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
                 ):
                     self._cluster = LocalCluster(
@@ -163,21 +182,25 @@ class ChunkRunner:
         else:
             try:
                 self._client = Client(self.scheduler.address, timeout=self._timeout)
-            except (OSError, TimeoutError) as exc:
+            except Exception as exc:  # checked to be a scheduler; it went away since
                 raise SchedulerError(
                     f"scheduler {self.scheduler.address}: no Dask scheduler answers "
-                    f"within {self._timeout:g} s ({exc})"
+                    f"within {self._timeout:g} s ({type(exc).__name__}: {exc})"
                 ) from None
-        self._own_client = True
 
     def close(self) -> None:
-        """Close the client and cluster this runner started (not a client it was given)."""
-        if self._own_client and self._client is not None:
-            self._client.close()
-        if self._cluster is not None:
-            self._cluster.close()
-        self._client = self._cluster = None
-        self._own_client = False
+        """Close the client and cluster this runner started (not a client it was given).
+
+        A Ctrl-C while closing is held back (:func:`~thrustalloc.interrupts.sigint_held`),
+        so no worker of a local cluster outlives the runner.
+        """
+        with sigint_held():
+            if self._own_client and self._client is not None:
+                self._client.close()
+            if self._cluster is not None:
+                self._cluster.close()
+            self._client = self._cluster = None
+            self._own_client = False
 
     @property
     def workers(self) -> int:
@@ -199,6 +222,7 @@ class ChunkRunner:
         progress: bool | None = None,
         desc: str = "",
         unit: str = "chunk",
+        ordered: bool = True,
     ) -> Iterator[R]:
         """Yield ``fn(chunk)`` (or ``fn(context, chunk)``) for each chunk, in chunk order.
 
@@ -218,6 +242,10 @@ class ChunkRunner:
             Show a progress bar (None: when standard error is a terminal).
         desc, unit : str
             Label and unit of the progress bar.
+        ordered : bool
+            False: on Dask, yield each result as soon as its chunk is done (the order
+            may differ from the chunks'), so that work stopped early has lost only
+            chunks still running.
         """
         if total is None and weight is None and hasattr(chunks, "__len__"):
             total = len(chunks)  # type: ignore[arg-type]
@@ -228,7 +256,7 @@ class ChunkRunner:
                     yield fn(chunk) if context is None else fn(context, chunk)
                     bar.update(1 if weight is None else weight(chunk))
             else:
-                yield from self._dask_imap(fn, chunks, context, bar, weight)
+                yield from self._dask_imap(fn, chunks, context, bar, weight, ordered)
         finally:
             bar.close()
 
@@ -243,6 +271,7 @@ class ChunkRunner:
         context: Any,
         bar: Any,
         weight: Callable[[C], int] | None,
+        ordered: bool = True,
     ) -> Iterator[R]:
         from distributed import wait
 
@@ -251,6 +280,8 @@ class ChunkRunner:
         args: tuple[Any, ...] = ()
         if context is not None:
             args = (client.scatter(context, broadcast=True, hash=False),)
+        # a tuple or list is scattered item by item (futures inside it)
+        scattered = [f for a in args for f in (a if isinstance(a, (list, tuple)) else [a])]
         window = 2 * self.workers + 1
         pending: deque[tuple[Any, int]] = deque()
         it = iter(chunks)
@@ -267,18 +298,21 @@ class ChunkRunner:
                     pending.append((future, 1 if weight is None else weight(chunk)))
                 if not pending:
                     return
-                head, units = pending[0]
+                k = 0 if ordered else next((j for j, (f, _) in enumerate(pending) if f.done()), 0)
+                head, units = pending[k]
                 if not head.done():
                     wait([f for f, _ in pending], return_when="FIRST_COMPLETED")
                     continue
-                pending.popleft()
+                del pending[k]
                 result = head.result()
                 head.release()
                 bar.update(units)
                 yield result
-        finally:
+        finally:  # nothing of this map stays on the cluster (Ctrl-C included)
             for future, _ in pending:
                 future.cancel()
+            for future in scattered:
+                future.release()
 
 
 def imap_chunks(
@@ -292,6 +326,7 @@ def imap_chunks(
     progress: bool | None = None,
     desc: str = "",
     unit: str = "chunk",
+    ordered: bool = True,
 ) -> Iterator[R]:
     """Stream ``fn`` over ``chunks`` in chunk order (see :meth:`ChunkRunner.imap`).
 
@@ -311,6 +346,7 @@ def imap_chunks(
                 progress=progress,
                 desc=desc,
                 unit=unit,
+                ordered=ordered,
             )
 
     return gen()

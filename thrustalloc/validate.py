@@ -21,6 +21,7 @@ from thrustalloc._input import short, type_name
 from thrustalloc.errors import ConfigError, OptionError
 
 __all__ = [
+    "MAX_INT_DIGITS",
     "closest",
     "number",
     "parse_int",
@@ -136,6 +137,10 @@ def table(v: object, where: str, keys: Sequence[str]) -> Mapping[str, Any]:
     return v
 
 
+#: Most digits of a count given as text (Python refuses more than 4,300 by default).
+MAX_INT_DIGITS = 100
+
+
 def parse_int(value: Any, what: str, minimum: int = 1) -> int:
     """``value`` as an integer >= ``minimum``, or :class:`OptionError` naming ``what``.
 
@@ -153,8 +158,10 @@ def parse_int(value: Any, what: str, minimum: int = 1) -> int:
         raise bad
     if isinstance(value, str):
         text = value.strip().replace("_", "")
-        if not text.isdigit():
+        if not text.isdigit() or not text.isascii():
             raise bad
+        if len(text.lstrip("0")) > MAX_INT_DIGITS:
+            raise OptionError(f"{what} {short(value)}: more than {MAX_INT_DIGITS} digits")
         value = int(text)
     try:
         value = operator.index(value)  # ints and numpy integers, not floats

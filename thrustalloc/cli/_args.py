@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -47,6 +48,28 @@ def _is_input(out: Path, source: str | Path) -> bool:
         return src.is_file() and out.exists() and os.path.samefile(out, src)
     except (OSError, ValueError):
         return False
+
+
+def _try_write(p: Path, flag: str, text: str) -> None:
+    """Refuse ``p`` unless a file can really be written there (not only by permissions).
+
+    Permission bits do not tell everything (root, a read-only mount, an immutable
+    folder): a new file is created and removed in the folder (the result is written
+    there in the same way), an existing regular file is opened for appending, which
+    leaves it as it is. A device or FIFO is not opened (it would block).
+    """
+    try:
+        if p.is_file():
+            with open(p, "a", encoding="utf-8"):
+                pass
+        elif not p.exists():
+            fd, probe = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".probe")
+            os.close(fd)
+            os.unlink(probe)
+    except OSError as exc:
+        raise OptionError(
+            f"{flag} {text}: cannot write there ({exc.strerror or exc}); choose another folder"
+        ) from None
 
 
 def check_output_path(
@@ -105,6 +128,7 @@ def check_output_path(
             raise OptionError(f"{flag} {text}: cannot write into folder {parent}")
         if p.exists() and not os.access(p, os.W_OK):
             raise OptionError(f"{flag} {text}: the file exists and is not writable")
+        _try_write(p, flag, text)
     except OSError as exc:
         raise OptionError(f"{flag} {text}: not usable: {exc.strerror or exc}") from None
     for source in inputs:

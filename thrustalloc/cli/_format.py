@@ -6,6 +6,7 @@ import csv
 import io
 import json
 import math
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -86,11 +87,28 @@ def to_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = No
 
 
 def emit(text: str, output: str | Path | None = None) -> None:
-    """Print ``text`` (``output`` None or ``"-"``) or write it to the file ``output``."""
+    """Print ``text`` (``output`` None or ``"-"``) or write it to the file ``output``.
+
+    The file is written beside ``output`` and renamed onto it when complete, so it is
+    never left cut short (by a full disk, or Ctrl-C).
+    """
     if output is None or str(output) == "-":  # "-": standard output, as usual
         print(text.rstrip("\n"))
         return
+    target = Path(output)
+    if target.exists() and not target.is_file():  # a device or FIFO: written as it is
+        try:
+            with open(target, "w", encoding="utf-8") as fh:
+                fh.write(text.rstrip("\n") + "\n")
+        except OSError as exc:
+            raise OptionError(f"--output {output}: cannot write: {exc.strerror or exc}") from None
+        return
+    target = target.resolve() if target.is_symlink() else target
+    partial = target.with_name(target.name + ".partial")
     try:
-        Path(output).write_text(text.rstrip("\n") + "\n", encoding="utf-8")
+        partial.write_text(text.rstrip("\n") + "\n", encoding="utf-8")
+        os.replace(partial, target)
     except OSError as exc:  # e.g. the disk is full; the path itself was checked up front
         raise OptionError(f"--output {output}: cannot write: {exc.strerror or exc}") from None
+    finally:
+        partial.unlink(missing_ok=True)

@@ -10,7 +10,7 @@ import textwrap
 from thrustalloc._input import short
 from thrustalloc.cli._args import check_output_paths, parse_allocators
 from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json, to_table
-from thrustalloc.cli.cdop import parse_sizes
+from thrustalloc.cli.cdop import explain_empty, parse_sizes
 from thrustalloc.cli.check import parse_number
 from thrustalloc.errors import OptionError
 from thrustalloc.files import load_config, load_demands
@@ -206,13 +206,19 @@ def run(args: argparse.Namespace) -> int:
         )
         columns = _ALLOCATOR_COLUMNS
     rows = [r.to_dict() for r in records]
+    missing = [] if args.subsets is None else [k for k in sizes if k not in {r["size"] for r in rows}]
     if args.format == "json":
         text = to_json(rows)
     elif args.format == "csv":
         text = to_csv(rows)
+    elif missing and not rows:  # explained, as cdop does, not an empty table
+        text = explain_empty(config, missing, False)
     else:
         names = list(dict.fromkeys(getattr(r, "allocator", "pinv") for r in records))
         text = _heading(args, model, samples, seed, names) + to_table(rows, columns)
+    if missing and (rows or args.format != "table"):
+        note = explain_empty(config, missing, False)
+        print(f"thrustalloc montecarlo: note: {note}", file=sys.stderr)
     if args.plot:
         from thrustalloc.plots.allocations import save_figure
         from thrustalloc.plots.montecarlo import plot_execution_error

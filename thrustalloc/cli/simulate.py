@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import textwrap
 from collections.abc import Iterable, Sequence
 from typing import Any
@@ -278,51 +279,102 @@ def _campaign_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     ]
 
 
-def _run_campaign(args: argparse.Namespace, sc: Any, allocators: list[str] | None) -> int:
-    from thrustalloc.sim import campaign
-    from thrustalloc.validate import parse_int, parse_positive_int
-
-    runs = parse_positive_int(args.runs, "--runs")
-    chunk = parse_positive_int(args.chunk_size, "--chunk-size")
-    seed = parse_int(args.seed, "--seed", minimum=0)
-    result = campaign(
-        sc,
-        allocators,
-        runs=runs,
-        seed=seed,
-        backend=args.backend,
-        scheduler=args.scheduler,
-        chunk_size=chunk,
-        progress=False if args.quiet else None,
-    )
+def _campaign_text(result: Any, sc: Any, fmt: str) -> str:
+    """The campaign in ``fmt``; an interrupted one is marked incomplete in each format."""
     records = result.records()
-    if args.format == "json":
+    if fmt == "json":
         import json
 
         doc = {
             "seed": result.seed,
+            "complete": result.complete,
+            "runs_requested": result.requested,
             "dispersions": {k: plain(v) for k, v in vars(result.dispersions).items()},
             "summary": list(result.summary),
             "runs": records,
         }
-        text = json.dumps(doc, indent=2, default=plain)
-    elif args.format == "csv":
+        return json.dumps(doc, indent=2, default=plain)
+    if fmt == "csv":
         rows = _campaign_rows(records)
-        text = to_csv(rows, list(rows[0]) if rows else None)
-    else:
-        text = format_campaign(result, sc)
-    emit(text, args.output)
+        text = to_csv(rows, list(rows[0]) if rows else ["run"])
+        if not result.complete:
+            text = text.rstrip("\n") + f"\n{_INCOMPLETE_CSV} {_finished(result)}\n"
+        return text
+    text = format_campaign(result, sc)
+    if not result.complete:
+        text = f"INCOMPLETE (interrupted): {_finished(result)}\n{text}"
+    return text
+
+
+#: The last line of an interrupted campaign's CSV starts with this.
+_INCOMPLETE_CSV = "# incomplete (interrupted):"
+
+
+def _finished(result: Any) -> str:
+    done = ", ".join(f"{s['allocator']} {s['runs']}" for s in result.summary)
+    return f"runs finished of {result.requested} per allocator: {done or 'none'}"
+
+
+def _run_campaign(
+    args: argparse.Namespace, sc: Any, allocators: list[str] | None, counts: tuple[int, ...]
+) -> int:
+    from thrustalloc.cli.cdop import scheduler_option
+    from thrustalloc.interrupts import Interrupted, sigint_held
+    from thrustalloc.sim import campaign
+
+    runs, chunk, seed = counts
+    scheduler = scheduler_option(args.scheduler)  # an address is checked here
+    try:
+        result = campaign(
+            sc,
+            allocators,
+            runs=runs,
+            seed=seed,
+            backend=args.backend,
+            scheduler=scheduler,
+            chunk_size=chunk,
+            progress=False if args.quiet else None,
+        )
+    except Interrupted as exc:
+        with sigint_held():  # a second Ctrl-C cannot cut the file
+            emit(_campaign_text(exc.partial, sc, args.format), args.output)
+            where = f"written to {args.output}" if args.output not in (None, "-") else "above"
+            print(
+                f"thrustalloc simulate: interrupted: {_finished(exc.partial)} "
+                f"({where}, marked incomplete)",
+                file=sys.stderr,
+            )
+        return INTERRUPTED
+    emit(_campaign_text(result, sc, args.format), args.output)
     return 0
+
+
+#: Exit code after Ctrl-C (128 + SIGINT, as shells report it).
+INTERRUPTED = 130
+
+
+def _counts(args: argparse.Namespace) -> tuple[int, ...]:
+    """``--runs``, ``--chunk-size``, ``--seed`` checked (runs within the limit)."""
+    from thrustalloc.sim.campaign import MAX_RUNS
+    from thrustalloc.validate import parse_int, parse_positive_int
+
+    runs = parse_positive_int(args.runs, "--runs")
+    if runs > MAX_RUNS:
+        raise OptionError(
+            f"--runs {runs:,}: above the limit of {MAX_RUNS:,} runs per allocator; run "
+            "several campaigns with different --seed values"
+        )
+    chunk = parse_positive_int(args.chunk_size, "--chunk-size")
+    seed = parse_int(args.seed, "--seed", minimum=0)
+    return runs, chunk, seed
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``thrustalloc simulate``."""
     from thrustalloc.plots.allocations import FIGURE_FORMATS
 
-    check_output_paths(
-        [("--output", args.output, None), ("--plot", args.plot, FIGURE_FORMATS)],
-        inputs=[args.scenario],
-    )
+    outputs = [("--output", args.output, None), ("--plot", args.plot, FIGURE_FORMATS)]
+    check_output_paths(outputs, inputs=[args.scenario])
     if args.plot:
         if args.runs is not None:
             raise OptionError("--plot: draws single runs; leave it out with --runs")
@@ -331,12 +383,15 @@ def run(args: argparse.Namespace) -> int:
         require_matplotlib()  # a missing matplotlib stops before any work
     if args.runs is None and (args.scheduler is not None):
         raise OptionError("--scheduler: only for campaigns; add --runs N")
+    counts = _counts(args) if args.runs is not None else ()
     from thrustalloc.sim import simulate
 
     allocators = parse_allocators(args.allocators)
     sc = _scenario(args)
+    if sc.sources:  # the layout file a scenario names is an input too
+        check_output_paths(outputs, inputs=[args.scenario, *sc.sources])
     if args.runs is not None:
-        return _run_campaign(args, sc, allocators)
+        return _run_campaign(args, sc, allocators, counts)
     results = simulate(sc, allocators, backend=args.backend)
     if args.format == "json":
         text = to_json(records_for_export(results))

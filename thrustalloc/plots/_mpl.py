@@ -16,22 +16,33 @@ class PlotUnavailable(ThrustAllocError, ImportError):
 def require_matplotlib() -> ModuleType:
     """Return ``matplotlib.pyplot`` (non-interactive backend unless one is set).
 
+    Without a writable home folder matplotlib keeps its caches in a temporary folder
+    and says so in a warning of two lines; that warning is held back here, so that a
+    command's output stays one line of error or none.
+
     Raises
     ------
     PlotUnavailable
         With the pip command that installs it.
     """
-    try:
-        import matplotlib
-    except ImportError:
-        raise PlotUnavailable(
-            "plotting needs matplotlib: "
-            'pip install "thrustalloc[plot]" (or pip install matplotlib)'
-        ) from None
-    if matplotlib.get_backend().lower() not in ("agg",) and not _interactive():
-        matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import logging
 
+    log = logging.getLogger("matplotlib")
+    level = log.level
+    log.setLevel(logging.ERROR)  # not "mkdir -p failed ... created a temporary cache"
+    try:
+        try:
+            import matplotlib
+        except ImportError:
+            raise PlotUnavailable(
+                "plotting needs matplotlib: "
+                'pip install "thrustalloc[plot]" (or pip install matplotlib)'
+            ) from None
+        if matplotlib.get_backend().lower() not in ("agg",) and not _interactive():
+            matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    finally:
+        log.setLevel(level)
     return plt
 
 

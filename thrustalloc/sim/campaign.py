@@ -3,15 +3,22 @@
 Each run draws its dispersions from its own random stream
 (:mod:`thrustalloc.sim.dispersions`), so a run's result depends only on the campaign
 seed and its index: not on the scheduler, the number of workers or the chunking. Runs
-are cut into chunks of ``chunk_size`` runs of one allocator; a chunk builds its
-allocator once and resets its limits before each run (``reset_limits``), and
-:func:`thrustalloc.parallel.map_chunks` runs the chunks where ``scheduler`` says.
+are cut into chunks of ``chunk_size`` runs of one allocator, drawn lazily (a campaign
+holds its finished runs, never a list of all its chunks); a chunk builds its allocator
+once and resets its limits before each run (``reset_limits``), and
+:func:`thrustalloc.parallel.imap_chunks` runs the chunks where ``scheduler`` says.
+
+A campaign has at most :data:`MAX_RUNS` runs per allocator. Interrupted (Ctrl-C), it
+stops the runs, shuts down a cluster it started, and raises
+:class:`~thrustalloc.interrupts.Interrupted` whose ``partial`` is the
+:class:`Campaign` of the runs that finished, with ``complete=False`` (in-process every
+finished run is kept; on Dask every finished chunk).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,7 +27,8 @@ import numpy as np
 from thrustalloc.allocators import allocator as build
 from thrustalloc.allocators.selection import allocator_names, options_for
 from thrustalloc.errors import OptionError
-from thrustalloc.parallel import map_chunks, resolve_scheduler
+from thrustalloc.interrupts import Interrupted
+from thrustalloc.parallel import imap_chunks, resolve_scheduler
 from thrustalloc.sim.dispersions import Dispersions, dispersed_scenario
 from thrustalloc.sim.run import run
 from thrustalloc.sim.scenario import Scenario, default_scenario
@@ -28,6 +36,7 @@ from thrustalloc.sim.scenario_file import load_scenario
 from thrustalloc.validate import parse_int, parse_positive_int
 
 __all__ = [
+    "MAX_RUNS",
     "PERCENTILES",
     "TIMING_KEYS",
     "Campaign",
@@ -37,6 +46,9 @@ __all__ = [
     "dispersed_scenario",
     "summarise",
 ]
+
+#: Most runs per allocator in one campaign (each finished run is kept, about 4 kB).
+MAX_RUNS = 100_000
 
 #: Percentiles of the campaign summary.
 PERCENTILES = (5, 50, 95)
@@ -91,12 +103,19 @@ class Campaign:
         The campaign seed.
     dispersions : Dispersions
         What was dispersed.
+    requested : int or None
+        Runs per allocator asked for (None: as many as there are).
+    complete : bool
+        False when the campaign was interrupted: ``runs`` and ``summary`` hold only the
+        runs that finished.
     """
 
     runs: tuple[CampaignRun, ...]
     summary: tuple[dict[str, Any], ...]
     seed: int
     dispersions: Dispersions
+    requested: int | None = None
+    complete: bool = True
 
     def records(self, timings: bool = True) -> list[dict[str, Any]]:
         """Every run as plain values (see :meth:`CampaignRun.as_dict`)."""
@@ -108,21 +127,31 @@ def _chunk_runs(context: tuple[Any, ...], chunk: tuple[str, Sequence[int]]) -> l
     scenario, dispersions, seed, options, controller, compiled = context
     name, indices = chunk
     alloc = build(name, scenario.layout, **options.get(name, {}))
-    out = []
-    for i in indices:
-        sc, draws = dispersed_scenario(scenario, dispersions, seed, i)
-        if callable(getattr(alloc, "reset_limits", None)):
-            alloc.reset_limits()
-        if alloc.options.get("max_rate") is not None:
-            alloc.set_previous(None)  # type: ignore[attr-defined]
-        res = run(sc, alloc, controller=controller, compiled=compiled)
-        summary = {
-            k: (None if isinstance(v, float) and math.isnan(v) else v)
-            for k, v in res.summary().items()
-            if k not in ("scenario", "compile_time_s")
-        }
-        out.append(CampaignRun(i, name, draws, summary))
+    out: list[CampaignRun] = []
+    try:
+        for i in indices:
+            sc, draws = dispersed_scenario(scenario, dispersions, seed, i)
+            if callable(getattr(alloc, "reset_limits", None)):
+                alloc.reset_limits()
+            if alloc.options.get("max_rate") is not None:
+                alloc.set_previous(None)  # type: ignore[attr-defined]
+            res = run(sc, alloc, controller=controller, compiled=compiled)
+            summary = {
+                k: (None if isinstance(v, float) and math.isnan(v) else v)
+                for k, v in res.summary().items()
+                if k not in ("scenario", "compile_time_s")
+            }
+            out.append(CampaignRun(i, name, draws, summary))
+    except KeyboardInterrupt:  # in-process: keep the runs of this chunk that finished
+        raise Interrupted("campaign interrupted", partial=out) from None
     return out
+
+
+def _chunks(names: Sequence[str], runs: int, size: int) -> Iterator[tuple[str, range]]:
+    """The chunks of a campaign, one at a time: (allocator, run indices)."""
+    for name in names:
+        for start in range(0, runs, size):
+            yield name, range(start, min(start + size, runs))
 
 
 def _percentiles(values: Sequence[float]) -> dict[str, float | None]:
@@ -203,8 +232,31 @@ def campaign(
         scheduler with the same ``chunk_size``. Across chunk sizes, allocators whose
         solver warm-starts from the previous call (``qp``) may differ in the last
         digits (solver tolerance); ``lp``, ``pinv`` and ``nullspace`` do not.
+
+    Raises
+    ------
+    OptionError
+        More than :data:`MAX_RUNS` runs, a bad count, scheduler, allocator or option
+        (checked before any run, every allocator built once).
+    SchedulerError
+        A scheduler address where no Dask scheduler answers.
+    Interrupted
+        On Ctrl-C (a ``KeyboardInterrupt``); its ``partial`` is the Campaign of the
+        runs that finished, ``complete=False``.
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import default_scenario
+    >>> c = campaign(default_scenario(duration=1.0), ["lp"], runs=2, progress=False)
+    >>> [r.index for r in c.runs], c.complete, c.requested
+    ([0, 1], True, 2)
     """
     runs = parse_positive_int(runs, "runs")
+    if runs > MAX_RUNS:
+        raise OptionError(
+            f"runs {runs:,}: above the limit of {MAX_RUNS:,} runs per allocator (MAX_RUNS); "
+            "run several campaigns with different seeds"
+        )
     chunk_size = parse_positive_int(chunk_size, "chunk_size")
     seed = parse_int(seed, "seed", minimum=0)
     if scenario is None:
@@ -217,15 +269,12 @@ def campaign(
     names = allocator_names(allocators, scenario.allocators)
     opts = options_for(names, options, backend=backend, base=scenario.options)
     sched = resolve_scheduler(scheduler)  # a bad address stops here, before any work
-    chunks = [
-        (name, tuple(range(start, min(start + chunk_size, runs))))
-        for name in names
-        for start in range(0, runs, chunk_size)
-    ]
+    for name in names:  # option values are checked by building, before any run
+        build(name, scenario.layout, **opts[name])
     context = (scenario, dispersions, int(seed), opts, controller, compiled)
-    results = map_chunks(
+    results = imap_chunks(
         _chunk_runs,
-        chunks,
+        _chunks(names, runs, chunk_size),
         scheduler=sched,
         context=context,
         total=runs * len(names),
@@ -233,6 +282,33 @@ def campaign(
         progress=progress,
         desc="campaign",
         unit="run",
+        ordered=False,
     )
-    flat = tuple(r for chunk in results for r in chunk)
-    return Campaign(flat, summarise(flat, names), int(seed), dispersions)
+    done: list[CampaignRun] = []
+    try:
+        for chunk in results:
+            done.extend(chunk)
+    except KeyboardInterrupt as exc:
+        results.close()  # shuts down a cluster started for the campaign
+        done.extend(getattr(exc, "partial", None) or ())
+        partial = _collect(done, names, int(seed), dispersions, runs, complete=False)
+        finished = ", ".join(f"{s['allocator']} {s['runs']}" for s in partial.summary)
+        raise Interrupted(
+            f"campaign interrupted: runs finished of {runs} per allocator: {finished}",
+            partial=partial,
+        ) from None
+    return _collect(done, names, int(seed), dispersions, runs, complete=True)
+
+
+def _collect(
+    done: list[CampaignRun],
+    names: Sequence[str],
+    seed: int,
+    dispersions: Dispersions,
+    requested: int,
+    complete: bool,
+) -> Campaign:
+    """The Campaign of these runs, allocator-major, runs in index order."""
+    order = {name: k for k, name in enumerate(names)}
+    flat = tuple(sorted(done, key=lambda r: (order[r.allocator], r.index)))
+    return Campaign(flat, summarise(flat, names), seed, dispersions, requested, complete)

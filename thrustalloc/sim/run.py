@@ -59,7 +59,10 @@ def _check_wrench(w: ArrayLike, t: float) -> FloatArray:
             f"controller at t = {t:g} s: expected a wrench of shape (6,), found {arr.shape}"
         )
     if not np.all(np.isfinite(arr)):
-        raise DemandError(f"controller at t = {t:g} s: wrench not finite: {arr.tolist()}")
+        raise DemandError(
+            f"controller at t = {t:g} s: wrench not finite: {arr.tolist()} (the gains, "
+            "mass, inertia or state are too large for floating point)"
+        )
     return arr
 
 
@@ -247,7 +250,9 @@ def run(
         t = k * period
         if notices:
             _tell(alloc, notices, t + eps, lim_lo, lim_hi)
-        w = _check_wrench(controller(State.from_vector(x), t), t)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused below
+            w = controller(State.from_vector(x), t)
+        w = _check_wrench(w, t)
         c0 = time.perf_counter()
         a = alloc.allocate(w)
         times_us[k] = (time.perf_counter() - c0) * 1e6

@@ -24,9 +24,31 @@ from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, unit_qu
 from thrustalloc.sim.controller import Gains
 from thrustalloc.sim.events import Event
 
-__all__ = ["Scenario", "Settling", "at_rest", "default_scenario"]
+__all__ = [
+    "MAX_CONTROL_STEPS",
+    "MAX_DAMPING",
+    "MAX_DYNAMICS_STEPS",
+    "MAX_RECORD_BYTES",
+    "MIN_TIME_STEP",
+    "Scenario",
+    "Settling",
+    "at_rest",
+    "default_scenario",
+]
 
 FloatArray = NDArray[np.float64]
+
+#: Shortest control period and dynamics step, s.
+MIN_TIME_STEP = 1e-6
+#: Most control steps in one run (``duration / control_period``): 27.8 h at 10 Hz.
+MAX_CONTROL_STEPS = 1_000_000
+#: Most RK4 steps in one run (control steps times steps per period; a compiled step
+#: takes about 0.3 µs, so a run at the limit integrates for about half a minute).
+MAX_DYNAMICS_STEPS = 100_000_000
+#: Largest record of one run (states, wrenches, thrusts, impulses, on-times), bytes.
+MAX_RECORD_BYTES = 1024**3
+#: Largest damping ratio of a controller loop.
+MAX_DAMPING = 1000.0
 
 
 @dataclass(frozen=True)
@@ -103,6 +125,18 @@ class Scenario:
     dispersions : Dispersions or None
         What a campaign disperses (:mod:`thrustalloc.sim.campaign`); None for its
         defaults. A single run ignores it.
+    sources : tuple of str
+        The files the scenario was read from (the scenario file, its layout file),
+        as resolved paths; empty for a scenario built in Python.
+
+    Notes
+    -----
+    Sizes are bounded before any run, so a run cannot exhaust memory or time unseen:
+    control period and dynamics step at least :data:`MIN_TIME_STEP`, at most
+    :data:`MAX_CONTROL_STEPS` control steps and :data:`MAX_DYNAMICS_STEPS` RK4 steps,
+    a record of at most :data:`MAX_RECORD_BYTES`; each loop's bandwidth at most the
+    Nyquist frequency ``pi / control_period`` (a loop sampled every period cannot be
+    faster) and its damping ratio at most :data:`MAX_DAMPING`.
     """
 
     layout: ThrusterConfig
@@ -125,6 +159,7 @@ class Scenario:
     thrust_scale: FloatArray | None = None
     name: str = "scenario"
     dispersions: Any = None
+    sources: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.layout, ThrusterConfig):
@@ -132,6 +167,12 @@ class Scenario:
                 f"layout: expected a ThrusterConfig, found {type(self.layout).__name__}"
             )
         self._check_timing()
+        self._check_sizes()
+        self._check_gains()
+        if not isinstance(self.sources, tuple) or not all(
+            isinstance(x, str) for x in self.sources
+        ):
+            raise ConfigError(f"sources: expected a tuple of file names, found {self.sources!r}")
         object.__setattr__(
             self, "target_attitude", unit_quaternion(self.target_attitude, "target attitude")
         )
@@ -154,20 +195,81 @@ class Scenario:
         """Duration, periods: positive, the step within the period, whole periods."""
         for what in ("duration", "control_period", "dynamics_step"):
             v = getattr(self, what)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v < math.inf):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise ConfigError(f"{what}: expected a positive number of seconds, found {v!r}")
-            object.__setattr__(self, what, float(v))
+            try:
+                x = float(v)
+            except OverflowError:  # an int beyond float range
+                x = math.inf
+            if not (0 < x < math.inf):
+                raise ConfigError(f"{what}: expected a positive number of seconds, found {v!r}")
+            object.__setattr__(self, what, x)
+        for what in ("control_period", "dynamics_step"):
+            v = getattr(self, what)
+            if v < MIN_TIME_STEP:
+                raise ConfigError(
+                    f"{what} {v:g} s: shorter than the limit of {MIN_TIME_STEP:g} s "
+                    "(MIN_TIME_STEP); use a longer step"
+                )
         if self.dynamics_step > self.control_period:
             raise ConfigError(
                 f"dynamics_step {self.dynamics_step:g} s: must not exceed the control "
                 f"period {self.control_period:g} s"
             )
         steps = self.duration / self.control_period
+        if steps > MAX_CONTROL_STEPS + 0.5:
+            raise ConfigError(
+                f"duration {self.duration:g} s: {steps:.3g} control steps of "
+                f"{self.control_period:g} s, above the limit of {MAX_CONTROL_STEPS:,} per run "
+                "(MAX_CONTROL_STEPS); shorten the run or lengthen control_period"
+            )
         if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
             raise ConfigError(
                 f"duration {self.duration:g} s: not a whole number of control periods of "
                 f"{self.control_period:g} s; use e.g. {round(steps) * self.control_period:g}"
             )
+
+    def _check_sizes(self) -> None:
+        """RK4 steps and record bytes within their limits (the step count is checked)."""
+        K = self.steps
+        per_period = math.ceil(self.control_period / self.dynamics_step * (1 - 1e-12))
+        if K * per_period > MAX_DYNAMICS_STEPS:
+            raise ConfigError(
+                f"dynamics_step {self.dynamics_step:g} s: {K:,} control steps of "
+                f"{per_period:,} RK4 steps each is {K * per_period:.3g} steps, above the "
+                f"limit of {MAX_DYNAMICS_STEPS:,} per run (MAX_DYNAMICS_STEPS); use a "
+                "longer dynamics_step or a shorter run"
+            )
+        n = self.layout.n
+        # states (13), wrench (6), thrusts, impulse, on-times (n each), status, time
+        per_step = 8 * (13 + 6 + 3 * n + 2)
+        if K * per_step > MAX_RECORD_BYTES:
+            raise ConfigError(
+                f"duration {self.duration:g} s: the record of {K:,} control steps of "
+                f"{n} thrusters takes {K * per_step / 1024**3:.3g} GiB, above the limit of "
+                f"{MAX_RECORD_BYTES / 1024**3:g} GiB (MAX_RECORD_BYTES); shorten the run "
+                "or lengthen control_period"
+            )
+
+    def _check_gains(self) -> None:
+        """Each loop no faster than the sampling allows and not absurdly damped."""
+        if not isinstance(self.gains, Gains):
+            raise ConfigError(f"gains: expected Gains, found {type(self.gains).__name__}")
+        nyquist = math.pi / self.control_period
+        for loop in ("attitude", "position"):
+            w = getattr(self.gains, f"{loop}_bandwidth")
+            if w > nyquist:
+                raise ConfigError(
+                    f"controller: {loop}_bandwidth {w:g} rad/s is above the Nyquist "
+                    f"frequency pi / control_period = {nyquist:.4g} rad/s, the fastest "
+                    "loop a controller sampled every period can have; lower it"
+                )
+            z = getattr(self.gains, f"{loop}_damping")
+            if z > MAX_DAMPING:
+                raise ConfigError(
+                    f"controller: {loop}_damping {z:g} is above the limit of "
+                    f"{MAX_DAMPING:g} (MAX_DAMPING); lower it"
+                )
 
     def _check_body_and_state(self) -> None:
         """The body and the initial state: of their types, finite, a unit attitude."""

@@ -74,7 +74,8 @@ from thrustalloc.allocators.base import get_allocator_class
 from thrustalloc.allocators.options import check_options
 from thrustalloc.allocators.selection import allocator_names
 from thrustalloc.config import ThrusterConfig
-from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc._input import MAX_SCENARIO_BYTES, parse_text, read_text
+from thrustalloc.errors import BackendNotFound, ConfigError, OptionError
 from thrustalloc.files import BUILTIN_LAYOUTS, load_config
 from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, unit_quaternion
 from thrustalloc.sim.controller import Gains
@@ -179,12 +180,15 @@ def _event(v: object, where: str) -> Event:
     )
 
 
-def _layout(ref: object, base: Path | None) -> ThrusterConfig:
+def _layout(ref: object, base: Path | None) -> Fields:
+    """The layout and, when it is a file, its path (an input of the scenario)."""
     if not isinstance(ref, str) or not ref:
         raise ConfigError(f"layout: expected a built-in name or a file name, found {ref!r}")
-    if ref not in BUILTIN_LAYOUTS and base is not None and not Path(ref).is_absolute():
+    if ref in BUILTIN_LAYOUTS:
+        return {"layout": load_config(ref)}
+    if base is not None and not Path(ref).is_absolute():
         ref = str(base / ref)
-    return load_config(ref)
+    return {"layout": load_config(ref), "sources": (str(Path(ref).resolve()),)}
 
 
 # ---------------------------------------------------------------------- sections
@@ -266,7 +270,21 @@ def _options(v: object, _: Fields) -> Fields:
         where = f"options.{name}"
         (checked,) = allocator_names([str(name)], where=where)
         check_options(get_allocator_class(checked), opts, where=where)
+        if "backend" in opts:
+            _backend(opts["backend"], f"{where}: backend")
     return {"options": {str(k): dict(o) for k, o in v.items()}}
+
+
+def _backend(name: object, where: str) -> None:
+    """A backend name the solvers know and that is installed (BackendNotFound if not)."""
+    from thrustalloc.solvers import get_backend
+
+    if not isinstance(name, str):
+        raise OptionError(f"{where}: expected a backend name, found {type_name(name)} {name!r}")
+    try:
+        get_backend(name)
+    except BackendNotFound as exc:
+        raise BackendNotFound(f"{where}: {exc}") from None
 
 
 def _events(v: object, _: Fields) -> Fields:
@@ -338,7 +356,7 @@ def scenario_from_dict(data: object, base: Path | None = None) -> Scenario:
     (100, {'lp': {'backend': 'highs'}})
     """
     top = table(data, "scenario", _TOP)
-    fields: Fields = {"layout": _layout(top.get("layout", "paper16"), base)}
+    fields: Fields = _layout(top.get("layout", "paper16"), base)
     for key, parse in _SECTIONS.items():
         if key in top:
             fields.update(parse(top[key], fields))
@@ -377,21 +395,16 @@ def load_scenario(path: str | Path) -> Scenario:
     'short'
     """
     p = Path(path)
-    if not p.exists():
-        raise ConfigError(f"{p}: no such file")
-    if p.is_dir():
-        raise ConfigError(f"{p}: is a directory, expected a TOML scenario file")
     if p.suffix.lower() != ".toml":
+        if not p.exists():
+            raise ConfigError(f"{p}: no such file")
         raise ConfigError(f"{p}: unknown scenario file type {p.suffix!r}; use .toml")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        detail = " ".join(str(exc).split())
-        raise ConfigError(f"{p}: does not parse as TOML: {detail}") from None
+    # a regular UTF-8 file within the size limit; a FIFO or device is refused, not read
+    text = read_text(p, "TOML scenario", ConfigError, MAX_SCENARIO_BYTES, allow_empty=True)
+    data = parse_text(text, p, "TOML", ConfigError, tomllib.loads)
     try:
         sc = scenario_from_dict(data, base=p.parent)
-    except (ConfigError, OptionError) as exc:
+    except (ConfigError, OptionError, BackendNotFound) as exc:
         raise type(exc)(f"{p}: {exc}") from None
-    if sc.name == "scenario":
-        sc = sc.replace(name=p.stem)
-    return sc
+    sources = (str(p.resolve()), *sc.sources)
+    return sc.replace(name=p.stem if sc.name == "scenario" else sc.name, sources=sources)

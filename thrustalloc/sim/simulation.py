@@ -78,10 +78,10 @@ def simulate(
         scenario = load_scenario(scenario)
     names = allocator_names(allocators, scenario.allocators)
     opts = options_for(names, options, backend=backend, base=scenario.options)
-    results = []
-    for name in names:
-        alloc = build(name, scenario.layout, **opts[name])
-        results.append(
-            run(scenario, alloc, controller=controller, modulator=modulator, compiled=compiled)
-        )
+    # every allocator is built (its option values checked) before the first run
+    allocs = [build(name, scenario.layout, **opts[name]) for name in names]
+    results = [
+        run(scenario, alloc, controller=controller, modulator=modulator, compiled=compiled)
+        for alloc in allocs
+    ]
     return Simulation(scenario, tuple(results))
