@@ -150,8 +150,6 @@ class ChunkRunner:
 
         self._own_client = True  # what starts here is closed by close()
         if kind == "local":
-            import dask
-
             # Dask's default MALLOC_TRIM_THRESHOLD_ for workers fixes glibc's mmap
             # threshold: every large numpy temporary is then mapped and unmapped afresh,
             # which makes array-heavy chunks 2-3x slower than in-process.
@@ -159,10 +157,15 @@ class ChunkRunner:
             # thread that starts it: started first, it leaves the block below in place.
             from multiprocessing import resource_tracker
 
+            import dask
+
             resource_tracker.ensure_running()
             try:
-                with sigint_blocked(), dask.config.set(
-                    {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+                with (
+                    sigint_blocked(),
+                    dask.config.set(
+                        {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+                    ),
                 ):
                     self._cluster = LocalCluster(
                         n_workers=self.scheduler.workers,

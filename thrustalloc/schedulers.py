@@ -51,6 +51,7 @@ DASK_EXTRA = 'pip install "thrustalloc[dask]"'
 class DaskUnavailable(ThrustAllocError, ImportError):
     """A Dask scheduler was asked for, but Dask's ``distributed`` is not installed."""
 
+
 _ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9a-fA-F:]+\]|[A-Za-z0-9.\-]+):(\d{1,5})$")
 
 

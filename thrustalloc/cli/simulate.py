@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import textwrap
 from collections.abc import Iterable, Sequence
 from typing import Any
 
 from thrustalloc.cli._args import check_output_paths, parse_allocators
-from thrustalloc.cli._format import FORMATS, emit, plain, to_csv, to_json
+from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json
+from thrustalloc.cli.simulate_campaign import campaign_counts, run_campaign
 from thrustalloc.errors import OptionError
 
 __all__ = ["RECORD_KEYS", "add_parser", "format_table", "records_for_export", "run"]
@@ -223,152 +223,6 @@ def _scenario(args: argparse.Namespace) -> Any:
     return sc
 
 
-def _pct(d: dict[str, float | None], keys: tuple[str, ...], fmt: str) -> str:
-    return "/".join("-" if d[k] is None else format(d[k], fmt) for k in keys)
-
-
-def format_campaign(result: Any, scenario: Any) -> str:
-    """The campaign summary, one row per allocator, for people."""
-    from thrustalloc.cli._format import to_table
-
-    d = result.dispersions
-    runs = result.summary[0]["runs"] if result.summary else 0
-    head = [
-        f"{scenario.name}: campaign of {runs} runs per allocator, seed {result.seed}",
-        f"dispersions: initial attitude {d.attitude_deg:g}°, rate {d.rate_deg_s:g}°/s, "
-        f"misalignment {d.misalignment_deg:g}°, thrust scale {d.thrust_scale * 100:g} %, "
-        f"centre of mass {d.com_offset_m * 1e3:g} mm (1 sigma)"
-        + (f", event times ±{d.event_time_s:g} s" if d.event_time_s else "")
-        + (f", a random thruster {d.random_failure}" if d.random_failure else ""),
-    ]
-    rows = []
-    for s in result.summary:
-        rows.append(
-            {
-                "allocator": s["allocator"],
-                "settled": f"{s['settled']}/{s['runs']}",
-                "fuel": _pct(s["fuel_Ns"], ("p5", "p50", "p95"), ".3g"),
-                "settle": _pct(s["settling_time_s"], ("p50", "p95"), ".0f"),
-                "att": _pct(s["final_attitude_error_deg"], ("p50", "p95"), ".2g"),
-                "pos": _pct(s["final_position_error_m"], ("p50", "p95"), ".2g"),
-            }
-        )
-    table = to_table(
-        rows,
-        [
-            ("allocator", "allocator", None),
-            ("settled", "settled", None),
-            ("fuel", "fuel N·s", None),
-            ("settle", "settle s", None),
-            ("att", "att err °", None),
-            ("pos", "pos err m", None),
-        ],
-    )
-    note = (
-        "Percentiles over the runs: fuel p5/p50/p95, the others p50/p95; settled = runs "
-        "that settled, settle s over those; att err, pos err = errors at the end; "
-        "maxima and every run in --format json or csv."
-    )
-    lines = [ln for t in head for ln in textwrap.wrap(t, 80, subsequent_indent="  ")]
-    return "\n".join([*lines, "", table, "", *textwrap.wrap(note, 80, subsequent_indent="  ")])
-
-
-def _campaign_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    return [
-        {**r, "statuses": " ".join(f"{k}={v}" for k, v in r["statuses"].items())} for r in records
-    ]
-
-
-def _campaign_text(result: Any, sc: Any, fmt: str) -> str:
-    """The campaign in ``fmt``; an interrupted one is marked incomplete in each format."""
-    records = result.records()
-    if fmt == "json":
-        import json
-
-        doc = {
-            "seed": result.seed,
-            "complete": result.complete,
-            "runs_requested": result.requested,
-            "dispersions": {k: plain(v) for k, v in vars(result.dispersions).items()},
-            "summary": list(result.summary),
-            "runs": records,
-        }
-        return json.dumps(doc, indent=2, default=plain)
-    if fmt == "csv":
-        rows = _campaign_rows(records)
-        text = to_csv(rows, list(rows[0]) if rows else ["run"])
-        if not result.complete:
-            text = text.rstrip("\n") + f"\n{_INCOMPLETE_CSV} {_finished(result)}\n"
-        return text
-    text = format_campaign(result, sc)
-    if not result.complete:
-        text = f"INCOMPLETE (interrupted): {_finished(result)}\n{text}"
-    return text
-
-
-#: The last line of an interrupted campaign's CSV starts with this.
-_INCOMPLETE_CSV = "# incomplete (interrupted):"
-
-
-def _finished(result: Any) -> str:
-    done = ", ".join(f"{s['allocator']} {s['runs']}" for s in result.summary)
-    return f"runs finished of {result.requested} per allocator: {done or 'none'}"
-
-
-def _run_campaign(
-    args: argparse.Namespace, sc: Any, allocators: list[str] | None, counts: tuple[int, ...]
-) -> int:
-    from thrustalloc.cli.cdop import scheduler_option
-    from thrustalloc.interrupts import Interrupted, sigint_held
-    from thrustalloc.sim import campaign
-
-    runs, chunk, seed = counts
-    scheduler = scheduler_option(args.scheduler)  # an address is checked here
-    try:
-        result = campaign(
-            sc,
-            allocators,
-            runs=runs,
-            seed=seed,
-            backend=args.backend,
-            scheduler=scheduler,
-            chunk_size=chunk,
-            progress=False if args.quiet else None,
-        )
-    except Interrupted as exc:
-        with sigint_held():  # a second Ctrl-C cannot cut the file
-            emit(_campaign_text(exc.partial, sc, args.format), args.output)
-            where = f"written to {args.output}" if args.output not in (None, "-") else "above"
-            print(
-                f"thrustalloc simulate: interrupted: {_finished(exc.partial)} "
-                f"({where}, marked incomplete)",
-                file=sys.stderr,
-            )
-        return INTERRUPTED
-    emit(_campaign_text(result, sc, args.format), args.output)
-    return 0
-
-
-#: Exit code after Ctrl-C (128 + SIGINT, as shells report it).
-INTERRUPTED = 130
-
-
-def _counts(args: argparse.Namespace) -> tuple[int, ...]:
-    """``--runs``, ``--chunk-size``, ``--seed`` checked (runs within the limit)."""
-    from thrustalloc.sim.campaign import MAX_RUNS
-    from thrustalloc.validate import parse_int, parse_positive_int
-
-    runs = parse_positive_int(args.runs, "--runs")
-    if runs > MAX_RUNS:
-        raise OptionError(
-            f"--runs {runs:,}: above the limit of {MAX_RUNS:,} runs per allocator; run "
-            "several campaigns with different --seed values"
-        )
-    chunk = parse_positive_int(args.chunk_size, "--chunk-size")
-    seed = parse_int(args.seed, "--seed", minimum=0)
-    return runs, chunk, seed
-
-
 def run(args: argparse.Namespace) -> int:
     """Run ``thrustalloc simulate``."""
     from thrustalloc.plots.allocations import FIGURE_FORMATS
@@ -383,7 +237,7 @@ def run(args: argparse.Namespace) -> int:
         require_matplotlib()  # a missing matplotlib stops before any work
     if args.runs is None and (args.scheduler is not None):
         raise OptionError("--scheduler: only for campaigns; add --runs N")
-    counts = _counts(args) if args.runs is not None else ()
+    counts = campaign_counts(args) if args.runs is not None else ()
     from thrustalloc.sim import simulate
 
     allocators = parse_allocators(args.allocators)
@@ -391,7 +245,7 @@ def run(args: argparse.Namespace) -> int:
     if sc.sources:  # the layout file a scenario names is an input too
         check_output_paths(outputs, inputs=[args.scenario, *sc.sources])
     if args.runs is not None:
-        return _run_campaign(args, sc, allocators, counts)
+        return run_campaign(args, sc, allocators, counts)
     results = simulate(sc, allocators, backend=args.backend)
     if args.format == "json":
         text = to_json(records_for_export(results))

@@ -43,6 +43,7 @@ __all__ = [
     "CampaignRun",
     "Dispersions",
     "campaign",
+    "check_runs",
     "dispersed_scenario",
     "summarise",
 ]
@@ -145,6 +146,28 @@ def _chunk_runs(context: tuple[Any, ...], chunk: tuple[str, Sequence[int]]) -> l
     except KeyboardInterrupt:  # in-process: keep the runs of this chunk that finished
         raise Interrupted("campaign interrupted", partial=out) from None
     return out
+
+
+def check_runs(runs: Any, what: str = "runs") -> int:
+    """``runs`` as a count of runs per allocator, at most :data:`MAX_RUNS`.
+
+    Raises
+    ------
+    OptionError
+        For what is not a positive integer, or above the limit.
+
+    Examples
+    --------
+    >>> check_runs("200", "--runs")
+    200
+    """
+    n = parse_positive_int(runs, what)
+    if n > MAX_RUNS:
+        raise OptionError(
+            f"{what} {n:,}: above the limit of {MAX_RUNS:,} runs per allocator (MAX_RUNS); "
+            "run several campaigns with different seeds"
+        )
+    return n
 
 
 def _chunks(names: Sequence[str], runs: int, size: int) -> Iterator[tuple[str, range]]:
@@ -251,12 +274,7 @@ def campaign(
     >>> [r.index for r in c.runs], c.complete, c.requested
     ([0, 1], True, 2)
     """
-    runs = parse_positive_int(runs, "runs")
-    if runs > MAX_RUNS:
-        raise OptionError(
-            f"runs {runs:,}: above the limit of {MAX_RUNS:,} runs per allocator (MAX_RUNS); "
-            "run several campaigns with different seeds"
-        )
+    runs = check_runs(runs)
     chunk_size = parse_positive_int(chunk_size, "chunk_size")
     seed = parse_int(seed, "seed", minimum=0)
     if scenario is None:

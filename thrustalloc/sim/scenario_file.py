@@ -70,11 +70,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from thrustalloc._input import MAX_SCENARIO_BYTES, parse_text, read_text
 from thrustalloc.allocators.base import get_allocator_class
 from thrustalloc.allocators.options import check_options
 from thrustalloc.allocators.selection import allocator_names
-from thrustalloc.config import ThrusterConfig
-from thrustalloc._input import MAX_SCENARIO_BYTES, parse_text, read_text
 from thrustalloc.errors import BackendNotFound, ConfigError, OptionError
 from thrustalloc.files import BUILTIN_LAYOUTS, load_config
 from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, unit_quaternion
