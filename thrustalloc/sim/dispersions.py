@@ -44,6 +44,24 @@ __all__ = ["Dispersions", "dispersed_scenario", "dispersions_from_dict", "run_rn
 FloatArray = NDArray[np.float64]
 
 
+#: Largest value of each dispersion (1 sigma): angles within half a turn, a thrust
+#: scale error of 100 % (thrust never negative), and the scenario's magnitude limit.
+_LIMITS = {
+    "attitude_deg": 180.0,
+    "misalignment_deg": 90.0,
+    "thrust_scale": 1.0,
+    "rate_deg_s": 1e6,
+    "com_offset_m": 1e3,
+}
+_WHY = {
+    "attitude_deg": "an attitude offset beyond 180° is one of less",
+    "misalignment_deg": "a thruster tilted beyond 90° points backwards",
+    "thrust_scale": "give the 1-sigma thrust error as a fraction (0.02 for 2 %)",
+    "rate_deg_s": "give the rate in degrees per second",
+    "com_offset_m": "give the offset in metres",
+}
+
+
 @dataclass(frozen=True)
 class Dispersions:
     """Standard deviations (or half-widths) of the dispersions of a campaign.
@@ -77,6 +95,12 @@ class Dispersions:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 <= v < math.inf):
                 raise ConfigError(f"dispersions {name}: expected a number >= 0, found {v!r}")
             object.__setattr__(self, name, float(v))
+        for name, limit in _LIMITS.items():
+            if getattr(self, name) > limit:
+                raise ConfigError(
+                    f"dispersions {name}: {getattr(self, name):g} is above the limit of "
+                    f"{limit:g}; {_WHY[name]}"
+                )
         if self.random_failure is not None and self.random_failure not in EVENT_KINDS:
             raise ConfigError(
                 f"dispersions random_failure {self.random_failure!r}: use one of "

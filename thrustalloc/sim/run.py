@@ -272,9 +272,10 @@ def run(
         impulse[k] = plant.advance(x, levels, on, period, events)
         states[k + 1] = x
     tgrid = np.arange(K + 1) * period
-    att = attitude_error_deg(states[:, 6:10], scenario.target_attitude)
-    pos = np.linalg.norm(states[:, 0:3] - scenario.target_position, axis=1)
-    record = SimRecord(
-        tgrid, states, wrench, thrusts, status, on_times, impulse, att, pos, cfg.names
-    )
-    return _result(scenario, alloc, record, (clipped, times_us), plant, t_start)
+    with np.errstate(over="ignore"):  # a run that went far away: inf, not a warning
+        att = attitude_error_deg(states[:, 6:10], scenario.target_attitude)
+        pos = np.linalg.norm(states[:, 0:3] - scenario.target_position, axis=1)
+        record = SimRecord(
+            tgrid, states, wrench, thrusts, status, on_times, impulse, att, pos, cfg.names
+        )
+        return _result(scenario, alloc, record, (clipped, times_us), plant, t_start)

@@ -28,6 +28,7 @@ __all__ = [
     "MAX_CONTROL_STEPS",
     "MAX_DAMPING",
     "MAX_DYNAMICS_STEPS",
+    "MAX_MAGNITUDE",
     "MAX_RECORD_BYTES",
     "MIN_TIME_STEP",
     "Scenario",
@@ -49,6 +50,11 @@ MAX_DYNAMICS_STEPS = 100_000_000
 MAX_RECORD_BYTES = 1024**3
 #: Largest damping ratio of a controller loop.
 MAX_DAMPING = 1000.0
+#: Largest magnitude of a number of the plant, the initial state and the target (mass,
+#: inertia, centre of mass, positions, speeds, rates, thrust scale), in SI units, and
+#: the inverse of the smallest mass and principal inertia: no product a run forms of
+#: them overflows.
+MAX_MAGNITUDE = 1e100
 
 
 @dataclass(frozen=True)
@@ -136,7 +142,9 @@ class Scenario:
     :data:`MAX_CONTROL_STEPS` control steps and :data:`MAX_DYNAMICS_STEPS` RK4 steps,
     a record of at most :data:`MAX_RECORD_BYTES`; each loop's bandwidth at most the
     Nyquist frequency ``pi / control_period`` (a loop sampled every period cannot be
-    faster) and its damping ratio at most :data:`MAX_DAMPING`.
+    faster) and its damping ratio at most :data:`MAX_DAMPING`; the numbers of the body,
+    the initial state, the target and the thrust scale at most :data:`MAX_MAGNITUDE`
+    (mass and principal inertias at least its inverse).
     """
 
     layout: ThrusterConfig
@@ -284,6 +292,31 @@ class Scenario:
                     f"initial {what}: expected 3 finite numbers, found {np.asarray(v).tolist()}"
                 )
         unit_quaternion(self.initial.attitude, "initial attitude")
+        body = self.body
+        values = [
+            ("plant: mass", [body.mass]),
+            ("plant: inertia", np.asarray(body.inertia).ravel()),
+            ("plant: com", [] if body.com is None else np.asarray(body.com)),
+            *(
+                (f"initial {w}", np.asarray(getattr(self.initial, w)))
+                for w in ("position", "velocity", "rate")
+            ),
+            ("target position", np.asarray(self.target_position, dtype=float)),
+            ("thrust_scale", [] if self.thrust_scale is None else np.asarray(self.thrust_scale)),
+        ]
+        for what, v in values:
+            big = float(np.max(np.abs(v))) if len(v) else 0.0
+            if big > MAX_MAGNITUDE:
+                raise ConfigError(
+                    f"{what}: {big:g} is above the limit of {MAX_MAGNITUDE:g} (MAX_MAGNITUDE) "
+                    "in SI units; check the units"
+                )
+        small = min(body.mass, float(np.linalg.eigvalsh(body.inertia).min()))
+        if small < 1 / MAX_MAGNITUDE:
+            raise ConfigError(
+                f"plant: mass or principal inertia {small:g} is below the limit of "
+                f"{1 / MAX_MAGNITUDE:g} (1 / MAX_MAGNITUDE) in SI units; check the units"
+            )
 
     def _check_arrays(self) -> None:
         """Thrust scale and target position: finite, of their shapes, made read-only."""

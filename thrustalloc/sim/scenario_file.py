@@ -132,6 +132,8 @@ def _attitude(v: object, where: str) -> FloatArray:
         axis = vector3(v["axis"], f"{where}: axis")
         if not any(axis):
             raise ConfigError(f"{where}: axis: must not be [0, 0, 0]")
+        big = max(abs(a) for a in axis)  # only the direction counts: no overflow, no underflow
+        axis = [a / big for a in axis]
         angle = math.radians(number(v["angle_deg"], f"{where}: angle_deg"))
         return quat_from_axis_angle(axis, angle)
     if not isinstance(v, list) or len(v) != 4:
