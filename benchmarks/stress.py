@@ -60,6 +60,7 @@ import warnings
 import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -576,8 +577,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--pickle-calls", type=int, default=2_000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quick", action="store_true", help="10^4 calls per allocator")
+    p.add_argument(
+        "--sim",
+        action="store_true",
+        help="run the simulator's corpus instead (benchmarks/stress_sim.py; its options follow)",
+    )
     p.add_argument("--threads-worker", help=argparse.SUPPRESS)
-    args = p.parse_args(argv)
+    args, rest = p.parse_known_args(argv)
+    if args.sim:  # the simulator's corpus: bad scenarios, counts, outputs, schedulers
+        sys.path.insert(0, str(Path(__file__).parent))
+        import stress_sim
+
+        return stress_sim.main(rest)
+    if rest:
+        p.error(f"unrecognized arguments: {' '.join(rest)}")
     if args.threads_worker:
         warnings.simplefilter("ignore")  # warnings are counted by the fuzzing run
         print(json.dumps(check_threads(args.threads_worker, args.thread_calls, args.seed)))

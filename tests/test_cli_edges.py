@@ -352,3 +352,42 @@ def test_stuck_name_may_contain_equals(paper16, capsys, tmp_path):
     )
     assert code == 0, err
     assert all(r["thrusts"][3] == pytest.approx(0.02) for r in json.loads(out))
+
+
+# ---------------------------------------------------------------------- explained, not empty
+def test_montecarlo_subsets_too_small_to_span_are_explained(capsys):
+    code, out, err = run(capsys, "montecarlo", "--subsets", "3")
+    assert code == 0 and err == ""
+    assert out.strip().splitlines() == [
+        "no subset of 3 thrusters can have rank 6: D has 6 rows, so it takes at least 6 thrusters"
+    ]
+    code, out, err = run(capsys, "montecarlo", "--subsets", "3-5", "--format", "json")
+    assert code == 0 and json.loads(out) == []
+    assert "note: no subset of 3-5 thrusters can have rank 6" in err
+    # a table with rows keeps them and notes the sizes that had none
+    code, out, err = run(
+        capsys, "montecarlo", "--subsets", "5-6", "--samples", "50", "--per-group", "1"
+    )
+    assert code == 0 and " 6 " in out
+    assert err.strip() == (
+        "thrustalloc montecarlo: note: no subset of 5 thrusters can have rank 6: D has 6 "
+        "rows, so it takes at least 6 thrusters"
+    )
+
+
+def test_check_never_shows_a_negative_zero(capsys, tmp_path):
+    # three thrusters along +x, +y, +z at the centre of mass: no torque and no
+    # negative force at all, so every extreme but three is zero
+    cfg = ta.ThrusterConfig(
+        names=("A", "B", "C"), positions=np.zeros((3, 3)), directions=np.eye(3), f_max=1.0
+    )
+    layout = ta.save_config(cfg, tmp_path / "l3.toml")
+    code, out, _ = run(capsys, "check", layout)
+    assert code == 0
+    table = out[out.index("axis  support") :].split("\n\n")[0]
+    assert re.search(r"(?<![\w.])-0(?![\w.])", table) is None, table
+    code, out, _ = run(capsys, "check", layout, "--format", "json")
+    for axis in json.loads(out)["axis_extremes"]:
+        for key in ("support", "pure"):
+            v = axis[key]
+            assert v is None or not (v == 0 and np.copysign(1, v) < 0), axis

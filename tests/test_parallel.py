@@ -137,6 +137,18 @@ def test_a_running_cluster_by_address(local_runner):
     assert map_chunks(square_sum, [[1, 2], [3]], scheduler=address) == [5, 9]
 
 
+def test_a_worker_address_is_not_taken_for_a_scheduler(local_runner):
+    worker = sorted(local_runner._client.scheduler_info()["workers"])[0]
+    with pytest.raises(SchedulerError, match=r"is a Dask 'Worker', not a scheduler"):
+        resolve_scheduler(worker)
+
+
+def test_unordered_map_gives_every_result_once(local_runner):
+    chunks = [list(range(i, i + 3)) for i in range(0, 60, 3)]
+    got = list(local_runner.imap(square_sum, chunks, ordered=False))
+    assert sorted(got) == sorted(map_chunks(square_sum, chunks))
+
+
 # ----------------------------------------------------------------- studies on the cluster
 def test_cdop_and_check_on_the_cluster_give_the_in_process_answers(local_runner, paper16):
     from thrustalloc.sweeps import iter_cdop_groups

@@ -190,7 +190,8 @@ def _check_address(address: str, host: str, port: int, timeout: float) -> None:
             f"scheduler {address}: does not answer within {timeout:g} s ({exc.strerror or exc}); "
             "start one with `dask scheduler`, or use 'local' or no scheduler"
         ) from None
-    left = max(timeout - (time.monotonic() - start), 0.1)
+    # what is left of the timeout, less a margin for the thread and its event loop
+    left = max(timeout - (time.monotonic() - start) - 0.05, 0.05)
     kind = _identity(address, left, timeout, distributed.comm)
     if kind != "Scheduler":
         raise SchedulerError(
@@ -231,7 +232,7 @@ def _identity(address: str, timeout: float, total: float, comm_module: Any) -> s
 
     thread = threading.Thread(target=probe, name="thrustalloc-scheduler-check", daemon=True)
     thread.start()
-    thread.join(timeout + 1.0)
+    thread.join(timeout + 0.02)
     error = outcome.get("error")
     if "kind" in outcome:
         return str(outcome["kind"])

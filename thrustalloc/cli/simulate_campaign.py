@@ -117,8 +117,8 @@ def campaign_text(result: Any, sc: Any, fmt: str) -> str:
 
 def _finished(result: Any) -> str:
     """How many runs of each allocator finished, for the line and the marks."""
-    done = ", ".join(f"{s['allocator']} {s['runs']}" for s in result.summary)
-    return f"runs finished of {result.requested} per allocator: {done or 'none'}"
+    done = ", ".join(f"{s['allocator']} {s['runs']} of {result.requested}" for s in result.summary)
+    return f"runs finished: {done or 'none'}"
 
 
 def run_campaign(

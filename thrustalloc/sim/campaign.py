@@ -310,10 +310,9 @@ def campaign(
         results.close()  # shuts down a cluster started for the campaign
         done.extend(getattr(exc, "partial", None) or ())
         partial = _collect(done, names, int(seed), dispersions, runs, complete=False)
-        finished = ", ".join(f"{s['allocator']} {s['runs']}" for s in partial.summary)
+        finished = ", ".join(f"{s['allocator']} {s['runs']} of {runs}" for s in partial.summary)
         raise Interrupted(
-            f"campaign interrupted: runs finished of {runs} per allocator: {finished}",
-            partial=partial,
+            f"campaign interrupted: runs finished: {finished}", partial=partial
         ) from None
     return _collect(done, names, int(seed), dispersions, runs, complete=True)
 
