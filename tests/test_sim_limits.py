@@ -389,6 +389,7 @@ def _stress_sim():
         "stress_sim", ROOT / "benchmarks" / "stress_sim.py"
     )
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
     spec.loader.exec_module(module)
     return module
 
