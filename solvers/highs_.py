@@ -20,14 +20,15 @@ import numpy as np
 
 from thrustalloc.errors import BackendError
 
-from .base import Backend, Prepared, stack_rows
-from .problems import LP, QP, FloatArray, SolverStatus
+from .base import Backend, Prepared
+from .problems import LP, QP, FloatArray, SolverStatus, stack_rows
+from .registry import register
 
 __all__ = ["HighsBackend"]
 
 
 @contextlib.contextmanager
-def _stdout_to_devnull() -> Iterator[None]:
+def stdout_to_devnull() -> Iterator[None]:
     """Send what C code writes to file descriptor 1 to /dev/null meanwhile.
 
     ``highspy.Highs()`` prints a copyright banner from C++ before any option can be
@@ -54,7 +55,7 @@ class _HighsPrepared(Prepared):
         n = problem.n
         A, m_eq, m_ub = stack_rows(problem)
         self._m_eq, self._m = m_eq, m_eq + m_ub
-        with _stdout_to_devnull():
+        with stdout_to_devnull():
             h = highspy.Highs()
         h.setOptionValue("output_flag", False)
         settings = dict(settings)
@@ -214,3 +215,6 @@ class HighsBackend(Backend):
 
     def _prepare(self, problem: LP | QP, settings: dict[str, Any]) -> Prepared:
         return _HighsPrepared(self.name, problem, settings)
+
+
+register(HighsBackend())

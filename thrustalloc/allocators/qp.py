@@ -2,23 +2,21 @@
 
 from __future__ import annotations
 
+import inspect
+import warnings
 from collections.abc import Mapping, Sequence
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import Status
-from thrustalloc.allocators._solved import SolvedAllocator, _Stage, as_weights
+from thrustalloc.allocators._solved import SolvedAllocator, Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
-from thrustalloc.allocators.batch import (
-    BatchRows,
-    loop_batch,
-    rows_times,
-    solved_batch,
-    targets,
-)
+from thrustalloc.allocators.batch import BatchRows, rows_times
 from thrustalloc.allocators.limits import rate_limit
+from thrustalloc.allocators.rows import scaled_rows
 from thrustalloc.allocators.saturation import check_policy, qp_problems, qp_saturated
 from thrustalloc.allocators.verdict import Verdict
 from thrustalloc.config import ThrusterConfig
@@ -26,6 +24,20 @@ from thrustalloc.errors import OptionError
 from thrustalloc.solvers import QP, Prepared, SolverStatus, get_backend
 
 __all__ = ["QpAllocator"]
+
+
+def _caller_outside() -> int:
+    """The ``stacklevel``, for the function calling this, of the first caller outside thrustalloc.
+
+    A warning from ``__init__`` then names the user's line, whether the allocator was
+    built directly, by :func:`~thrustalloc.allocator` or through a wrapper.
+    """
+    frame = inspect.currentframe()
+    level = 0
+    while frame is not None and frame.f_globals.get("__name__", "").startswith("thrustalloc"):
+        frame = frame.f_back
+        level += 1
+    return level
 
 
 @register
@@ -62,8 +74,8 @@ class QpAllocator(SolvedAllocator):
         The layout.
     eps : float, default 1e-6
         Regularisation weight (> 0).
-    thrust_weights : array_like, shape (n,), optional
-        ``W_u`` diagonal (default 1).
+    weights : array_like, shape (n,), optional
+        ``W_u`` diagonal: each thruster's weight in the regularisation (default 1).
     preferred : array_like, shape (n,), optional
         ``F_pref``, N (default 0).
     length : float, optional
@@ -90,18 +102,34 @@ class QpAllocator(SolvedAllocator):
         Backends tried in order when the chosen one gives no answer that passes the
         verdict (default :attr:`default_chain`: ``daqp``, ``qpsolvers:quadprog``,
         ``highs``, without the chosen one; ``()`` for none).
+    thrust_weights : array_like, shape (n,), optional
+        Former name of ``weights`` (deprecated: taken with a ``DeprecationWarning``
+        for one release; giving both is an error).
+
+    Raises
+    ------
+    OptionError
+        A bad option value, or both ``weights`` and ``thrust_weights``.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> qp = ta.allocator("qp", ta.load_config("paper16"), weights=[2.0] * 16)
+    >>> qp.allocate([0, 0, 0, 0.01, 0.01, 0.02]).status
+    <Status.OPTIMAL: 'optimal'>
     """
 
     name = "qp"
     default_backend = "daqp"
     default_chain = ("daqp", "qpsolvers:quadprog", "highs")
+    renamed_options = MappingProxyType({"thrust_weights": "weights"})
 
     def __init__(
         self,
         config: ThrusterConfig,
         *,
         eps: float = 1e-6,
-        thrust_weights: ArrayLike | None = None,
+        weights: ArrayLike | None = None,
         preferred: ArrayLike | None = None,
         length: float | None = None,
         residual_tol: float = 1e-4,
@@ -111,7 +139,20 @@ class QpAllocator(SolvedAllocator):
         backend: str | None = None,
         solver_settings: Mapping[str, Any] | None = None,
         fallbacks: Sequence[str] | None = None,
+        thrust_weights: ArrayLike | None = None,
     ) -> None:
+        if thrust_weights is not None:
+            if weights is not None:
+                raise OptionError(
+                    "qp: give weights, not both weights and thrust_weights (its former name)"
+                )
+            warnings.warn(
+                "qp: thrust_weights is deprecated and goes in the next release; "
+                "use weights (the same per-thruster weights)",
+                DeprecationWarning,
+                stacklevel=_caller_outside(),
+            )
+            weights = thrust_weights
         super().__init__(config, backend, solver_settings, fallbacks, length)
         self._rate, self.max_rate, self.dt = rate_limit(config, max_rate, dt, "qp")
         self.saturation = check_policy(saturation, "qp")
@@ -125,8 +166,8 @@ class QpAllocator(SolvedAllocator):
             raise OptionError(f"qp: residual_tol must be positive, found {residual_tol!r}")
         n = config.n
         self.eps = float(eps)
-        wu = as_weights(thrust_weights, n, "thrust_weights")
-        self.thrust_weights = None if thrust_weights is None else tuple(wu.tolist())
+        wu = as_weights(weights, n, "weights")
+        self.weights = None if weights is None else tuple(wu.tolist())
         try:
             f_pref = np.zeros(n) if preferred is None else np.asarray(preferred, dtype=float)
         except (TypeError, ValueError):
@@ -147,6 +188,16 @@ class QpAllocator(SolvedAllocator):
         self._verdict = self._make_verdict()
         self._build_chain()
         self._first = self._stages[0]
+
+    @property
+    def thrust_weights(self) -> tuple[float, ...] | None:
+        """Former name of :attr:`weights` (deprecated, goes in the next release)."""
+        warnings.warn(
+            "qp: thrust_weights is deprecated and goes in the next release; use weights",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.weights
 
     def _make_verdict(self) -> Verdict:
         if not hasattr(self, "residual_tol"):  # during the base class's set-up
@@ -200,7 +251,7 @@ class QpAllocator(SolvedAllocator):
         return super()._allocate(wrench)
 
     def _solve_stage(
-        self, stage: _Stage, wrench: NDArray[np.float64], huge: bool
+        self, stage: Stage, wrench: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64] | None, bool, int, str]:
         q = self._G @ wrench
         q += self._q0
@@ -237,9 +288,9 @@ class QpAllocator(SolvedAllocator):
 
     def _allocate_batch(self, wrenches: NDArray[np.float64]) -> BatchRows:
         if self.saturation != "nearest":
-            return loop_batch(self, wrenches)  # the policies are solved phase by phase
+            return super()._allocate_batch(wrenches)  # the policies: phase by phase
         k, n = wrenches.shape[0], self._config.n
-        Q = rows_times(targets(self, wrenches), self._G) + self._q0  # every row's cost
+        Q = rows_times(scaled_rows(wrenches, self._huge), self._G) + self._q0  # each row's cost
         thrusts = np.empty((k, n))
         settled = np.zeros(k, dtype=bool)
         iters = np.full(k, -1, dtype=np.int64)
@@ -270,4 +321,4 @@ class QpAllocator(SolvedAllocator):
                 else:
                     stage.reset()
         thrusts *= self._f_scale
-        return solved_batch(self, wrenches, (thrusts, np.zeros(k, dtype=bool), settled, iters))
+        return self._solved_rows(wrenches, (thrusts, np.zeros(k, dtype=bool), settled, iters))
