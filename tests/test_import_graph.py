@@ -20,7 +20,7 @@ PACKAGES = {"thrustalloc": ROOT / "thrustalloc", "thrustalloc.solvers": ROOT / "
 # Layers, lowest first: a module may import only from its own layer or lower ones.
 # The first matching prefix wins (longest prefixes are listed first inside a layer).
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
-    ("errors", ("thrustalloc.errors",)),
+    ("errors", ("thrustalloc.errors", "thrustalloc.interrupts")),
     ("solvers", ("thrustalloc.solvers",)),
     ("input checks", ("thrustalloc.validate", "thrustalloc._input")),
     (
