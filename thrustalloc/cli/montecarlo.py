@@ -208,9 +208,8 @@ def run(args: argparse.Namespace) -> int:
         )
         columns = _ALLOCATOR_COLUMNS
     rows = [r.to_dict() for r in records]
-    missing = (
-        [] if args.subsets is None else [k for k in sizes if k not in {r["size"] for r in rows}]
-    )
+    have = {r.get("size") for r in rows}
+    missing = [] if args.subsets is None else [k for k in sizes if k not in have]
     if args.format == "json":
         text = to_json(rows)
     elif args.format == "csv":

@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.errors import ConfigError
 from thrustalloc.sim.body import State, quat_to_matrix
-from thrustalloc.sim.plant.hill import HillFrame, uncompiled, rotation_z, vector3
+from thrustalloc.sim.plant.hill import HillFrame, rotation_z, uncompiled, vector3
 
 __all__ = ["FORCE_FRAMES", "ConstantForce", "ConstantTorque", "Disturbance", "GravityGradient"]
 
