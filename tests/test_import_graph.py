@@ -47,6 +47,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "thrustalloc.sweeps",
             "thrustalloc.study_groups",
             "thrustalloc.schedulers",
+            "thrustalloc.progress",
             "thrustalloc.parallel",
         ),
     ),

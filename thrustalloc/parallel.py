@@ -34,13 +34,13 @@ terminal and the work lasts longer than :data:`PROGRESS_DELAY` seconds.
 
 from __future__ import annotations
 
-import sys
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
 from thrustalloc.errors import SchedulerError
 from thrustalloc.interrupts import sigint_blocked, sigint_held
+from thrustalloc.progress import PROGRESS_DELAY, progress_bar
 from thrustalloc.schedulers import CONNECT_TIMEOUT, Scheduler, resolve_scheduler
 from thrustalloc.validate import parse_positive_int
 
@@ -57,41 +57,6 @@ __all__ = [
 
 C = TypeVar("C")
 R = TypeVar("R")
-
-#: Seconds of work before a progress bar appears (short analyses stay silent).
-PROGRESS_DELAY = 2.0
-
-
-def progress_bar(
-    total: int | None, desc: str = "", *, progress: bool | None = None, unit: str = "it"
-) -> Any:
-    """A ``tqdm`` bar on standard error (disabled unless ``progress`` or a terminal).
-
-    ``progress=None`` shows it only when standard error is a terminal, after
-    :data:`PROGRESS_DELAY` seconds.
-    """
-    from tqdm.auto import tqdm
-
-    enabled = _stderr_is_tty() if progress is None else bool(progress)
-    return tqdm(
-        total=total,
-        desc=desc or None,
-        unit=unit,
-        unit_scale=True,
-        file=sys.stderr,
-        disable=not enabled,
-        delay=PROGRESS_DELAY if progress is None else 0.0,
-        leave=False,
-        dynamic_ncols=True,
-    )
-
-
-def _stderr_is_tty() -> bool:
-    try:
-        return sys.stderr.isatty()
-    except (AttributeError, ValueError):
-        return False
-
 
 class ChunkRunner:
     """A context manager holding where chunks run (and a Dask client when there is one).

@@ -82,6 +82,7 @@ from thrustalloc.sim.dispersions import dispersions_from_dict
 from thrustalloc.sim.events import EVENT_KINDS, Event
 from thrustalloc.sim.modulator import check_pulses
 from thrustalloc.sim.scenario import Scenario, Settling, at_rest
+from thrustalloc.solvers import get_backend
 from thrustalloc.validate import number, positive, table, type_name, unknown_keys, vector3
 
 if sys.version_info >= (3, 11):
@@ -96,22 +97,10 @@ FloatArray = NDArray[np.float64]
 #: What a section parser returns: fields of :class:`Scenario` by name.
 Fields = dict[str, Any]
 
-_TOP = (
-    "name",
-    "layout",
-    "duration",
-    "control_period",
-    "dynamics_step",
-    "allocators",
-    "plant",
-    "initial",
-    "target",
-    "controller",
-    "settling",
-    "pulses",
-    "options",
-    "events",
-    "dispersions",
+#: Top-level keys, in the order of the module docstring.
+_TOP = tuple(
+    "name layout duration control_period dynamics_step allocators plant initial target "
+    "controller settling pulses options events dispersions".split()
 )
 _PLANT = ("mass", "inertia", "com")
 _INITIAL = ("position", "velocity", "attitude", "rate")
@@ -271,21 +260,12 @@ def _options(v: object, _: Fields) -> Fields:
         where = f"options.{name}"
         (checked,) = allocator_names([str(name)], where=where)
         check_options(get_allocator_class(checked), opts, where=where)
-        if "backend" in opts:
-            _backend(opts["backend"], f"{where}: backend")
+        if "backend" in opts:  # the name checked here, so that the message names the file
+            try:
+                get_backend(str(opts["backend"]))
+            except BackendNotFound as exc:
+                raise BackendNotFound(f"{where}: backend: {exc}") from None
     return {"options": {str(k): dict(o) for k, o in v.items()}}
-
-
-def _backend(name: object, where: str) -> None:
-    """A backend name the solvers know and that is installed (BackendNotFound if not)."""
-    from thrustalloc.solvers import get_backend
-
-    if not isinstance(name, str):
-        raise OptionError(f"{where}: expected a backend name, found {type_name(name)} {name!r}")
-    try:
-        get_backend(name)
-    except BackendNotFound as exc:
-        raise BackendNotFound(f"{where}: {exc}") from None
 
 
 def _events(v: object, _: Fields) -> Fields:
@@ -400,7 +380,7 @@ def load_scenario(path: str | Path) -> Scenario:
         if not p.exists():
             raise ConfigError(f"{p}: no such file")
         raise ConfigError(f"{p}: unknown scenario file type {p.suffix!r}; use .toml")
-    # a regular UTF-8 file within the size limit; a FIFO or device is refused, not read
+    # a regular UTF-8 file within the size limit: a FIFO or a device is refused, not read
     text = read_text(p, "TOML scenario", ConfigError, MAX_SCENARIO_BYTES, allow_empty=True)
     data = parse_text(text, p, "TOML", ConfigError, tomllib.loads)
     try:
