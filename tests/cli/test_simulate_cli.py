@@ -295,7 +295,7 @@ class _CtrlC:
     def __init__(self, at):
         self.at, self.calls = at, 0
 
-    def __call__(self, *args):
+    def __call__(self, _state, _t):
         self.calls += 1
         if self.calls == self.at:
             raise KeyboardInterrupt

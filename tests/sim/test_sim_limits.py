@@ -8,6 +8,7 @@ run starts (the run functions are replaced by ones that fail the test if called)
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import importlib.util
 import os
@@ -180,7 +181,7 @@ def test_counts_out_of_bounds_stop_before_any_work(capsys, monkeypatch, extra, f
 def test_a_campaign_draws_its_chunks_lazily(monkeypatch):
     seen = {}
 
-    def fake_imap(fn, chunks, **kwargs):
+    def fake_imap(_fn, chunks, **_kwargs):
         seen["lazy"] = not hasattr(chunks, "__len__") and iter(chunks) is chunks
         seen["first"] = [next(chunks) for _ in range(2)]
         return iter(())
@@ -196,7 +197,7 @@ def test_a_campaign_draws_its_chunks_lazily(monkeypatch):
 
 def test_every_allocator_is_built_before_the_first_run(monkeypatch):
     runs = []
-    monkeypatch.setattr("thrustalloc.sim.simulation.run", lambda *a, **k: runs.append(a))
+    monkeypatch.setattr("thrustalloc.sim.simulation.run", lambda *a, **_k: runs.append(a))
     with pytest.raises(ta.OptionError, match="max_rate"):
         ta.simulate(default_scenario(duration=1.0), ["qp", "lp"], options={"lp": {"max_rate": -1}})
     assert runs == []
@@ -315,10 +316,8 @@ class Listener:
                 continue
             self.conns.append(conn)
             if self.mode in replies:
-                try:
+                with contextlib.suppress(OSError):
                     conn.sendall(replies[self.mode])
-                except OSError:
-                    pass
             if self.mode == "close":
                 conn.close()
 
@@ -427,9 +426,7 @@ def test_the_reliability_page_shows_the_corpus_as_it_runs():
             assert cells[5] == shown, (cells[5], shown)
     # the Ctrl-C rows: exit 130, runs kept, nothing left
     ctrl = [
-        _cells(x)
-        for x in section.splitlines()
-        if x.startswith("| in-process") or x.startswith("| LocalCluster")
+        _cells(x) for x in section.splitlines() if x.startswith(("| in-process", "| LocalCluster"))
     ]
     assert len(ctrl) == 2
     for cells in ctrl:
