@@ -34,6 +34,7 @@ terminal and the work lasts longer than :data:`PROGRESS_DELAY` seconds.
 
 from __future__ import annotations
 
+import contextlib
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
@@ -58,6 +59,7 @@ __all__ = [
 C = TypeVar("C")
 R = TypeVar("R")
 
+
 class ChunkRunner:
     """A context manager holding where chunks run (and a Dask client when there is one).
 
@@ -80,11 +82,32 @@ class ChunkRunner:
         self._client: Any = None
         self._cluster: Any = None
         self._own_client = False
+        self._starting: Any = None  # a local cluster starting in the background
 
     # ----------------------------------------------------------------- lifecycle
     def __enter__(self) -> ChunkRunner:
-        self.start()
+        if self.scheduler.kind == "local":  # started in the background; chunks run here meanwhile
+            self._start_in_background()
+        else:
+            self.start()
         return self
+
+    def _start_in_background(self) -> None:
+        """Start the local cluster on a thread, its processes never seeing Ctrl-C.
+
+        The thread, and the processes it starts, inherit ``SIGINT`` blocked
+        (:func:`~thrustalloc.interrupts.sigint_blocked`): a Ctrl-C at the terminal,
+        which goes to the whole process group, interrupts this process only, which then
+        closes the cluster; the workers print nothing. multiprocessing's resource
+        tracker unblocks ``SIGINT`` in the thread that starts it, so it is started first.
+        """
+        from multiprocessing import resource_tracker
+
+        from thrustalloc.local_cluster import ClusterStart
+
+        resource_tracker.ensure_running()
+        with sigint_blocked():
+            self._starting = ClusterStart(self.scheduler.workers)
 
     def __exit__(self, *exc: object) -> None:
         self.close()
@@ -92,9 +115,7 @@ class ChunkRunner:
     def start(self) -> None:
         """Start the cluster or connect to it (no-op in-process or when started).
 
-        The worker processes of a local cluster are started with Ctrl-C blocked
-        (:func:`~thrustalloc.interrupts.sigint_blocked`): a Ctrl-C at the terminal
-        interrupts this process, which closes the cluster; the workers print nothing.
+        Interrupted (Ctrl-C) while starting, it leaves nothing it started running.
         """
         kind = self.scheduler.kind
         if kind == "inprocess" or self._client is not None:
@@ -104,43 +125,19 @@ class ChunkRunner:
             return
         try:
             self._start_dask(kind)
-        except BaseException:  # Ctrl-C while starting: nothing started is left running
+        except BaseException:
             self.close()
             raise
 
     def _start_dask(self, kind: str) -> None:
-        import logging
-
-        from distributed import Client, LocalCluster
+        from distributed import Client
 
         self._own_client = True  # what starts here is closed by close()
         if kind == "local":
-            # Dask's default MALLOC_TRIM_THRESHOLD_ for workers fixes glibc's mmap
-            # threshold: every large numpy temporary is then mapped and unmapped afresh,
-            # which makes array-heavy chunks 2-3x slower than in-process.
-            # multiprocessing's resource tracker, when it starts, unblocks SIGINT in the
-            # thread that starts it: started first, it leaves the block below in place.
-            from multiprocessing import resource_tracker
-
-            import dask
-
-            resource_tracker.ensure_running()
             try:
-                with (
-                    sigint_blocked(),
-                    dask.config.set(
-                        {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
-                    ),
-                ):
-                    self._cluster = LocalCluster(
-                        n_workers=self.scheduler.workers,
-                        threads_per_worker=1,
-                        processes=True,
-                        # no dashboard; its HTTP server on a free port (8787 may be taken)
-                        dashboard_address=None,
-                        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                        silence_logs=logging.ERROR,
-                    )
+                if self._starting is None:
+                    self._start_in_background()
+                self._cluster = self._starting.result()
             except RuntimeError as exc:
                 raise SchedulerError(
                     f"scheduler local: the Dask cluster did not start ({exc}); in a script, "
@@ -165,9 +162,12 @@ class ChunkRunner:
         with sigint_held():
             if self._own_client and self._client is not None:
                 self._client.close()
+            if self._cluster is None and self._starting is not None:  # never used: let it start
+                with contextlib.suppress(Exception):
+                    self._cluster = self._starting.result()
             if self._cluster is not None:
                 self._cluster.close()
-            self._client = self._cluster = None
+            self._client = self._cluster = self._starting = None
             self._own_client = False
 
     @property
@@ -243,6 +243,21 @@ class ChunkRunner:
     ) -> Iterator[R]:
         from distributed import wait
 
+        it = iter(chunks)
+        pending: deque[tuple[Any, int]] = deque()
+        exhausted = False
+        if self._starting is not None and self._cluster is None:
+            from thrustalloc.local_cluster import run_while_starting
+
+            def call(chunk: C) -> R:
+                return fn(chunk) if context is None else fn(context, chunk)
+
+            running, exhausted = yield from run_while_starting(
+                self._starting, call, it, (lambda _chunk: 1) if weight is None else weight, bar
+            )
+            pending.extend(running)  # still running here: its result comes first
+            if exhausted and not pending:
+                return
         self.start()
         client = self._client
         args: tuple[Any, ...] = ()
@@ -251,9 +266,6 @@ class ChunkRunner:
         # a tuple or list is scattered item by item (futures inside it)
         scattered = [f for a in args for f in (a if isinstance(a, (list, tuple)) else [a])]
         window = 2 * self.workers + 1
-        pending: deque[tuple[Any, int]] = deque()
-        it = iter(chunks)
-        exhausted = False
         try:
             while True:
                 while not exhausted and len(pending) < window:
@@ -268,12 +280,15 @@ class ChunkRunner:
                     return
                 k = 0 if ordered else next((j for j, (f, _) in enumerate(pending) if f.done()), 0)
                 head, units = pending[k]
-                if not head.done():
-                    wait([f for f, _ in pending], return_when="FIRST_COMPLETED")
+                if not head.done() and hasattr(head, "key"):  # a Dask future
+                    wait(
+                        [f for f, _ in pending if hasattr(f, "key")], return_when="FIRST_COMPLETED"
+                    )
                     continue
                 del pending[k]
-                result = head.result()
-                head.release()
+                result = head.result()  # one that runs here: waits for it
+                if hasattr(head, "release"):
+                    head.release()
                 bar.update(units)
                 yield result
         finally:  # nothing of this map stays on the cluster (Ctrl-C included)

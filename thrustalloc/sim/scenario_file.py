@@ -97,11 +97,6 @@ FloatArray = NDArray[np.float64]
 #: What a section parser returns: fields of :class:`Scenario` by name.
 Fields = dict[str, Any]
 
-#: Top-level keys, in the order of the module docstring.
-_TOP = tuple(
-    "name layout duration control_period dynamics_step allocators plant initial target "
-    "controller settling pulses options events dispersions".split()
-)
 _PLANT = ("mass", "inertia", "com")
 _INITIAL = ("position", "velocity", "attitude", "rate")
 _TARGET = ("position", "attitude")
@@ -304,6 +299,8 @@ _SECTIONS: dict[str, Callable[[object, Fields], Fields]] = {
     "pulses": _pulses,
     "dispersions": _dispersions,
 }
+#: Every top-level key: the layout, then those of the sections.
+_TOP = ("layout", *_SECTIONS)
 
 
 # ---------------------------------------------------------------------- entry points
