@@ -35,12 +35,13 @@ terminal and the work lasts longer than :data:`PROGRESS_DELAY` seconds.
 from __future__ import annotations
 
 import contextlib
-import sys
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
 from thrustalloc.errors import SchedulerError
+from thrustalloc.interrupts import sigint_blocked, sigint_held
+from thrustalloc.progress import PROGRESS_DELAY, progress_bar
 from thrustalloc.schedulers import CONNECT_TIMEOUT, Scheduler, resolve_scheduler
 from thrustalloc.validate import parse_positive_int
 
@@ -57,40 +58,6 @@ __all__ = [
 
 C = TypeVar("C")
 R = TypeVar("R")
-
-#: Seconds of work before a progress bar appears (short analyses stay silent).
-PROGRESS_DELAY = 2.0
-
-
-def progress_bar(
-    total: int | None, desc: str = "", *, progress: bool | None = None, unit: str = "it"
-) -> Any:
-    """A ``tqdm`` bar on standard error (disabled unless ``progress`` or a terminal).
-
-    ``progress=None`` shows it only when standard error is a terminal, after
-    :data:`PROGRESS_DELAY` seconds.
-    """
-    from tqdm.auto import tqdm
-
-    enabled = _stderr_is_tty() if progress is None else bool(progress)
-    return tqdm(
-        total=total,
-        desc=desc or None,
-        unit=unit,
-        unit_scale=True,
-        file=sys.stderr,
-        disable=not enabled,
-        delay=PROGRESS_DELAY if progress is None else 0.0,
-        leave=False,
-        dynamic_ncols=True,
-    )
-
-
-def _stderr_is_tty() -> bool:
-    try:
-        return sys.stderr.isatty()
-    except (AttributeError, ValueError):
-        return False
 
 
 class ChunkRunner:
@@ -120,32 +87,56 @@ class ChunkRunner:
     # ----------------------------------------------------------------- lifecycle
     def __enter__(self) -> ChunkRunner:
         if self.scheduler.kind == "local":  # started in the background; chunks run here meanwhile
-            from thrustalloc.local_cluster import ClusterStart
-
-            self._starting = ClusterStart(self.scheduler.workers)
+            self._start_in_background()
         else:
             self.start()
         return self
+
+    def _start_in_background(self) -> None:
+        """Start the local cluster on a thread, its processes never seeing Ctrl-C.
+
+        The thread, and the processes it starts, inherit ``SIGINT`` blocked
+        (:func:`~thrustalloc.interrupts.sigint_blocked`): a Ctrl-C at the terminal,
+        which goes to the whole process group, interrupts this process only, which then
+        closes the cluster; the workers print nothing. multiprocessing's resource
+        tracker unblocks ``SIGINT`` in the thread that starts it, so it is started first.
+        """
+        from multiprocessing import resource_tracker
+
+        from thrustalloc.local_cluster import ClusterStart
+
+        resource_tracker.ensure_running()
+        with sigint_blocked():
+            self._starting = ClusterStart(self.scheduler.workers)
 
     def __exit__(self, *exc: object) -> None:
         self.close()
 
     def start(self) -> None:
-        """Start the cluster or connect to it (no-op in-process or when started)."""
+        """Start the cluster or connect to it (no-op in-process or when started).
+
+        Interrupted (Ctrl-C) while starting, it leaves nothing it started running.
+        """
         kind = self.scheduler.kind
         if kind == "inprocess" or self._client is not None:
             return
         if kind == "client":
             self._client = self.scheduler.client
             return
+        try:
+            self._start_dask(kind)
+        except BaseException:
+            self.close()
+            raise
+
+    def _start_dask(self, kind: str) -> None:
         from distributed import Client
 
+        self._own_client = True  # what starts here is closed by close()
         if kind == "local":
-            from thrustalloc.local_cluster import ClusterStart
-
             try:
                 if self._starting is None:
-                    self._starting = ClusterStart(self.scheduler.workers)
+                    self._start_in_background()
                 self._cluster = self._starting.result()
             except RuntimeError as exc:
                 raise SchedulerError(
@@ -156,24 +147,28 @@ class ChunkRunner:
         else:
             try:
                 self._client = Client(self.scheduler.address, timeout=self._timeout)
-            except (OSError, TimeoutError) as exc:
+            except Exception as exc:  # checked to be a scheduler; it went away since
                 raise SchedulerError(
                     f"scheduler {self.scheduler.address}: no Dask scheduler answers "
-                    f"within {self._timeout:g} s ({exc})"
+                    f"within {self._timeout:g} s ({type(exc).__name__}: {exc})"
                 ) from None
-        self._own_client = True
 
     def close(self) -> None:
-        """Close the client and cluster this runner started (not a client it was given)."""
-        if self._own_client and self._client is not None:
-            self._client.close()
-        if self._cluster is None and self._starting is not None:  # never used: let it start
-            with contextlib.suppress(Exception):
-                self._cluster = self._starting.result()
-        if self._cluster is not None:
-            self._cluster.close()
-        self._client = self._cluster = self._starting = None
-        self._own_client = False
+        """Close the client and cluster this runner started (not a client it was given).
+
+        A Ctrl-C while closing is held back (:func:`~thrustalloc.interrupts.sigint_held`),
+        so no worker of a local cluster outlives the runner.
+        """
+        with sigint_held():
+            if self._own_client and self._client is not None:
+                self._client.close()
+            if self._cluster is None and self._starting is not None:  # never used: let it start
+                with contextlib.suppress(Exception):
+                    self._cluster = self._starting.result()
+            if self._cluster is not None:
+                self._cluster.close()
+            self._client = self._cluster = self._starting = None
+            self._own_client = False
 
     @property
     def workers(self) -> int:
@@ -195,6 +190,7 @@ class ChunkRunner:
         progress: bool | None = None,
         desc: str = "",
         unit: str = "chunk",
+        ordered: bool = True,
     ) -> Iterator[R]:
         """Yield ``fn(chunk)`` (or ``fn(context, chunk)``) for each chunk, in chunk order.
 
@@ -214,6 +210,10 @@ class ChunkRunner:
             Show a progress bar (None: when standard error is a terminal).
         desc, unit : str
             Label and unit of the progress bar.
+        ordered : bool
+            False: on Dask, yield each result as soon as its chunk is done (the order
+            may differ from the chunks'), so that work stopped early has lost only
+            chunks still running.
         """
         if total is None and weight is None and hasattr(chunks, "__len__"):
             total = len(chunks)  # type: ignore[arg-type]
@@ -224,7 +224,7 @@ class ChunkRunner:
                     yield fn(chunk) if context is None else fn(context, chunk)
                     bar.update(1 if weight is None else weight(chunk))
             else:
-                yield from self._dask_imap(fn, chunks, context, bar, weight)
+                yield from self._dask_imap(fn, chunks, context, bar, weight, ordered)
         finally:
             bar.close()
 
@@ -239,6 +239,7 @@ class ChunkRunner:
         context: Any,
         bar: Any,
         weight: Callable[[C], int] | None,
+        ordered: bool = True,
     ) -> Iterator[R]:
         from distributed import wait
 
@@ -262,6 +263,8 @@ class ChunkRunner:
         args: tuple[Any, ...] = ()
         if context is not None:
             args = (client.scatter(context, broadcast=True, hash=False),)
+        # a tuple or list is scattered item by item (futures inside it)
+        scattered = [f for a in args for f in (a if isinstance(a, (list, tuple)) else [a])]
         window = 2 * self.workers + 1
         try:
             while True:
@@ -275,19 +278,24 @@ class ChunkRunner:
                     pending.append((future, 1 if weight is None else weight(chunk)))
                 if not pending:
                     return
-                head, units = pending[0]
+                k = 0 if ordered else next((j for j, (f, _) in enumerate(pending) if f.done()), 0)
+                head, units = pending[k]
                 if not head.done() and hasattr(head, "key"):  # a Dask future
-                    wait([f for f, _ in pending], return_when="FIRST_COMPLETED")
+                    wait(
+                        [f for f, _ in pending if hasattr(f, "key")], return_when="FIRST_COMPLETED"
+                    )
                     continue
-                pending.popleft()
+                del pending[k]
                 result = head.result()  # one that runs here: waits for it
                 if hasattr(head, "release"):
                     head.release()
                 bar.update(units)
                 yield result
-        finally:
+        finally:  # nothing of this map stays on the cluster (Ctrl-C included)
             for future, _ in pending:
                 future.cancel()
+            for future in scattered:
+                future.release()
 
 
 def imap_chunks(
@@ -301,6 +309,7 @@ def imap_chunks(
     progress: bool | None = None,
     desc: str = "",
     unit: str = "chunk",
+    ordered: bool = True,
 ) -> Iterator[R]:
     """Stream ``fn`` over ``chunks`` in chunk order (see :meth:`ChunkRunner.imap`).
 
@@ -320,6 +329,7 @@ def imap_chunks(
                 progress=progress,
                 desc=desc,
                 unit=unit,
+                ordered=ordered,
             )
 
     return gen()

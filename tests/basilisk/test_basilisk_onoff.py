@@ -84,7 +84,7 @@ def test_on_times_reach_the_thrusters_in_one_period():
     a = allocator("onoff", config, period=PERIOD, min_on_time=0.02).allocate(wrench)
     assert a.status.value == "optimal" and module.statuses == {"optimal": 1}
     on = a.on_times
-    assert 0 < np.count_nonzero(on) and np.all((on == 0) | ((on >= 0.02) & (on < PERIOD)))
+    assert np.count_nonzero(on) > 0 and np.all((on == 0) | ((on >= 0.02) & (on < PERIOD)))
     np.testing.assert_array_equal(sent, on)  # straight through: no modulator
     np.testing.assert_array_equal(module.records[0].on_times, on)
     # each thruster of the effector is open for its on-time, to one dynamics step

@@ -9,7 +9,8 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 from thrustalloc.cli._args import check_output_paths, parse_allocators
-from thrustalloc.cli._format import FORMATS, emit, plain, to_csv, to_json
+from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json
+from thrustalloc.cli.simulate_campaign import campaign_counts, run_campaign
 from thrustalloc.errors import OptionError
 
 __all__ = ["RECORD_KEYS", "add_parser", "format_table", "records_for_export", "run"]
@@ -228,107 +229,12 @@ def _scenario(args: argparse.Namespace) -> Any:
     return sc
 
 
-def _pct(d: dict[str, float | None], keys: tuple[str, ...], fmt: str) -> str:
-    return "/".join("-" if d[k] is None else format(d[k], fmt) for k in keys)
-
-
-def format_campaign(result: Any, scenario: Any) -> str:
-    """The campaign summary, one row per allocator, for people."""
-    from thrustalloc.cli._format import to_table
-
-    d = result.dispersions
-    runs = result.summary[0]["runs"] if result.summary else 0
-    head = [
-        f"{scenario.name}: campaign of {runs} runs per allocator, seed {result.seed}",
-        f"dispersions: initial attitude {d.attitude_deg:g}°, rate {d.rate_deg_s:g}°/s, "
-        f"misalignment {d.misalignment_deg:g}°, thrust scale {d.thrust_scale * 100:g} %, "
-        f"centre of mass {d.com_offset_m * 1e3:g} mm (1 sigma)"
-        + (f", event times ±{d.event_time_s:g} s" if d.event_time_s else "")
-        + (f", a random thruster {d.random_failure}" if d.random_failure else ""),
-    ]
-    rows = []
-    for s in result.summary:
-        rows.append(
-            {
-                "allocator": s["allocator"],
-                "settled": f"{s['settled']}/{s['runs']}",
-                "fuel": _pct(s["fuel_Ns"], ("p5", "p50", "p95"), ".3g"),
-                "settle": _pct(s["settling_time_s"], ("p50", "p95"), ".0f"),
-                "att": _pct(s["final_attitude_error_deg"], ("p50", "p95"), ".2g"),
-                "pos": _pct(s["final_position_error_m"], ("p50", "p95"), ".2g"),
-            }
-        )
-    table = to_table(
-        rows,
-        [
-            ("allocator", "allocator", None),
-            ("settled", "settled", None),
-            ("fuel", "fuel N·s", None),
-            ("settle", "settle s", None),
-            ("att", "att err °", None),
-            ("pos", "pos err m", None),
-        ],
-    )
-    note = (
-        "Percentiles over the runs: fuel p5/p50/p95, the others p50/p95; settled = runs "
-        "that settled, settle s over those; att err, pos err = errors at the end; "
-        "maxima and every run in --format json or csv."
-    )
-    lines = [ln for t in head for ln in textwrap.wrap(t, 80, subsequent_indent="  ")]
-    return "\n".join([*lines, "", table, "", *textwrap.wrap(note, 80, subsequent_indent="  ")])
-
-
-def _campaign_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    return [
-        {**r, "statuses": " ".join(f"{k}={v}" for k, v in r["statuses"].items())} for r in records
-    ]
-
-
-def _run_campaign(args: argparse.Namespace, sc: Any, allocators: list[str] | None) -> int:
-    from thrustalloc.sim import campaign
-    from thrustalloc.validate import parse_int, parse_positive_int
-
-    runs = parse_positive_int(args.runs, "--runs")
-    chunk = parse_positive_int(args.chunk_size, "--chunk-size")
-    seed = parse_int(args.seed, "--seed", minimum=0)
-    result = campaign(
-        sc,
-        allocators,
-        runs=runs,
-        seed=seed,
-        backend=args.backend,
-        scheduler=args.scheduler,
-        chunk_size=chunk,
-        progress=False if args.quiet else None,
-    )
-    records = result.records()
-    if args.format == "json":
-        import json
-
-        doc = {
-            "seed": result.seed,
-            "dispersions": {k: plain(v) for k, v in vars(result.dispersions).items()},
-            "summary": list(result.summary),
-            "runs": records,
-        }
-        text = json.dumps(doc, indent=2, default=plain)
-    elif args.format == "csv":
-        rows = _campaign_rows(records)
-        text = to_csv(rows, list(rows[0]) if rows else None)
-    else:
-        text = format_campaign(result, sc)
-    emit(text, args.output)
-    return 0
-
-
 def run(args: argparse.Namespace) -> int:
     """Run ``thrustalloc simulate``."""
     from thrustalloc.plots.allocations import FIGURE_FORMATS
 
-    check_output_paths(
-        [("--output", args.output, None), ("--plot", args.plot, FIGURE_FORMATS)],
-        inputs=[args.scenario],
-    )
+    outputs = [("--output", args.output, None), ("--plot", args.plot, FIGURE_FORMATS)]
+    check_output_paths(outputs, inputs=[args.scenario])
     if args.plot:
         if args.runs is not None:
             raise OptionError("--plot: draws single runs; leave it out with --runs")
@@ -337,12 +243,15 @@ def run(args: argparse.Namespace) -> int:
         require_matplotlib()  # a missing matplotlib stops before any work
     if args.runs is None and (args.scheduler is not None):
         raise OptionError("--scheduler: only for campaigns; add --runs N")
+    counts = campaign_counts(args) if args.runs is not None else ()
     from thrustalloc.sim import simulate
 
     allocators = parse_allocators(args.allocators)
     sc = _scenario(args)
+    if sc.sources:  # the layout file a scenario names is an input too
+        check_output_paths(outputs, inputs=[args.scenario, *sc.sources])
     if args.runs is not None:
-        return _run_campaign(args, sc, allocators)
+        return run_campaign(args, sc, allocators, counts)
     results = simulate(sc, allocators, backend=args.backend)
     if args.format == "json":
         text = to_json(records_for_export(results))

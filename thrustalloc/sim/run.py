@@ -66,7 +66,10 @@ def _check_wrench(w: ArrayLike, t: float) -> FloatArray:
             f"controller at t = {t:g} s: expected a wrench of shape (6,), found {arr.shape}"
         )
     if not np.all(np.isfinite(arr)):
-        raise DemandError(f"controller at t = {t:g} s: wrench not finite: {arr.tolist()}")
+        raise DemandError(
+            f"controller at t = {t:g} s: wrench not finite: {arr.tolist()} (the gains, "
+            "mass, inertia or state are too large for floating point)"
+        )
     return arr
 
 
@@ -250,7 +253,9 @@ def run(
         t = k * period
         if notices:
             _tell(alloc, notices, t + eps, lim_lo, lim_hi)
-        w = _check_wrench(controller(State.from_vector(x), t), t)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused below
+            w = controller(State.from_vector(x), t)
+        w = _check_wrench(w, t)
         c0 = time.perf_counter()
         a = alloc.allocate(w)
         times_us[k] = (time.perf_counter() - c0) * 1e6
@@ -275,18 +280,19 @@ def run(
         impulse[k] = plant.advance(x, levels, on, period, events, t=t)
         states[k + 1] = x
     tgrid = np.arange(K + 1) * period
-    att = attitude_error_deg(states[:, 6:10], scenario.target_attitude)
-    pos = np.linalg.norm(states[:, 0:3] - scenario.target_position, axis=1)
-    record = SimRecord(
-        tgrid,
-        states,
-        wrench,
-        thrusts,
-        status,
-        on_times if pulsed else None,
-        impulse,
-        att,
-        pos,
-        cfg.names,
-    )
-    return _result(scenario, alloc, record, (clipped, times_us), plant, t_start)
+    with np.errstate(over="ignore"):  # a run that went far away: inf, not a warning
+        att = attitude_error_deg(states[:, 6:10], scenario.target_attitude)
+        pos = np.linalg.norm(states[:, 0:3] - scenario.target_position, axis=1)
+        record = SimRecord(
+            tgrid,
+            states,
+            wrench,
+            thrusts,
+            status,
+            on_times if pulsed else None,
+            impulse,
+            att,
+            pos,
+            cfg.names,
+        )
+        return _result(scenario, alloc, record, (clipped, times_us), plant, t_start)

@@ -74,11 +74,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from thrustalloc._input import MAX_SCENARIO_BYTES, parse_text, read_text
 from thrustalloc.allocators.base import get_allocator_class
 from thrustalloc.allocators.options import check_options
 from thrustalloc.allocators.selection import allocator_names
-from thrustalloc.config import ThrusterConfig
-from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc.errors import BackendNotFound, ConfigError, OptionError
 from thrustalloc.files import BUILTIN_LAYOUTS, load_config
 from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, unit_quaternion
 from thrustalloc.sim.dispersions import dispersions_from_dict
@@ -86,6 +86,7 @@ from thrustalloc.sim.events import EVENT_KINDS, Event
 from thrustalloc.sim.modulator import check_pulses
 from thrustalloc.sim.scenario import Scenario, Settling, at_rest
 from thrustalloc.sim.scenario_plant import PLANT_SECTIONS, controller_section
+from thrustalloc.solvers import get_backend
 from thrustalloc.validate import number, positive, table, type_name, unknown_keys, vector3
 
 if sys.version_info >= (3, 11):
@@ -100,24 +101,6 @@ FloatArray = NDArray[np.float64]
 #: What a section parser returns: fields of :class:`Scenario` by name.
 Fields = dict[str, Any]
 
-_TOP = (
-    "name",
-    "layout",
-    "duration",
-    "control_period",
-    "dynamics_step",
-    "allocators",
-    "plant",
-    "initial",
-    "target",
-    "controller",
-    "settling",
-    "pulses",
-    "options",
-    "events",
-    "dispersions",
-    *PLANT_SECTIONS,
-)
 _PLANT = ("mass", "inertia", "com")
 _INITIAL = ("position", "velocity", "attitude", "rate")
 _TARGET = ("position", "attitude")
@@ -136,6 +119,8 @@ def _attitude(v: object, where: str) -> FloatArray:
         axis = vector3(v["axis"], f"{where}: axis")
         if not any(axis):
             raise ConfigError(f"{where}: axis: must not be [0, 0, 0]")
+        big = max(abs(a) for a in axis)  # only the direction counts: no overflow, no underflow
+        axis = [a / big for a in axis]
         angle = math.radians(number(v["angle_deg"], f"{where}: angle_deg"))
         return quat_from_axis_angle(axis, angle)
     if not isinstance(v, list) or len(v) != 4:
@@ -183,12 +168,15 @@ def _event(v: object, where: str) -> Event:
     )
 
 
-def _layout(ref: object, base: Path | None) -> ThrusterConfig:
+def _layout(ref: object, base: Path | None) -> Fields:
+    """The layout and, when it is a file, its path (an input of the scenario)."""
     if not isinstance(ref, str) or not ref:
         raise ConfigError(f"layout: expected a built-in name or a file name, found {ref!r}")
-    if ref not in BUILTIN_LAYOUTS and base is not None and not Path(ref).is_absolute():
+    if ref in BUILTIN_LAYOUTS:
+        return {"layout": load_config(ref)}
+    if base is not None and not Path(ref).is_absolute():
         ref = str(base / ref)
-    return load_config(ref)
+    return {"layout": load_config(ref), "sources": (str(Path(ref).resolve()),)}
 
 
 # ---------------------------------------------------------------------- sections
@@ -265,6 +253,11 @@ def _options(v: object, _: Fields) -> Fields:
         where = f"options.{name}"
         (checked,) = allocator_names([str(name)], where=where)
         check_options(get_allocator_class(checked), opts, where=where)
+        if "backend" in opts:  # the name checked here, so that the message names the file
+            try:
+                get_backend(str(opts["backend"]))
+            except BackendNotFound as exc:
+                raise BackendNotFound(f"{where}: backend: {exc}") from None
     return {"options": {str(k): dict(o) for k, o in v.items()}}
 
 
@@ -305,6 +298,8 @@ _SECTIONS: dict[str, Callable[[object, Fields], Fields]] = {
     "dispersions": _dispersions,
     **PLANT_SECTIONS,
 }
+#: Every top-level key: the layout, then those of the sections.
+_TOP = ("layout", *_SECTIONS)
 
 
 # ---------------------------------------------------------------------- entry points
@@ -338,7 +333,7 @@ def scenario_from_dict(data: object, base: Path | None = None) -> Scenario:
     (100, {'lp': {'backend': 'highs'}})
     """
     top = table(data, "scenario", _TOP)
-    fields: Fields = {"layout": _layout(top.get("layout", "paper16"), base)}
+    fields: Fields = _layout(top.get("layout", "paper16"), base)
     for key, parse in _SECTIONS.items():
         if key in top:
             fields.update(parse(top[key], fields))
@@ -377,21 +372,16 @@ def load_scenario(path: str | Path) -> Scenario:
     'short'
     """
     p = Path(path)
-    if not p.exists():
-        raise ConfigError(f"{p}: no such file")
-    if p.is_dir():
-        raise ConfigError(f"{p}: is a directory, expected a TOML scenario file")
     if p.suffix.lower() != ".toml":
+        if not p.exists():
+            raise ConfigError(f"{p}: no such file")
         raise ConfigError(f"{p}: unknown scenario file type {p.suffix!r}; use .toml")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        detail = " ".join(str(exc).split())
-        raise ConfigError(f"{p}: does not parse as TOML: {detail}") from None
+    # a regular UTF-8 file within the size limit: a FIFO or a device is refused, not read
+    text = read_text(p, "TOML scenario", ConfigError, MAX_SCENARIO_BYTES, allow_empty=True)
+    data = parse_text(text, p, "TOML", ConfigError, tomllib.loads)
     try:
         sc = scenario_from_dict(data, base=p.parent)
-    except (ConfigError, OptionError) as exc:
+    except (ConfigError, OptionError, BackendNotFound) as exc:
         raise type(exc)(f"{p}: {exc}") from None
-    if sc.name == "scenario":
-        sc = sc.replace(name=p.stem)
-    return sc
+    sources = (str(p.resolve()), *sc.sources)
+    return sc.replace(name=p.stem if sc.name == "scenario" else sc.name, sources=sources)
