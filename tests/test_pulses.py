@@ -182,9 +182,9 @@ def test_on_times_returns_a_new_array_each_call():
 
 def test_properties_are_read_only():
     pm = PulseModulator([1.0, 2.0], 1.0, min_on_time=0.1)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         pm.f_max[0] = 3.0
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         pm.min_on_time[0] = 3.0
     pm.firing[0] = True  # a copy
     assert not pm.firing[0]

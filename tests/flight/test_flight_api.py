@@ -218,7 +218,7 @@ def test_export_c_command_bad_layout_and_folder(tmp_path, capsys):
     assert "no-such-layout" in capsys.readouterr().err
     assert main(["export-c", "paper16", "--out", str(tmp_path / "a" / "b")]) == 2
     assert "does not exist" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as exc:
+    with pytest.raises(SystemExit, match=r"^2$") as exc:
         main(["export-c", "paper16"])
     assert exc.value.code == 2
     assert "--out" in capsys.readouterr().err

@@ -136,7 +136,7 @@ def test_message_without_matplotlib(monkeypatch, capsys, result, tmp_path):
         monkeypatch.setitem(sys.modules, name, None)
     with pytest.raises(PlotUnavailable, match=r'pip install "thrustalloc\[plot\]"'):
         require_matplotlib()
-    with pytest.raises(ImportError):  # PlotUnavailable is also an ImportError
+    with pytest.raises(ImportError, match="matplotlib"):  # PlotUnavailable is an ImportError
         plot_thrusts(result)
     code = main(["compare", "--allocators", "pinv", "--plot", str(tmp_path / "t.png")])
     out, err = capsys.readouterr()
