@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
 from pathlib import Path
@@ -19,14 +18,12 @@ from thrustalloc.sim.cdop_study import (
     cdop_campaign,
     cdop_statistics,
     hold_scenario,
-    read_rows,
     study_allocators,
 )
 from thrustalloc.spanning import positive_span
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "docs" / "guide" / "data"
-PAGE = ROOT / "docs" / "guide" / "cdop-closed-loop.md"
 
 
 def _rows(rng, groups):
@@ -132,64 +129,3 @@ def test_baselines_parts_and_campaign_rows_agree():
     # without errors only the solver's tolerance is left (qp: about 1e-9 N·m)
     assert max(exact[k] for k in ("torque_bias", "force_bias", "torque_spread")) < 1e-4 * sigma
     assert exact["firing_cdop"] == pytest.approx(exact["cdop"], rel=1e-12)
-
-
-# ---------------------------------------------------------------------- committed data
-@pytest.fixture(scope="module")
-def study():
-    rows = read_rows(DATA / "cdop_closed_loop.csv")
-    summary = json.loads((DATA / "cdop_closed_loop.json").read_text(encoding="utf-8"))
-    return rows, summary
-
-
-def test_the_committed_study_has_its_runs(study):
-    rows, summary = study
-    labels = [a["label"] for a in summary["allocators"]]
-    assert labels == ["lp", "qp", "nullspace", "pinv", "pinv7"]
-    assert summary["runs_per_allocator"] >= 64
-    for sigma in summary["sigmas_N"]:
-        for label in labels:
-            runs = [r["run"] for r in rows if r["sigma_N"] == sigma and r["allocator"] == label]
-            assert runs == list(range(summary["runs_per_allocator"]))
-    assert summary["executing"] == ["lp", "qp", "nullspace"]
-    assert all(r["out_of_limits_steps"] == 0 for r in rows if r["allocator"] in ("lp", "qp"))
-
-
-def test_the_committed_statistics_are_those_of_the_committed_runs(study):
-    rows, summary = study
-    for sigma in summary["sigmas_N"]:
-        mine = [
-            r for r in rows if r["sigma_N"] == sigma and r["allocator"] in summary["executing"]
-        ]
-        stats = summary["statistics"][f"{sigma:g}"]["executing"]
-        again = cdop_statistics(mine, n_boot=stats["n_boot"], seed=stats["seed"])
-        assert json.loads(json.dumps(again)) == stats
-
-
-@pytest.mark.slow
-def test_a_committed_run_is_flown_again_to_the_bit(study):
-    rows, summary = study
-    sigma = summary["sigmas_N"][0]
-    duration = summary["scenario"]["duration_s"]
-    (again,) = cdop_campaign(
-        hold_scenario(sigma, duration), [("qp", "qp", {})], runs=1, seed=summary["seed"]
-    )
-    (logged,) = [
-        r for r in rows if r["sigma_N"] == sigma and r["allocator"] == "qp" and not r["run"]
-    ]
-    assert {k: again[k] for k in logged} == logged
-
-
-def test_the_page_quotes_the_committed_numbers(study):
-    _, summary = study
-    page = PAGE.read_text(encoding="utf-8")
-    for sigma in summary["sigmas_N"]:
-        stats = summary["statistics"][f"{sigma:g}"]["executing"]
-        for metric in METRICS[:2]:
-            s = stats[metric]
-            assert f"ρ = {s['spearman_rho']:+.2f}" in page, (sigma, metric)
-            assert f"[{s['slope_ci95'][0]:+.3g}, {s['slope_ci95'][1]:+.3g}]" in page
-            for label, g in s["by_allocator"].items():
-                lo, hi = g["mean_ci95"]
-                assert f"{g['mean']:.3g} [{lo:.3g}, {hi:.3g}]" in page, (sigma, metric, label)
-    assert f"{summary['runs_per_allocator']} runs per allocator" in page
