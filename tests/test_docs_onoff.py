@@ -15,7 +15,7 @@ import os
 from pathlib import Path
 
 import pytest
-from test_readme import python_blocks, run_block
+from test_doc_blocks import python_blocks, run_block
 
 ROOT = Path(__file__).resolve().parents[1]
 GUIDE = ROOT / "docs" / "guide"
