@@ -30,8 +30,9 @@ def test_additive_error_rms_is_sigma_times_cdop_for_every_allocator(paper16, tab
     sigma, samples = 2e-3, 20_000
     records = ta.monte_carlo(paper16, table1, error="additive", sigma=sigma, samples=samples)
     assert {r.allocator for r in records} == set(ta.available_allocators())
+    allocs: dict = {}  # one allocator per name, given the demands in the study's order
     for r in records:
-        alloc = ta.allocator(r.allocator, paper16)
+        alloc = allocs.setdefault(r.allocator, ta.allocator(r.allocator, paper16))
         result = alloc.allocate(table1.wrenches[table1.names.index(r.demand)])
         if result.valid and np.linalg.norm(result.residual) < 1e-12:
             assert r.predicted_rms == pytest.approx(sigma * r.cdop, rel=1e-9)
