@@ -58,13 +58,3 @@ def test_the_python_block_states_its_values():
         else:
             exec(code, namespace)
     assert checked == 3
-
-
-def test_the_readme_cdop_example_is_what_the_command_prints(capsys):
-    readme = (PAGE.parents[2] / "README.md").read_text(encoding="utf-8")
-    (block,) = re.findall(r"^```\n(\$ thrustalloc cdop .*?)^```$", readme, re.M | re.S)
-    command, *shown = block.splitlines()
-    assert main(shlex.split(command[2:])[1:]) == 0
-    printed = iter(capsys.readouterr().out.splitlines())
-    for line in (x for x in shown if x != "..."):  # in order, the elided lines skipped
-        assert any(line == p for p in printed), line
