@@ -46,6 +46,11 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "thrustalloc.facets",
             "thrustalloc.sweeps",
             "thrustalloc.study_groups",
+            "thrustalloc.cdop_summary",
+            "thrustalloc.cdop_stats",
+            "thrustalloc.sweep_tables",
+            "thrustalloc._span_kernel",
+            "thrustalloc.local_cluster",
             "thrustalloc.schedulers",
             "thrustalloc.progress",
             "thrustalloc.parallel",
@@ -66,7 +71,16 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ),
     ("plots", ("thrustalloc.plots",)),
     ("sim", ("thrustalloc.sim",)),
-    ("faces", ("thrustalloc.cli", "thrustalloc.basilisk", "thrustalloc.__main__", "thrustalloc")),
+    (
+        "faces",
+        (
+            "thrustalloc.cli",
+            "thrustalloc.basilisk",
+            "thrustalloc.__main__",
+            "thrustalloc.warm",
+            "thrustalloc",
+        ),
+    ),
 ]
 
 
