@@ -695,8 +695,9 @@ def meets(x, w, C):  # pragma: no cover - compiled
 def separated(y, w, C, n):  # pragma: no cover - compiled
     """``y.w > h(y) = sum_j max(p_j lo_j, p_j hi_j)``, ``p = y D``, by ``cert * size``.
 
-    ``C`` = lo | hi | D | tol | f_min | f_max | cert (the bounds of ``h`` are f_min,
-    f_max); ``size = |y|.|w| + sum_j |h_j|``.
+    ``C`` = lo | hi | D | tol | f_min | f_max | cert | ... (the bounds of ``h`` are
+    f_min, f_max); ``size = |y|.|w| + sum_j |h_j|``. Returns ``(separates, margin)``,
+    ``margin = y.w - h(y)``.
     """
     m = w.shape[0]
     o = 2 * n
@@ -714,32 +715,92 @@ def separated(y, w, C, n):  # pragma: no cover - compiled
         h = max(pj * C[o_f + j], pj * C[o_f + n + j])
         margin -= h
         size += abs(h)
-    return margin > cert * size
+    return margin > cert * size, margin
 
 
 @njit(cache=True, nogil=True)
-def chain_checked(F0, I0, F1, I1, F2, I2, S, w, out, C):  # pragma: no cover - compiled
-    """:func:`chain`, then the acceptance tests: ``(phase, status, iterations, e*, verdict)``.
+def l1_certificate(x, y, w, C, n, margin, R):  # pragma: no cover - compiled
+    """The saturated answer's certificate: ``R[3]`` bound, ``R[4]`` error; True when near.
 
-    ``verdict`` 1: a phase-0 answer passes :func:`meets`; 2: a phase-2 answer lies
-    within ``lo, hi``, misses ``w`` (not :func:`meets`) and problem 1's row duals,
-    scaled by the row scales, separate ``w`` from what ``f_min <= x <= f_max`` make
-    (:func:`separated`); 0: neither.
+    ``C`` = lo | hi | D | tol | f_min | f_max | cert | wv (m) | rtol | atol. Any
+    direction ``y`` bounds the least weighted L1 error from below:
+    ``sum_j wv_j |(D F - w)_j| >= (y.w - h(y)) / max_j (|y_j| / wv_j)``. The answer is
+    near when its own error exceeds that bound by at most ``rtol * error + atol``.
+    """
+    m = w.shape[0]
+    o = 2 * n
+    o_w = 4 * n + m * n + 2
+    scale = 0.0
+    for i in range(m):
+        scale = max(scale, abs(y[i]) / C[o_w + i])
+    bound = margin / scale if scale > 0.0 else 0.0
+    err = 0.0
+    for i in range(m):
+        r = -w[i]
+        for j in range(n):
+            r += C[o + i * n + j] * x[j]
+        err += C[o_w + i] * abs(r)
+    R[3] = bound
+    R[4] = err
+    return err - bound <= C[o_w + m] * err + C[o_w + m + 1]
+
+
+@njit(cache=True, nogil=True)
+def chain_checked(F0, I0, F1, I1, F2, I2, S, w, out, C, R):  # pragma: no cover - compiled
+    """:func:`chain`, then the acceptance tests: returns ``(verdict, iterations)``.
+
+    ``R`` gets ``phase, status, e*, bound, error``. ``verdict`` 1: a phase-0 answer
+    passes :func:`meets`; 2: a phase-2 answer lies within ``lo, hi``, misses ``w``
+    (not :func:`meets`), problem 1's row duals, scaled by the row scales, separate
+    ``w`` from what ``f_min <= x <= f_max`` make (:func:`separated`) and the answer's
+    weighted L1 error is within the tolerance of the bound they give
+    (:func:`l1_certificate`); 3: as 2 but the error is not within it; 0: none of these.
     """
     ph, st, it, e = chain(F0, I0, F1, I1, F2, I2, S, w, out)
+    R[0] = ph
+    R[1] = st
+    R[2] = e
+    R[3] = np.nan
+    R[4] = np.nan
     if st != OPTIMAL:
-        return ph, st, it, e, 0
+        return 0, it
     if ph == 0:
-        return ph, st, it, e, 1 if meets(out, w, C) else 0
+        return (1 if meets(out, w, C) else 0), it
     n = out.shape[0]
     for j in range(n):
         if not (C[j] <= out[j] and out[j] <= C[n + j]):
-            return ph, st, it, e, 0
+            return 0, it
     if meets(out, w, C):
-        return ph, st, it, e, 0
+        return 0, it
     m0 = I0[0]
     y = np.empty(m0)
     row_duals(F1, I1, y)
     for i in range(m0):
         y[i] *= S[i]
-    return ph, st, it, e, 2 if separated(y, w, C, n) else 0
+    ok, margin = separated(y, w, C, n)
+    if not ok:
+        return 0, it
+    return (2 if l1_certificate(out, y, w, C, n, margin, R) else 3), it
+
+
+@njit(cache=True, nogil=True)
+def chain_packed(FB, IB, w, out):  # pragma: no cover - compiled
+    """:func:`chain_checked` on problems packed in two arrays: one call, four arguments.
+
+    ``IB[:3]`` start the three problems' ``iw`` in ``IB`` (``IB[3]`` ends the last);
+    ``IB[4:11]`` start ``F0, F1, F2, S, C, R`` in ``FB`` and end ``R``.
+    """
+    f = IB[4:11]
+    return chain_checked(
+        FB[f[0] : f[1]],
+        IB[IB[0] : IB[1]],
+        FB[f[1] : f[2]],
+        IB[IB[1] : IB[2]],
+        FB[f[2] : f[3]],
+        IB[IB[2] : IB[3]],
+        FB[f[3] : f[4]],
+        w,
+        out,
+        FB[f[4] : f[5]],
+        FB[f[5] : f[6]],
+    )

@@ -123,12 +123,29 @@ class _SimplexPrepared(Prepared):
         self.b_ub = b[m_eq:] if problem.b_ub is not None else None
         self._x = view("x")[:n]
         self._F, self._I = F, iw
+        self._at, self._m_eq = at, m_eq
         self.m, self.N = m, N
         self._simplex = kernel.simplex
         with compile_notice("simplex", _KERNEL, "the LP simplex kernel", 20):
             self.run()  # compiles or loads the kernel now, not on the first hot-path solve
         self._I[3] = 0
         return True
+
+    def _rehome(self, F: FloatArray, iw: np.ndarray) -> None:
+        """Move the kernel's state into ``F`` and ``iw`` (views of larger buffers).
+
+        The values are copied; the buffers of :class:`Prepared` become views into
+        the new arrays, so compiled code can take several problems as two arguments.
+        """
+        F[:] = self._F
+        iw[:] = self._I
+        at, n, m_eq = self._at, self.n, self._m_eq
+        c, lb, ub, b = (F[slice(*at[k])] for k in ("c", "lb", "ub", "b"))
+        self.cost, self.lb, self.ub = c[:n], lb[:n], ub[:n]
+        self.b_eq = b[:m_eq] if self.b_eq is not None else None
+        self.b_ub = b[m_eq:] if self.b_ub is not None else None
+        self._x = F[slice(*at["x"])][:n]
+        self._F, self._I = F, iw
 
     def _fallback_prepared(self) -> Prepared:
         if self._fallback is None:
@@ -240,11 +257,28 @@ class ElasticChain:
         cs = np.asarray(cs, dtype=float)
         if rs.shape != (e.m,) or cs.shape != (e.n,):
             raise ValueError("ElasticChain: rs and cs must have one entry per row / column")
-        self._S = np.concatenate([rs, cs, [self.rtol, self.atol]])
+        m = e.m
+        S = np.concatenate([rs, cs, [self.rtol, self.atol]])
+        # the three problems, S, the checks of set_check and the results in one float
+        # and one int array: the hot call unboxes four arguments, not eleven
+        sizes = [p._F.size for p in parts] + [S.size, 4 * self.n + m * self.n + 4 + m, 6]
+        fo = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        isz = [p._I.size for p in parts]
+        io = 11 + np.concatenate([[0], np.cumsum(isz)]).astype(np.int64)
+        self._FB = np.zeros(int(fo[-1]))
+        self._IB = np.zeros(int(io[-1]), dtype=np.int64)
+        self._IB[:4] = io
+        self._IB[4:11] = fo
+        for k, p in enumerate(parts):
+            p._rehome(self._FB[fo[k] : fo[k + 1]], self._IB[io[k] : io[k + 1]])
+        self._S = self._FB[fo[3] : fo[4]]
+        self._S[:] = S
+        self._C = self._FB[fo[4] : fo[5]]
+        self._R = self._FB[fo[5] : fo[6]]
         self._args = (e._F, e._I, ne._F, ne._I, ae._F, ae._I, self._S)
         self._chain = kernel.chain
         self._chain_batch = kernel.chain_batch
-        self._chain_checked = kernel.chain_checked
+        self._chain_packed = kernel.chain_packed
         self._check: FloatArray | None = None
         for w in _warm_demands(e.m):  # compiles or loads the chain now, for both array kinds
             self.solve(w)
@@ -280,6 +314,8 @@ class ElasticChain:
         f_min: FloatArray,
         f_max: FloatArray,
         cert: float,
+        wv: FloatArray | None = None,
+        near: tuple[float, float] = (0.0, np.inf),
     ) -> None:
         """Install the acceptance tests of :meth:`solve_checked`.
 
@@ -287,25 +323,67 @@ class ElasticChain:
         Out of reach: ``y.w - h(y) > cert * (|y|.|w| + sum |h|)`` with ``h`` the most
         ``f_min <= x <= f_max`` make along ``y`` (``h_j = max(p_j f_min_j, p_j f_max_j)``,
         ``p = y D``) and ``y`` the ``nearest`` problem's row duals times ``rs``.
+        Nearest: with row weights ``wv`` (default 1) and ``near = (rtol, atol)``,
+        the weighted L1 error ``e = sum_i wv_i |(D out - w)_i|`` is at most
+        ``b + rtol * e + atol``, ``b = (y.w - h(y)) / max_i |y_i| / wv_i`` the lower
+        bound on the least error that ``y`` proves (default: any error passes).
         """
         D = np.asarray(D, dtype=float)
-        if D.shape != (self.parts[0].m, self.n):
-            raise ValueError(f"set_check: D must be {(self.parts[0].m, self.n)}")
-        parts = [lo, hi, D.ravel(), [tol], f_min, f_max, [cert]]
-        self._check = np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])
-        if self._check.shape != (4 * self.n + D.size + 2,):
-            raise ValueError("set_check: lo, hi, f_min, f_max need one entry per column")
+        m = self.parts[0].m
+        if D.shape != (m, self.n):
+            raise ValueError(f"set_check: D must be {(m, self.n)}")
+        wv = np.ones(m) if wv is None else wv
+        parts = [lo, hi, D.ravel(), [tol], f_min, f_max, [cert], wv, near]
+        check = np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])
+        if check.shape != self._C.shape:
+            raise ValueError("set_check: lo, hi, f_min, f_max, wv need one entry per column / row")
+        self._C[:] = check
+        self._check = self._C
 
     def solve_checked(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float, int]:
         """:meth:`solve` and the tests of :meth:`set_check`, in one compiled call.
 
         Returns the values of :meth:`solve` and ``verdict``: 1 when phase 0 answered
-        and passes the met test, 2 when phase 2 answered within ``lo, hi`` and the
-        demand is certified out of reach, else 0.
+        and passes the met test, 2 when phase 2 answered within ``lo, hi``, the demand
+        is certified out of reach and the answer is nearest to the tolerance, 3 when
+        all but the last hold, else 0. :attr:`certificate` then holds the bound and
+        the error of :meth:`set_check`'s nearest test.
         """
         out = np.empty(self.n)
-        phase, st, it, err, verdict = self._chain_checked(*self._args, w, out, self._check)
-        return out, phase, st, it, err, verdict
+        verdict, it = self._chain_packed(self._FB, self._IB, w, out)
+        R = self._R
+        return out, int(R[0]), int(R[1]), it, float(R[2]), verdict
+
+    def call(self, w: FloatArray, out: FloatArray) -> tuple[int, int]:
+        """:meth:`solve_checked` into ``out``, returning only ``(verdict, iterations)``.
+
+        The hot path's form: phase, status and ``e*`` are in :attr:`results`.
+        """
+        return self._chain_packed(self._FB, self._IB, w, out)
+
+    def nearest_duals(self) -> tuple[FloatArray]:
+        """The row duals of ``nearest`` at its last basis, times ``rs``: ``(y,)``.
+
+        After a solve that reached phase 1 or 2, ``y`` in the units of ``w`` bounds the
+        least row error from below (see :meth:`set_check`).
+        """
+        from . import _simplex_kernel as kernel
+
+        _, ne, _ = self.parts
+        y = np.empty(ne.m)
+        kernel.row_duals(ne._F, ne._I, y)
+        return ((y * self._S[: ne.m]),)
+
+    @property
+    def results(self) -> tuple[int, int, float]:
+        """``(phase, status, e*)`` of the last :meth:`call` or :meth:`solve_checked`."""
+        R = self._R
+        return int(R[0]), int(R[1]), float(R[2])
+
+    @property
+    def certificate(self) -> tuple[float, float]:
+        """``(bound, error)`` of the last checked solve (NaN unless phase 2 was checked)."""
+        return float(self._R[3]), float(self._R[4])
 
     def solve_many(
         self, W: FloatArray

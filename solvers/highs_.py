@@ -131,6 +131,15 @@ class _HighsPrepared(Prepared):
             return None
         return np.array(ray, dtype=float) if has_ray and len(ray) == self._m else None
 
+    def row_duals(self) -> FloatArray | None:
+        """HiGHS' row duals after an optimal solve (checked by the caller)."""
+        try:
+            sol = self._h.getSolution()
+        except Exception:
+            return None
+        y = np.array(sol.row_dual, dtype=float)
+        return y if sol.dual_valid and len(y) == self._m else None
+
     def reset(self) -> None:
         """Drop the basis of the previous solve (the next one starts cold)."""
         self._h.clearSolver()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -21,6 +22,7 @@ __all__ = [
     "LIMIT_RTOL",
     "Allocation",
     "Status",
+    "allocation_from",
     "limit_band",
     "limit_violations",
 ]
@@ -171,13 +173,31 @@ class Allocation:
         Empty when the allocator's first backend answered; otherwise why each backend
         before ``backend`` in the fallback chain did not (one ``backend: reason`` per
         backend, ``"; "``-separated).
+    error_bound : float
+        For a ``saturated`` answer of ``lp`` or ``qp``: a lower bound, proved by the
+        allocator from a dual direction, on the least weighted wrench error any thrusts
+        within the limits can have (weighted L1 for ``lp``, L2 for ``qp``; torque rows
+        divided by the characteristic length), N. ``nan`` otherwise.
+    error_gap : float
+        The answer's own weighted error minus ``error_bound``, N (``nan`` when there is
+        no bound). With the default ``saturation="nearest"`` it is within the stated
+        tolerance (:mod:`thrustalloc.allocators.certificate`), else the answer would
+        not be ``saturated``.
 
     Notes
     -----
-    ``achieved``, ``residual``, ``active`` and ``cdop`` are computed on first access,
-    so the control-loop hot path pays only for what it reads. The arrays are private
-    read-only copies (views of immutable bytes: ``setflags(write=True)`` raises).
-    Allocations pickle and deep-copy.
+    ``thrusts`` (of an allocator's answer), ``achieved``, ``residual``, ``active`` and
+    ``cdop`` are computed on first access, so the control-loop hot path pays only for what it
+    reads. The arrays are private read-only copies (views of immutable bytes:
+    ``setflags(write=True)`` raises). Allocations pickle and deep-copy.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> lp = ta.allocator("lp", ta.load_config("paper16"))
+    >>> a = lp.allocate([0, 0, 0, 1.0, 0, 0])  # beyond what the thrusters make
+    >>> a.status.value, bool(a.error_gap <= 1e-8 * (a.error_bound + 1))
+    ('saturated', True)
     """
 
     thrusts: FloatArray
@@ -191,6 +211,8 @@ class Allocation:
     iterations: int = -1
     message: str = ""
     fallback_reason: str = ""
+    error_bound: float = math.nan
+    error_gap: float = math.nan
 
     def __init__(
         self,
@@ -205,6 +227,8 @@ class Allocation:
         iterations: int = -1,
         message: str = "",
         fallback_reason: str = "",
+        error_bound: float = math.nan,
+        error_gap: float = math.nan,
     ) -> None:
         # Written straight into the instance dict: the frozen __setattr__ costs
         # microseconds per field on the hot path.
@@ -222,6 +246,8 @@ class Allocation:
             iterations=iterations,
             message=message,
             fallback_reason=fallback_reason,
+            error_bound=float(error_bound),
+            error_gap=float(error_gap),
         )
 
     def __reduce__(self) -> tuple[Any, ...]:
@@ -242,6 +268,8 @@ class Allocation:
                 self.iterations,
                 self.message,
                 self.fallback_reason,
+                self.error_bound,
+                self.error_gap,
             ),
         )
 
@@ -298,6 +326,80 @@ class Allocation:
             f"Allocation({self.allocator}, {self.status.value}, fuel={self.fuel:.6g} N, "
             f"|residual|={np.linalg.norm(self.residual):.3g}, active={len(self.active)})"
         )
+
+
+class _FromBytes:
+    """A field kept as bytes until first read, then a read-only array (cached)."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.key = "_" + name
+
+    def __get__(self, obj: Any, cls: type | None = None) -> Any:
+        if obj is None:
+            return self
+        d = obj.__dict__
+        value = d[self.name] = np.frombuffer(d[self.key])
+        return value
+
+
+# The class attribute is the lazy reader: an instance built by allocation_from() holds
+# the bytes; one built by __init__ the array itself (the instance dict comes first).
+Allocation.thrusts = _FromBytes("thrusts")  # type: ignore[assignment, misc]
+
+_new = object.__new__
+
+
+def allocation_from(
+    thrusts: bytes,
+    requested: FloatArray,
+    status: Status,
+    allocator: str,
+    config: ThrusterConfig,
+    options: Mapping[str, Any],
+    backend: str,
+    solve_time: float,
+    iterations: int,
+    message: str,
+    fallback_reason: str,
+    error_bound: float,
+    error_gap: float,
+) -> Allocation:
+    """The :class:`Allocation` an allocator returns, built as cheaply as Python can.
+
+    ``thrusts`` are the bytes of the float64 thrusts (an array is made when first
+    read); ``requested`` is already a read-only view of immutable bytes (as
+    :func:`~thrustalloc.wrench.wrench_and_size` returns it). The values are those
+    :class:`Allocation` would hold.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import thrustalloc as ta
+    >>> cfg = ta.load_config("paper16")
+    >>> c = np.frombuffer(np.zeros(6).tobytes())
+    >>> a = allocation_from(np.zeros(16).tobytes(), c, Status.OPTIMAL, "lp", cfg, {}, "", 0.0, 0,
+    ...            "", "", math.nan, math.nan)
+    >>> a.thrusts.shape, a.thrusts.flags.writeable
+    ((16,), False)
+    """
+    a = _new(Allocation)
+    a.__dict__.update(
+        _thrusts=thrusts,
+        requested=requested,
+        status=status,
+        allocator=allocator,
+        config=config,
+        options=options,
+        backend=backend,
+        solve_time=solve_time,
+        iterations=iterations,
+        message=message,
+        fallback_reason=fallback_reason,
+        error_bound=error_bound,
+        error_gap=error_gap,
+    )
+    return a
 
 
 def _rebuild_allocation(*args: Any) -> Allocation:

@@ -25,6 +25,8 @@ FloatArray = NDArray[np.float64]
 WRENCH_LABELS = ("Tx", "Ty", "Tz", "Fx", "Fy", "Fz")
 
 _F64 = np.dtype(np.float64)
+_SIX = (6,)
+_frombuffer = np.frombuffer
 
 
 def locked(a: ArrayLike, dtype: object = _F64) -> NDArray[Any]:
@@ -112,10 +114,15 @@ def wrench_and_size(wrench: object) -> tuple[FloatArray, float]:
     """
     cls = wrench.__class__
     if cls is np.ndarray and wrench.dtype is _F64:  # type: ignore[attr-defined]
-        if wrench.shape != (6,):  # type: ignore[attr-defined]
+        if wrench.shape != _SIX:  # type: ignore[attr-defined]
             raise _wrench_error(f"shape {wrench.shape}")  # type: ignore[attr-defined]
-        # a private copy that can never be made writeable (results keep it)
-        w = np.frombuffer(wrench.tobytes())  # type: ignore[attr-defined]
+        # a private contiguous copy that can never be made writeable (results keep it)
+        w = _frombuffer(wrench.tobytes())  # type: ignore[attr-defined]
+        t = w.tolist()
+        total = sum(t)
+        if total - total == 0.0:  # every entry finite (a NaN or inf makes it NaN)
+            hi, lo = max(t), min(t)
+            return w, hi if hi >= -lo else -lo
     elif (cls is list or cls is tuple) and set(map(type, wrench)) <= _PLAIN:  # type: ignore[call-overload]
         try:
             w = np.frombuffer(np.array(wrench, dtype=float).tobytes())

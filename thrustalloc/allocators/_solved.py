@@ -12,29 +12,31 @@ thrusters at their minimum) with status ``failed`` and a message naming what eac
 backend did.
 
 A demand with a component larger than :data:`~thrustalloc.allocators.base.HUGE_FACTOR`
-times the largest attainable one is certainly out of reach; it is solved for its
-direction scaled to that size, so no solver ever sees a huge number and the saturated
-answer of a huge demand is that of its direction.
+times the largest attainable one is certainly out of reach; it is solved from the
+crash bases, as it is up to :data:`FAR_FACTOR` times that size and, beyond, for its
+direction scaled to it (no solver sees a number beyond float precision's use). A
+``saturated`` answer of the nearest wrench carries its own certificate
+(:mod:`thrustalloc.allocators.certificate`), always against the demand itself.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from thrustalloc.allocation import Status
+from thrustalloc.allocators._stages import Stage, as_weights, wrench_weights
 from thrustalloc.allocators.base import HUGE_FACTOR, Allocator, Answer
 from thrustalloc.allocators.batch import BatchRows
+from thrustalloc.allocators.certificate import certify, not_nearest
 from thrustalloc.allocators.reach import Found, family, reach_lps, reach_solve
 from thrustalloc.allocators.rows import solved_rows
 from thrustalloc.allocators.verdict import Check, ReachResult
-from thrustalloc.config import ThrusterConfig, locked
-from thrustalloc.diagnostics import resolve_length
+from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError, ThrustAllocError
 from thrustalloc.solvers import LP, Prepared, available_backends, get_backend
 
@@ -42,46 +44,12 @@ __all__ = ["SolvedAllocator", "Stage", "as_weights", "wrench_weights"]
 
 FloatArray = NDArray[np.float64]
 
-
-def wrench_weights(config: ThrusterConfig, length: float | None = None) -> NDArray[np.float64]:
-    """Per-row weights ``[1/L, 1/L, 1/L, 1, 1, 1]`` that turn N·m into N.
-
-    ``L`` is ``length`` (m) or, by default, the layout's RMS torque arm
-    (:func:`~thrustalloc.diagnostics.characteristic_length`).
-    """
-    L = resolve_length(config, length)
-    return np.array([1 / L] * 3 + [1.0] * 3)
-
-
-@dataclass(eq=False)
-class Stage:
-    """One backend of the chain and the problems prepared on it.
-
-    Attributes
-    ----------
-    backend : str
-        The backend's name.
-    problems : tuple of Prepared
-        The allocator's problems on it (its main one first).
-    reach : callable or None
-        The reach check for its answers (on a backend of another family), or None.
-    bounds : int
-        Version of the limits its problems hold.
-    fast : bool
-        True when the main problem has a fast path of its own (``Prepared.solve_x``).
-    """
-
-    backend: str
-    problems: tuple[Prepared, ...]
-    reach: Any = None
-    bounds: int = 0
-
-    def __post_init__(self) -> None:
-        self.fast = type(self.problems[0]).solve_x is not Prepared.solve_x
-
-    def reset(self) -> None:
-        for p in self.problems:
-            p.reset()
+#: A huge demand is solved as it is up to ``FAR_FACTOR * HUGE_FACTOR`` times the
+#: largest attainable component, beyond for its direction scaled to that size: there
+#: any attainable wrench's weighted L1 error is within ``SATURATED_RTOL`` of the least
+#: (``qp`` states its own, smaller, factor: an L2 error depends on the direction far
+#: sooner).
+FAR_FACTOR = 1e8
 
 
 class SolvedAllocator(Allocator):
@@ -100,6 +68,10 @@ class SolvedAllocator(Allocator):
     reach_backends: ClassVar[tuple[str, ...]] = ("highs", "clarabel", "daqp")
 
     claims_limits = True
+    #: The error of a saturated answer: weighted L2 (True) or L1 (False).
+    _l2: ClassVar[bool] = False
+    #: Huge demands are solved as they are up to this times ``HUGE_FACTOR`` x reach.
+    _far_factor: ClassVar[float] = FAR_FACTOR
 
     def __init__(
         self,
@@ -227,19 +199,31 @@ class SolvedAllocator(Allocator):
             if thrusts is not None and self._verdict.met(thrusts, wrench):
                 return thrusts, Status.OPTIMAL, first[2], "", stage.backend, ""
             return self._through_chain(wrench, False, first)
-        # a huge demand is solved for its direction at the size HUGE_FACTOR * reach
-        return self._through_chain(wrench * (self._huge / self._size), True)
+        # a huge demand: first its direction at the size HUGE_FACTOR * reach, where the
+        # solvers are precise, held to the certificate for the demand itself; when
+        # that is not the nearest answer, the demand itself (up to the far size)
+        scaled = self._through_chain(wrench * (self._huge / self._size), True, demand=wrench)
+        if scaled[1] is not Status.FAILED:
+            return scaled
+        far = self._huge * self._far_factor
+        target = wrench if self._size <= far else wrench * (far / self._size)
+        found = self._through_chain(target, True, demand=wrench)
+        why = f"at {HUGE_FACTOR:g} x reach: {scaled[5]}; as it is: {found[5]}"
+        return (*found[:5], why)
 
     def _through_chain(
         self,
         target: FloatArray,
         huge: bool,
         first: tuple[FloatArray | None, bool, int, str] | None = None,
+        demand: FloatArray | None = None,
     ) -> Answer:
         """Every backend in turn until one gives an answer that passes the verdict.
 
-        ``first``: the first backend's result when the hot path already has it.
+        ``first``: the first backend's result when the hot path already has it;
+        ``demand``: the demand when ``target`` is its direction scaled down.
         """
+        demand = target if demand is None else demand
         reasons: list[str] = []
         iterations = 0
         self._found = None
@@ -272,13 +256,18 @@ class SolvedAllocator(Allocator):
             if check is Check.MET:
                 return thrusts, Status.OPTIMAL, iterations, "", stage.backend, why
             if check is Check.OUT_OF_REACH and not claims_met:
+                bound, gap, near = self._certify(thrusts, demand, stage)
+                if not near:
+                    reasons.append(f"{stage.backend}: {not_nearest(gap + bound, bound)}")
+                    stage.reset()
+                    continue
+                self._cert = (bound, gap)
                 if huge:
+                    how = "" if target is demand else "solved for its direction scaled down, "
                     message = (
                         f"demand far outside the attainable set (largest component "
                         f"{self._size:.3g}, more than {HUGE_FACTOR:g} times what the rated "
-                        "thrusts make in any component): answered for its direction "
-                        "scaled to that size, "
-                        f"{note or detail}"
+                        f"thrusts make in any component): {how}{note or detail}"
                     )
                 else:
                     message = f"demand outside the attainable set: {note or detail}"
@@ -306,6 +295,31 @@ class SolvedAllocator(Allocator):
             "",
             why,
         )
+
+    def _certify(
+        self, thrusts: FloatArray, demand: FloatArray, stage: Stage
+    ) -> tuple[float, float, bool]:
+        """The saturated answer's certificate (bound, gap, near) for ``demand``.
+
+        Only the nearest-wrench answer is held to it; another saturation policy's
+        answer carries the bound and its gap above it as information.
+        """
+        duals = stage.duals(demand) if stage.duals is not None else ()
+        bound, gap, near = certify(
+            self._verdict,
+            thrusts,
+            demand,
+            self._wv,
+            self._l2,
+            self._f_ref,
+            self._error_slack(),
+            duals,
+        )
+        return bound, gap, near or getattr(self, "saturation", "nearest") != "nearest"
+
+    def _error_slack(self) -> float:
+        """The gap times the error (N²) a saturated answer may carry (0: none)."""
+        return 0.0
 
     def _solved_rows(
         self,
@@ -360,18 +374,3 @@ class SolvedAllocator(Allocator):
         if answer is not None and self._found is None:
             self._found = answer
         return found
-
-
-def as_weights(values: ArrayLike | None, n: int, what: str) -> NDArray[np.float64]:
-    """Validated positive weight vector of length ``n`` (ones when ``values`` is None)."""
-    if values is None:
-        return np.ones(n)
-    try:
-        w = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
-        raise OptionError(
-            f"{what}: expected {n} positive finite numbers, found {values!r}"
-        ) from None
-    if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
-        raise OptionError(f"{what}: expected {n} positive finite numbers, found {values!r}")
-    return locked(w)

@@ -13,7 +13,7 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from thrustalloc.allocation import Allocation, Status
+from thrustalloc.allocation import Allocation, Status, allocation_from
 from thrustalloc.allocators.batch import AllocationBatch, BatchRows, check_wrenches
 from thrustalloc.allocators.options import check_options
 from thrustalloc.allocators.rows import call_rows, loop_rows
@@ -38,6 +38,8 @@ A = TypeVar("A", bound="type[Allocator]")
 FloatArray = NDArray[np.float64]
 
 _FAILED = Status.FAILED
+_SATURATED = Status.SATURATED
+_NO_CERT = (float("nan"), float("nan"))
 
 #: What :meth:`Allocator._allocate` returns: thrusts, status, iterations, message,
 #: backend that answered ("" for closed forms), why earlier backends did not ("").
@@ -103,6 +105,9 @@ class Allocator(AllocatorState):
     #: each to its new name; they are not in :meth:`option_names`.
     renamed_options: ClassVar[Mapping[str, str]] = MappingProxyType({})
 
+    #: ``(error_bound, error_gap)`` of the last saturated answer (set with it).
+    _cert: tuple[float, float] = _NO_CERT
+
     def __init__(self, config: ThrusterConfig) -> None:
         super().__init__(config)
         self._options: Mapping[str, Any] | None = None
@@ -166,19 +171,22 @@ class Allocator(AllocatorState):
                 self._snap(thrusts)
             if rate is not None:
                 rate.close(thrusts, status)
+            bound, gap = self._cert if status is _SATURATED else _NO_CERT
         # positional: keyword passing costs a microsecond on this hot path
-        return Allocation(
-            thrusts,
+        return allocation_from(
+            thrusts.tobytes(),
             w,
             status,
             self.name,
             self._config,
-            self.options,
+            self._options or self.options,
             backend,
             perf_counter() - t0,
             iterations,
             message,
             why,
+            bound,
+            gap,
         )
 
     def _allocate_validated(self, w: FloatArray, size: float) -> Answer:

@@ -13,6 +13,7 @@ from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import SolvedAllocator, Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
 from thrustalloc.allocators.batch import BatchRows, rows_times
+from thrustalloc.allocators.certificate import SATURATED_RTOL, not_nearest
 from thrustalloc.allocators.limits import rate_limit
 from thrustalloc.allocators.rows import huge_rows, scaled_rows
 from thrustalloc.allocators.saturation import check_policy, lp_problems, lp_saturated
@@ -22,6 +23,8 @@ from thrustalloc.solvers import LP, Prepared, SolverStatus, get_backend
 from thrustalloc.solvers.dualsimplex_ import elastic_chain
 
 __all__ = ["LpAllocator"]
+
+_OPTIMAL = Status.OPTIMAL
 
 #: The compiled path takes a least-fuel vertex as exact when it meets the demand to this
 #: fraction of the verdict's tolerance; otherwise the basis is ill-conditioned and the
@@ -45,6 +48,11 @@ ERROR_ATOL = 1e-9
 #: optimum is then one definite set for almost every demand, so an answer depends on
 #: the demand alone, never on earlier calls; fuel stays within 1e-9 of the least.
 TIE_BREAK = 1e-9
+
+
+def _last_duals(chain: Any) -> Any:
+    """``duals(demand)`` of a compiled chain: its nearest LP's duals at the last solve."""
+    return lambda _demand: chain.nearest_duals()
 
 
 @register
@@ -140,10 +148,14 @@ class LpAllocator(SolvedAllocator):
         # the simplex's one-call chain, with the verdict's "met" test compiled beside it
         self._chain0 = None if self._verdict.l2 else self._elastic.get(first.backend)
         self._checked: Any = None
+        self._out = np.empty(n)  # the compiled call's answer (copied by allocate())
         if self._chain0 is not None:
             self._install_check()
             for w in (np.zeros(6), self._config.check_wrench(np.zeros(6))):
-                self._chain0.solve_checked(w)  # compiles or loads it now, as allocate() calls it
+                self._chain0.call(w, self._out)  # compiles or loads it now, as allocate() does
+        for stage in self._stages:  # the nearest-wrench LP's duals, for the certificate
+            chain = self._elastic.get(stage.backend)
+            stage.duals = self._highs_duals if chain is None else _last_duals(chain)
 
     def _kind(self) -> str:
         return "lp"
@@ -189,13 +201,14 @@ class LpAllocator(SolvedAllocator):
         return (exact, nearest, fuel, *policy)
 
     def _install_check(self) -> None:
-        """Give the compiled chain the verdict's own met test (limits in force, tolerance)."""
+        """Give the compiled chain the verdict's own tests (limits in force, tolerances)."""
         v = self._verdict
         # the compiled met test is held to a tighter residual than the verdict: an exact
         # vertex meets the demand to round-off, and a basis that misses it by more is
         # ill-conditioned (its fuel can lie below the true least fuel): HiGHS answers then
         tight = v.tol * TIGHT_RESIDUAL
-        self._chain0.set_check(v.lo, v.hi, v.D, tight, v.f_min, v.f_max, CERT_RTOL)
+        near = (SATURATED_RTOL, SATURATED_RTOL * self._f_ref)  # the certificate's tolerance
+        self._chain0.set_check(v.lo, v.hi, v.D, tight, v.f_min, v.f_max, CERT_RTOL, self._wv, near)
         self._checked = v
 
     def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
@@ -205,28 +218,36 @@ class LpAllocator(SolvedAllocator):
         if chain is not None and self._size <= self._huge:
             # the control-loop case in one compiled call: all phases and the verdict's
             # tests (Verdict.met with the same bounds and tolerance on a phase-0 answer;
-            # on a saturated one, limits, not met, and Verdict.separates on the
-            # nearest-wrench LP's duals); anything else goes through the chain
+            # on a saturated one, limits, not met, Verdict.separates on the
+            # nearest-wrench LP's duals and the certificate of the nearest answer);
+            # anything else goes through the chain
             if self._checked is not self._verdict:  # the limits changed
                 self._install_check()
+            out = self._out
             try:
-                thrusts, phase, code, its, e_star, verdict = chain.solve_checked(wrench)
+                verdict, its = chain.call(wrench, out)
             except Exception:  # a backend's own error: the chain takes it
                 return self._through_chain(wrench, False)
             if verdict == 1:
-                return thrusts, Status.OPTIMAL, its, "", self._backend0, ""
+                return out, _OPTIMAL, its, "", self._backend0, ""
             if self.saturation != "nearest":  # out of reach: the policy, phase by phase
                 return self._through_chain(wrench, False)
-            if verdict == 2:  # in limits, missed, and certified out of reach
+            phase, code, e_star = chain.results
+            if verdict >= 2:  # in limits, missed, certified out of reach
+                bound, error = chain.certificate
+                if verdict == 3:  # but not the nearest answer: the next backend
+                    why = f"{self._backend0}: {not_nearest(error, bound)}"
+                    return self._through_chain(wrench, False, (None, False, its, why))
+                self._cert = (bound, error - bound)
                 message = f"demand outside the attainable set: {self._error_note(e_star)}"
-                return thrusts, Status.SATURATED, its, message, self._backend0, ""
+                return out, Status.SATURATED, its, message, self._backend0, ""
             if code != 0:  # not settled by the kernel: the chain, phase by phase
                 return self._through_chain(wrench, False)
-            if self._verdict.met(thrusts, wrench):  # met, but not as an exact vertex is
+            if self._verdict.met(out, wrench):  # met, but not as an exact vertex is
                 why = ILL_CONDITIONED if phase == 0 else ON_THE_BOUNDARY
                 return self._through_chain(wrench, False, (None, phase == 0, its, why))
             note = "" if phase == 0 else self._error_note(e_star)
-            return self._through_chain(wrench, False, (thrusts, phase == 0, its, note))
+            return self._through_chain(wrench, False, (out, phase == 0, its, note))
         return super()._allocate(wrench)
 
     def _solve_stage(
@@ -293,6 +314,20 @@ class LpAllocator(SolvedAllocator):
             iterations,
             prefix + self._error_note(e_star),
         )
+
+    def _highs_duals(self, demand: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+        """The duals of the nearest-wrench LP for ``demand``, solved on HiGHS if in the chain.
+
+        For the certificate of an answer from a backend without duals of its own (in
+        wrench units; the certificate checks whatever they prove).
+        """
+        stage = next((s for s in self._stages if s.backend == "highs"), None)
+        if stage is None or not np.all(np.abs(demand) <= self._huge * 1e8):
+            return ()
+        nearest = self._synced(stage).problems[1]
+        sol = nearest.solve(b_eq=self._row_scale * demand)
+        y = nearest.row_duals() if sol.status is SolverStatus.OPTIMAL else None
+        return () if y is None else (y[:6] * self._row_scale,)
 
     def _error_note(self, e_star: float) -> str:
         return f"weighted L1 wrench error {e_star * self._f_ref:.6g} N"

@@ -15,6 +15,7 @@ from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import SolvedAllocator, Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
 from thrustalloc.allocators.batch import BatchRows, rows_times
+from thrustalloc.allocators.certificate import qp_slack
 from thrustalloc.allocators.limits import rate_limit
 from thrustalloc.allocators.rows import scaled_rows
 from thrustalloc.allocators.saturation import check_policy, qp_problems, qp_saturated
@@ -123,6 +124,11 @@ class QpAllocator(SolvedAllocator):
     default_backend = "daqp"
     default_chain = ("daqp", "qpsolvers:quadprog", "highs")
     renamed_options = MappingProxyType({"thrust_weights": "weights"})
+    _l2 = True
+    # beyond 1e4 x HUGE_FACTOR x reach the L2 nearest wrench to a demand and to its
+    # direction at that size differ in error by under (reach / size)^2 of it; nearer,
+    # the demand is solved as it is
+    _far_factor = 1e4
 
     def __init__(
         self,
@@ -184,6 +190,7 @@ class QpAllocator(SolvedAllocator):
         self._G = -2.0 * (M.T * self._wv) / self._f_ref
         self._q0 = -2.0 * self.eps * wu2 * (f_pref / self._f_scale)
         self._wu2 = wu2
+        self._u_pref = f_pref / self._f_scale
         self._q_norm = -2.0 * wu2 * (f_pref / self._f_scale)  # least-norm step (policies)
         self._verdict = self._make_verdict()
         self._build_chain()
@@ -213,6 +220,9 @@ class QpAllocator(SolvedAllocator):
 
     def _kind(self) -> str:
         return "qp"
+
+    def _error_slack(self) -> float:
+        return qp_slack(self.eps, self._wu2, *self._bounds(), self._u_pref) * self._f_ref**2
 
     def _build(self, backend: str, settings: Mapping[str, Any]) -> tuple[Prepared, ...]:
         lb, ub = self._bounds()
@@ -256,6 +266,8 @@ class QpAllocator(SolvedAllocator):
         q = self._G @ wrench
         q += self._q0
         x = None
+        if self._size > self._huge:  # rare: cold, so the answer does not depend on history
+            stage.reset()
         if stage.fast:
             prepared = stage.problems[0]
             x = prepared.solve_x(q=q)
