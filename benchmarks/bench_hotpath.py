@@ -1,9 +1,10 @@
 """Microseconds per ``allocate()`` of the default ``lp`` and ``qp`` on paper16 (check costs).
 
 The two demand streams of ``bench_allocators.py`` (random, 20 % out of reach; a slow
-control-loop trajectory), default backends only, so that two trees can be compared in
-one sitting: run it with each tree's interpreter, one after the other, and compare the
-``trajectory`` column (the issue's target: the checks cost at most 10 %).
+control-loop trajectory), default backends only, with raw ``daqp.Model`` update+solve
+of the qp problem on the same demands as the yardstick, so that two trees can be
+compared in one sitting: run it with each tree's interpreter, one after the other.
+Targets: lp trajectory <= 0.5x and random <= 1.0x raw daqp, qp <= 1.3x.
 
 Run: ``python benchmarks/bench_hotpath.py [--calls 2000] [--repeat 5] [--quick]``.
 """
@@ -16,7 +17,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_allocators import median_us, random_stream, trajectory_stream
+from bench_allocators import median_us, random_stream, raw_daqp, trajectory_stream
 
 import thrustalloc as ta
 
@@ -35,12 +36,19 @@ def main() -> None:
     }
     print(f"thrustalloc from {Path(ta.__file__).parent}")
     print(f"best median of {repeat} runs of {calls} calls, microseconds per allocate()")
+    daqp = raw_daqp(config)
+    ref = {s: median_us(daqp, w, repeat) for s, w in streams.items()}
+    print(
+        f"raw daqp.Model update+solve of the qp problem: random {ref['random']:6.1f}   "
+        f"trajectory {ref['trajectory']:6.1f}"
+    )
     for name in ("lp", "qp"):
         alloc = ta.allocator(name, config)
         t = {s: median_us(alloc.allocate, w, repeat) for s, w in streams.items()}
         print(
-            f"{name}  {alloc.backend:10s} random {t['random']:6.1f}   "
-            f"trajectory {t['trajectory']:6.1f}"
+            f"{name}  {alloc.backend:10s} random {t['random']:6.1f} "
+            f"({t['random'] / ref['random']:.2f}x daqp)   trajectory {t['trajectory']:6.1f} "
+            f"({t['trajectory'] / ref['trajectory']:.2f}x daqp)"
         )
 
 

@@ -69,3 +69,27 @@ def test_an_exact_saturated_answer_is_certified_without_a_fallback(
         if a.status is not ta.Status.SATURATED:
             bad.append(f"s = {s:g}: {a.status} {a.message[:160]}")
     assert not bad, f"{len(bad)} of 40 demands just out of reach not certified: {bad[:3]}"
+
+
+def test_the_compiled_met_test_is_the_verdicts(paper16):
+    """scaled_met (qp's hot path) answers as Verdict.met, in both norms, near the edges."""
+    from thrustalloc.allocators._verdict_kernel import scaled_met
+    from thrustalloc.allocators.verdict import Verdict
+
+    rng = np.random.default_rng(11)
+    scale = np.asarray(paper16.f_max)
+    wv = np.array([2.0] * 3 + [1.0] * 3)
+    for norm in ("inf", "2"):
+        v = Verdict(paper16, paper16.f_min, paper16.f_max, row_weights=wv, norm=norm)
+        C = v.packed(scale)
+        out = np.empty(paper16.n)
+        agree = {True: 0, False: 0}
+        for _ in range(3000):
+            u = rng.uniform(-0.05, 1.05, paper16.n) if rng.random() < 0.3 else rng.random(16)
+            w = paper16.D @ (u * scale) + rng.normal(0, v.tol, 6) * rng.choice([0.1, 1, 3])
+            if rng.random() < 0.05:
+                u[rng.integers(16)] = np.nan
+            got = bool(scaled_met(u, w, C, out))
+            assert got == v.met(u * scale, w), (norm, u, w)
+            agree[got] += 1
+        assert min(agree.values()) > 100  # both answers were exercised

@@ -195,7 +195,7 @@ class Allocator(AllocatorState):
         Called under the lock, by :meth:`allocate` and for each row a batch answers one
         by one: the one place a huge demand is told apart.
         """
-        self._size = size
+        self.__dict__["_size"] = size  # not through the sealing __setattr__: hot path
         if size <= self._huge:
             return self._allocate(w)
         with np.errstate(all="ignore"):  # beyond any attainable wrench: closed forms may overflow

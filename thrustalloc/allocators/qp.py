@@ -26,6 +26,8 @@ from thrustalloc.solvers import QP, Prepared, SolverStatus, get_backend
 
 __all__ = ["QpAllocator"]
 
+_OPTIMAL = Status.OPTIMAL
+
 
 def _caller_outside() -> int:
     """The ``stacklevel``, for the function calling this, of the first caller outside thrustalloc.
@@ -195,6 +197,16 @@ class QpAllocator(SolvedAllocator):
         self._verdict = self._make_verdict()
         self._build_chain()
         self._first = self._stages[0]
+        # the hot path's buffers (allocate() copies the answer) and compiled met test
+        self._q = np.empty(n)
+        self._out = np.empty(n)
+        from thrustalloc.allocators._verdict_kernel import scaled_met  # imports numba
+
+        self._met = scaled_met
+        self._met_C = self._verdict.packed(self._f_scale)
+        self._met_for = self._verdict
+        for w in (np.zeros(6), self._config.check_wrench(np.zeros(6))):  # compiles it now
+            self._met(np.zeros(n), w, self._met_C, self._out)
 
     @property
     def thrust_weights(self) -> tuple[float, ...] | None:
@@ -243,21 +255,27 @@ class QpAllocator(SolvedAllocator):
         if first.bounds != self._bounds_version:  # new limits: to the problems
             self._synced(first)
         if first.fast and self._size <= self._huge:
-            q = self._G @ wrench
+            q = self._q
+            np.dot(self._G, wrench, out=q)
             q += self._q0
             prepared = first.problems[0]
             try:
                 x = prepared.solve_x(q=q)
-                thrusts = None if x is None else x * self._f_scale
             except Exception:  # a backend's own error: the chain takes it
                 return self._through_chain(wrench, False)
-            if thrusts is not None:
-                its = getattr(prepared, "iterations", -1)
-                if self._verdict.met(thrusts, wrench):
-                    return thrusts, Status.OPTIMAL, its, "", first.backend, ""
+            if x is not None:
+                if self._met_for is not self._verdict:  # the limits changed
+                    self._met_C = self._verdict.packed(self._f_scale)
+                    self._met_for = self._verdict
+                thrusts = self._out
+                # Verdict.met, compiled, on the thrusts x * f_scale it writes to thrusts
+                if self._met(x, wrench, self._met_C, thrusts):
+                    its = getattr(prepared, "iterations", -1)
+                    return thrusts, _OPTIMAL, its, "", first.backend, ""
                 if self.saturation != "nearest":  # the policy answers, in _solve_stage
                     return self._through_chain(wrench, False)
-                return self._through_chain(wrench, False, (thrusts, False, its, ""))
+                first_answer = (thrusts, False, getattr(prepared, "iterations", -1), "")
+                return self._through_chain(wrench, False, first_answer)
         return super()._allocate(wrench)
 
     def _solve_stage(

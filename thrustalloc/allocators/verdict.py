@@ -231,6 +231,14 @@ class Verdict:
         np.abs(r, out=r)
         return not np.count_nonzero(r > self.tol)
 
+    def packed(self, scale: FloatArray) -> FloatArray:
+        """The constants of :meth:`met` for the compiled form, thrusts ``scale * u``.
+
+        See :func:`~thrustalloc.allocators._verdict_kernel.scaled_met` (the layout).
+        """
+        parts = [scale, self.lo, self.hi, self.D.ravel(), self.wv, [self.tol, float(self.l2)]]
+        return np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])
+
     # ------------------------------------------------------------------ slow path
     def _not_met(
         self,
