@@ -173,7 +173,7 @@ def test_the_compiled_certificate_agrees_with_the_python_one(paper16):
         if a.status is not ta.Status.SATURATED:
             continue
         assert a.backend == "simplex" and not a.fallback_reason
-        bound, gap, near = certify(v, a.thrusts, C, wv, False, 0.04, duals=lp._highs_duals(C))
+        bound, _, near = certify(v, a.thrusts, C, wv, False, 0.04, duals=lp._highs_duals(C))
         assert near
         assert a.error_bound == pytest.approx(bound, rel=1e-9, abs=1e-12)
         assert a.error_gap <= SATURATED_RTOL * (a.error_bound + 0.04)
