@@ -181,7 +181,7 @@ class Allocation:
     error_gap : float
         The answer's own weighted error minus ``error_bound``, N (``nan`` when there is
         no bound). With the default ``saturation="nearest"`` it is within the stated
-        tolerance (:mod:`thrustalloc.allocators.certificate`), else the answer would
+        tolerance (``thrustalloc.allocators.certificate``), else the answer would
         not be ``saturated``.
 
     Notes

@@ -69,11 +69,14 @@ class LpAllocator(SolvedAllocator):
     :math:`e^* = \min \lVert W_v (D F - C) \rVert_1` with torque rows divided by
     ``length`` so N·m and N compare, then the least fuel with error at most
     :math:`e^* (1 + 10^{-12}) + 10^{-9} f_{ref}` (``f_ref = max f_max``); the status is
-    ``saturated`` once the verdict confirms the demand is out of reach. A demand with a
-    component beyond ``HUGE_FACTOR`` (10) times ``max_j sum_i |D_ji| f_max_i`` is
-    answered for its direction scaled to that size: the nearest wrench to that scaled
-    demand, which for a far demand is close to, but not always exactly, the nearest to
-    the demand itself. The problems are solved in thrusts scaled by ``f_max`` and wrench
+    ``saturated`` once the verdict confirms the demand is out of reach and the answer
+    carries its certificate: ``error_bound``, a lower bound on :math:`e^*` proved from
+    the nearest-wrench LP's duals, and ``error_gap``, the answer's error above it, at
+    most ``SATURATED_RTOL`` (1e-8) of the error plus ``f_ref`` (else the next backend
+    answers; see ``thrustalloc.allocators.certificate``). A demand with a component
+    beyond ``HUGE_FACTOR`` (10) times ``max_j sum_i |D_ji| f_max_i`` is solved for its
+    direction scaled to that size and held to the certificate for the demand itself;
+    when that answer is not the nearest, the demand is solved as it is. The problems are solved in thrusts scaled by ``f_max`` and wrench
     rows divided by ``f_ref``, so solver tolerances are relative to the thrust level.
 
     The LP optimum is often not unique (many thruster sets cost the same fuel). Ties are
