@@ -14,6 +14,7 @@ MODULES = [
     "thrustalloc.wrench",
     "thrustalloc._input",
     "thrustalloc.compare",
+    "thrustalloc.interrupts",
     "thrustalloc.cli._args",
     "thrustalloc.sim.results",
     "thrustalloc.sim.run",

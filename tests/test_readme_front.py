@@ -30,21 +30,42 @@ def test_readme_links_point_at_files_that_exist():
     assert not missing
 
 
+#: What the README's block draws, run as a user runs it: in a fresh interpreter (a
+#: figure drawn inside the test run could pick up state earlier tests left behind).
+_DRAW = """
+import sys
+import numpy as np
+import thrustalloc as ta
+from thrustalloc.allocators.saturation import policy_sweep
+from thrustalloc.plots import plot_saturation, save_figure
+
+config = ta.load_config("paper16")
+C5 = ta.load_demands("paper-table1").wrenches[4]
+records = policy_sweep(config, C5, np.linspace(0.5, 4.0, 71))
+save_figure(plot_saturation(records, reach=1.0), sys.argv[1])
+"""
+
+
 @pytest.mark.slow
 def test_readme_figure_is_what_its_block_draws(tmp_path):
     pytest.importorskip("matplotlib", reason="matplotlib (plot extra) is not installed")
-    import thrustalloc as ta
-    from thrustalloc.allocators.saturation import policy_sweep
-    from thrustalloc.plots import plot_saturation, save_figure
+    import subprocess
+    import sys
 
     assert "![saturation policies on demand 5](docs/saturation.png)" in README
-    config = ta.load_config("paper16")
-    C5 = ta.load_demands("paper-table1").wrenches[4]
-    import numpy as np
-
-    records = policy_sweep(config, C5, np.linspace(0.5, 4.0, 71))
+    block = re.search(
+        r"```python\n(import numpy as np\nfrom thrustalloc.allocators.saturation.*?)```",
+        README,
+        re.S,
+    )
+    assert block is not None
+    for line in block.group(1).splitlines()[1:]:  # the README's own lines are the ones run
+        if line.startswith(("from ", "C5 ")):
+            assert line in _DRAW, line
+    assert "policy_sweep(config, C5, np.linspace(0.5, 4.0, 71))" in block.group(1)
+    assert 'save_figure(plot_saturation(records, reach=1.0), "saturation.png")' in block.group(1)
     fresh = tmp_path / "saturation.png"
-    save_figure(plot_saturation(records, reach=1.0), fresh)
+    subprocess.run([sys.executable, "-c", _DRAW, str(fresh)], check=True, timeout=600)
     # the tight bounding box may differ by a pixel between font builds: the best
     # alignment within 2 pixels, compared pixel by pixel (a sweep of 15 points instead
     # of 71 is RMS 4.5, a shorter range 31)

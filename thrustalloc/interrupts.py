@@ -12,12 +12,13 @@ them).
 from __future__ import annotations
 
 import contextlib
+import logging
 import signal
 import threading
 from collections.abc import Iterator
 from typing import Any
 
-__all__ = ["Interrupted", "sigint_blocked", "sigint_held"]
+__all__ = ["Interrupted", "quiet_dask_cancel_race", "sigint_blocked", "sigint_held"]
 
 
 class Interrupted(KeyboardInterrupt):
@@ -92,3 +93,39 @@ def sigint_blocked() -> Iterator[None]:
         yield
     finally:
         mask(signal.SIG_SETMASK, previous)
+
+
+class _DaskCancelRace(logging.Filter):
+    """Drop distributed's own error of a Ctrl-C that lands before its future exists.
+
+    ``distributed.utils.sync`` answers a ``KeyboardInterrupt`` by scheduling a callback
+    that cancels its future; when the interrupt comes before the future is assigned,
+    that callback raises ``NameError`` and tornado logs a traceback of it. Nothing is
+    lost (the interrupt itself goes on as usual); only that record is dropped.
+    """
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        if not isinstance(exc, NameError) or exc.__traceback__ is None:
+            return True
+        last = exc.__traceback__
+        while last.tb_next is not None:
+            last = last.tb_next
+        code = last.tb_frame.f_code
+        return not (code.co_name == "cancel" and code.co_filename.endswith("utils.py"))
+
+
+def quiet_dask_cancel_race() -> None:
+    """Install the filter of :class:`_DaskCancelRace` once on tornado's error logger.
+
+    Examples
+    --------
+    >>> quiet_dask_cancel_race()
+    >>> quiet_dask_cancel_race()  # a second call adds nothing
+    >>> sum(isinstance(f, _DaskCancelRace)
+    ...     for f in logging.getLogger("tornado.application").filters)
+    1
+    """
+    log = logging.getLogger("tornado.application")
+    if not any(isinstance(f, _DaskCancelRace) for f in log.filters):
+        log.addFilter(_DaskCancelRace())

@@ -40,7 +40,7 @@ from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
 from thrustalloc.errors import SchedulerError
-from thrustalloc.interrupts import sigint_blocked, sigint_held
+from thrustalloc.interrupts import quiet_dask_cancel_race, sigint_blocked, sigint_held
 from thrustalloc.progress import PROGRESS_DELAY, progress_bar
 from thrustalloc.schedulers import CONNECT_TIMEOUT, Scheduler, resolve_scheduler
 from thrustalloc.validate import parse_positive_int
@@ -133,6 +133,7 @@ class ChunkRunner:
         from distributed import Client
 
         self._own_client = True  # what starts here is closed by close()
+        quiet_dask_cancel_race()
         if kind == "local":
             try:
                 if self._starting is None:

@@ -198,13 +198,15 @@ def brute_elastic(c, A, b, least, bound) -> float:
 def test_highs_time_limit_counts_from_each_run():
     """After runs that used more time than the limit, a run still gets its own limit."""
     rng = np.random.default_rng(0)
-    n = 60  # a multi-dimensional knapsack HiGHS does not close in a second
-    A = rng.uniform(0.5, 1.5, (3, n))
+    # a multi-dimensional knapsack HiGHS does not close in seconds on any machine (still
+    # a 3% gap after 15 s on one core; 60 items and 3 rows close in 0.3 s on a fast one)
+    n, m = 200, 8
+    A = rng.uniform(0.5, 1.5, (m, n))
     p = MILP(
         -rng.uniform(1, 2, n),
         A,
-        np.full(3, -np.inf),
-        np.full(3, 10.3),
+        np.full(m, -np.inf),
+        np.full(m, n / 6 + 0.3),
         np.zeros(n),
         np.ones(n),
         np.ones(n, bool),

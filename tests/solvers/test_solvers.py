@@ -73,10 +73,12 @@ def random_qp(rng, n=16, m_eq=0, rank=None, eps=1.0):
 
 
 def check_feasible(problem, sol: Solution, eq_tol: float) -> None:
+    """Bounds to 1e-9 for an exact backend; an approximate one (eq_tol 1e-4) to 1e-6."""
     x = sol.x
+    bound_tol = 1e-9 if eq_tol < 1e-6 else 1e-6
     assert x.shape == (problem.n,)
-    assert np.all(x >= problem.lb - 1e-9)
-    assert np.all(x <= problem.ub + 1e-9)
+    assert np.all(x >= problem.lb - bound_tol)
+    assert np.all(x <= problem.ub + bound_tol)
     if problem.A_eq is not None:
         assert np.max(np.abs(problem.A_eq @ x - problem.b_eq)) <= eq_tol
     if problem.A_ub is not None:
