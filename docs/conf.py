@@ -23,7 +23,7 @@ import thrustalloc  # noqa: E402
 
 project = "thrustalloc"
 author = "thrustalloc developers"
-copyright = "thrustalloc developers"  # noqa: A001
+copyright = "thrustalloc developers"
 release = thrustalloc.__version__
 version = release
 
@@ -166,9 +166,8 @@ API_MODULES = {
 
 def _write_api_pages() -> None:
     import importlib
-    import types
-
     import shutil
+    import types
 
     api = HERE / "api"
     api.mkdir(exist_ok=True)
@@ -223,7 +222,7 @@ def _data_docstring(app, what, name, obj, options, lines) -> None:
             continue
         try:
             docs = ModuleAnalyzer.for_module(modname).find_attr_docs()
-        except Exception:  # noqa: BLE001 - a module without source
+        except Exception:
             continue
         if ("", short) in docs:
             lines[:] = list(docs[("", short)])
