@@ -199,10 +199,13 @@ class SolvedAllocator(Allocator):
             if thrusts is not None and self._verdict.met(thrusts, wrench):
                 return thrusts, Status.OPTIMAL, first[2], "", stage.backend, ""
             return self._through_chain(wrench, False, first)
-        # a huge demand: first its direction at the size HUGE_FACTOR * reach, where the
-        # solvers are precise, held to the certificate for the demand itself; when
-        # that is not the nearest answer, the demand itself (up to the far size)
-        scaled = self._through_chain(wrench * (self._huge / self._size), True, demand=wrench)
+        # a huge demand: first its direction at the size HUGE_FACTOR * reach on the first
+        # backend, where the solvers are precise, held to the certificate for the demand
+        # itself; when that is not the nearest answer, the demand itself (up to the far
+        # size) through the chain
+        scaled = self._through_chain(
+            wrench * (self._huge / self._size), True, demand=wrench, stages=self._stages[:1]
+        )
         if scaled[1] is not Status.FAILED:
             return scaled
         far = self._huge * self._far_factor
@@ -217,18 +220,20 @@ class SolvedAllocator(Allocator):
         huge: bool,
         first: tuple[FloatArray | None, bool, int, str] | None = None,
         demand: FloatArray | None = None,
+        stages: Sequence[Stage] | None = None,
     ) -> Answer:
         """Every backend in turn until one gives an answer that passes the verdict.
 
         ``first``: the first backend's result when the hot path already has it;
-        ``demand``: the demand when ``target`` is its direction scaled down.
+        ``demand``: the demand when ``target`` is its direction scaled down; ``stages``:
+        the backends to try (default: the whole chain).
         """
         demand = target if demand is None else demand
         reasons: list[str] = []
         iterations = 0
         self._found = None
         self._memo: tuple[Any] | None = None
-        for stage in self._stages:
+        for stage in self._stages if stages is None else stages:
             self._synced(stage)
             try:
                 if first is not None:

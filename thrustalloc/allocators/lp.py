@@ -76,8 +76,9 @@ class LpAllocator(SolvedAllocator):
     answers; see ``thrustalloc.allocators.certificate``). A demand with a component
     beyond ``HUGE_FACTOR`` (10) times ``max_j sum_i |D_ji| f_max_i`` is solved for its
     direction scaled to that size and held to the certificate for the demand itself;
-    when that answer is not the nearest, the demand is solved as it is. The problems are solved in thrusts scaled by ``f_max`` and wrench
-    rows divided by ``f_ref``, so solver tolerances are relative to the thrust level.
+    when that answer is not the nearest, the demand is solved as it is. The problems
+    are solved in thrusts scaled by ``f_max`` and wrench rows divided by ``f_ref``, so
+    solver tolerances are relative to the thrust level.
 
     The LP optimum is often not unique (many thruster sets cost the same fuel). Ties are
     broken by a relative perturbation of ``1e-9`` of the fuel weights

@@ -21,7 +21,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import LIMIT_RTOL
+from thrustalloc.allocators._solved import FAR_FACTOR
 from thrustalloc.allocators.base import HUGE_FACTOR
+from thrustalloc.allocators.certificate import SATURATED_RTOL
 from thrustalloc.allocators.limits import rate_limit
 from thrustalloc.allocators.lp import (
     ERROR_ATOL,
@@ -67,7 +69,8 @@ class FlightData:
         The crash bases of the three LPs.
     scalars : dict of str to float
         ``HUGE``, ``WRENCH_TOL``, ``TIGHT_TOL``, ``F_REF``, ``LENGTH`` and the
-        library's ``ERROR_RTOL``, ``ERROR_ATOL``, ``CERT_RTOL``, ``LIMIT_RTOL``.
+        library's ``ERROR_RTOL``, ``ERROR_ATOL``, ``CERT_RTOL``, ``LIMIT_RTOL``,
+        ``SAT_RTOL`` (the certificate's ``SATURATED_RTOL``) and ``FAR_FACTOR``.
     """
 
     config: ThrusterConfig
@@ -233,6 +236,8 @@ def flight_data(
         "ERROR_ATOL": ERROR_ATOL,
         "CERT_RTOL": CERT_RTOL,
         "LIMIT_RTOL": LIMIT_RTOL,
+        "SAT_RTOL": SATURATED_RTOL,
+        "FAR_FACTOR": FAR_FACTOR,
     }
     options = {k: alloc.options[k] for k in ("weights", "length", "max_rate", "dt")}
     return FlightData(config, options, arrays, cold, scalars)
@@ -293,6 +298,8 @@ def data_source(data: FlightData) -> str:
         f"#define ERROR_RTOL {c_double(s['ERROR_RTOL'])}",
         f"#define ERROR_ATOL {c_double(s['ERROR_ATOL'])}",
         f"#define CERT_RTOL {c_double(s['CERT_RTOL'])}",
+        f"#define SAT_RTOL {c_double(s['SAT_RTOL'])}",
+        f"#define FAR_FACTOR {c_double(s['FAR_FACTOR'])}",
     ]
     return "\n".join(defines) + "\n\n" + "\n".join(parts)
 
