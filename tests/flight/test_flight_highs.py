@@ -4,8 +4,8 @@ Attainable demands: the least fuel ``min sum F  s.t.  D F = C, limits`` (the C c
 ties by a 1e-9 relative perturbation of the weights, so its fuel is within that of the
 least). Out of reach: the least weighted L1 error ``sum_i wv_i |(D F - C)_i|`` (torque
 rows divided by the layout's length), and the least fuel with at most the error the C
-answer has. Huge demands: the same for their direction scaled to HUGE. With random
-per-cycle limits.
+answer has. Huge demands: the least weighted L1 error of the demand itself, within the
+saturated answer's certificate tolerance. With random per-cycle limits.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import pytest
 from flight_cases import LAYOUTS, demands, layout, needs_cc, random_limits
 from scipy.optimize import linprog
 
+from thrustalloc.allocators.certificate import SATURATED_RTOL
 from thrustalloc.diagnostics import characteristic_length
 from thrustalloc.flight import FlightAllocator
 
@@ -76,13 +77,21 @@ def test_least_fuel_and_nearest_wrench_agree_with_highs(name):
         for w, kind in zip(W, kinds, strict=True):
             a = fa.allocate(w)
             size = np.abs(w).max()
-            target = w * (huge / size) if size > huge else w
+            far = size > huge  # held to the certificate for the demand itself
+            target = w * (huge / size) if far else w
             best = least_fuel(cfg.D, target, lo, hi)
             if a.status.value == "optimal":
                 assert best is not None, f"{kind}: C optimal, HiGHS finds no thrusts"
                 assert abs(a.fuel - best) <= 2e-9 * best + 1e-9 * f_ref, kind
             else:
                 assert a.status.value == "saturated", kind
+                if far:  # the nearest to the demand, within the certificate's tolerance
+                    e_star, _ = elastic(cfg.D, w, lo, hi, wv)
+                    e_c = float(wv @ np.abs(cfg.D @ a.thrusts - w))
+                    assert e_c <= e_star * (1 + 1e-9) + SATURATED_RTOL * (e_c + f_ref), kind
+                    assert e_c >= e_star * (1 - 1e-9), kind
+                    seen[a.status.value] += 1
+                    continue
                 e_star, _ = elastic(cfg.D, target, lo, hi, wv)
                 e_c = float(wv @ np.abs(cfg.D @ a.thrusts - target))
                 assert e_c <= e_star * (1 + 1e-9) + 2e-9 * f_ref, kind
