@@ -90,10 +90,14 @@ class _DaqpPrepared(Prepared):
     def solve_x(
         self, *, q: ArrayLike | None = None, b_eq: ArrayLike | None = None
     ) -> FloatArray | None:
-        """A new QP cost only: update DAQP's linear term and solve, nothing else."""
+        """A new QP cost only: update DAQP's linear term and solve, nothing else.
+
+        ``q`` may be :attr:`cost` itself, written in place by the caller (no copy).
+        """
         if q is None or b_eq is not None or self.kind != "qp" or self._reset or self._pending:
             return super().solve_x(q=q, b_eq=b_eq)
-        np.copyto(self.cost, q, casting="unsafe")
+        if q is not self.cost:
+            np.copyto(self.cost, q, casting="unsafe")
         self._cost_now = None  # the snapshot of solve() is stale now
         model = self._model
         model.update(f=self.cost)

@@ -73,7 +73,7 @@ def test_an_exact_saturated_answer_is_certified_without_a_fallback(
 
 def test_the_compiled_met_test_is_the_verdicts(paper16):
     """scaled_met (qp's hot path) answers as Verdict.met, in both norms, near the edges."""
-    from thrustalloc.allocators._verdict_kernel import scaled_met
+    from thrustalloc.allocators._qp_kernel import scaled_met
     from thrustalloc.allocators.verdict import Verdict
 
     rng = np.random.default_rng(11)

@@ -197,15 +197,16 @@ class QpAllocator(SolvedAllocator):
         self._verdict = self._make_verdict()
         self._build_chain()
         self._first = self._stages[0]
-        # the hot path's buffers (allocate() copies the answer) and compiled met test
-        self._q = np.empty(n)
+        # the hot path's buffer (allocate() copies the answer) and compiled pieces
         self._out = np.empty(n)
-        from thrustalloc.allocators._verdict_kernel import scaled_met  # imports numba
+        from thrustalloc.allocators._qp_kernel import linear_cost, scaled_met  # numba
 
-        self._met = scaled_met
+        self._cost, self._met = linear_cost, scaled_met
+        self._G = np.ascontiguousarray(self._G)
         self._met_C = self._verdict.packed(self._f_scale)
         self._met_for = self._verdict
-        for w in (np.zeros(6), self._config.check_wrench(np.zeros(6))):  # compiles it now
+        for w in (np.zeros(6), self._config.check_wrench(np.zeros(6))):  # compiles them now
+            self._cost(self._G, self._q0, w, np.empty(n))
             self._met(np.zeros(n), w, self._met_C, self._out)
 
     @property
@@ -255,10 +256,9 @@ class QpAllocator(SolvedAllocator):
         if first.bounds != self._bounds_version:  # new limits: to the problems
             self._synced(first)
         if first.fast and self._size <= self._huge:
-            q = self._q
-            np.dot(self._G, wrench, out=q)
-            q += self._q0
             prepared = first.problems[0]
+            q = prepared.cost  # written in place: solve_x then takes it without a copy
+            self._cost(self._G, self._q0, wrench, q)
             try:
                 x = prepared.solve_x(q=q)
             except Exception:  # a backend's own error: the chain takes it

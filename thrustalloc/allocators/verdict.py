@@ -234,7 +234,7 @@ class Verdict:
     def packed(self, scale: FloatArray) -> FloatArray:
         """The constants of :meth:`met` for the compiled form, thrusts ``scale * u``.
 
-        See :func:`~thrustalloc.allocators._verdict_kernel.scaled_met` (the layout).
+        See :func:`~thrustalloc.allocators._qp_kernel.scaled_met` (the layout).
         """
         parts = [scale, self.lo, self.hi, self.D.ravel(), self.wv, [self.tol, float(self.l2)]]
         return np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])

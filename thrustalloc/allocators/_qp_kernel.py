@@ -1,16 +1,28 @@
-"""The verdict's met test compiled (numba): one call on the ``qp`` hot path.
+"""The ``qp`` hot path's compiled pieces (numba): the linear cost and the met test.
 
-:meth:`~thrustalloc.allocators.verdict.Verdict.met` is the rule; :func:`scaled_met` is
-the same test on thrusts given in the solver's scaled units, with the constants the
-verdict packs (:meth:`~thrustalloc.allocators.verdict.Verdict.packed`). Imported when
-an allocator that uses it is built, never by ``import thrustalloc``.
+:func:`linear_cost` is ``q = G C + q0``; :func:`scaled_met` is
+:meth:`~thrustalloc.allocators.verdict.Verdict.met` (the rule) on thrusts given in the
+solver's scaled units, with the constants the verdict packs
+(:meth:`~thrustalloc.allocators.verdict.Verdict.packed`). Imported when an allocator
+that uses them is built, never by ``import thrustalloc``.
 """
 
 from __future__ import annotations
 
 from thrustalloc.solvers.jitcache import njit
 
-__all__ = ["scaled_met"]
+__all__ = ["linear_cost", "scaled_met"]
+
+
+@njit(cache=True, nogil=True)
+def linear_cost(G, q0, w, q):  # pragma: no cover - compiled
+    """``q = G w + q0`` (``G``: (n, m)), into ``q``."""
+    n, m = G.shape
+    for j in range(n):
+        v = q0[j]
+        for i in range(m):
+            v += G[j, i] * w[i]
+        q[j] = v
 
 
 @njit(cache=True, nogil=True)
