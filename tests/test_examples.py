@@ -8,6 +8,8 @@ import importlib
 import pytest
 
 MODULES = [
+    "thrustalloc.allocation",
+    "thrustalloc.allocators.certificate",
     "thrustalloc.allocators.options",
     "thrustalloc.allocators.selection",
     "thrustalloc.validate",

@@ -205,7 +205,7 @@ def not_nearest(error: float, bound: float) -> str:
 
     Examples
     --------
-    >>> not_nearest(1.5, 1.0)[-50:]
+    >>> not_nearest(1.5, 1.0)[-60:]
     'weighted error 1.5 N, 0.5 N above the bound 1 N on the least'
     """
     return (
