@@ -8,6 +8,8 @@ the clock between them. Importing this module imports numba.
 
 from __future__ import annotations
 
+from time import perf_counter
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -81,8 +83,6 @@ class CompiledTree:
         tuple
             ``(x, status, objective, bound, nodes)``, the fields of a ``BranchResult``.
         """
-        from time import perf_counter
-
         if perf_counter() > deadline:
             return None, SolverStatus.FAILED, np.inf, -np.inf, 0
         if self.key.shape[0] < max_nodes + 2:

@@ -193,6 +193,9 @@ class OnOffAllocator(Allocator):
         free = (lo_t > 0) & (hi_t < self._tmin)  # held on below the minimum on-time
         self._least = np.where(free, lo_t, np.maximum(lo_t, self._tmin))
         self._lo_u, self._hi_u, self._hi_t = lo_u, hi_u, hi_t
+        self._least_u = self._least / P
+        # an on-time within SNAP of the period of its bounds is put on them
+        self._lo_snap, self._hi_snap = self._least - SNAP * P, hi_t + SNAP * P
         forced = int(np.count_nonzero(lo_u > 0))
         self._cap = None if self.max_firing is None else max(self.max_firing, forced)
         self._models.set_limits(lo_u, hi_u, np.where(free, -np.inf, 0.0), self._cap)
@@ -257,12 +260,12 @@ class OnOffAllocator(Allocator):
 
     def _answer(self, u: FloatArray, on: NDArray[np.bool_]) -> tuple[FloatArray | None, str]:
         """On-times (s) of duty cycles ``u`` with valves ``on``, or None and why not."""
-        P = self.period
-        bad_off = ~on & (u > SNAP)
-        bad_on = on & ((u * P < self._least - SNAP * P) | (u * P > self._hi_t + SNAP * P))
-        if bad_off.any() or bad_on.any():
+        tp = u * self.period
+        bad = np.where(on, (tp < self._lo_snap) | (tp > self._hi_snap), u > SNAP)
+        if bad.any():
             return None, "the solver's duty cycles break the on-time rows"
-        t = np.where(on, np.clip(u * P, self._least, self._hi_t), 0.0)
+        t = np.clip(tp, self._least, self._hi_t)
+        t[~on] = 0.0
         why = ontime_violations(t, self._least, self._hi_t, self._config.names)
         if not why and self._cap is not None and np.count_nonzero(t) > self._cap:
             why = f"{np.count_nonzero(t)} thrusters fire, more than max_firing = {self._cap}"
@@ -272,7 +275,7 @@ class OnOffAllocator(Allocator):
         self, t: FloatArray, status: Status, gap: float, its: int, message: str, by: str = "highs"
     ) -> Answer:
         u = t / self.period
-        self._start = np.r_[u, (t > 0).astype(float)]
+        self._start = np.concatenate((u, (t > 0).astype(float)))
         self._last = (t, gap)
         return self._fr * u, status, its, message, by, ""
 
@@ -289,7 +292,7 @@ class OnOffAllocator(Allocator):
             b,
             self._lo_u,
             self._hi_u,
-            self._least / self.period,
+            self._least_u,
             self._cap,
             rtol=0.5 * self.mip_gap,
             max_nodes=BRANCH_NODES,
@@ -299,7 +302,7 @@ class OnOffAllocator(Allocator):
         self._infeasible = r.status is _INF
         u = None if r.x is None else np.where(r.x > SNAP, r.x, 0.0)
         if r.status is not _OPT and u is not None:
-            self._start = np.r_[u, (u > 0).astype(float)]  # HiGHS' start: this incumbent
+            self._start = np.concatenate((u, (u > 0).astype(float)))  # HiGHS' start
         if r.status is not _OPT and perf_counter() > deadline:
             best = "" if u is None else ", " + gap_text(self._gap(u * self.period, r.bound))
             return self._failed(
@@ -348,7 +351,7 @@ class OnOffAllocator(Allocator):
 
     def _elastic(self, target: FloatArray, b: FloatArray, deadline: float, huge: bool) -> Answer:
         """Least error, then least fuel at that error; certified before ``saturated``."""
-        bounds = (self._lo_u, self._hi_u, self._least / self.period)
+        bounds = (self._lo_u, self._hi_u, self._least_u)
         start = self._start if self.warm_start else None
         r = self._near.solve(b, bounds, self._cap, start, deadline)
         if r.x is None:
