@@ -18,16 +18,23 @@ time limit of half the period. Prints, per layout:
 Targets (paper16): median <= 1 ms, worst <= the 100 ms period.
 
 Run: ``python benchmarks/bench_onoff.py [--calls 10000] [--min-on-time 0.02]
-[--layouts paper16,random28]``.
+[--layouts paper16,random28] [--write-docs]``. ``--write-docs`` writes the numbers, with
+the machine's load average before and after the runs, to
+``docs/guide/onoff_speed.json`` and their table into ``docs/guide/onoff.md`` (between
+its ``speed`` markers); the page shows nothing else of them.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import platform
 import sys
 import time
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -37,6 +44,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_allocators import controllable_layout, trajectory_stream
 
 PERIOD = 0.1
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "guide"
+MARK_BEGIN = "<!-- speed table: benchmarks/bench_onoff.py --write-docs -->"
+MARK_END = "<!-- end of the speed table -->"
+COLUMNS = (
+    ("layout", "layout"),
+    ("n", "thrusters"),
+    ("median_ms", "median (ms)"),
+    ("p99_ms", "p99 (ms)"),
+    ("worst_ms", "worst (ms)"),
+    ("cpu_median_ms", "CPU median (ms)"),
+    ("cpu_p99_ms", "CPU p99 (ms)"),
+    ("cpu_worst_ms", "CPU worst (ms)"),
+    ("nodes_median", "nodes, median"),
+    ("nodes_max", "nodes, most"),
+    ("statuses", "statuses"),
+    ("above_gap", "optimal above mip_gap"),
+)
 
 
 def layouts() -> dict[str, ta.ThrusterConfig]:
@@ -64,7 +88,10 @@ def run(name: str, cfg: ta.ThrusterConfig, calls: int, t_min: float) -> dict[str
             worst_gap = max(worst_gap, a.gap)
             broken += not a.gap <= alloc.mip_gap
     ms, cms = wall * 1e3, cpu * 1e3
-    out = {
+    out: dict[str, Any] = {
+        "layout": name,
+        "n": cfg.n,
+        "calls": calls,
         "median_ms": float(np.median(ms)),
         "p99_ms": float(np.percentile(ms, 99)),
         "worst_ms": float(ms.max()),
@@ -74,6 +101,10 @@ def run(name: str, cfg: ta.ThrusterConfig, calls: int, t_min: float) -> dict[str
         "nodes_median": float(np.median(nodes)),
         "nodes_p99": float(np.percentile(nodes, 99)),
         "nodes_max": int(nodes.max()),
+        "statuses": dict(statuses),
+        "answered_by": dict(by),
+        "largest_optimal_gap": worst_gap,
+        "above_gap": broken,
     }
     print(
         f"{name:9s} n={cfg.n:2d}  wall median {out['median_ms']:6.3f} ms  p99 "
@@ -89,19 +120,72 @@ def run(name: str, cfg: ta.ThrusterConfig, calls: int, t_min: float) -> dict[str
     return out
 
 
+def _cell(key: str, value: Any) -> str:
+    if key == "statuses":
+        return ", ".join(f"{k} {v}" for k, v in sorted(value.items()))
+    if key.endswith("_ms"):
+        return f"{value:.3f}" if value < 10 else f"{value:.1f}"
+    return f"{value:.0f}" if isinstance(value, float) else str(value)
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    """The Markdown table of ``rows``."""
+    head = "| " + " | ".join(title for _, title in COLUMNS) + " |"
+    rule = "| " + " | ".join("---" for _ in COLUMNS) + " |"
+    body = ["| " + " | ".join(_cell(k, r[k]) for k, _ in COLUMNS) + " |" for r in rows]
+    return "\n".join([head, rule, *body])
+
+
+def shown(meta: dict[str, Any]) -> str:
+    """What the page shows of a run's numbers ``meta``: the conditions, then the table."""
+    calls = meta["rows"][0]["calls"]
+    head = (
+        f"{calls} trajectory demands per layout, period {meta['period_s']:g} s, minimum "
+        f"on-time {meta['min_on_time_s']:g} s, time limit {meta['time_limit_s']:g} s; "
+        f"{meta['cores']} cores, load average {meta['load_average_before']:.1f} before "
+        f"and {meta['load_average_after']:.1f} after the runs."
+    )
+    return head + "\n\n" + table(meta["rows"])
+
+
+def write_page(page: Path, meta: dict[str, Any]) -> None:
+    """Put :func:`shown` of ``meta`` between the markers of ``page``."""
+    text = page.read_text(encoding="utf-8")
+    start, end = text.index(MARK_BEGIN) + len(MARK_BEGIN), text.index(MARK_END)
+    page.write_text(text[:start] + "\n" + shown(meta) + "\n" + text[end:], encoding="utf-8")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=10_000)
     parser.add_argument("--min-on-time", type=float, default=0.02)
     parser.add_argument("--layouts", default="paper16,random28")
+    parser.add_argument("--write-docs", action="store_true")
     args = parser.parse_args()
+    load_before = os.getloadavg()
     print(
         f"onoff: period {PERIOD} s, min_on_time {args.min_on_time} s, time_limit "
-        f"{PERIOD / 2} s, {args.calls} trajectory demands per layout"
+        f"{PERIOD / 2} s, {args.calls} trajectory demands per layout; load average "
+        f"{load_before[0]:.2f} on {os.cpu_count()} cores"
     )
     known = layouts()
-    for name in args.layouts.split(","):
-        run(name, known[name], args.calls, args.min_on_time)
+    names = args.layouts.split(",")
+    rows = [run(name, known[name], args.calls, args.min_on_time) for name in names]
+    load_after = os.getloadavg()
+    print(f"load average after: {load_after[0]:.2f}")
+    if args.write_docs:
+        meta = {
+            "period_s": PERIOD,
+            "min_on_time_s": args.min_on_time,
+            "time_limit_s": PERIOD / 2,
+            "cores": os.cpu_count(),
+            "machine": platform.machine(),
+            "load_average_before": load_before[0],
+            "load_average_after": load_after[0],
+            "rows": rows,
+        }
+        (DOCS / "onoff_speed.json").write_text(json.dumps(meta, indent=1) + "\n")
+        write_page(DOCS / "onoff.md", meta)
 
 
 if __name__ == "__main__":

@@ -311,6 +311,55 @@ def test_warm_and_cold_starts_give_the_same_fuel():
         assert _fuel(a) == pytest.approx(_fuel(b), rel=1e-9)
 
 
+def trajectory(cfg: ta.ThrusterConfig, k: int, seed: int) -> np.ndarray:
+    """A slow random walk of attainable demands, as a control loop asks them period by period."""
+    rng = np.random.default_rng(seed)
+    f = rng.uniform(0, 0.3, cfg.n) * cfg.f_max
+    out = np.empty((k, 6))
+    for i in range(k):
+        f = np.clip(f + rng.normal(0, 0.002, cfg.n) * cfg.f_max, 0, 0.6 * cfg.f_max)
+        out[i] = cfg.D @ f
+    return out
+
+
+def _milp_fuel(cfg: ta.ThrusterConfig, C: np.ndarray) -> float:
+    """Least fuel (N) by scipy's HiGHS MILP on ``[u, z]``: the same problem, another solver."""
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    n, fr, mu = cfg.n, cfg.f_max, TMIN / PERIOD
+    eye, zero = np.eye(n), np.zeros((6, n))
+    rows = [
+        LinearConstraint(np.hstack([cfg.D * fr, zero]), C, C),
+        LinearConstraint(np.hstack([eye, -eye]), -np.inf, 0.0),  # u <= z
+        LinearConstraint(np.hstack([eye, -mu * eye]), 0.0, np.inf),  # u >= mu z
+    ]
+    integrality = np.r_[np.zeros(n), np.ones(n)]
+    res = milp(
+        np.r_[fr, np.zeros(n)],
+        constraints=rows,
+        integrality=integrality,
+        bounds=Bounds(0, 1),
+        options={"mip_rel_gap": 1e-10},
+    )
+    assert res.status == 0
+    return float(res.fun)
+
+
+def test_warm_starts_give_the_least_fuel_of_cold_starts_along_a_trajectory():
+    """200 periods of a control loop on paper16: the previous pattern first changes no fuel."""
+    cfg = ta.load_config("paper16")
+    warm = ta.allocator("onoff", cfg, **SLOW)
+    cold = ta.allocator("onoff", cfg, warm_start=False, **SLOW)
+    for k, C in enumerate(trajectory(cfg, 200, 5)):
+        a, b = warm.allocate(C), cold.allocate(C)
+        assert a.status is b.status is ta.Status.OPTIMAL
+        assert a.gap <= 1e-9 and b.gap <= 1e-9
+        assert _fuel(a) == pytest.approx(_fuel(b), rel=FUEL_RTOL)
+        check_rules(a)
+        if k % 40 == 0:  # and both are the least fuel of HiGHS' MILP (its tolerances)
+            assert _fuel(a) == pytest.approx(_milp_fuel(cfg, C), rel=1e-7)
+
+
 def test_copies_batches_and_pickles():
     cfg = ta.load_config("paper16")
     alloc = ta.allocator("onoff", cfg, min_on_time=0.03, max_firing=8, **SLOW)
