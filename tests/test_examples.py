@@ -18,6 +18,8 @@ MODULES = [
     "thrustalloc.sim.results",
     "thrustalloc.sim.run",
     "thrustalloc.sim.scenario",
+    "thrustalloc.sim.scenario_limits",
+    "thrustalloc.sim.attitude",
     "thrustalloc.sim.scenario_file",
     "thrustalloc.sim.dispersions",
     "thrustalloc.sim.modulator",

@@ -49,7 +49,7 @@ def test_draws_follow_the_dispersions(paper16):
         assert draws["max_misalignment_deg"] == pytest.approx(tilts[-1].max(), abs=1e-6)
         scales.append(sc.thrust_scale)
         offsets.append(sc.body.com - paper16.com)
-        angles.append(ta.sim.body.attitude_error_deg(sc.initial.attitude, [1, 0, 0, 0]))
+        angles.append(ta.sim.attitude.attitude_error_deg(sc.initial.attitude, [1, 0, 0, 0]))
         assert sc.layout is SHORT.layout  # the allocator keeps the nominal layout
     tilts, scales, offsets = np.concatenate(tilts), np.concatenate(scales), np.array(offsets)
     # |N(0, 1 deg)| has mean sqrt(2/pi) deg; thrust scale and com have the sigmas asked

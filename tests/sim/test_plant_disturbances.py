@@ -8,7 +8,8 @@ from scipy.integrate import solve_ivp
 
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
-from thrustalloc.sim.body import Plant, RigidBody, State, quat_to_matrix
+from thrustalloc.sim.attitude import quat_to_matrix
+from thrustalloc.sim.body import Plant, RigidBody, State
 from thrustalloc.sim.plant import (
     ConstantForce,
     ConstantTorque,

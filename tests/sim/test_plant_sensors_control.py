@@ -7,7 +7,8 @@ import pytest
 
 from thrustalloc import allocator, load_config
 from thrustalloc.errors import ConfigError
-from thrustalloc.sim.body import Plant, RigidBody, State, attitude_error_deg, quat_mul
+from thrustalloc.sim.attitude import attitude_error_deg, quat_mul
+from thrustalloc.sim.body import Plant, RigidBody, State
 from thrustalloc.sim.controller import Gains, Integral, PDController, PIDController
 from thrustalloc.sim.plant import (
     ConstantForce,

@@ -24,14 +24,14 @@ from thrustalloc.sim import (
     settling_time,
     simulate,
 )
-from thrustalloc.sim.body import (
-    Plant,
+from thrustalloc.sim.attitude import (
     attitude_error_deg,
     quat_conj,
     quat_from_axis_angle,
     quat_mul,
     quat_to_matrix,
 )
+from thrustalloc.sim.body import Plant
 
 J_ASYM = np.array([[2.0, 0.1, -0.05], [0.1, 3.0, 0.2], [-0.05, 0.2, 4.0]])
 

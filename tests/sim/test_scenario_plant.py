@@ -28,7 +28,8 @@ from thrustalloc.sim import (
     simulate,
 )
 from thrustalloc.sim.assembly import describe_models, scenario_controller
-from thrustalloc.sim.body import Plant, quat_from_axis_angle
+from thrustalloc.sim.attitude import quat_from_axis_angle
+from thrustalloc.sim.body import Plant
 from thrustalloc.sim.dispersions import dispersed_scenario, run_seed
 from thrustalloc.sim.plant import (
     ConstantForce,

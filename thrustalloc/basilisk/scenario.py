@@ -238,7 +238,7 @@ def _measure(
     """The :class:`BasiliskRun` of a finished run: errors, fuel, settling, statuses."""
     from Basilisk.utilities import RigidBodyKinematics
 
-    from thrustalloc.sim.body import attitude_error_deg
+    from thrustalloc.sim.attitude import attitude_error_deg
     from thrustalloc.sim.run import settling_time
 
     times = np.asarray(state_log.times(), dtype=float) / NS

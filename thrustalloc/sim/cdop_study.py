@@ -30,7 +30,8 @@ from thrustalloc.allocation import ACTIVE_RTOL
 from thrustalloc.allocators import allocator as build
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.diagnostics import cdop
-from thrustalloc.sim.body import State, quat_from_axis_angle
+from thrustalloc.sim.attitude import quat_from_axis_angle
+from thrustalloc.sim.body import State
 from thrustalloc.sim.campaign import campaign
 from thrustalloc.sim.controller import Integral
 from thrustalloc.sim.dispersions import Dispersions

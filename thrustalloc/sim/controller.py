@@ -17,7 +17,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.errors import ConfigError
-from thrustalloc.sim.body import RigidBody, State, quat_conj, quat_mul, quat_to_matrix
+from thrustalloc.sim.attitude import quat_conj, quat_mul, quat_to_matrix
+from thrustalloc.sim.body import RigidBody, State
 
 __all__ = ["Gains", "Integral", "PDController", "PIDController"]
 

@@ -38,7 +38,8 @@ from numpy.typing import NDArray
 
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
-from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, quat_mul
+from thrustalloc.sim.attitude import quat_from_axis_angle, quat_mul
+from thrustalloc.sim.body import RigidBody, State
 from thrustalloc.sim.events import EVENT_KINDS, Event
 from thrustalloc.sim.scenario import Scenario
 from thrustalloc.validate import unknown_keys

@@ -20,7 +20,8 @@ from numpy.typing import NDArray
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
 from thrustalloc.files import load_config
-from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, unit_quaternion
+from thrustalloc.sim.attitude import quat_from_axis_angle, unit_quaternion
+from thrustalloc.sim.body import RigidBody, State
 from thrustalloc.sim.controller import Gains, Integral
 from thrustalloc.sim.events import Event
 from thrustalloc.sim.plant import (
@@ -29,6 +30,18 @@ from thrustalloc.sim.plant import (
     HillFrame,
     SensorNoise,
     ThrusterResponse,
+)
+from thrustalloc.sim.scenario_limits import (
+    MAX_CONTROL_STEPS,
+    MAX_DAMPING,
+    MAX_DYNAMICS_STEPS,
+    MAX_MAGNITUDE,
+    MAX_RECORD_BYTES,
+    MIN_TIME_STEP,
+    check_gains,
+    check_magnitudes,
+    check_sizes,
+    check_timing,
 )
 
 __all__ = [
@@ -45,23 +58,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-#: Shortest control period and dynamics step, s.
-MIN_TIME_STEP = 1e-6
-#: Most control steps in one run (``duration / control_period``): 27.8 h at 10 Hz.
-MAX_CONTROL_STEPS = 1_000_000
-#: Most RK4 steps in one run (control steps times steps per period; a compiled step
-#: takes about 0.3 µs, so a run at the limit integrates for about half a minute).
-MAX_DYNAMICS_STEPS = 100_000_000
-#: Largest record of one run (states, wrenches, thrusts, impulses, on-times), bytes.
-MAX_RECORD_BYTES = 1024**3
-#: Largest damping ratio of a controller loop.
-MAX_DAMPING = 1000.0
-#: Largest magnitude of a number of the plant, the initial state and the target (mass,
-#: inertia, centre of mass, positions, speeds, rates, thrust scale), in SI units, and
-#: the inverse of the smallest mass and principal inertia: no product a run forms of
-#: them overflows.
-MAX_MAGNITUDE = 1e100
 
 
 @dataclass(frozen=True)
@@ -201,7 +197,7 @@ class Scenario:
             )
         self._check_timing()
         self._check_sizes()
-        self._check_gains()
+        check_gains(self.gains, self.control_period)
         if not isinstance(self.sources, tuple) or not all(
             isinstance(x, str) for x in self.sources
         ):
@@ -247,83 +243,15 @@ class Scenario:
 
     def _check_timing(self) -> None:
         """Duration, periods: positive, the step within the period, whole periods."""
-        for what in ("duration", "control_period", "dynamics_step"):
-            v = getattr(self, what)
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ConfigError(f"{what}: expected a positive number of seconds, found {v!r}")
-            try:
-                x = float(v)
-            except OverflowError:  # an int beyond float range
-                x = math.inf
-            if not (0 < x < math.inf):
-                raise ConfigError(f"{what}: expected a positive number of seconds, found {v!r}")
+        timing = check_timing(self.duration, self.control_period, self.dynamics_step)
+        for what, x in zip(("duration", "control_period", "dynamics_step"), timing):
             object.__setattr__(self, what, x)
-        for what in ("control_period", "dynamics_step"):
-            v = getattr(self, what)
-            if v < MIN_TIME_STEP:
-                raise ConfigError(
-                    f"{what} {v:g} s: shorter than the limit of {MIN_TIME_STEP:g} s "
-                    "(MIN_TIME_STEP); use a longer step"
-                )
-        if self.dynamics_step > self.control_period:
-            raise ConfigError(
-                f"dynamics_step {self.dynamics_step:g} s: must not exceed the control "
-                f"period {self.control_period:g} s"
-            )
-        steps = self.duration / self.control_period
-        if steps > MAX_CONTROL_STEPS + 0.5:
-            raise ConfigError(
-                f"duration {self.duration:g} s: {steps:.3g} control steps of "
-                f"{self.control_period:g} s, above the limit of {MAX_CONTROL_STEPS:,} per run "
-                "(MAX_CONTROL_STEPS); shorten the run or lengthen control_period"
-            )
-        if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
-            raise ConfigError(
-                f"duration {self.duration:g} s: not a whole number of control periods of "
-                f"{self.control_period:g} s; use e.g. {round(steps) * self.control_period:g}"
-            )
 
     def _check_sizes(self) -> None:
         """RK4 steps and record bytes within their limits (the step count is checked)."""
-        K = self.steps
-        per_period = math.ceil(self.control_period / self.dynamics_step * (1 - 1e-12))
-        if K * per_period > MAX_DYNAMICS_STEPS:
-            raise ConfigError(
-                f"dynamics_step {self.dynamics_step:g} s: {K:,} control steps of "
-                f"{per_period:,} RK4 steps each is {K * per_period:.3g} steps, above the "
-                f"limit of {MAX_DYNAMICS_STEPS:,} per run (MAX_DYNAMICS_STEPS); use a "
-                "longer dynamics_step or a shorter run"
-            )
-        n = self.layout.n
-        # states (13), wrench (6), thrusts, impulse, on-times (n each), status, time
-        per_step = 8 * (13 + 6 + 3 * n + 2)
-        if K * per_step > MAX_RECORD_BYTES:
-            raise ConfigError(
-                f"duration {self.duration:g} s: the record of {K:,} control steps of "
-                f"{n} thrusters takes {K * per_step / 1024**3:.3g} GiB, above the limit of "
-                f"{MAX_RECORD_BYTES / 1024**3:g} GiB (MAX_RECORD_BYTES); shorten the run "
-                "or lengthen control_period"
-            )
-
-    def _check_gains(self) -> None:
-        """Each loop no faster than the sampling allows and not absurdly damped."""
-        if not isinstance(self.gains, Gains):
-            raise ConfigError(f"gains: expected Gains, found {type(self.gains).__name__}")
-        nyquist = math.pi / self.control_period
-        for loop in ("attitude", "position"):
-            w = getattr(self.gains, f"{loop}_bandwidth")
-            if w > nyquist:
-                raise ConfigError(
-                    f"controller: {loop}_bandwidth {w:g} rad/s is above the Nyquist "
-                    f"frequency pi / control_period = {nyquist:.4g} rad/s, the fastest "
-                    "loop a controller sampled every period can have; lower it"
-                )
-            z = getattr(self.gains, f"{loop}_damping")
-            if z > MAX_DAMPING:
-                raise ConfigError(
-                    f"controller: {loop}_damping {z:g} is above the limit of "
-                    f"{MAX_DAMPING:g} (MAX_DAMPING); lower it"
-                )
+        check_sizes(
+            self.steps, self.duration, self.control_period, self.dynamics_step, self.layout.n
+        )
 
     def _check_body_and_state(self) -> None:
         """The body and the initial state: of their types, finite, a unit attitude."""
@@ -338,31 +266,7 @@ class Scenario:
                     f"initial {what}: expected 3 finite numbers, found {np.asarray(v).tolist()}"
                 )
         unit_quaternion(self.initial.attitude, "initial attitude")
-        body = self.body
-        values = [
-            ("plant: mass", [body.mass]),
-            ("plant: inertia", np.asarray(body.inertia).ravel()),
-            ("plant: com", [] if body.com is None else np.asarray(body.com)),
-            *(
-                (f"initial {w}", np.asarray(getattr(self.initial, w)))
-                for w in ("position", "velocity", "rate")
-            ),
-            ("target position", np.asarray(self.target_position, dtype=float)),
-            ("thrust_scale", [] if self.thrust_scale is None else np.asarray(self.thrust_scale)),
-        ]
-        for what, v in values:
-            big = float(np.max(np.abs(v))) if len(v) else 0.0
-            if big > MAX_MAGNITUDE:
-                raise ConfigError(
-                    f"{what}: {big:g} is above the limit of {MAX_MAGNITUDE:g} (MAX_MAGNITUDE) "
-                    "in SI units; check the units"
-                )
-        small = min(body.mass, float(np.linalg.eigvalsh(body.inertia).min()))
-        if small < 1 / MAX_MAGNITUDE:
-            raise ConfigError(
-                f"plant: mass or principal inertia {small:g} is below the limit of "
-                f"{1 / MAX_MAGNITUDE:g} (1 / MAX_MAGNITUDE) in SI units; check the units"
-            )
+        check_magnitudes(self.body, self.initial, self.target_position, self.thrust_scale)
 
     def _check_arrays(self) -> None:
         """Thrust scale and target position: finite, of their shapes, made read-only."""

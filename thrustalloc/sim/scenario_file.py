@@ -80,7 +80,8 @@ from thrustalloc.allocators.options import check_options
 from thrustalloc.allocators.selection import allocator_names
 from thrustalloc.errors import BackendNotFound, ConfigError, OptionError
 from thrustalloc.files import BUILTIN_LAYOUTS, load_config
-from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, unit_quaternion
+from thrustalloc.sim.attitude import quat_from_axis_angle, unit_quaternion
+from thrustalloc.sim.body import RigidBody, State
 from thrustalloc.sim.dispersions import dispersions_from_dict
 from thrustalloc.sim.events import EVENT_KINDS, Event
 from thrustalloc.sim.modulator import check_pulses

@@ -28,7 +28,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.errors import ConfigError
-from thrustalloc.sim.body import State, quat_to_matrix
+from thrustalloc.sim.attitude import quat_to_matrix
+from thrustalloc.sim.body import State
 from thrustalloc.sim.plant.hill import HillFrame, rotation_z, uncompiled, vector3
 
 __all__ = ["FORCE_FRAMES", "ConstantForce", "ConstantTorque", "Disturbance", "GravityGradient"]
@@ -161,7 +162,8 @@ class GravityGradient:
 
     Examples
     --------
-    >>> from thrustalloc.sim.body import State, quat_from_axis_angle
+    >>> from thrustalloc.sim.attitude import quat_from_axis_angle
+    >>> from thrustalloc.sim.body import State
     >>> q = quat_from_axis_angle([0.0, 0.0, 1.0], np.radians(30))  # pitched in the orbit plane
     >>> s = State(np.zeros(3), np.zeros(3), q, np.zeros(3))
     >>> gg = GravityGradient()

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from thrustalloc.errors import ConfigError
-from thrustalloc.sim.body import State, quat_from_axis_angle, quat_mul
+from thrustalloc.sim.attitude import quat_from_axis_angle, quat_mul
+from thrustalloc.sim.body import State
 from thrustalloc.sim.plant.thruster_errors import non_negative
 
 __all__ = ["NoisySensors", "SensorNoise"]
