@@ -43,7 +43,7 @@ def runs(args):
     import psutil
     from thrustalloc.allocators.selection import options_for
     from thrustalloc.sim import default_scenario
-    from thrustalloc.sim.campaign import _chunk_runs
+    from thrustalloc.sim.campaigns import _chunk_runs
     from thrustalloc.sim.dispersions import Dispersions
     sc = default_scenario(duration=duration)
     ctx = (sc, Dispersions(), 0, options_for(["lp"], None, base=sc.options), None, True)

@@ -433,7 +433,7 @@ def _md_cell(text: str) -> str:
 def section(results: list[Result], interrupts: list[Interrupt], startup_s: float) -> str:
     """The docs section (MyST Markdown) of a run of the corpus."""
     from thrustalloc.schedulers import CONNECT_TIMEOUT
-    from thrustalloc.sim.campaign import MAX_RUNS
+    from thrustalloc.sim.campaigns import MAX_RUNS
     from thrustalloc.sim.scenario import (
         MAX_CONTROL_STEPS,
         MAX_DAMPING,
@@ -450,8 +450,8 @@ def section(results: list[Result], interrupts: list[Interrupt], startup_s: float
         "",
         "`thrustalloc simulate` checks everything it is given before any run: a mistake is "
         "one line on standard error naming the file, the item and the fix, and exit code 2. "
-        "The limits it holds a scenario to (`thrustalloc.sim.scenario`, "
-        "`thrustalloc.sim.campaign`, `thrustalloc.schedulers`):",
+        "The limits it holds a scenario to (`thrustalloc.sim.scenario_limits`, "
+        "`thrustalloc.sim.campaigns`, `thrustalloc.schedulers`):",
         "",
         "| limit | value | why |",
         "|---|---|---|",

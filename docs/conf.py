@@ -114,7 +114,7 @@ nitpick_ignore = [
     ("py:attr", "weights"),
     ("py:class", "thrustalloc.allocators.state.AllocatorState"),
     ("py:func", "iter_cdop_summaries"),
-    ("py:func", "thrustalloc.cdop_summary.iter_cdop_summaries"),
+    ("py:func", "thrustalloc.cdop_sizes.iter_cdop_summaries"),
     ("py:func", "thrustalloc.solvers.registry.register"),
     ("py:mod", "thrustalloc.local_cluster"),
     ("py:class", "thrustalloc.basilisk.modules.StepRecord"),

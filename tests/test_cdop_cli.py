@@ -166,7 +166,7 @@ def test_plot_writes_the_histograms(capsys, tmp_path):
     figure = tmp_path / "cdop.png"
     run(capsys, "cdop", "--sizes", "7-9", "--max-groups", "0", "--plot", figure)
     assert figure.stat().st_size > 1000
-    from thrustalloc.cdop_summary import cdop_summary
+    from thrustalloc.cdop_sizes import cdop_summary
     from thrustalloc.plots.cdop import plot_cdop_histograms
 
     found = cdop_summary(ta.load_config("paper16"), [5, 7, 8])

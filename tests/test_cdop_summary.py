@@ -12,7 +12,7 @@ from test_facets import structured_layout
 
 import thrustalloc as ta
 import thrustalloc.spanning as spanning
-from thrustalloc.cdop_summary import PERCENTILES, cdop_summary
+from thrustalloc.cdop_sizes import PERCENTILES, cdop_summary
 from thrustalloc.diagnostics import column_norms_sq
 from thrustalloc.full_rank import sweep_context, zero_sets
 from thrustalloc.parallel import ChunkRunner
@@ -162,7 +162,7 @@ def test_a_layout_below_rank_six_has_nothing_to_count():
     ],
 )
 def test_bad_arguments_fail_before_any_work(paper16, kwargs, fragment):
-    from thrustalloc.cdop_summary import iter_cdop_summaries
+    from thrustalloc.cdop_sizes import iter_cdop_summaries
 
     with pytest.raises(ta.OptionError, match=fragment):
         iter_cdop_summaries(paper16, [7], **kwargs)

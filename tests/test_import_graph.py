@@ -46,7 +46,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "thrustalloc.facets",
             "thrustalloc.sweeps",
             "thrustalloc.study_groups",
-            "thrustalloc.cdop_summary",
+            "thrustalloc.cdop_sizes",
             "thrustalloc.cdop_stats",
             "thrustalloc.sweep_tables",
             "thrustalloc._span_kernel",
@@ -61,7 +61,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     (
         "studies",
         (
-            "thrustalloc.compare",
+            "thrustalloc.compare_allocators",
             "thrustalloc.comparison",
             "thrustalloc.analysis",
             "thrustalloc.execution_errors",

@@ -9,8 +9,8 @@ from thrustalloc.allocation import ACTIVE_RTOL, LIMIT_RTOL, Allocation, Status
 from thrustalloc.allocators import Allocator, allocator, available_allocators
 from thrustalloc.allocators.failed import FailedAllocator, failed_allocator
 from thrustalloc.analysis import check_layout, com_sweep, failure_tolerance, inscribed_ball
-from thrustalloc.cdop_summary import cdop_summary
-from thrustalloc.compare import CompareRecord, Comparison, compare
+from thrustalloc.cdop_sizes import cdop_summary
+from thrustalloc.compare_allocators import CompareRecord, Comparison, compare
 from thrustalloc.config import WRENCH_LABELS, ThrusterConfig
 from thrustalloc.diagnostics import cdop, pinv_amplification
 from thrustalloc.errors import (

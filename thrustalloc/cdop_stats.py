@@ -1,6 +1,6 @@
 r"""What one chunk of subsets contributes to a CDOP summary, and how parts merge.
 
-:mod:`thrustalloc.cdop_summary` sweeps the subsets of each size in chunks
+:mod:`thrustalloc.cdop_sizes` sweeps the subsets of each size in chunks
 (:mod:`thrustalloc.subsets`); each chunk, wherever it runs, returns a
 :class:`ChunkStats` of a few kilobytes, and the parts merge in chunk order into the
 summary of the size. Everything is exact but the percentiles:

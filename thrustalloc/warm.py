@@ -49,7 +49,7 @@ def warm() -> float:
         from thrustalloc.allocators import allocator
         from thrustalloc.files import load_config
         from thrustalloc.sim import default_scenario
-        from thrustalloc.sim.run import run
+        from thrustalloc.sim.closed_loop import run
         from thrustalloc.spanning import subset_positive_span
 
         scenario = default_scenario(duration=0.1)

@@ -1,6 +1,5 @@
 """``thrustalloc cdop`` and ``check``: bad input, empty results, streamed output."""
 
-import importlib
 import json
 
 import pytest
@@ -40,8 +39,7 @@ def test_scheduler_that_does_not_answer_fails_before_any_work(capsys, monkeypatc
     def no_work(*args, **kwargs):
         raise AssertionError("work started")
 
-    # the module by its import name: ta.cdop_summary is the function of that name
-    monkeypatch.setattr(importlib.import_module("thrustalloc.cdop_summary"), "_summaries", no_work)
+    monkeypatch.setattr("thrustalloc.cdop_sizes._summaries", no_work)
     monkeypatch.setattr("thrustalloc.analysis.report.facet_sweep", no_work)
     assert main([command, "--scheduler", f"tcp://127.0.0.1:{free_port()}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

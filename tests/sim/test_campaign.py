@@ -19,7 +19,7 @@ from thrustalloc.sim import (
     default_scenario,
     run,
 )
-from thrustalloc.sim.campaign import dispersed_scenario, summarise
+from thrustalloc.sim.campaigns import dispersed_scenario, summarise
 
 SHORT = default_scenario(duration=20.0)
 NONE = Dispersions(

@@ -28,7 +28,7 @@ import thrustalloc as ta
 from thrustalloc.cli import main
 from thrustalloc.schedulers import CONNECT_TIMEOUT
 from thrustalloc.sim import default_scenario, load_scenario
-from thrustalloc.sim.campaign import MAX_RUNS, campaign
+from thrustalloc.sim.campaigns import MAX_RUNS, campaign
 from thrustalloc.sim.scenario import (
     MAX_CONTROL_STEPS,
     MAX_MAGNITUDE,
@@ -36,8 +36,7 @@ from thrustalloc.sim.scenario import (
     MIN_TIME_STEP,
 )
 
-#: The module (``thrustalloc.sim.campaign`` is also the name of its function).
-CAMPAIGN = importlib.import_module("thrustalloc.sim.campaign")
+CAMPAIGN = importlib.import_module("thrustalloc.sim.campaigns")
 
 
 def no_work(monkeypatch):

@@ -239,7 +239,7 @@ def _measure(
     from Basilisk.utilities import RigidBodyKinematics
 
     from thrustalloc.sim.attitude import attitude_error_deg
-    from thrustalloc.sim.run import settling_time
+    from thrustalloc.sim.closed_loop import settling_time
 
     times = np.asarray(state_log.times(), dtype=float) / NS
     sigma = np.asarray(state_log.sigma_BN, dtype=float)

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from thrustalloc.cdop_summary import (
+from thrustalloc.cdop_sizes import (
     BEST,
     BINS,
     MAX_GROUPS,

@@ -10,8 +10,8 @@ import json
 from collections.abc import Sequence
 from typing import Any
 
+from thrustalloc.cdop_sizes import MAX_GROUPS, PERCENTILES, SizeSummary
 from thrustalloc.cdop_stats import FINE_BINS
-from thrustalloc.cdop_summary import MAX_GROUPS, PERCENTILES, SizeSummary
 from thrustalloc.cli._format import plain, to_csv, to_table
 
 __all__ = ["CSV_TABLES", "EPILOG", "summary_csv", "summary_json", "summary_table"]

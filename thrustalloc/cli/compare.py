@@ -13,7 +13,7 @@ from typing import Any
 from thrustalloc.cli._args import check_output_paths, parse_allocators, parse_failed, parse_stuck
 from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json
 from thrustalloc.cli.compare_table import TABLE_WIDTH, answered, format_table
-from thrustalloc.compare import Comparison, compare
+from thrustalloc.compare_allocators import Comparison, compare
 from thrustalloc.files import load_config, load_demands
 from thrustalloc.plots.allocations import FIGURE_FORMATS
 

@@ -158,7 +158,7 @@ def run_campaign(
 
 def campaign_counts(args: argparse.Namespace) -> tuple[int, ...]:
     """``--runs``, ``--chunk-size``, ``--seed`` checked (runs within the limit)."""
-    from thrustalloc.sim.campaign import check_runs
+    from thrustalloc.sim.campaigns import check_runs
     from thrustalloc.validate import parse_int, parse_positive_int
 
     runs = check_runs(args.runs, "--runs")

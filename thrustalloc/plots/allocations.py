@@ -1,4 +1,4 @@
-"""Figures of a :class:`~thrustalloc.compare.Comparison`.
+"""Figures of a :class:`~thrustalloc.compare_allocators.Comparison`.
 
 :func:`plot_thrusts` shows every thruster's thrust per allocator and demand against its
 limits (a ``failed`` answer draws no bars); :func:`plot_cdop_error` shows the CDOP of
@@ -22,7 +22,7 @@ from thrustalloc.plots._mpl import require_matplotlib
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from thrustalloc.compare import CompareRecord, Comparison
+    from thrustalloc.compare_allocators import CompareRecord, Comparison
 
 __all__ = [
     "FIGURE_FORMATS",
@@ -130,7 +130,7 @@ def plot_thrusts(
     Parameters
     ----------
     result : Comparison
-        From :func:`thrustalloc.compare.compare`.
+        From :func:`thrustalloc.compare_allocators.compare`.
     demands, allocators : sequence of str, optional
         Subsets to draw (default: all, in the comparison's order).
 
@@ -238,7 +238,7 @@ def plot_cdop_error(result: Comparison, allocators: Sequence[str] | None = None)
     Parameters
     ----------
     result : Comparison
-        From :func:`thrustalloc.compare.compare`.
+        From :func:`thrustalloc.compare_allocators.compare`.
     allocators : sequence of str, optional
         Subset to draw (default: all).
 

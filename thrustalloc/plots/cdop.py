@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from thrustalloc.cdop_summary import SizeSummary
+from thrustalloc.cdop_sizes import SizeSummary
 from thrustalloc.plots._mpl import require_matplotlib
 
 __all__ = ["plot_cdop_histograms"]
@@ -17,7 +17,7 @@ def plot_cdop_histograms(summaries: Sequence[SizeSummary], *, title: str | None 
     Parameters
     ----------
     summaries : sequence of SizeSummary
-        From :func:`thrustalloc.cdop_summary.cdop_summary`; sizes with no counted
+        From :func:`thrustalloc.cdop_sizes.cdop_summary`; sizes with no counted
         subset are left out.
     title : str, optional
         Figure title.
@@ -34,7 +34,7 @@ def plot_cdop_histograms(summaries: Sequence[SizeSummary], *, title: str | None 
     Examples
     --------
     >>> import thrustalloc as ta
-    >>> from thrustalloc.cdop_summary import cdop_summary
+    >>> from thrustalloc.cdop_sizes import cdop_summary
     >>> fig = plot_cdop_histograms(cdop_summary(ta.load_config("paper16"), [7, 8]))
     >>> len(fig.axes)
     2

@@ -14,12 +14,12 @@ integration kernel is compiled on the first run.
 from __future__ import annotations
 
 from thrustalloc.sim.body import DEFAULT_INERTIA, DEFAULT_MASS, RigidBody, State
-from thrustalloc.sim.campaign import Campaign, CampaignRun, campaign
+from thrustalloc.sim.campaigns import Campaign, CampaignRun, campaign
+from thrustalloc.sim.closed_loop import run
 from thrustalloc.sim.controller import Gains, Integral, PDController, PIDController
 from thrustalloc.sim.dispersions import Dispersions
 from thrustalloc.sim.events import Event
 from thrustalloc.sim.results import SimRecord, SimResult, Simulation, settling_time
-from thrustalloc.sim.run import run
 from thrustalloc.sim.scenario import Scenario, Settling, default_scenario
 from thrustalloc.sim.scenario_file import load_scenario
 from thrustalloc.sim.simulation import simulate

@@ -32,12 +32,12 @@ from thrustalloc.config import ThrusterConfig
 from thrustalloc.diagnostics import cdop
 from thrustalloc.sim.attitude import quat_from_axis_angle
 from thrustalloc.sim.body import State
-from thrustalloc.sim.campaign import campaign
+from thrustalloc.sim.campaigns import campaign
+from thrustalloc.sim.closed_loop import run
 from thrustalloc.sim.controller import Integral
 from thrustalloc.sim.dispersions import Dispersions
 from thrustalloc.sim.plant import ExecutionErrors, GravityGradient, HillFrame
 from thrustalloc.sim.results import SimResult
-from thrustalloc.sim.run import run
 from thrustalloc.sim.scenario import Scenario, Settling, default_scenario
 from thrustalloc.subset_search import smallest_cdop_subset
 

@@ -14,8 +14,8 @@ from typing import Any
 
 from thrustalloc.allocators import allocator as build
 from thrustalloc.allocators.selection import allocator_names, options_for
+from thrustalloc.sim.closed_loop import Controller, run
 from thrustalloc.sim.results import Simulation
-from thrustalloc.sim.run import Controller, run
 from thrustalloc.sim.scenario import Scenario, default_scenario
 from thrustalloc.sim.scenario_file import load_scenario
 from thrustalloc.sim.valves import with_control_period

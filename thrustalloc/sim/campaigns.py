@@ -29,8 +29,8 @@ from thrustalloc.allocators.selection import allocator_names, options_for
 from thrustalloc.errors import OptionError
 from thrustalloc.interrupts import Interrupted
 from thrustalloc.parallel import imap_chunks, resolve_scheduler
+from thrustalloc.sim.closed_loop import run
 from thrustalloc.sim.dispersions import Dispersions, dispersed_scenario
-from thrustalloc.sim.run import run
 from thrustalloc.sim.scenario import Scenario, default_scenario
 from thrustalloc.sim.scenario_file import load_scenario
 from thrustalloc.sim.valves import with_control_period

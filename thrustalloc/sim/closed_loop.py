@@ -41,7 +41,8 @@ from thrustalloc.allocation import LIMIT_RTOL, Status
 from thrustalloc.allocators.base import Allocator
 from thrustalloc.errors import DemandError, OptionError
 from thrustalloc.sim.assembly import assemble
-from thrustalloc.sim.body import Plant, State, attitude_error_deg
+from thrustalloc.sim.attitude import attitude_error_deg
+from thrustalloc.sim.body import Plant, State
 from thrustalloc.sim.modulator import make_modulator
 from thrustalloc.sim.results import SimRecord, SimResult, run_measures, settling_time
 from thrustalloc.sim.scenario import Scenario
