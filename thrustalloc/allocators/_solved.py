@@ -31,7 +31,7 @@ from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import HUGE_FACTOR, Allocator, Answer
 from thrustalloc.allocators.batch import BatchRows
 from thrustalloc.allocators.reach import Found, family, reach_lps, reach_solve
-from thrustalloc.allocators.rows import solved_rows
+from thrustalloc.allocators.rows import huge_scaled, solved_rows
 from thrustalloc.allocators.verdict import Check, ReachResult
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import resolve_length
@@ -228,7 +228,7 @@ class SolvedAllocator(Allocator):
                 return thrusts, Status.OPTIMAL, first[2], "", stage.backend, ""
             return self._through_chain(wrench, False, first)
         # a huge demand is solved for its direction at the size HUGE_FACTOR * reach
-        return self._through_chain(wrench * (self._huge / self._size), True)
+        return self._through_chain(huge_scaled(wrench, self._size, self._huge), True)
 
     def _through_chain(
         self,

@@ -49,6 +49,7 @@ from thrustalloc.allocators.ontimes import (
     check_min_on_time,
     ontime_violations,
 )
+from thrustalloc.allocators.rows import huge_scaled
 from thrustalloc.allocators.verdict import Check, ReachResult
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ThrustAllocError
@@ -242,7 +243,7 @@ class OnOffAllocator(Allocator):
         if self._synced != self._version:
             self._sync()
         huge = self._size > self._huge
-        target = wrench * (self._huge / self._size) if huge else wrench
+        target = huge_scaled(wrench, self._size, self._huge)
         b = self._rs * target
         try:
             got = None if huge else self._branched(target, b, deadline)

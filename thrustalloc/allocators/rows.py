@@ -25,6 +25,7 @@ __all__ = [
     "call_rows",
     "closed_form_rows",
     "huge_rows",
+    "huge_scaled",
     "loop_rows",
     "scaled_rows",
     "solved_rows",
@@ -61,6 +62,37 @@ def huge_rows(W: FloatArray, huge: float) -> NDArray[np.bool_]:
     return np.abs(W).max(axis=1, initial=0.0) > huge
 
 
+def huge_scaled(W: FloatArray, size: float | FloatArray, huge: float) -> FloatArray:
+    """A huge demand scaled down to its direction at size ``huge``; any other as it is.
+
+    The one place of the rule: a demand whose largest component ``size`` exceeds
+    ``huge`` is solved for ``W * (huge / size)``, so no solver ever sees a huge number.
+
+    Parameters
+    ----------
+    W : ndarray, shape (6,) or (k, 6)
+        One demand, or rows of demands.
+    size : float or ndarray, shape (k,)
+        The largest component (absolute value) of the demand, or of each row.
+    huge : float
+        Size beyond which a demand is huge.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> huge_scaled(np.array([0, 0, 0, 0, 40.0, -20.0]), 40.0, 10.0).tolist()
+    [0.0, 0.0, 0.0, 0.0, 10.0, -5.0]
+    """
+    if W.ndim == 1:
+        return W * (huge / size) if size > huge else W
+    huge_ = size > huge
+    if not huge_.any():
+        return W
+    T = W.copy()
+    T[huge_] *= (huge / size[huge_])[:, None]
+    return T
+
+
 def scaled_rows(W: FloatArray, huge: float) -> FloatArray:
     """The rows as ``allocate()`` hands them to the solvers: a huge demand scaled down.
 
@@ -75,13 +107,7 @@ def scaled_rows(W: FloatArray, huge: float) -> FloatArray:
     >>> scaled_rows(np.array([[0, 0, 0, 0, 40.0, -20.0]]), 10.0).tolist()
     [[0.0, 0.0, 0.0, 0.0, 10.0, -5.0]]
     """
-    size = np.abs(W).max(axis=1, initial=0.0)
-    huge_ = size > huge
-    if not huge_.any():
-        return W
-    T = W.copy()
-    T[huge_] *= (huge / size[huge_])[:, None]
-    return T
+    return huge_scaled(W, np.abs(W).max(axis=1, initial=0.0), huge)
 
 
 def loop_rows(n: int, W: FloatArray, answer_rows: AnswerRows) -> BatchRows:
