@@ -341,18 +341,18 @@ def test_claim_parser_and_checker_catch_wrong_values():
     ns: dict[str, Any] = {}
     ok = Block(1, "", "x = 2.5691\nx  # 2.569\nx, 'ab'  # 2.569 N, 'ab'\n(1, 2)  # (1, 2)\n")
     assert run_block(ok, ns) == 4
-    for code in (
-        "2.571  # 2.569\n",  # off in the printed digits
-        "'abc'  # 'abd'\n",
-        "'abc'  # 'abd...'\n",
-        "(1, 2)  # (1, 3)\n",
-        "True  # False\n",
-        "[0.5, 0.25]  # [0.5, 0.26]\n",
-        "3  # three apples\n",  # prose where a value belongs
-        "1, 2  # 1\n",  # one claim for two values
-        "1, 2, 3  # 1, 2\n",  # fewer claims than values
+    for code, why in (
+        ("2.571  # 2.569\n", r"claimed 2\.569, got 2\.571"),  # off in the printed digits
+        ("'abc'  # 'abd'\n", r"claimed 'abd', got 'abc'"),
+        ("'abc'  # 'abd...'\n", r"claimed 'abd\.\.\.', got 'abc'"),
+        ("(1, 2)  # (1, 3)\n", r"claimed \(1, 3\), got \(1, 2\)"),
+        ("True  # False\n", r"claimed False = False, got True"),
+        ("[0.5, 0.25]  # [0.5, 0.26]\n", r"Not equal to tolerance(.|\n)*0\.26 \(DESIRED\)"),
+        ("3  # three apples\n", r"the comment 'three apples' is not a value claim"),  # prose
+        ("1, 2  # 1\n", r"claimed the number 1, got \(1, 2\)"),  # one claim for two values
+        ("1, 2, 3  # 1, 2\n", r"3 values but 2 claims in '1, 2'"),  # fewer claims than values
     ):
-        with pytest.raises(AssertionError):
+        with pytest.raises(AssertionError, match=why):
             run_block(Block(1, "", code), {})
     assert parse_claim("Status.OPTIMAL: it is") == ("name", "Status.OPTIMAL")
     assert parse_claim("0.06 N") == ("number", Decimal("0.06"))

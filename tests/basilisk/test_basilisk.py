@@ -266,7 +266,8 @@ def test_allocator_module_checks_modulator_and_period(capfd):
     with pytest.raises(OptionError, match="built for 3 thrusters"):
         tb.allocator_module(alloc, PulseModulator([1.0, 1.0, 1.0], 0.1))
     wrenches = np.zeros((3, 6))
-    with pytest.raises(RuntimeError):  # Basilisk wraps what a Python module raises
+    # Basilisk wraps what a Python module raises; the module's own message goes to stderr
+    with pytest.raises(RuntimeError, match=r"director method error.*UpdateState"):
         _drive_allocator_module(alloc, PulseModulator(config.f_max, 0.2), wrenches, 0.1)
     assert "modulator's period is 0.2 s" in capfd.readouterr().err
 
