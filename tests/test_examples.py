@@ -10,6 +10,9 @@ import pytest
 MODULES = [
     "thrustalloc.allocators.options",
     "thrustalloc.allocators.selection",
+    "thrustalloc.allocators.rows",
+    "thrustalloc.solvers.dualsimplex_",
+    "thrustalloc.solvers.elastic",
     "thrustalloc.validate",
     "thrustalloc.wrench",
     "thrustalloc._input",

@@ -34,6 +34,7 @@ from thrustalloc.allocators.verdict import CERT_RTOL, WRENCH_RTOL, wrench_scale
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.diagnostics import resolve_length
 from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc.solvers.dualsimplex_ import independent_columns
 
 __all__ = ["ITERATION_BOUND", "FlightData", "flight_data", "render", "valid_prefix"]
 
@@ -114,19 +115,15 @@ def valid_prefix(prefix: object) -> str:
 
 
 def _crash_basis(A: FloatArray, prefer: NDArray[np.int64]) -> NDArray[np.int64]:
-    """``m`` linearly independent columns of ``A``, taken greedily in ``prefer`` order."""
-    m = A.shape[0]
-    Q = np.zeros((m, 0))
-    chosen: list[int] = []
-    for j in prefer:
-        v = A[:, j] - Q @ (Q.T @ A[:, j])
-        v = v - Q @ (Q.T @ v)
-        nv = float(np.linalg.norm(v))
-        if nv > 1e-8 * max(1.0, float(np.linalg.norm(A[:, j]))):
-            Q = np.hstack([Q, (v / nv)[:, None]])
-            chosen.append(int(j))
-            if len(chosen) == m:
-                return np.array(chosen, dtype=np.int64)
+    """``m`` linearly independent columns of ``A``, taken greedily in ``prefer`` order.
+
+    The simplex backend's crash basis
+    (:func:`~thrustalloc.solvers.dualsimplex_.independent_columns`), or a
+    :class:`ConfigError` for a layout whose ``D`` has rank below 6.
+    """
+    chosen = independent_columns(A, prefer)
+    if len(chosen) == A.shape[0]:
+        return chosen
     raise ConfigError(
         f"the layout's D has rank {len(chosen)} < 6: the flight allocator needs thrusters "
         "that make every wrench direction (check the layout with `thrustalloc check`)"

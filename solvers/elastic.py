@@ -1,0 +1,217 @@
+r"""An LP and its elastic forms solved in one compiled call of the simplex kernel.
+
+:class:`ElasticChain` runs an LP with equality rows and, when it is infeasible, its
+elastic forms (least weighted L1 row error, then least cost at that error) in one
+call of :mod:`thrustalloc.solvers._simplex_kernel`, on three problems prepared on the
+``simplex`` backend (:mod:`thrustalloc.solvers.dualsimplex_`, which re-exports both
+names). :func:`elastic_chain` builds one where the problems allow it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .base import Prepared
+from .jitcache import compile_notice
+from .problems import FloatArray
+
+__all__ = ["ElasticChain", "elastic_chain"]
+
+_KERNEL = str(Path(__file__).with_name("_simplex_kernel.py"))  # the compiled source
+
+
+def _warm_demands(m: int) -> tuple[FloatArray, FloatArray]:
+    """Zero right-hand sides, writable and read-only: numba compiles one version each."""
+    ro = np.zeros(m)
+    ro.setflags(write=False)
+    return np.zeros(m), ro
+
+
+class ElasticChain:
+    r"""An LP with equality rows and, when it is infeasible, its elastic forms, in one call.
+
+    Given three problems prepared on the ``simplex`` backend::
+
+        exact:    min c'x      s.t.  A x = b,                       lb <= x <= ub
+        nearest:  min 1's      s.t.  A x - s+ + s- = b,             lb <= x <= ub, s >= 0
+        at_error: min c'x      s.t.  A x - s+ + s- = b,  1's <= e,  lb <= x <= ub, s >= 0
+
+    (``s = [s+, s-]``, any column order as long as the first ``n`` are ``x``, and the
+    elastic problems may weight the row errors) :meth:`solve` sets ``b = rs * w``,
+    solves ``exact`` and, when it is infeasible, ``nearest`` and then ``at_error``
+    with ``e = e* (1 + rtol) + atol``; each keeps its own warm-start basis. It returns
+    ``cs * x`` for the first ``n`` variables.
+
+    Parameters
+    ----------
+    exact, nearest, at_error : Prepared
+        Prepared on the ``simplex`` backend, with the kernel in use (``.kernel``).
+    rs : array_like, shape (m,)
+        Row scales applied to ``w``.
+    cs : array_like, shape (n,)
+        Column scales applied to the answer.
+    rtol, atol : float
+        Slack on the minimal error.
+    """
+
+    def __init__(
+        self,
+        exact: Prepared,
+        nearest: Prepared,
+        at_error: Prepared,
+        rs: FloatArray,
+        cs: FloatArray,
+        rtol: float,
+        atol: float,
+    ) -> None:
+        parts = (exact, nearest, at_error)
+        arrays = [getattr(p, "kernel_arrays", None) for p in parts]
+        if any(a is None for a in arrays):
+            raise ValueError("ElasticChain needs three problems prepared by the simplex kernel")
+        e, ne, ae = parts
+        if not (e.m == ne.m == ae.m - 1 and e.b_ub is None and ae.b_ub is not None):
+            raise ValueError("ElasticChain: the problems do not have the elastic shapes")
+        from . import _simplex_kernel as kernel
+
+        self.parts = parts
+        self.n = e.n
+        self.rtol, self.atol = float(rtol), float(atol)
+        rs = np.asarray(rs, dtype=float)
+        cs = np.asarray(cs, dtype=float)
+        if rs.shape != (e.m,) or cs.shape != (e.n,):
+            raise ValueError("ElasticChain: rs and cs must have one entry per row / column")
+        self._S = np.concatenate([rs, cs, [self.rtol, self.atol]])
+        (eF, eI), (neF, neI), (aeF, aeI) = arrays  # the kernel's state arrays of each
+        self._args = (eF, eI, neF, neI, aeF, aeI, self._S)
+        self._chain = kernel.chain
+        self._chain_batch = kernel.chain_batch
+        self._chain_checked = kernel.chain_checked
+        self._check: FloatArray | None = None
+        for w in _warm_demands(e.m):  # compiles or loads the chain now, for both array kinds
+            self.solve(w)
+
+    def solve(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float]:
+        """Solve for ``b = rs * w``.
+
+        Returns
+        -------
+        x : ndarray, shape (n,)
+            ``cs * x`` of the phase answered (undefined unless ``status == 0``).
+        phase : int
+            The phase last solved: 0 ``exact``, 1 ``nearest`` (not solved to
+            optimality), 2 ``at_error``.
+        status : int
+            Kernel status of that phase (0 optimal, 1 infeasible, >1 not settled: the
+            caller should solve the phases one by one, with their fallbacks).
+        iterations : int
+            Dual simplex pivots, all phases.
+        error : float
+            ``e*`` (0 in phase 0).
+        """
+        out = np.empty(self.n)
+        phase, st, it, err = self._chain(*self._args, w, out)
+        return out, phase, st, it, err
+
+    def set_check(
+        self,
+        lo: FloatArray,
+        hi: FloatArray,
+        D: FloatArray,
+        tol: float,
+        f_min: FloatArray,
+        f_max: FloatArray,
+        cert: float,
+    ) -> None:
+        """Install the acceptance tests of :meth:`solve_checked`.
+
+        Met: ``lo <= out <= hi`` and ``max_i |(D out - w)_i| <= tol`` (``D``: (m, n)).
+        Out of reach: ``y.w - h(y) > cert * (|y|.|w| + sum |h|)`` with ``h`` the most
+        ``f_min <= x <= f_max`` make along ``y`` (``h_j = max(p_j f_min_j, p_j f_max_j)``,
+        ``p = y D``) and ``y`` the ``nearest`` problem's row duals times ``rs``.
+        """
+        D = np.asarray(D, dtype=float)
+        if D.shape != (self.parts[0].m, self.n):
+            raise ValueError(f"set_check: D must be {(self.parts[0].m, self.n)}")
+        parts = [lo, hi, D.ravel(), [tol], f_min, f_max, [cert]]
+        self._check = np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])
+        if self._check.shape != (4 * self.n + D.size + 2,):
+            raise ValueError("set_check: lo, hi, f_min, f_max need one entry per column")
+
+    def solve_checked(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float, int]:
+        """:meth:`solve` and the tests of :meth:`set_check`, in one compiled call.
+
+        Returns the values of :meth:`solve` and ``verdict``: 1 when phase 0 answered
+        and passes the met test, 2 when phase 2 answered within ``lo, hi`` and the
+        demand is certified out of reach, else 0.
+        """
+        out = np.empty(self.n)
+        phase, st, it, err, verdict = self._chain_checked(*self._args, w, out, self._check)
+        return out, phase, st, it, err, verdict
+
+    def solve_many(
+        self, W: FloatArray
+    ) -> tuple[FloatArray, np.ndarray, np.ndarray, np.ndarray, FloatArray, FloatArray]:
+        """:meth:`solve` for each row of ``W`` (k, m), in order, in one compiled loop.
+
+        Returns the same five values as :meth:`solve`, one row (or entry) per row of
+        ``W`` (the answers are those of ``k`` calls of :meth:`solve` in turn), and the
+        row duals ``y`` (k, m) of ``nearest`` at its optimum where ``exact`` was
+        infeasible (zero elsewhere): ``(rs * y) . w`` exceeds what ``A x`` can make
+        in that direction by ``e*``, a certificate the caller can check on its own.
+        """
+        k = W.shape[0]
+        out = np.empty((k, self.n))
+        phase = np.empty(k, dtype=np.int64)
+        status = np.empty(k, dtype=np.int64)
+        iters = np.empty(k, dtype=np.int64)
+        errors = np.empty(k)
+        duals = np.empty((k, self.parts[0].m))
+        with compile_notice("simplex-batch", _KERNEL, "the LP batch loop", 4):
+            self._chain_batch(
+                *self._args,
+                np.ascontiguousarray(W, dtype=float),
+                out,
+                phase,
+                status,
+                iters,
+                errors,
+                duals,
+            )
+        return out, phase, status, iters, errors, duals
+
+
+def elastic_chain(
+    exact: Prepared,
+    nearest: Prepared,
+    at_error: Prepared,
+    rs: FloatArray,
+    cs: FloatArray,
+    rtol: float,
+    atol: float,
+) -> ElasticChain | None:
+    """One compiled call for an LP and its elastic forms, when their backend has one.
+
+    See :class:`ElasticChain` for the problems and the arguments.
+
+    Returns
+    -------
+    ElasticChain or None
+        None unless all three problems are prepared on the ``simplex`` kernel with the
+        elastic shapes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from thrustalloc.solvers import LP, get_backend
+    >>> highs = get_backend("highs")
+    >>> lp = LP([1.0, 1.0], A_eq=[[1.0, -1.0]], b_eq=[0.0], lb=[0, 0], ub=[1, 1])
+    >>> p = highs.prepare(lp)
+    >>> elastic_chain(p, p, p, np.ones(1), np.ones(2), 0.0, 0.0) is None  # not the kernel
+    True
+    """
+    try:
+        return ElasticChain(exact, nearest, at_error, rs, cs, rtol, atol)
+    except ValueError:
+        return None
