@@ -17,17 +17,14 @@ when Basilisk is imported.
 from __future__ import annotations
 
 import functools
-import math
-import time
-from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from thrustalloc.basilisk._bsk import NS, FloatArray, check_count, require_basilisk
+from thrustalloc.basilisk.commands import BASILISK_SATURATION, StepRecord, command_module_class
 from thrustalloc.errors import OptionError
 from thrustalloc.pulses import PulseModulator
 
@@ -42,30 +39,8 @@ __all__ = [
     "guidance_module",
 ]
 
-#: A saturated thruster is commanded this many periods, as Basilisk's firing modules do,
-#: so that it stays open until the next command replaces the old one.
-BASILISK_SATURATION = 1.1
-
-
-def _basilisk_on_time_list(on_times: FloatArray, period: float) -> list[float]:
-    """On-times for Basilisk's message: saturated ones are stretched past the period."""
-    out = np.where(on_times >= period, BASILISK_SATURATION * period, on_times)
-    return out.tolist()
-
 
 # ------------------------------------------------------------------------ allocator
-@dataclass
-class StepRecord:
-    """What the allocator module did in one control period."""
-
-    time: float
-    wrench: FloatArray
-    thrusts: FloatArray
-    on_times: FloatArray
-    status: str
-    allocate_time: float
-
-
 def allocator_module(
     allocator: Allocator,
     modulator: PulseModulator,
@@ -105,8 +80,6 @@ def allocator_module(
     allocation without finite thrusts (status ``failed``) fires nothing that period.
     """
     require_basilisk()
-    from Basilisk.architecture import messaging
-
     config = allocator.config
     if modulator.off_pulsing:
         raise OptionError(
@@ -119,83 +92,39 @@ def allocator_module(
         )
     check_count(config)
     cls = _allocator_module_class()
-    module = cls(allocator, modulator, record, messaging)
+    module = cls(allocator, modulator, record)
     module.ModelTag = model_tag
     return module
 
 
 def _allocator_module_class() -> type:
-    from Basilisk.architecture import sysModel
-
-    class AllocatorModule(sysModel.SysModel):  # type: ignore[misc, name-defined]
+    class AllocatorModule(command_module_class()):  # type: ignore[misc]
         """Wrench command -> allocation -> pulse modulation -> on-time command."""
 
-        def __init__(
-            self, allocator: Allocator, modulator: PulseModulator, record: bool, messaging: Any
-        ) -> None:
-            super().__init__()
-            self.allocator = allocator
+        label = "allocator module"
+        period_owner = "modulator's"
+        period_fix = "PulseModulator"
+
+        def __init__(self, allocator: Allocator, modulator: PulseModulator, record: bool) -> None:
+            super().__init__(allocator, record)
             self.modulator = modulator
-            self.cmdTorqueInMsg = messaging.CmdTorqueBodyMsgReader()
-            self.cmdForceInMsg = messaging.CmdForceBodyMsgReader()
-            self.onTimeOutMsg = messaging.THRArrayOnTimeCmdMsg()
-            self.thrForceOutMsg = messaging.THRArrayCmdForceMsg()
-            self._on_payload = messaging.THRArrayOnTimeCmdMsgPayload()
-            self._force_payload = messaging.THRArrayCmdForceMsgPayload()
-            self._zero_payload = messaging.THRArrayOnTimeCmdMsgPayload
-            self.record = record
-            self.records: list[StepRecord] = []
-            self.statuses: Counter[str] = Counter()
-            self.last: Any = None
-            self._prev_nanos: int | None = None
             self._n = allocator.config.n
-            self._wrench = np.zeros(6)
 
         def Reset(self, CurrentSimNanos: int) -> None:
             self.modulator.reset()
-            self._prev_nanos = None
-            self.onTimeOutMsg.write(self._zero_payload(), CurrentSimNanos, self.moduleID)
+            super().Reset(CurrentSimNanos)
 
         def UpdateState(self, CurrentSimNanos: int) -> None:
-            if self._prev_nanos is not None:
-                step = (CurrentSimNanos - self._prev_nanos) / NS
-                if not math.isclose(step, self.modulator.period, rel_tol=1e-9):
-                    raise OptionError(
-                        f"allocator module: called every {step:g} s but its modulator's "
-                        f"period is {self.modulator.period:g} s; build the PulseModulator "
-                        f"with the task's rate"
-                    )
-            self._prev_nanos = CurrentSimNanos
-            w = self._wrench
-            w[:3] = (
-                self.cmdTorqueInMsg().torqueRequestBody if self.cmdTorqueInMsg.isLinked() else 0.0
-            )
-            w[3:] = self.cmdForceInMsg().forceRequestBody if self.cmdForceInMsg.isLinked() else 0.0
-            t0 = time.perf_counter()
-            alloc = self.allocator.allocate(w)
-            elapsed = time.perf_counter() - t0
+            self.check_rate(CurrentSimNanos, self.modulator.period)
+            w = self.read_wrench()
+            alloc, elapsed = self.timed_allocate(w)
             thrusts = alloc.thrusts
             if np.all(np.isfinite(thrusts)):
                 on = self.modulator.on_times(thrusts)
             else:
                 on = np.zeros(self._n)
-            self.last = alloc
-            self.statuses[str(alloc.status)] += 1
-            if self.record:
-                self.records.append(
-                    StepRecord(
-                        CurrentSimNanos / NS,
-                        w.copy(),
-                        np.array(thrusts),
-                        on,
-                        str(alloc.status),
-                        elapsed,
-                    )
-                )
-            self._force_payload.thrForce = np.nan_to_num(thrusts).tolist()
-            self.thrForceOutMsg.write(self._force_payload, CurrentSimNanos, self.moduleID)
-            self._on_payload.OnTimeRequest = _basilisk_on_time_list(on, self.modulator.period)
-            self.onTimeOutMsg.write(self._on_payload, CurrentSimNanos, self.moduleID)
+            self.keep(CurrentSimNanos, w, alloc, on, elapsed)
+            self.write_commands(thrusts, on, self.modulator.period, CurrentSimNanos)
 
     return AllocatorModule
 

@@ -14,15 +14,12 @@ when Basilisk is imported.
 from __future__ import annotations
 
 import functools
-import math
-import time
-from collections import Counter
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from thrustalloc.basilisk._bsk import NS, check_count, require_basilisk
-from thrustalloc.basilisk.modules import BASILISK_SATURATION, StepRecord
+from thrustalloc.basilisk._bsk import check_count, require_basilisk
+from thrustalloc.basilisk.commands import command_module_class
 from thrustalloc.errors import OptionError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -87,78 +84,30 @@ def on_time_module(
             "allocator_module with a PulseModulator, or the onoff allocator"
         )
     require_basilisk()
-    from Basilisk.architecture import messaging
 
     check_count(allocator.config)
-    module = _module_class()(allocator, period, record, messaging)
+    module = _module_class()(allocator, period, record)
     module.ModelTag = model_tag
     return module
 
 
 @functools.cache
 def _module_class() -> type:
-    from Basilisk.architecture import sysModel
-
-    class OnTimeModule(sysModel.SysModel):  # type: ignore[misc, name-defined]
+    class OnTimeModule(command_module_class()):  # type: ignore[misc]
         """Wrench command -> allocation with on-times -> on-time command."""
 
-        def __init__(self, allocator: Allocator, period: float, record: bool, messaging: Any):
-            super().__init__()
-            self.allocator, self.period, self.record = allocator, period, record
-            self.cmdTorqueInMsg = messaging.CmdTorqueBodyMsgReader()
-            self.cmdForceInMsg = messaging.CmdForceBodyMsgReader()
-            self.onTimeOutMsg = messaging.THRArrayOnTimeCmdMsg()
-            self.thrForceOutMsg = messaging.THRArrayCmdForceMsg()
-            self._on_payload = messaging.THRArrayOnTimeCmdMsgPayload()
-            self._force_payload = messaging.THRArrayCmdForceMsgPayload()
-            self._zero_payload = messaging.THRArrayOnTimeCmdMsgPayload
-            self.records: list[StepRecord] = []
-            self.statuses: Counter[str] = Counter()
-            self.last: Any = None
-            self._prev_nanos: int | None = None
-            self._wrench = np.zeros(6)
+        label = "on-time module"
 
-        def Reset(self, CurrentSimNanos: int) -> None:
-            self._prev_nanos = None
-            self.onTimeOutMsg.write(self._zero_payload(), CurrentSimNanos, self.moduleID)
+        def __init__(self, allocator: Allocator, period: float, record: bool) -> None:
+            super().__init__(allocator, record)
+            self.period = period
 
         def UpdateState(self, CurrentSimNanos: int) -> None:
-            if self._prev_nanos is not None:
-                step = (CurrentSimNanos - self._prev_nanos) / NS
-                if not math.isclose(step, self.period, rel_tol=1e-9):
-                    raise OptionError(
-                        f"on-time module: called every {step:g} s but its allocator's period "
-                        f"is {self.period:g} s; build the allocator with the task's rate"
-                    )
-            self._prev_nanos = CurrentSimNanos
-            w = self._wrench
-            w[:3] = (
-                self.cmdTorqueInMsg().torqueRequestBody if self.cmdTorqueInMsg.isLinked() else 0.0
-            )
-            w[3:] = self.cmdForceInMsg().forceRequestBody if self.cmdForceInMsg.isLinked() else 0.0
-            t0 = time.perf_counter()
-            answer = self.allocator.allocate(w)
-            elapsed = time.perf_counter() - t0
+            self.check_rate(CurrentSimNanos, self.period)
+            w = self.read_wrench()
+            answer, elapsed = self.timed_allocate(w)
             on = np.array(answer.on_times, dtype=float)
-            self.last = answer
-            self.statuses[str(answer.status)] += 1
-            if self.record:
-                self.records.append(
-                    StepRecord(
-                        CurrentSimNanos / NS,
-                        w.copy(),
-                        np.array(answer.thrusts),
-                        on,
-                        str(answer.status),
-                        elapsed,
-                    )
-                )
-            self._force_payload.thrForce = np.nan_to_num(answer.thrusts).tolist()
-            self.thrForceOutMsg.write(self._force_payload, CurrentSimNanos, self.moduleID)
-            full = on >= self.period
-            self._on_payload.OnTimeRequest = np.where(
-                full, BASILISK_SATURATION * self.period, on
-            ).tolist()
-            self.onTimeOutMsg.write(self._on_payload, CurrentSimNanos, self.moduleID)
+            self.keep(CurrentSimNanos, w, answer, on, elapsed)
+            self.write_commands(answer.thrusts, on, self.period, CurrentSimNanos)
 
     return OnTimeModule
