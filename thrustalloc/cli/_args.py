@@ -161,6 +161,27 @@ def check_output_paths(
     return out
 
 
+def check_table_and_figure(
+    output: str | None, plot: str | None, inputs: Iterable[str | Path | None]
+) -> None:
+    """``--output`` and ``--plot`` checked, and matplotlib there for a plot: before any work.
+
+    Raises
+    ------
+    OptionError
+        As :func:`check_output_paths` (``--plot`` in a figure format).
+    ImportError
+        With ``plot`` given and matplotlib not installed.
+    """
+    from thrustalloc.plots.allocations import FIGURE_FORMATS
+
+    check_output_paths([("--output", output, None), ("--plot", plot, FIGURE_FORMATS)], inputs)
+    if plot:
+        from thrustalloc.plots import require_matplotlib
+
+        require_matplotlib()  # a missing matplotlib stops before any work
+
+
 def parse_allocators(text: str | None, flag: str = "--allocators") -> list[str] | None:
     """Allocator names from ``"pinv,lp"``; None when the flag was not given.
 

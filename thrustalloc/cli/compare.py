@@ -10,12 +10,16 @@ import argparse
 import math
 from typing import Any
 
-from thrustalloc.cli._args import check_output_paths, parse_allocators, parse_failed, parse_stuck
+from thrustalloc.cli._args import (
+    check_table_and_figure,
+    parse_allocators,
+    parse_failed,
+    parse_stuck,
+)
 from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json
 from thrustalloc.cli.compare_table import TABLE_WIDTH, answered, format_table
 from thrustalloc.compare_allocators import Comparison, compare
 from thrustalloc.files import load_config, load_demands
-from thrustalloc.plots.allocations import FIGURE_FORMATS
 
 __all__ = [
     "RECORD_KEYS",
@@ -134,14 +138,7 @@ def records_for_export(result: Comparison) -> list[dict[str, Any]]:
 # ---------------------------------------------------------------------- run
 def run(args: argparse.Namespace) -> int:
     """Run ``thrustalloc compare``."""
-    check_output_paths(
-        [("--output", args.output, None), ("--plot", args.plot, FIGURE_FORMATS)],
-        inputs=[args.config, args.demands],
-    )
-    if args.plot:
-        from thrustalloc.plots import require_matplotlib
-
-        require_matplotlib()  # a missing matplotlib stops before any work
+    check_table_and_figure(args.output, args.plot, inputs=[args.config, args.demands])
     allocators = parse_allocators(args.allocators)
     failed, stuck = parse_failed(args.failed), parse_stuck(args.stuck)
     config = load_config(args.config)

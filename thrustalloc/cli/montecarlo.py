@@ -8,14 +8,13 @@ import sys
 import textwrap
 
 from thrustalloc._input import short
-from thrustalloc.cli._args import check_output_paths, parse_allocators
+from thrustalloc.cli._args import check_table_and_figure, parse_allocators
 from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json, to_table
 from thrustalloc.cli.cdop import explain_empty, parse_sizes
 from thrustalloc.cli.check import parse_number
 from thrustalloc.errors import OptionError
 from thrustalloc.execution_errors import ERROR_MODELS, monte_carlo, subset_study
 from thrustalloc.files import load_config, load_demands
-from thrustalloc.plots.allocations import FIGURE_FORMATS
 
 __all__ = ["add_parser", "run"]
 
@@ -160,14 +159,7 @@ def _heading(
 
 def run(args: argparse.Namespace) -> int:
     """Run ``thrustalloc montecarlo``."""
-    check_output_paths(
-        [("--output", args.output, None), ("--plot", args.plot, FIGURE_FORMATS)],
-        inputs=[args.config, args.demands],
-    )
-    if args.plot:
-        from thrustalloc.plots import require_matplotlib
-
-        require_matplotlib()  # a missing matplotlib stops before any work
+    check_table_and_figure(args.output, args.plot, inputs=[args.config, args.demands])
     names = parse_allocators(args.allocators)
     config = load_config(args.config)
     demands = load_demands(args.demands)
