@@ -143,7 +143,7 @@ class Scenario:
     name : str
         Label for tables.
     dispersions : Dispersions or None
-        What a campaign disperses (:mod:`thrustalloc.sim.campaigns`); None for its
+        What a campaign disperses (:func:`~thrustalloc.sim.campaign`); None for its
         defaults. A single run ignores it.
     sources : tuple of str
         The files the scenario was read from (the scenario file, its layout file),
