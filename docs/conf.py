@@ -23,7 +23,7 @@ import thrustalloc  # noqa: E402
 
 project = "thrustalloc"
 author = "thrustalloc developers"
-copyright = "thrustalloc developers"
+copyright = "thrustalloc developers"  # noqa: A001
 release = thrustalloc.__version__
 version = release
 
@@ -94,7 +94,6 @@ nitpick_ignore = [
     ("py:obj", "subset_positive_span"),
     ("py:class", "thrustalloc.allocators.verdict.Verdict"),
     ("py:class", "thrustalloc.solvers.dualsimplex_.ElasticChain"),
-    ("py:class", "thrustalloc.solvers.elastic.ElasticChain"),
     ("py:class", "AllocationBatch"),
     ("py:class", "StepRecord"),
     ("py:meth", "_allocate"),
@@ -167,8 +166,9 @@ API_MODULES = {
 
 def _write_api_pages() -> None:
     import importlib
-    import shutil
     import types
+
+    import shutil
 
     api = HERE / "api"
     api.mkdir(exist_ok=True)
@@ -209,7 +209,7 @@ def _write_api_pages() -> None:
 _write_api_pages()
 
 
-def _data_docstring(_app, what, name, obj, _options, lines) -> None:
+def _data_docstring(app, what, name, obj, options, lines) -> None:
     """A re-exported constant: its ``#:`` comment where it is defined, not its type's doc."""
     if what not in ("data", "attribute") or "." not in name:
         return
@@ -223,7 +223,7 @@ def _data_docstring(_app, what, name, obj, _options, lines) -> None:
             continue
         try:
             docs = ModuleAnalyzer.for_module(modname).find_attr_docs()
-        except Exception:  # a module without source
+        except Exception:  # noqa: BLE001 - a module without source
             continue
         if ("", short) in docs:
             lines[:] = list(docs[("", short)])
@@ -276,7 +276,6 @@ def _by_suffix(app, env, node, contnode):
 
 
 def setup(app) -> None:
-    """Connect the docstring and cross-reference hooks."""
     app.connect("autodoc-process-docstring", _data_docstring, priority=400)
     app.connect("missing-reference", _by_suffix)
 

@@ -26,7 +26,6 @@ class AllocatorOptions(SphinxDirective):
     """The table of registered allocators (MyST Markdown: use it in a .md page)."""
 
     def run(self) -> list[Any]:
-        """The table's nodes: one row per registered allocator."""
         import thrustalloc as ta
 
         config = ta.load_config("paper16")
@@ -51,6 +50,5 @@ class AllocatorOptions(SphinxDirective):
 
 
 def setup(app: Any) -> dict[str, Any]:
-    """Register the ``allocator-options`` directive."""
     app.add_directive("allocator-options", AllocatorOptions)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}

@@ -49,7 +49,6 @@ class CliDirective(SphinxDirective):
     required_arguments = 1
 
     def run(self) -> list[Any]:
-        """The sections' nodes: one per subcommand of the parser the argument names."""
         module, _, func = self.arguments[0].partition(":")
         parser = getattr(importlib.import_module(module), func)()
         lines: list[str] = []
@@ -79,6 +78,5 @@ class CliDirective(SphinxDirective):
 
 
 def setup(app: Any) -> dict[str, Any]:
-    """Register the ``thrustalloc-cli`` directive."""
     app.add_directive("thrustalloc-cli", CliDirective)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}

@@ -26,6 +26,5 @@ def _expand(app: Any, docname: str, source: list[str]) -> None:
 
 
 def setup(app: Any) -> dict[str, Any]:
-    """Expand the optional-page lists when each source is read."""
     app.connect("source-read", _expand)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
