@@ -17,6 +17,7 @@ MODULES = [
     "thrustalloc.wrench",
     "thrustalloc._input",
     "thrustalloc.compare_allocators",
+    "thrustalloc.interrupts",
     "thrustalloc.cli._args",
     "thrustalloc.sim.results",
     "thrustalloc.sim.closed_loop",
