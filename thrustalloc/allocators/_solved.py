@@ -34,7 +34,7 @@ from thrustalloc.allocators.base import HUGE_FACTOR, Allocator, Answer
 from thrustalloc.allocators.batch import BatchRows
 from thrustalloc.allocators.certificate import certify, not_nearest
 from thrustalloc.allocators.reach import Found, family, reach_lps, reach_solve
-from thrustalloc.allocators.rows import solved_rows
+from thrustalloc.allocators.rows import huge_scaled, solved_rows
 from thrustalloc.allocators.verdict import Check, ReachResult
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError, ThrustAllocError
@@ -204,12 +204,14 @@ class SolvedAllocator(Allocator):
         # itself; when that is not the nearest answer, the demand itself (up to the far
         # size) through the chain
         scaled = self._through_chain(
-            wrench * (self._huge / self._size), True, demand=wrench, stages=self._stages[:1]
+            huge_scaled(wrench, self._size, self._huge),
+            True,
+            demand=wrench,
+            stages=self._stages[:1],
         )
         if scaled[1] is not Status.FAILED:
             return scaled
-        far = self._huge * self._far_factor
-        target = wrench if self._size <= far else wrench * (far / self._size)
+        target = huge_scaled(wrench, self._size, self._huge * self._far_factor)
         found = self._through_chain(target, True, demand=wrench)
         why = f"at {HUGE_FACTOR:g} x reach: {scaled[5]}; as it is: {found[5]}"
         return (*found[:5], why)
