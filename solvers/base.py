@@ -235,14 +235,6 @@ class Prepared(abc.ABC):
         sol = self.solve(q=q, b_eq=b_eq)
         return sol.x if sol.status is _OPTIMAL else None
 
-    def row_duals(self) -> FloatArray | None:
-        """After an optimal solve, the dual value of each row, if the backend has them.
-
-        Equality rows first. The default has none (``None``); a caller uses them as
-        candidate directions it checks itself, never as a verdict.
-        """
-        return None
-
     def farkas(self) -> FloatArray | None:
         """After an infeasible solve, a certificate over the rows, if the backend has one.
 

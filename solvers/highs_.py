@@ -132,7 +132,10 @@ class _HighsPrepared(Prepared):
         return np.array(ray, dtype=float) if has_ray and len(ray) == self._m else None
 
     def row_duals(self) -> FloatArray | None:
-        """HiGHS' row duals after an optimal solve (checked by the caller)."""
+        """HiGHS' row duals after an optimal solve, equality rows first (None if none).
+
+        A caller uses them as candidate directions it checks itself, never as a verdict.
+        """
         try:
             sol = self._h.getSolution()
         except Exception:

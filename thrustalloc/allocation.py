@@ -129,6 +129,12 @@ _NO_OPTIONS: Mapping[str, Any] = MappingProxyType({})
 
 _F64 = np.dtype(np.float64)
 
+#: The fields of an :class:`Allocation`, in the order of its ``__init__``.
+_FIELDS = (
+    *("thrusts", "requested", "status", "allocator", "config", "options", "backend"),
+    *("solve_time", "iterations", "message", "fallback_reason", "error_bound", "error_gap"),
+)
+
 
 def _readonly(a: Any) -> FloatArray:
     """A read-only float copy of ``a`` that cannot be made writeable again.
@@ -174,15 +180,12 @@ class Allocation:
         before ``backend`` in the fallback chain did not (one ``backend: reason`` per
         backend, ``"; "``-separated).
     error_bound : float
-        For a ``saturated`` answer of ``lp`` or ``qp``: a lower bound, proved by the
-        allocator from a dual direction, on the least weighted wrench error any thrusts
-        within the limits can have (weighted L1 for ``lp``, L2 for ``qp``; torque rows
-        divided by the characteristic length), N. ``nan`` otherwise.
+        Of a ``saturated`` ``lp`` or ``qp`` answer: a lower bound, proved from a dual
+        direction, on the least weighted wrench error within the limits (L1 for ``lp``,
+        L2 for ``qp``, torque rows over the characteristic length), N; else ``nan``.
     error_gap : float
-        The answer's own weighted error minus ``error_bound``, N (``nan`` when there is
-        no bound). With the default ``saturation="nearest"`` it is within the stated
-        tolerance (``thrustalloc.allocators.certificate``), else the answer would
-        not be ``saturated``.
+        The answer's weighted error minus ``error_bound``, N; with ``saturation=
+        "nearest"`` within the tolerance of ``thrustalloc.allocators.certificate``.
 
     Notes
     -----
@@ -251,27 +254,11 @@ class Allocation:
         )
 
     def __reduce__(self) -> tuple[Any, ...]:
-        options = {
+        args = [getattr(self, name) for name in _FIELDS]
+        args[5] = {  # options: a plain dict that pickles
             k: dict(v) if isinstance(v, MappingProxyType) else v for k, v in self.options.items()
         }
-        return (
-            _rebuild_allocation,
-            (
-                self.thrusts,
-                self.requested,
-                self.status,
-                self.allocator,
-                self.config,
-                options,
-                self.backend,
-                self.solve_time,
-                self.iterations,
-                self.message,
-                self.fallback_reason,
-                self.error_bound,
-                self.error_gap,
-            ),
-        )
+        return (_rebuild_allocation, tuple(args))
 
     @cached_property
     def achieved(self) -> FloatArray:
@@ -367,10 +354,8 @@ def allocation_from(
 ) -> Allocation:
     """The :class:`Allocation` an allocator returns, built as cheaply as Python can.
 
-    ``thrusts`` are the bytes of the float64 thrusts (an array is made when first
-    read); ``requested`` is already a read-only view of immutable bytes (as
-    :func:`~thrustalloc.wrench.wrench_and_size` returns it). The values are those
-    :class:`Allocation` would hold.
+    ``thrusts``: the bytes of the float64 thrusts (made an array when first read);
+    ``requested``: a read-only view of immutable bytes (as ``wrench_and_size`` gives).
 
     Examples
     --------

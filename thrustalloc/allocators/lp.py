@@ -330,7 +330,8 @@ class LpAllocator(SolvedAllocator):
             return ()
         nearest = self._synced(stage).problems[1]
         sol = nearest.solve(b_eq=self._row_scale * demand)
-        y = nearest.row_duals() if sol.status is SolverStatus.OPTIMAL else None
+        duals = getattr(nearest, "row_duals", None)  # HiGHS has them
+        y = duals() if duals is not None and sol.status is SolverStatus.OPTIMAL else None
         return () if y is None else (y[:6] * self._row_scale,)
 
     def _error_note(self, e_star: float) -> str:
