@@ -6,8 +6,9 @@ taking part, and propose allocating on the subsets of smallest CDOP. This module
 whether that carries over to a closed loop: a campaign of :func:`hold_scenario` (holding
 an attitude and a position in orbit while every firing carries the paper's additive
 error) flown with each allocator of :data:`STUDY_ALLOCATORS`, each run recording its
-mean active-set CDOP (``SimResult.mean_cdop``) and its final and RMS pointing and
-position errors; :func:`cdop_statistics` then measures how the errors go with CDOP.
+mean active-set CDOP (``SimResult.mean_cdop``), its final and RMS pointing and
+position errors and its fuel; :func:`cdop_statistics` (of
+:mod:`thrustalloc.sim.study_stats`) then measures how they go with CDOP.
 
 :func:`cdop_campaign` runs it (in-process or on Dask, through
 :func:`~thrustalloc.sim.campaign`), :func:`write_study` and :func:`read_rows` store and
@@ -38,6 +39,7 @@ from thrustalloc.sim.plant import ExecutionErrors, GravityGradient, HillFrame
 from thrustalloc.sim.results import SimResult
 from thrustalloc.sim.run import run
 from thrustalloc.sim.scenario import Scenario, Settling, default_scenario
+from thrustalloc.sim.study_stats import METRICS, cdop_statistics
 from thrustalloc.subset_search import smallest_cdop_subset
 
 __all__ = [
@@ -52,14 +54,6 @@ __all__ = [
     "study_allocators",
     "write_study",
 ]
-
-#: The errors each run records, as the keys of ``SimResult.summary()``.
-METRICS = (
-    "rms_attitude_error_deg",
-    "rms_position_error_m",
-    "final_attitude_error_deg",
-    "final_position_error_m",
-)
 
 #: Allocators of the study: (label, allocator, options); ``subset_size`` of ``pinv`` is
 #: turned into the explicit subset by :func:`study_allocators`.
@@ -272,84 +266,6 @@ def active_set_parts(result: SimResult, layout: ThrusterConfig) -> dict[str, flo
         "torque_spread": float(np.sqrt(square[:, :3].sum(axis=1).mean())),
         "force_spread": float(np.sqrt(square[:, 3:].sum(axis=1).mean())),
     }
-
-
-def _slope(x: np.ndarray, y: np.ndarray) -> float:
-    """Least-squares slope of ``y`` on ``x``."""
-    xc = x - x.mean()
-    return float(xc @ (y - y.mean()) / (xc @ xc))
-
-
-def _metric_statistics(
-    labels: np.ndarray, x: np.ndarray, y: np.ndarray, n_boot: int, rng: np.random.Generator
-) -> dict[str, Any]:
-    from scipy import stats
-
-    groups = [np.flatnonzero(labels == g) for g in dict.fromkeys(labels.tolist())]
-    boot = np.empty(n_boot)
-    means = np.empty((n_boot, len(groups)))
-    for b in range(n_boot):  # resample the runs of each allocator: stratified bootstrap
-        idx = [rng.choice(g, size=g.size) for g in groups]
-        means[b] = [y[i].mean() for i in idx]
-        flat = np.concatenate(idx)
-        boot[b] = _slope(x[flat], y[flat])
-    lo, hi = np.percentile(boot, [2.5, 97.5])
-    rho, p = stats.spearmanr(x, y)
-    mean_x = np.array([x[g].mean() for g in groups])
-    mean_y = np.array([y[g].mean() for g in groups])
-    rho_a, p_a = stats.spearmanr(mean_x, mean_y)
-    ci = np.percentile(means, [2.5, 97.5], axis=0)
-    verdict = "rises" if lo > 0 else "falls" if hi < 0 else "no clear trend"
-    return {
-        "slope": _slope(x, y),
-        "slope_ci95": [float(lo), float(hi)],
-        "spearman_rho": float(rho),
-        "spearman_p": float(p),
-        "allocator_spearman_rho": float(rho_a),
-        "allocator_spearman_p": float(p_a),
-        "error_with_cdop": verdict,
-        "by_allocator": {
-            str(labels[g[0]]): {
-                "mean_cdop": float(mean_x[k]),
-                "mean": float(mean_y[k]),
-                "mean_ci95": [float(ci[0, k]), float(ci[1, k])],
-            }
-            for k, g in enumerate(groups)
-        },
-    }
-
-
-def cdop_statistics(
-    rows: Sequence[Mapping[str, Any]], *, n_boot: int = 2000, seed: int = 0
-) -> dict[str, Any]:
-    """How each error of :data:`METRICS` goes with the mean active-set CDOP.
-
-    Per metric: the least-squares slope of error on CDOP over all runs with a 95 %
-    interval from a bootstrap that resamples the runs of each allocator (``n_boot``
-    resamples, seeded); Spearman's rank correlation over the runs and its p-value, and
-    over the allocators' means (a handful of points: a weak test); each allocator's mean
-    CDOP and mean error with its 95 % bootstrap interval; and ``error_with_cdop``:
-    ``"rises"`` or ``"falls"`` when the slope's interval excludes 0, else
-    ``"no clear trend"``.
-
-    Examples
-    --------
-    >>> rows = [{"allocator": a, "mean_cdop": c + 0.01 * k, **dict.fromkeys(METRICS, c + 0.1 * k)}
-    ...         for a, c in (("x", 2.0), ("y", 3.0)) for k in range(4)]
-    >>> s = cdop_statistics(rows, n_boot=200)
-    >>> s["rms_attitude_error_deg"]["error_with_cdop"], s["runs"]
-    ('rises', 8)
-    """
-    labels = np.array([str(r["allocator"]) for r in rows])
-    x = np.array([float(r["mean_cdop"]) for r in rows])
-    rng = np.random.default_rng(seed)
-    out: dict[str, Any] = {"runs": len(rows), "n_boot": n_boot, "seed": seed}
-    for metric in METRICS:
-        y = np.array([float(r[metric]) for r in rows])
-        ok = np.isfinite(y) & np.isfinite(x)  # RMS errors of runs that never settled: NaN
-        out[metric] = _metric_statistics(labels[ok], x[ok], y[ok], n_boot, rng)
-        out[metric]["runs"] = int(ok.sum())
-    return out
 
 
 def write_study(
