@@ -12,16 +12,22 @@ can execute (no answer out of limits: lp, qp, nullspace); pinv's answers are out
 limits at every step, and what it leaves without any execution error is in the
 baseline. Writes ``cdop_closed_loop.csv`` (the runs) and ``cdop_closed_loop.json`` (the
 statistics, the baselines, the torque and force parts of each allocator's CDOP from its
-run 0) to --out, and the figure to --figure.
+run 0) to --out, the figure (RMS and final pointing error and fuel against CDOP) to
+--figure, and with --page the study's tables into that page, between its markers.
+--redraw draws the figure and the page's tables again from the files in --out,
+flying nothing.
 
     python benchmarks/cdop_closed_loop.py [--runs 64] [--seed 0] [--scheduler local:2]
         [--out docs/guide/data] [--figure docs/guide/cdop-closed-loop.png]
+        [--page docs/guide/cdop-closed-loop.md]
+    python benchmarks/cdop_closed_loop.py --redraw [--page docs/guide/cdop-closed-loop.md]
     python benchmarks/cdop_closed_loop.py --tables FILE.json   # the docs page's tables
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -31,6 +37,22 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: Error sizes, N: 1 % and 0.1 % of the 0.04 N thrusters' f_max.
 SIGMAS = (4e-4, 4e-5)
+
+#: What the figure plots against CDOP, one panel each.
+FIGURE_METRICS = ("rms_attitude_error_deg", "final_attitude_error_deg", "fuel_Ns")
+
+#: The quantities of the page's tables, with their headings.
+TABLE_METRICS = {
+    "rms_attitude_error_deg": "RMS pointing (°)",
+    "final_attitude_error_deg": "final pointing (°)",
+    "rms_position_error_m": "RMS position (m)",
+    "final_position_error_m": "final position (m)",
+    "fuel_Ns": "fuel (N·s)",
+}
+
+#: The markers between which --page writes the tables.
+MARK_BEGIN = "<!-- study tables: benchmarks/cdop_closed_loop.py --page -->"
+MARK_END = "<!-- end of the study tables -->"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,16 +65,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--boot", type=int, default=2000, help="bootstrap resamples")
     ap.add_argument("--out", default=str(ROOT / "docs" / "guide" / "data"))
     ap.add_argument("--figure", default=str(ROOT / "docs" / "guide" / "cdop-closed-loop.png"))
+    ap.add_argument("--page", help="a Markdown page whose tables (between markers) to rewrite")
+    ap.add_argument("--redraw", action="store_true", help="figure and page from --out's files")
     ap.add_argument("--tables", metavar="JSON", help="print the Markdown tables of a study")
     args = ap.parse_args(argv)
     if args.tables:
-        import json
-
         print(markdown(json.loads(Path(args.tables).read_text(encoding="utf-8"))))
+        return 0
+    if args.redraw:
+        from thrustalloc.sim.cdop_study import read_rows
+
+        out = Path(args.out)
+        summary = json.loads((out / "cdop_closed_loop.json").read_text(encoding="utf-8"))
+        publish(read_rows(out / "cdop_closed_loop.csv"), summary, args.figure, args.page)
         return 0
 
     import thrustalloc as ta
-    from thrustalloc.plots import save_figure
     from thrustalloc.sim import run
     from thrustalloc.sim.cdop_study import (
         METRICS,
@@ -65,7 +93,6 @@ def main(argv: list[str] | None = None) -> int:
         write_study,
     )
     from thrustalloc.sim.dispersions import dispersed_scenario
-    from thrustalloc.sim.plots import plot_cdop_errors
 
     base = hold_scenario(duration=args.duration)
     variants = study_allocators(base.layout)
@@ -123,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": "python benchmarks/cdop_closed_loop.py " + " ".join(sys.argv[1:]),
     }
     csv_path, json_path = write_study(rows, summary, args.out)
-    save_figure(plot_cdop_errors(rows, fit=executing, metrics=METRICS[:2]), args.figure)
+    publish(rows, summary, args.figure, args.page)
     report(summary, METRICS)
     print(f"wrote {csv_path}, {json_path}, {args.figure}")
     load = " ".join(f"{x:.1f}" for x in os.getloadavg())
@@ -162,11 +189,39 @@ def report(summary: dict, metrics: tuple[str, ...]) -> None:
             s = s_ex[m]
             print(f"  {m:26} slope {s['slope']:+.3g} [{s['slope_ci95'][0]:+.3g}, "
                   f"{s['slope_ci95'][1]:+.3g}] per unit CDOP; Spearman rho "
-                  f"{s['spearman_rho']:+.3f} (p = {s['spearman_p']:.2g}); allocators' means "
+                  f"{_correlation(s, 'spearman_rho')} (p = {s['spearman_p']:.2g}); Pearson r "
+                  f"{_correlation(s, 'pearson_r')}; allocators' means "
                   f"rho {s['allocator_spearman_rho']:+.2f}: {s['error_with_cdop']}")  # fmt: skip
     print("\nCDOP, torque, force: mean active-set CDOP and its torque and force parts; firing:")
     print("CDOP of the thrusters that fired; bias, spread: of the torque error (run 0);")
     print("errors: mean [95 % interval]")
+
+
+def publish(rows: list[dict], summary: dict, figure: str, page: str | None) -> None:
+    """Draw the figure of the runs and, when ``page`` is given, write its tables into it."""
+    from thrustalloc.plots import save_figure
+    from thrustalloc.sim.plots import plot_cdop_errors
+
+    fig = plot_cdop_errors(rows, fit=summary["executing"], metrics=FIGURE_METRICS)
+    save_figure(fig, figure)
+    print(f"wrote {figure}")
+    if page:
+        path = Path(page)
+        text = path.read_text(encoding="utf-8")
+        start, end = text.index(MARK_BEGIN) + len(MARK_BEGIN), text.index(MARK_END)
+        path.write_text(text[:start] + "\n" + markdown(summary) + "\n" + text[end:])
+        print(f"wrote the tables of {path}")
+
+
+def _mean(g: dict) -> str:
+    """A mean with its 95 % interval."""
+    return f"{g['mean']:.3g} [{g['mean_ci95'][0]:.3g}, {g['mean_ci95'][1]:.3g}]"
+
+
+def _correlation(s: dict, key: str) -> str:
+    """A correlation with its 95 % interval."""
+    lo, hi = s[{"pearson_r": "pearson_ci95", "spearman_rho": "spearman_ci95"}[key]]
+    return f"{s[key]:+.2f} [{lo:+.2f}, {hi:+.2f}]"
 
 
 def markdown(summary: dict) -> str:
@@ -176,20 +231,15 @@ def markdown(summary: dict) -> str:
         ex, every = groups["executing"], groups["all"]
         parts = summary["parts_of_run_0"][sigma]
         out += [
-            f"sigma = {sigma} N:",
+            f"**σ = {sigma} N**, {summary['runs_per_allocator']} runs per allocator:",
             "",
             "| allocator | mean CDOP | torque part (m) | force part | torque error bias, "
-            "spread (µN·m) | RMS pointing (°) | RMS position (m) | final pointing (°) "
-            "| final position (m) |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+            "spread (µN·m) | " + " | ".join(TABLE_METRICS.values()) + " |",
+            "| --- " * (5 + len(TABLE_METRICS)) + "|",
         ]
         for label, p in parts.items():
             src = ex if label in summary["executing"] else every
-            cells = []
-            for m in ("rms_attitude_error_deg", "rms_position_error_m",
-                      "final_attitude_error_deg", "final_position_error_m"):  # fmt: skip
-                g = src[m]["by_allocator"][label]
-                cells.append(f"{g['mean']:.3g} [{g['mean_ci95'][0]:.3g}, {g['mean_ci95'][1]:.3g}]")
+            cells = [_mean(src[m]["by_allocator"][label]) for m in TABLE_METRICS]
             cdop = src["rms_attitude_error_deg"]["by_allocator"][label]["mean_cdop"]
             out.append(
                 f"| {label} | {cdop:.3f} | {p['torque_part']:.3f} | {p['force_part']:.3f} | "
@@ -199,20 +249,23 @@ def markdown(summary: dict) -> str:
             )
         out += [
             "",
-            "| error | slope per unit CDOP [95 %] | Spearman ρ (p), runs | "
-            "ρ of the allocators' means | error with CDOP |",
-            "| --- | --- | --- | --- | --- |",
+            f"Over {', '.join(summary['executing'])} ({ex['runs']} runs):",
+            "",
+            "| quantity | slope per unit CDOP [95 %] | Pearson r [95 %] | Spearman ρ [95 %] "
+            "(p) | r within an allocator | ρ of the allocators' means | with CDOP |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
         ]
-        for m in ("rms_attitude_error_deg", "rms_position_error_m",
-                  "final_attitude_error_deg", "final_position_error_m"):  # fmt: skip
+        for m, heading in TABLE_METRICS.items():
             s = ex[m]
+            within = "n/a" if s["within_pearson_r"] is None else f"{s['within_pearson_r']:+.2f}"
             out.append(
-                f"| {m} | {s['slope']:+.3g} [{s['slope_ci95'][0]:+.3g}, {s['slope_ci95'][1]:+.3g}]"
-                f" | ρ = {s['spearman_rho']:+.2f} (p = {s['spearman_p']:.2g}), {s['runs']} "
+                f"| {heading} | {s['slope']:+.3g} [{s['slope_ci95'][0]:+.3g}, "
+                f"{s['slope_ci95'][1]:+.3g}] | {_correlation(s, 'pearson_r')} | "
+                f"{_correlation(s, 'spearman_rho')} (p = {s['spearman_p']:.2g}) | {within} "
                 f"| {s['allocator_spearman_rho']:+.2f} | {s['error_with_cdop']} |"
             )
         out.append("")
-    return "\n".join(out)
+    return "\n".join(out).rstrip("\n")
 
 
 if __name__ == "__main__":

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+import json
 import math
 import warnings
 from pathlib import Path
@@ -129,3 +131,125 @@ def test_baselines_parts_and_campaign_rows_agree():
     # without errors only the solver's tolerance is left (qp: about 1e-9 N·m)
     assert max(exact[k] for k in ("torque_bias", "force_bias", "torque_spread")) < 1e-4 * sigma
     assert exact["firing_cdop"] == pytest.approx(exact["cdop"], rel=1e-12)
+
+
+def test_correlations_and_their_intervals_against_independent_formulas():
+    rng = np.random.default_rng(7)
+    rows = _rows(
+        rng, [("a", 2.0, 0.10, 0.03, 30), ("b", 2.5, 0.12, 0.03, 30), ("c", 3.0, 0.15, 0.03, 30)]
+    )
+    s = cdop_statistics(rows, n_boot=400, seed=2)["rms_attitude_error_deg"]
+    x = np.array([r["mean_cdop"] for r in rows])
+    y = np.array([r["rms_attitude_error_deg"] for r in rows])
+    assert s["pearson_r"] == pytest.approx(np.corrcoef(x, y)[0, 1], rel=1e-12)
+    assert s["pearson_ci95"][0] < s["pearson_r"] < s["pearson_ci95"][1]
+    assert s["spearman_ci95"][0] < s["spearman_rho"] < s["spearman_ci95"][1]
+    # within an allocator: the residuals of a least-squares fit of one mean per allocator
+    dummies = np.repeat(np.eye(3), 30, axis=0)
+    res_x = x - dummies @ np.linalg.lstsq(dummies, x, rcond=None)[0]
+    res_y = y - dummies @ np.linalg.lstsq(dummies, y, rcond=None)[0]
+    assert s["within_pearson_r"] == pytest.approx(np.corrcoef(res_x, res_y)[0, 1], rel=1e-9)
+
+
+def test_pearson_interval_of_one_group_is_fishers():
+    # one allocator: the stratified bootstrap is the plain one; for bivariate normal runs
+    # its percentile interval of r is close to Fisher's z interval
+    rng = np.random.default_rng(11)
+    n, r_true = 400, 0.5
+    x = rng.normal(size=n)
+    y = r_true * x + math.sqrt(1 - r_true**2) * rng.normal(size=n)
+    rows = [{"allocator": "a", "mean_cdop": a, "final_position_error_m": b} for a, b in zip(x, y)]
+    s = cdop_statistics(rows, n_boot=1000, seed=3)["final_position_error_m"]
+    r = np.corrcoef(x, y)[0, 1]
+    half = 1.959964 / math.sqrt(n - 3)
+    fisher = np.tanh([np.arctanh(r) - half, np.arctanh(r) + half])
+    assert s["pearson_ci95"] == pytest.approx(fisher, abs=0.02)
+    assert s["within_pearson_r"] == pytest.approx(r, rel=1e-12)  # one group: the same r
+
+
+# ---------------------------------------------------------------------- the committed study
+def _study():
+    from thrustalloc.sim.cdop_study import read_rows
+
+    rows = read_rows(DATA / "cdop_closed_loop.csv")
+    summary = json.loads((DATA / "cdop_closed_loop.json").read_text(encoding="utf-8"))
+    return rows, summary
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location(
+        "cdop_closed_loop", ROOT / "benchmarks" / "cdop_closed_loop.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)  # type: ignore[union-attr]
+    return module
+
+
+def test_committed_study_is_complete_and_says_how_it_was_made():
+    rows, summary = _study()
+    script = _script()
+    labels = [v["label"] for v in summary["allocators"]]
+    assert labels == [v[0] for v in study_allocators(ta.load_config("paper16"))]
+    assert summary["sigmas_N"] == list(script.SIGMAS)
+    n = summary["runs_per_allocator"]
+    assert [(r["sigma_N"], r["allocator"], r["run"]) for r in rows] == [
+        (s, lb, k) for s in script.SIGMAS for lb in labels for k in range(n)
+    ]
+    assert summary["command"].startswith("python benchmarks/cdop_closed_loop.py")
+    assert summary["scenario"]["duration_s"] == hold_scenario().duration
+    assert summary["executing"] == [lb for lb, b in summary["baseline"].items()
+                                    if b["out_of_limits_steps"] == 0]  # fmt: skip
+    assert (ROOT / "docs" / "guide" / "cdop-closed-loop.png").stat().st_size > 20_000
+
+
+def test_committed_rows_are_what_the_campaign_flies():
+    """Runs 0 and 1 of lp and qp at the larger error, flown again: the same numbers."""
+    rows, summary = _study()
+    sigma = summary["sigmas_N"][0]
+    sc = hold_scenario(sigma=sigma, duration=summary["scenario"]["duration_s"])
+    variants = [v for v in study_allocators(sc.layout) if v[0] in ("lp", "qp")]
+    again = cdop_campaign(sc, variants, runs=2, seed=summary["seed"])
+    saved = {(r["allocator"], r["run"]): r for r in rows if r["sigma_N"] == sigma}
+    for r in again:
+        old = saved[(r["allocator"], r["run"])]
+        assert r["out_of_limits_steps"] == old["out_of_limits_steps"]
+        for k in ("mean_cdop", *METRICS, "fuel_Ns"):
+            assert r[k] == pytest.approx(old[k], rel=1e-12, abs=0.0), (r["allocator"], k)
+
+
+@pytest.mark.parametrize("group", ["executing", "all"])
+def test_committed_statistics_are_those_of_the_committed_rows(group):
+    """Slope, correlations and means of the JSON, recomputed from the CSV by other formulas."""
+    rows, summary = _study()
+    for sigma in summary["sigmas_N"]:
+        mine = [r for r in rows if r["sigma_N"] == sigma]
+        if group == "executing":
+            mine = [r for r in mine if r["allocator"] in summary["executing"]]
+        stats = summary["statistics"][f"{sigma:g}"][group]
+        assert stats["runs"] == len(mine)
+        x = np.array([r["mean_cdop"] for r in mine])
+        for metric in (*METRICS, "fuel_Ns"):
+            s = stats[metric]
+            y = np.array([r[metric] for r in mine])
+            assert s["slope"] == pytest.approx(np.polyfit(x, y, 1)[0], rel=1e-9)
+            assert s["pearson_r"] == pytest.approx(np.corrcoef(x, y)[0, 1], rel=1e-9)
+            rho = np.corrcoef(_ranks(x), _ranks(y))[0, 1]  # no ties in these floats
+            assert s["spearman_rho"] == pytest.approx(rho, rel=1e-9)
+            lo, hi = s["pearson_ci95"]
+            assert -1 <= lo <= s["pearson_r"] <= hi <= 1
+            for label, g in s["by_allocator"].items():
+                ys = [r[metric] for r in mine if r["allocator"] == label]
+                assert g["mean"] == pytest.approx(np.mean(ys), rel=1e-12)
+            lo, hi = s["slope_ci95"]
+            verdict = "rises" if lo > 0 else "falls" if hi < 0 else "no clear trend"
+            assert s["error_with_cdop"] == verdict
+
+
+def test_the_page_shows_the_tables_of_the_committed_study():
+    _, summary = _study()
+    script = _script()
+    page = (ROOT / "docs" / "guide" / "cdop-closed-loop.md").read_text(encoding="utf-8")
+    start = page.index(script.MARK_BEGIN) + len(script.MARK_BEGIN)
+    assert page[start : page.index(script.MARK_END)].strip() == script.markdown(summary)
+    assert "cdop-closed-loop" in (ROOT / "docs" / "guide" / "index.md").read_text()
+    assert "notebooks/cdop_closed_loop" in (ROOT / "docs" / "notebooks.md").read_text()

@@ -182,6 +182,7 @@ _METRIC_LABELS = {
     "rms_position_error_m": "RMS position error (m)",
     "final_attitude_error_deg": "final pointing error (°)",
     "final_position_error_m": "final position error (m)",
+    "fuel_Ns": "fuel (N·s)",
 }
 
 
@@ -196,8 +197,8 @@ def plot_cdop_errors(
     every run a small dot, each allocator's mean a large marker with its 95 % interval
     (hollow for an allocator left out of the fit), and the least-squares line over the
     runs of the allocators in ``fit``; each title gives the slope with its interval and
-    Spearman's rank correlation with its p-value
-    (:func:`~thrustalloc.sim.cdop_study.cdop_statistics` of those runs).
+    Spearman's rank correlation with its 95 % interval
+    (:func:`~thrustalloc.sim.study_stats.cdop_statistics` of those runs).
 
     Parameters
     ----------
@@ -207,9 +208,10 @@ def plot_cdop_errors(
     fit : sequence of str, optional
         Allocators whose runs the statistics and the line are of; default all.
     metrics : sequence of str, optional
-        Default :data:`~thrustalloc.sim.cdop_study.METRICS`.
+        Any of :data:`~thrustalloc.sim.study_stats.STATISTICS_OF`; default
+        :data:`~thrustalloc.sim.study_stats.METRICS`.
     """
-    from thrustalloc.sim.cdop_study import METRICS, cdop_statistics
+    from thrustalloc.sim.study_stats import METRICS, cdop_statistics
 
     plt = require_matplotlib()
     metrics = list(metrics or METRICS)
@@ -232,11 +234,13 @@ def plot_cdop_errors(
         for ax, metric in zip(row_axes, metrics, strict=True):
             means = every[metric]["by_allocator"]
             _cdop_panel(ax, (mine, used), (stats[metric], means), metric, labels, fitted, colours)
+            st = stats[metric]
             ax.set_title(
-                f"sigma {sigma:g} N: slope {stats[metric]['slope']:.3g} "
-                f"[{stats[metric]['slope_ci95'][0]:.3g}, {stats[metric]['slope_ci95'][1]:.3g}]\n"
-                f"Spearman ρ = {stats[metric]['spearman_rho']:.2f}, "
-                f"p = {stats[metric]['spearman_p']:.2g} ({stats[metric]['runs']} runs)",
+                f"sigma {sigma:g} N: slope {st['slope']:.3g} "
+                f"[{st['slope_ci95'][0]:.3g}, {st['slope_ci95'][1]:.3g}]\n"
+                f"Spearman ρ = {st['spearman_rho']:.2f} "
+                f"[{st['spearman_ci95'][0]:.2f}, {st['spearman_ci95'][1]:.2f}]"
+                f" ({st['runs']} runs)",
                 fontsize="small",
             )
     axes[0, 0].legend(fontsize="x-small", loc="best")
