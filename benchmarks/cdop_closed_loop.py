@@ -202,7 +202,7 @@ def publish(rows: list[dict], summary: dict, figure: str, page: str | None) -> N
     from thrustalloc.plots import save_figure
     from thrustalloc.sim.plots import plot_cdop_errors
 
-    fig = plot_cdop_errors(rows, fit=summary["executing"], metrics=FIGURE_METRICS)
+    fig = plot_cdop_errors(rows, summary["executing"], FIGURE_METRICS, log=FIGURE_METRICS[:2])
     save_figure(fig, figure)
     print(f"wrote {figure}")
     if page:
@@ -252,7 +252,7 @@ def markdown(summary: dict) -> str:
             f"Over {', '.join(summary['executing'])} ({ex['runs']} runs):",
             "",
             "| quantity | slope per unit CDOP [95 %] | Pearson r [95 %] | Spearman ρ [95 %] "
-            "(p) | r within an allocator | ρ of the allocators' means | with CDOP |",
+            "(p) | r within an allocator | ρ of the allocators' means (p) | with CDOP |",
             "| --- | --- | --- | --- | --- | --- | --- |",
         ]
         for m, heading in TABLE_METRICS.items():
@@ -262,7 +262,8 @@ def markdown(summary: dict) -> str:
                 f"| {heading} | {s['slope']:+.3g} [{s['slope_ci95'][0]:+.3g}, "
                 f"{s['slope_ci95'][1]:+.3g}] | {_correlation(s, 'pearson_r')} | "
                 f"{_correlation(s, 'spearman_rho')} (p = {s['spearman_p']:.2g}) | {within} "
-                f"| {s['allocator_spearman_rho']:+.2f} | {s['error_with_cdop']} |"
+                f"| {s['allocator_spearman_rho']:+.2f} (p = {s['allocator_spearman_p']:.2g}) "
+                f"| {s['error_with_cdop']} |"
             )
         out.append("")
     return "\n".join(out).rstrip("\n")

@@ -190,6 +190,7 @@ def plot_cdop_errors(
     rows: Sequence[Mapping[str, Any]],
     fit: Sequence[str] | None = None,
     metrics: Sequence[str] | None = None,
+    log: Sequence[str] = (),
 ) -> Figure:
     """Errors of a closed-loop CDOP study against each run's mean active-set CDOP.
 
@@ -210,6 +211,8 @@ def plot_cdop_errors(
     metrics : sequence of str, optional
         Any of :data:`~thrustalloc.sim.study_stats.STATISTICS_OF`; default
         :data:`~thrustalloc.sim.study_stats.METRICS`.
+    log : sequence of str, optional
+        Metrics whose axes are logarithmic (errors that span decades between allocators).
     """
     from thrustalloc.sim.study_stats import METRICS, cdop_statistics
 
@@ -234,6 +237,8 @@ def plot_cdop_errors(
         for ax, metric in zip(row_axes, metrics, strict=True):
             means = every[metric]["by_allocator"]
             _cdop_panel(ax, (mine, used), (stats[metric], means), metric, labels, fitted, colours)
+            if metric in log:
+                ax.set_yscale("log")
             st = stats[metric]
             ax.set_title(
                 f"sigma {sigma:g} N: slope {st['slope']:.3g} "
