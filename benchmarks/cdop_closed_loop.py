@@ -14,8 +14,8 @@ baseline. Writes ``cdop_closed_loop.csv`` (the runs) and ``cdop_closed_loop.json
 statistics, the baselines, the torque and force parts of each allocator's CDOP from its
 run 0) to --out, the figure (RMS and final pointing error and fuel against CDOP) to
 --figure, and with --page the study's tables into that page, between its markers.
---redraw draws the figure and the page's tables again from the files in --out,
-flying nothing.
+--redraw computes the statistics, the figure and the page's tables again from the
+runs in --out, flying nothing.
 
     python benchmarks/cdop_closed_loop.py [--runs 64] [--seed 0] [--scheduler local:2]
         [--out docs/guide/data] [--figure docs/guide/cdop-closed-loop.png]
@@ -66,18 +66,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(ROOT / "docs" / "guide" / "data"))
     ap.add_argument("--figure", default=str(ROOT / "docs" / "guide" / "cdop-closed-loop.png"))
     ap.add_argument("--page", help="a Markdown page whose tables (between markers) to rewrite")
-    ap.add_argument("--redraw", action="store_true", help="figure and page from --out's files")
+    ap.add_argument(
+        "--redraw", action="store_true", help="statistics, figure, page from --out's runs"
+    )
     ap.add_argument("--tables", metavar="JSON", help="print the Markdown tables of a study")
     args = ap.parse_args(argv)
     if args.tables:
         print(markdown(json.loads(Path(args.tables).read_text(encoding="utf-8"))))
         return 0
     if args.redraw:
-        from thrustalloc.sim.cdop_study import read_rows
+        from thrustalloc.sim.cdop_study import read_rows, write_study
 
         out = Path(args.out)
         summary = json.loads((out / "cdop_closed_loop.json").read_text(encoding="utf-8"))
-        publish(read_rows(out / "cdop_closed_loop.csv"), summary, args.figure, args.page)
+        rows = read_rows(out / "cdop_closed_loop.csv")
+        boot = next(iter(summary["statistics"].values()))["all"]["n_boot"]
+        summary["statistics"] = statistics(rows, summary["executing"], boot, summary["seed"])
+        write_study(rows, summary, out)
+        publish(rows, summary, args.figure, args.page)
         return 0
 
     import thrustalloc as ta
@@ -87,7 +93,6 @@ def main(argv: list[str] | None = None) -> int:
         active_set_parts,
         baseline_errors,
         cdop_campaign,
-        cdop_statistics,
         hold_scenario,
         study_allocators,
         write_study,
@@ -111,7 +116,6 @@ def main(argv: list[str] | None = None) -> int:
     baseline = baseline_errors(base, variants)
     executing = [lb for lb, b in baseline.items() if b["out_of_limits_steps"] == 0]
     parts: dict[str, dict[str, dict[str, float]]] = {}
-    statistics = {}
     for sigma in SIGMAS:
         first, _ = dispersed_scenario(hold_scenario(sigma, args.duration), base.dispersions,
                                       args.seed, 0)  # fmt: skip
@@ -122,11 +126,6 @@ def main(argv: list[str] | None = None) -> int:
             parts[f"{sigma:g}"][label] = active_set_parts(result, base.layout)
             logged = next(r["mean_cdop"] for r in mine if r["allocator"] == label)
             assert abs(result.mean_cdop - logged) <= 1e-12 * logged, (sigma, label)
-        used = [r for r in mine if r["allocator"] in executing]
-        statistics[f"{sigma:g}"] = {
-            "executing": cdop_statistics(used, n_boot=args.boot, seed=args.seed),
-            "all": cdop_statistics(mine, n_boot=args.boot, seed=args.seed),
-        }
     summary = {
         "scenario": {
             "name": base.name,
@@ -143,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         "runs_per_allocator": args.runs,
         "seed": args.seed,
         "baseline": baseline,
-        "statistics": statistics,
+        "statistics": statistics(rows, executing, args.boot, args.seed),
         "parts_of_run_0": parts,
         "campaign_s": campaign_s,
         "scheduler": args.scheduler or "in-process",
@@ -195,6 +194,21 @@ def report(summary: dict, metrics: tuple[str, ...]) -> None:
     print("\nCDOP, torque, force: mean active-set CDOP and its torque and force parts; firing:")
     print("CDOP of the thrusters that fired; bias, spread: of the torque error (run 0);")
     print("errors: mean [95 % interval]")
+
+
+def statistics(rows: list[dict], executing: list[str], boot: int, seed: int) -> dict:
+    """Per error size: the statistics of the runs of ``executing``, and of every run."""
+    from thrustalloc.sim.cdop_study import cdop_statistics
+
+    out = {}
+    for sigma in dict.fromkeys(r["sigma_N"] for r in rows):
+        mine = [r for r in rows if r["sigma_N"] == sigma]
+        used = [r for r in mine if r["allocator"] in executing]
+        out[f"{sigma:g}"] = {
+            "executing": cdop_statistics(used, n_boot=boot, seed=seed),
+            "all": cdop_statistics(mine, n_boot=boot, seed=seed),
+        }
+    return out
 
 
 def publish(rows: list[dict], summary: dict, figure: str, page: str | None) -> None:

@@ -6,6 +6,7 @@ import importlib.util
 import json
 import math
 import warnings
+from itertools import permutations
 from pathlib import Path
 
 import numpy as np
@@ -45,10 +46,12 @@ def _rows(rng, groups):
 
 
 def _ranks(v):
+    """Ranks of ``v``, tied values sharing the mean of their ranks."""
     order = np.argsort(v)
     r = np.empty(len(v))
     r[order] = np.arange(len(v))
-    return r
+    _, tie, count = np.unique(v, return_inverse=True, return_counts=True)
+    return (np.bincount(tie, r) / count)[tie]
 
 
 # ---------------------------------------------------------------------- statistics
@@ -233,13 +236,22 @@ def test_committed_statistics_are_those_of_the_committed_rows(group):
             y = np.array([r[metric] for r in mine])
             assert s["slope"] == pytest.approx(np.polyfit(x, y, 1)[0], rel=1e-9)
             assert s["pearson_r"] == pytest.approx(np.corrcoef(x, y)[0, 1], rel=1e-9)
-            rho = np.corrcoef(_ranks(x), _ranks(y))[0, 1]  # no ties in these floats
+            rho = np.corrcoef(_ranks(x), _ranks(y))[0, 1]  # runs of one CDOP tie
             assert s["spearman_rho"] == pytest.approx(rho, rel=1e-9)
             lo, hi = s["pearson_ci95"]
             assert -1 <= lo <= s["pearson_r"] <= hi <= 1
             for label, g in s["by_allocator"].items():
                 ys = [r[metric] for r in mine if r["allocator"] == label]
                 assert g["mean"] == pytest.approx(np.mean(ys), rel=1e-12)
+            # the allocators' means: rho and its exact p over every ordering of the means
+            mx = _ranks(np.array([g["mean_cdop"] for g in s["by_allocator"].values()]))
+            my = _ranks(np.array([g["mean"] for g in s["by_allocator"].values()]))
+            rho = np.corrcoef(mx, my)[0, 1]
+            perm = [np.corrcoef(mx, my[list(p)])[0, 1] for p in permutations(range(len(my)))]
+            assert s["allocator_spearman_rho"] == pytest.approx(rho, rel=1e-12)
+            assert s["allocator_spearman_p"] == pytest.approx(
+                np.mean(np.abs(perm) >= abs(rho) - 1e-9)
+            )
             lo, hi = s["slope_ci95"]
             verdict = "rises" if lo > 0 else "falls" if hi < 0 else "no clear trend"
             assert s["error_with_cdop"] == verdict

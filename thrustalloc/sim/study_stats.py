@@ -55,6 +55,23 @@ def _within(groups: list[np.ndarray], v: np.ndarray) -> np.ndarray:
     return out
 
 
+def _few_points_p(x: np.ndarray, y: np.ndarray) -> float:
+    """Two-sided p-value of Spearman's rho of a few points: exact, over every permutation.
+
+    scipy's p-value comes from a t approximation, which says 0 for three points in
+    order; of the 3! orderings of three points, two have |rho| = 1.
+    """
+    from itertools import permutations
+
+    from scipy import stats
+
+    if len(x) > 7:
+        return float(stats.spearmanr(x, y)[1])
+    rho = stats.spearmanr(x, y)[0]
+    perm = [stats.spearmanr(x, y[list(p)])[0] for p in permutations(range(len(y)))]
+    return float(np.mean(np.abs(perm) >= abs(rho) - 1e-12))
+
+
 def _metric_statistics(
     labels: np.ndarray, x: np.ndarray, y: np.ndarray, n_boot: int, rng: np.random.Generator
 ) -> dict[str, Any]:
@@ -72,7 +89,7 @@ def _metric_statistics(
     rho, p = stats.spearmanr(x, y)
     mean_x = np.array([x[g].mean() for g in groups])
     mean_y = np.array([y[g].mean() for g in groups])
-    rho_a, p_a = stats.spearmanr(mean_x, mean_y)
+    rho_a, p_a = stats.spearmanr(mean_x, mean_y)[0], _few_points_p(mean_x, mean_y)
     ci = np.percentile(means, [2.5, 97.5], axis=0)
     verdict = "rises" if lo > 0 else "falls" if hi < 0 else "no clear trend"
     within = _pearson(_within(groups, x), _within(groups, y)) if len(groups) < len(x) else None
@@ -111,7 +128,8 @@ def cdop_statistics(
     bootstrap interval, and Spearman's p-value; ``within_pearson_r``, Pearson's
     correlation of the runs' deviations from their allocator's means (how CDOP and the
     error go together inside one allocator; None with one run per allocator); Spearman's
-    correlation over the allocators' means (a handful of points: a weak test); each
+    correlation over the allocators' means (a handful of points: a weak test, its
+    p-value exact over the orderings of up to 7 allocators); each
     allocator's mean CDOP and mean error with its 95 % bootstrap interval; and
     ``error_with_cdop``: ``"rises"`` or ``"falls"`` when the slope's interval excludes 0,
     else ``"no clear trend"``.
