@@ -265,3 +265,104 @@ def test_the_page_shows_the_tables_of_the_committed_study():
     assert page[start : page.index(script.MARK_END)].strip() == script.markdown(summary)
     assert "cdop-closed-loop" in (ROOT / "docs" / "guide" / "index.md").read_text()
     assert "notebooks/cdop_closed_loop" in (ROOT / "docs" / "notebooks.md").read_text()
+
+
+def test_what_the_page_says_holds_in_the_committed_study():
+    """Each claim of the page's prose, checked against the committed data."""
+    rows, summary = _study()
+    big, small = (f"{s:g}" for s in summary["sigmas_N"])  # 1 % and 0.1 % of f_max
+    sigma = dict(zip((big, small), summary["sigmas_N"]))
+    three = ("lp", "qp", "nullspace")
+    assert summary["executing"] == list(three)
+    parts, stats = summary["parts_of_run_0"], summary["statistics"]
+    # the method as the page states it
+    f_max = float(ta.load_config("paper16").f_max[0])
+    assert [s / f_max for s in summary["sigmas_N"]] == pytest.approx([0.01, 0.001])
+    assert summary["runs_per_allocator"] == 64 and len(summary["allocators"]) == 5
+    assert stats[big]["executing"]["n_boot"] == 2000
+    sc = summary["scenario"]
+    assert (sc["duration_s"], sc["control_period_s"], sc["dynamics_step_s"]) == (300, 0.1, 0.01)
+    assert sc["integral_rates_rad_s"] == [0.01, 0.005] and sc["feedforward"]
+    assert sc["orbit_radius_m"] == pytest.approx(6378137.0 + 400e3, abs=2e3)
+
+    def by(s, metric):
+        return stats[s]["executing"][metric]["by_allocator"]
+
+    def mean(s, metric, label):
+        return by(s, metric)[label]["mean"]
+
+    # the torque error's spread is sigma times the torque part, a little less
+    for s, low in ((big, 0.8), (small, 0.9)):
+        for label in three:
+            p = parts[s][label]
+            assert low <= p["torque_spread"] / (sigma[s] * p["torque_part"]) <= 1.0
+    # pooled: the pointing errors and the fuel rise, r clear of zero
+    for s in (big, small):
+        for metric in ("rms_attitude_error_deg", "final_attitude_error_deg", "fuel_Ns"):
+            st = stats[s]["executing"][metric]
+            assert st["error_with_cdop"] == "rises" and st["pearson_ci95"][0] > 0
+    # inside an allocator: CDOP barely moves, and its deviations tell nothing
+    for s in (big, small):
+        for label in three:
+            c = np.array([r["mean_cdop"] for r in rows if r["sigma_N"] == sigma[s]
+                          and r["allocator"] == label])  # fmt: skip
+            assert np.ptp(c) < 0.005 * c.mean()
+        for metric in (*METRICS, "fuel_Ns"):
+            st = stats[s]["executing"][metric]
+            assert abs(st["within_pearson_r"]) < 0.2
+            assert st["allocator_spearman_p"] >= 1 / 3 - 1e-12
+    # lp against qp at 1 %: smallest CDOP, several times the pointing error, from a bias
+    rms = "rms_attitude_error_deg"
+    cdops = {lb: g["mean_cdop"] for lb, g in by(big, rms).items()}
+    assert min(cdops, key=cdops.get) == "lp"
+    assert mean(big, rms, "lp") > 5 * mean(big, rms, "qp")
+    assert by(big, rms)["lp"]["mean_ci95"][0] > by(big, rms)["qp"]["mean_ci95"][1]
+    lp, qp = parts[big]["lp"], parts[big]["qp"]
+    assert abs(qp["torque_part"] / lp["torque_part"] - 1) < 0.1
+    assert qp["force_part"] - lp["force_part"] > 3 * (qp["torque_part"] - lp["torque_part"])
+    assert abs(qp["torque_spread"] / lp["torque_spread"] - 1) < 0.1
+    assert lp["torque_bias"] > 100 * qp["torque_bias"]
+    assert 0.5 < qp["force_bias"] / lp["force_bias"] < 2
+    duration = summary["scenario"]["duration_s"]
+    for s, (lo, hi) in ((big, (0.5, 2.0)), (small, (7.0, 13.0))):  # commands in sigmas
+        per_thruster = mean(s, "fuel_Ns", "lp") / duration / parts[s]["lp"]["thrusters"]
+        assert lo < per_thruster / sigma[s] < hi
+    # at 0.1 %: the bias gone, lp and qp alike
+    assert parts[small]["lp"]["torque_bias"] < 0.01 * lp["torque_bias"]
+    lp_ci, qp_ci = by(small, rms)["lp"]["mean_ci95"], by(small, rms)["qp"]["mean_ci95"]
+    assert lp_ci[0] < qp_ci[1] and qp_ci[0] < lp_ci[1]
+    # nullspace: nearly all thrusters, twice the CDOP and torque part, 1.5-2.5 x the error
+    null = parts[small]["nullspace"]
+    assert null["thrusters"] > 14
+    others = [parts[small][lb] for lb in ("lp", "qp")]
+    assert 1.8 < null["cdop"] / np.mean([o["cdop"] for o in others]) < 2.2
+    assert 1.8 < null["torque_part"] / np.mean([o["torque_part"] for o in others]) < 2.2
+    for label in ("lp", "qp"):
+        assert 1.5 < mean(small, rms, "nullspace") / mean(small, rms, label) < 2.5
+    # position: rises at 0.1 % in the allocators' order, not at 1 %; qp the largest at 1 %
+    for metric in ("rms_position_error_m", "final_position_error_m"):
+        st = stats[small]["executing"][metric]
+        assert st["error_with_cdop"] == "rises" and st["allocator_spearman_rho"] == 1.0
+    assert stats[big]["executing"]["rms_position_error_m"]["error_with_cdop"] == "no clear trend"
+    assert stats[big]["executing"]["final_position_error_m"]["error_with_cdop"] == "falls"
+    pos = {lb: mean(big, "rms_position_error_m", lb) for lb in three}
+    assert max(pos, key=pos.get) == "qp"
+    assert max(three, key=lambda lb: parts[big][lb]["force_part"]) != "qp"
+    assert max(three, key=lambda lb: parts[big][lb]["cdop"]) != "qp"
+    # fuel: nullspace over three times lp's; lp and qp equal at 0.1 %, CDOPs 14 % apart
+    for s in (big, small):
+        assert mean(s, "fuel_Ns", "nullspace") > 3 * mean(s, "fuel_Ns", "lp")
+    assert abs(mean(small, "fuel_Ns", "qp") / mean(small, "fuel_Ns", "lp") - 1) < 0.01
+    c = by(small, "fuel_Ns")
+    assert round(c["qp"]["mean_cdop"] / c["lp"]["mean_cdop"] - 1, 2) == 0.14
+    # pinv7 points worst, as it does without errors; pinv's baseline is centimetres
+    base = summary["baseline"]
+    for s in (big, small):
+        every = stats[s]["all"][rms]["by_allocator"]
+        assert max(every, key=lambda lb: every[lb]["mean"]) == "pinv7"
+        assert abs(every["pinv7"]["mean"] / base["pinv7"][rms] - 1) < 0.05
+        pinv_pos = stats[s]["all"]["rms_position_error_m"]["by_allocator"]["pinv"]["mean"]
+        assert base["pinv"]["rms_position_error_m"] > 0.5 * pinv_pos
+    steps = round(duration / summary["scenario"]["control_period_s"])
+    assert base["pinv"]["out_of_limits_steps"] == base["pinv7"]["out_of_limits_steps"] == steps
+    assert 0.01 < base["pinv"]["rms_position_error_m"] < 0.1
