@@ -29,16 +29,17 @@ METRICS = (
 STATISTICS_OF = (*METRICS, "fuel_Ns")
 
 
-def _slope(x: np.ndarray, y: np.ndarray) -> float:
-    """Least-squares slope of ``y`` on ``x``."""
-    xc = x - x.mean()
-    return float(xc @ (y - y.mean()) / (xc @ xc))
+def _slope(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Least-squares slope of ``y`` on ``x`` along the last axis."""
+    xc = x - x.mean(axis=-1, keepdims=True)
+    return (xc * (y - y.mean(axis=-1, keepdims=True))).sum(axis=-1) / (xc * xc).sum(axis=-1)
 
 
-def _pearson(x: np.ndarray, y: np.ndarray) -> float:
-    """Pearson's correlation of ``x`` and ``y``."""
-    xc, yc = x - x.mean(), y - y.mean()
-    return float(xc @ yc / np.sqrt((xc @ xc) * (yc @ yc)))
+def _pearson(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Pearson's correlation of ``x`` and ``y`` along the last axis."""
+    xc = x - x.mean(axis=-1, keepdims=True)
+    yc = y - y.mean(axis=-1, keepdims=True)
+    return (xc * yc).sum(axis=-1) / np.sqrt((xc * xc).sum(axis=-1) * (yc * yc).sum(axis=-1))
 
 
 def _interval(values: np.ndarray) -> list[float]:
@@ -78,13 +79,12 @@ def _metric_statistics(
     from scipy import stats
 
     groups = [np.flatnonzero(labels == g) for g in dict.fromkeys(labels.tolist())]
-    boot = np.empty((n_boot, 3))  # slope, Pearson, Spearman of each resample
-    means = np.empty((n_boot, len(groups)))
-    for b in range(n_boot):  # resample the runs of each allocator: stratified bootstrap
-        idx = [rng.choice(g, size=g.size) for g in groups]
-        means[b] = [y[i].mean() for i in idx]
-        xs, ys = x[np.concatenate(idx)], y[np.concatenate(idx)]
-        boot[b] = _slope(xs, ys), _pearson(xs, ys), stats.spearmanr(xs, ys)[0]
+    # resample the runs of each allocator (stratified bootstrap): one row per resample
+    picks = [rng.choice(g, size=(n_boot, g.size)) for g in groups]
+    means = np.stack([y[i].mean(axis=1) for i in picks], axis=1)
+    xs, ys = x[np.hstack(picks)], y[np.hstack(picks)]
+    ranks = _pearson(stats.rankdata(xs, axis=1), stats.rankdata(ys, axis=1))
+    boot = np.stack([_slope(xs, ys), _pearson(xs, ys), ranks], axis=1)
     lo, hi = _interval(boot[:, 0])
     rho, p = stats.spearmanr(x, y)
     mean_x = np.array([x[g].mean() for g in groups])
@@ -94,14 +94,14 @@ def _metric_statistics(
     verdict = "rises" if lo > 0 else "falls" if hi < 0 else "no clear trend"
     within = _pearson(_within(groups, x), _within(groups, y)) if len(groups) < len(x) else None
     return {
-        "slope": _slope(x, y),
+        "slope": float(_slope(x, y)),
         "slope_ci95": [lo, hi],
-        "pearson_r": _pearson(x, y),
+        "pearson_r": float(_pearson(x, y)),
         "pearson_ci95": _interval(boot[:, 1]),
         "spearman_rho": float(rho),
         "spearman_ci95": _interval(boot[:, 2]),
         "spearman_p": float(p),
-        "within_pearson_r": within,
+        "within_pearson_r": None if within is None else float(within),
         "allocator_spearman_rho": float(rho_a),
         "allocator_spearman_p": float(p_a),
         "error_with_cdop": verdict,
