@@ -23,6 +23,8 @@ MODULES = [
     "thrustalloc.sim.dispersions",
     "thrustalloc.sim.modulator",
     "thrustalloc.sim.simulation",
+    "thrustalloc.sim.cdop_study",
+    "thrustalloc.sim.study_stats",
 ]
 
 
