@@ -284,6 +284,11 @@ def test_what_the_page_says_holds_in_the_committed_study():
     assert (sc["duration_s"], sc["control_period_s"], sc["dynamics_step_s"]) == (300, 0.1, 0.01)
     assert sc["integral_rates_rad_s"] == [0.01, 0.005] and sc["feedforward"]
     assert sc["orbit_radius_m"] == pytest.approx(6378137.0 + 400e3, abs=2e3)
+    hold = hold_scenario()
+    assert hold.body.mass == 50.0 and list(hold.initial.position) == [5.0, 0.0, 0.0]
+    assert hold.target_attitude == pytest.approx(
+        [math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)]
+    )
 
     def by(s, metric):
         return stats[s]["executing"][metric]["by_allocator"]
