@@ -377,7 +377,7 @@ def test_positions_too_large_for_a_torque_arm(tmp_path, capsys):
     data["thrusters"][0]["position"] = [1e308, 0.0, 0.0]
     data["com"] = [-1e308, 0.0, 0.0]
     path.write_text(json.dumps(data))
-    expect_layout_error(path, "too far from the centre of mass")
+    expect_layout_error(path, "at most 1e+06 m")
     cli_layout(path, capsys)
 
 

@@ -22,7 +22,7 @@ PACKAGES = {"thrustalloc": ROOT / "thrustalloc", "thrustalloc.solvers": ROOT / "
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("errors", ("thrustalloc.errors", "thrustalloc.interrupts")),
     ("solvers", ("thrustalloc.solvers",)),
-    ("input checks", ("thrustalloc.validate", "thrustalloc._input")),
+    ("input checks", ("thrustalloc.validate", "thrustalloc.numeric", "thrustalloc._input")),
     (
         "config and files",
         (

@@ -204,11 +204,11 @@ def test_properties_are_read_only():
         ({"mode": "pwm"}, "'schmitt', 'remainder', 'plain'"),
         ({"period": -0.1}, "period: expected a time > 0"),
         ({"period": 0.0}, "period: expected a time > 0"),
-        ({"period": float("inf")}, "period: expected finite"),
+        ({"period": float("inf")}, "period: must be a finite number"),
         ({"f_max": 0.04}, r"shape \(n,\)"),
         ({"f_max": [0.04, -1.0]}, ">= 0 N"),
         ({"f_max": [[0.04, 0.04]]}, r"shape \(n,\)"),
-        ({"f_max": ["a", "b"]}, "expected numbers"),
+        ({"f_max": ["a", "b"]}, "expected a number"),
     ],
 )
 def test_bad_options_raise_one_line(kwargs, match):

@@ -20,9 +20,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc._input import check_name, short
 from thrustalloc.errors import ConfigError
-from thrustalloc.wrench import WRENCH_LABELS, as_wrench, locked, one_line, wrench_and_size
+from thrustalloc.numeric import real_array
+from thrustalloc.wrench import WRENCH_LABELS, as_wrench, locked, wrench_and_size
 
 __all__ = [
+    "MAX_ARM",
+    "MAX_SCALE",
     "UNIT_TOL",
     "WRENCH_LABELS",
     "ThrusterConfig",
@@ -36,16 +39,40 @@ FloatArray = NDArray[np.float64]
 #: Allowed deviation of a direction's norm from 1; directions within it are normalised
 #: (hand-written layout tables carry 3-4 decimals: ``[0.7071, 0.7071, 0]``).
 UNIT_TOL = 1e-3
+#: Largest ``f_max`` (N), and ``f_max`` times its torque arm (N·m), a layout may have:
+#: every build (quadratic ones square these) stays well inside float64 (1.8e308).
+MAX_SCALE = 1e100
+#: Largest coordinate and torque arm, m: beyond about 1e9 m the torque rows of ``D``
+#: drown its force rows (rank lost to round-off, 16-thruster layouts measured).
+MAX_ARM = 1e6
 
 
 def _readonly(a: ArrayLike, shape: tuple[int, ...], what: str) -> FloatArray:
-    try:
-        arr = np.array(a, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{what}: expected numbers, found {one_line(a)}") from exc
-    if arr.shape != shape:
-        raise ConfigError(f"{what}: expected shape {shape}, found {arr.shape}")
-    return locked(arr)
+    return locked(real_array(a, what, ConfigError, shape=shape))
+
+
+def _limits(a: ArrayLike, n: int, what: str) -> FloatArray:
+    """A thrust limit given as one number or one per thruster, as shape (n,)."""
+    arr = real_array(a, what, ConfigError)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    return _readonly(arr, (n,), what)
+
+
+def _check_scale(who: str, position: FloatArray, arm: FloatArray, f_max: float) -> None:
+    """Refuse a thruster whose numbers would break a build (:data:`MAX_ARM`, :data:`MAX_SCALE`)."""
+    arm_len = float(np.max(np.abs(arm)))
+    if not (float(np.max(np.abs(position))) <= MAX_ARM and arm_len <= MAX_ARM):
+        raise ConfigError(
+            f"{who}: position {position.tolist()} is too far from the centre of mass or "
+            f"the origin for a torque arm (at most {MAX_ARM:g} m); give positions in m"
+        )
+    if not f_max * max(1.0, arm_len) <= MAX_SCALE:
+        raise ConfigError(
+            f"{who}: f_max = {f_max:g} N at an arm of {arm_len:g} m is beyond the scale a "
+            f"build can use in float64 (f_max and f_max x arm at most {MAX_SCALE:g}); "
+            "give thrusts in N and positions in m"
+        )
 
 
 def _label(names: Sequence[str], i: int) -> str:
@@ -73,6 +100,11 @@ class ThrusterConfig:
         Minimum thrust when firing, N (thrusters only push: ``0 <= f_min < f_max``).
     com : array_like, shape (3,), default origin
         Centre of mass in the body frame, m. Torque arms are measured from it.
+
+    Every number is a real finite float (:func:`thrustalloc.numeric.real_array`), and
+    the scale is bounded so that every build works: coordinates and torque arms at most
+    :data:`MAX_ARM` (1e6 m), ``f_max`` and ``f_max`` times its arm at most
+    :data:`MAX_SCALE` (1e100 N, N·m).
 
     Raises
     ------
@@ -111,28 +143,18 @@ class ThrusterConfig:
         pos = _readonly(self.positions, (n, 3), "positions")
         # a writable copy: near-unit directions are normalised below, then made read-only
         dirs = np.array(_readonly(self.directions, (n, 3), "directions"))
-        f_max = _readonly(np.broadcast_to(np.asarray(self.f_max, float), (n,)), (n,), "f_max")
-        f_min = _readonly(np.broadcast_to(np.asarray(self.f_min, float), (n,)), (n,), "f_min")
+        f_max = _limits(self.f_max, n, "f_max")
+        f_min = _limits(self.f_min, n, "f_min")
         com = _readonly(self.com, (3,), "com")
-        if not np.all(np.isfinite(com)):
-            raise ConfigError(f"com: must be finite, found {com.tolist()}")
+        if not float(np.max(np.abs(com))) <= MAX_ARM:
+            raise ConfigError(
+                f"com: {com.tolist()}: coordinates at most {MAX_ARM:g} m; give it in m"
+            )
         with np.errstate(over="ignore", invalid="ignore"):
-            arms_finite = np.isfinite(pos - com).all(axis=1)
+            arms = pos - com  # inf where a difference overflows: refused below
         for i in range(n):
             who = _label(names, i)
-            for fname, value in (
-                ("position", pos[i]),
-                ("direction", dirs[i]),
-                ("f_max", f_max[i]),
-                ("f_min", f_min[i]),
-            ):
-                if not np.all(np.isfinite(value)):
-                    raise ConfigError(f"{who}: {fname} must be finite, found {value.tolist()}")
-            if not arms_finite[i]:
-                raise ConfigError(
-                    f"{who}: position {pos[i].tolist()} is too far from the centre of mass "
-                    "for a float torque arm; give positions in m"
-                )
+            _check_scale(who, pos[i], arms[i], float(f_max[i]))
             norm = float(np.linalg.norm(dirs[i]))
             if not abs(norm - 1.0) <= UNIT_TOL:
                 raise ConfigError(
@@ -188,8 +210,8 @@ class ThrusterConfig:
             If shapes differ, a column of ``B`` is not a unit vector, or a torque column
             has a component along its thrust direction (no position can produce it).
         """
-        A_arr = np.asarray(A, dtype=float)
-        B_arr = np.asarray(B, dtype=float)
+        A_arr = real_array(A, "A", ConfigError)
+        B_arr = real_array(B, "B", ConfigError)
         if A_arr.ndim != 2 or A_arr.shape[0] != 3 or A_arr.shape != B_arr.shape:
             raise ConfigError(
                 f"A and B: expected two (3, n) matrices, found {A_arr.shape} and {B_arr.shape}"

@@ -37,7 +37,6 @@ modulator's.
 
 from __future__ import annotations
 
-import math
 import threading
 from typing import Any, Literal
 
@@ -45,6 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.errors import OptionError
+from thrustalloc.numeric import number, real_array
 
 __all__ = ["PULSE_MODES", "PulseModulator"]
 
@@ -57,20 +57,11 @@ PulseMode = Literal["schmitt", "remainder", "plain"]
 
 
 def _finite(value: Any, what: str) -> FloatArray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise OptionError(f"{what}: expected numbers, found {value!r}") from exc
-    if not np.all(np.isfinite(arr)):
-        raise OptionError(f"{what}: expected finite numbers, found {value!r}")
-    return arr
+    return real_array(value, what, OptionError)
 
 
 def _scalar(value: Any, what: str) -> float:
-    arr = _finite(value, what)
-    if arr.ndim != 0:
-        raise OptionError(f"{what}: expected one number, found shape {arr.shape}")
-    return float(arr)
+    return number(value, what, OptionError)
 
 
 class PulseModulator:
@@ -287,17 +278,20 @@ class PulseModulator:
         OptionError
             If the thrusts are not ``n`` finite numbers.
         """
-        f = np.asarray(thrusts, dtype=float)
+        f = real_array(thrusts, "thrusts", OptionError)
         if f.shape != self._f_max.shape:
             raise OptionError(
                 f"thrusts: expected shape {self._f_max.shape} (one per thruster), "
                 f"found shape {f.shape}"
             )
-        if not math.isfinite(f.sum()) and not np.isfinite(f).all():
-            raise OptionError(f"thrusts: expected finite numbers, found {f.tolist()}")
         # Basilisk's order of operations (F / f_max * period), so that every threshold
-        # decides as in Basilisk, to the bit.
-        t = np.maximum(f + self._f_max if self._off_pulsing else f, 0.0)
+        # decides as in Basilisk, to the bit; a thrust beyond f_max is f_max first (the
+        # whole period either way, and F / f_max cannot overflow)
+        if self._off_pulsing:
+            t = np.clip(f, -self._f_max, 0.0)
+            t += self._f_max
+        else:
+            t = np.clip(f, 0.0, self._f_max)
         t /= self._safe_f_max
         t *= self._period_live
         t_min = self._min_on_time
@@ -348,7 +342,7 @@ class PulseModulator:
         ndarray, shape (n,)
             ``f_max * min(on_time, period) / period``.
         """
-        t = np.asarray(on_times, dtype=float)
+        t = real_array(on_times, "on_times", OptionError)
         if t.shape != self._f_max.shape:
             raise OptionError(
                 f"on_times: expected shape {self._f_max.shape}, found shape {t.shape}"

@@ -2,27 +2,28 @@
 
 One function per rule: a table with only known keys (:func:`unknown_keys`, with the
 closest valid key as a hint), a finite number (:func:`number`, :func:`positive`,
-:func:`non_negative`), a 3-vector (:func:`vector3`), a table (:func:`table`), an integer,
-a true/false and one of some words in a file (:func:`integer`, :func:`boolean`,
-:func:`choice`), and a count given in Python or on the command line (:func:`parse_int`,
-:func:`parse_positive_int`). Layout and demand
-files (:mod:`thrustalloc.files`), scenario files (:mod:`thrustalloc.sim`) and the
-studies call these; each raises the error its caller names (``ConfigError`` by default
-for files, ``OptionError`` for counts) with a message that starts with ``where``.
+:func:`non_negative`; the conversion itself is :mod:`thrustalloc.numeric`'s), a 3-vector
+(:func:`vector3`), a table (:func:`table`), an integer, a true/false and one of some
+words in a file (:func:`integer`, :func:`boolean`, :func:`choice`), and a count given in
+Python or on the command line (:func:`parse_int`, :func:`parse_positive_int`). Layout
+and demand files (:mod:`thrustalloc.files`), scenario files (:mod:`thrustalloc.sim`) and
+the studies call these; each raises the error its caller names (``ConfigError`` by
+default for files, ``OptionError`` for counts) with a message that starts with ``where``.
 """
 
 from __future__ import annotations
 
 import difflib
-import math
 import operator
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 from thrustalloc._input import short, type_name
 from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc.numeric import MAX_FLOAT, number, real_array
 
 __all__ = [
+    "MAX_FLOAT",
     "MAX_INT_DIGITS",
     "boolean",
     "choice",
@@ -33,6 +34,7 @@ __all__ = [
     "parse_int",
     "parse_positive_int",
     "positive",
+    "real_array",
     "table",
     "unknown_keys",
     "vector3",
@@ -72,30 +74,6 @@ def unknown_keys(obj: Mapping[str, Any], valid: Sequence[str], where: str) -> No
                 f"{where}: unknown key {short(key)}; did you mean "
                 f"{closest(str(key)[:100], valid)!r}? (valid keys: {', '.join(valid)})"
             )
-
-
-def number(v: object, where: str) -> float:
-    """``v`` as a finite float; bools, text and non-finite values are refused.
-
-    Raises
-    ------
-    ConfigError
-        Naming ``where`` and what was found.
-
-    Examples
-    --------
-    >>> number(3, "plant: mass")
-    3.0
-    """
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ConfigError(f"{where}: expected a number, found {type_name(v)} {short(v)}")
-    try:
-        x = float(v)
-    except OverflowError:
-        x = math.inf
-    if not math.isfinite(x):
-        raise ConfigError(f"{where}: must be a finite number, found {short(v)}")
-    return x
 
 
 def positive(v: object, where: str) -> float:

@@ -175,7 +175,7 @@ def test_mapping_keeps_the_others_and_reset(paper16):
         ({"f_max": np.zeros(3)}, r"f_max: expected shape \(16,\).*found shape \(3,\)"),
         ({"f_max": 0.01}, r"f_max: expected shape \(16,\)"),
         ({"f_max": "T1"}, r"f_max: expected 16 thrusts"),
-        ({"f_min": {"T1": "x"}}, r"T1: f_min must be a number"),
+        ({"f_min": {"T1": "x"}}, r"T1: f_min: expected a number"),
     ],
 )
 @pytest.mark.parametrize("name", ["pinv", "lp", "qp", "nullspace"])
@@ -265,7 +265,7 @@ def test_failed_allocator_options_are_for_the_full_layout(paper16):
         ({"max_rate": -1.0, "dt": 0.1}, "max_rate of T1 is -1.0; give a positive rate"),
         ({"max_rate": np.zeros(3), "dt": 0.1}, r"expected a number or shape \(16,\)"),
         ({"max_rate": 1.0, "dt": 0.0}, "dt must be a positive finite"),
-        ({"max_rate": 1.0, "dt": "x"}, "dt must be a number"),
+        ({"max_rate": 1.0, "dt": "x"}, r"dt \(s\): expected a number"),
     ],
 )
 @pytest.mark.parametrize("name", ["lp", "qp"])

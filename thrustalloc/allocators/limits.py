@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import LIMIT_RTOL
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc.numeric import number, real_array
 
 __all__ = ["RateLimit", "limit_tables", "parse_limits", "rate_limit"]
 
@@ -70,13 +71,7 @@ def _one(
             f"set_limits: {which}: expected {n} thrusts in N (one per thruster) or a "
             f"mapping by thruster name, found {value!r}"
         )
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise OptionError(
-            f"set_limits: {which}: expected {n} numbers (N) or a mapping by thruster "
-            f"name, found {value!r}"
-        ) from None
+    arr = real_array(value, f"set_limits: {which}", OptionError, allow_inf=True, allow_nan=True)
     if arr.shape != (n,):
         raise OptionError(
             f"set_limits: {which}: expected shape ({n},), one thrust per thruster "
@@ -87,13 +82,8 @@ def _one(
 
 
 def _number(name: str, which: str, v: Any) -> float:
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise OptionError(
-            f"set_limits: {name}: {which} must be a number (N), found {v!r}"
-        ) from None
-    return f
+    # NaN and inf pass here: the one check of the limits names them
+    return number(v, f"set_limits: {name}: {which}", OptionError, allow_inf=True, allow_nan=True)
 
 
 def parse_limits(
@@ -206,11 +196,8 @@ class RateLimit:
         if thrusts is None:
             self.previous = None
             return
-        try:
-            f = np.array(thrusts, dtype=float)
-        except (TypeError, ValueError):
-            f = np.full(1, np.nan)
-        if f.shape != (config.n,) or not np.all(np.isfinite(f)):
+        f = real_array(thrusts, "set_previous: thrusts (N)", OptionError)
+        if f.shape != (config.n,):
             raise OptionError(
                 f"set_previous: expected {config.n} finite thrusts (N), found {thrusts!r}"
             )
@@ -269,19 +256,11 @@ def rate_limit(
             f"{who}: max_rate given without dt; give the control period dt (s) with it, "
             "e.g. dt=0.1"
         )
-    try:
-        dt_f = float(dt)
-    except (TypeError, ValueError):
-        raise OptionError(f"{who}: dt must be a number of seconds, found {dt!r}") from None
-    if not (np.isfinite(dt_f) and dt_f > 0):
+    dt_f = number(dt, f"{who}: dt (s)", OptionError)
+    if not dt_f > 0:
         raise OptionError(f"{who}: dt must be a positive finite number of seconds, found {dt!r}")
     n = config.n
-    try:
-        r = np.asarray(max_rate, dtype=float)
-    except (TypeError, ValueError):
-        raise OptionError(
-            f"{who}: max_rate must be a number or {n} numbers (N/s), found {max_rate!r}"
-        ) from None
+    r = real_array(max_rate, f"{who}: max_rate (N/s)", OptionError, allow_inf=True)
     if r.ndim == 0:
         rate = np.full(n, float(r))
         stored: Any = float(r)
