@@ -82,7 +82,7 @@ def test_stuck_thrust_at_the_ends_is_allowed(paper16):
 
 
 def test_stuck_thrust_not_a_number(paper16):
-    with pytest.raises(ta.OptionError, match="'T3': thrust must be a number"):
+    with pytest.raises(ta.OptionError, match="'T3': thrust: expected a number"):
         apply_failures(paper16, stuck={"T3": "a lot"})
 
 

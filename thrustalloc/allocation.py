@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import cdop
 from thrustalloc.errors import AllocationError
+from thrustalloc.numeric import norm
 
 __all__ = [
     "ACTIVE_RTOL",
@@ -258,12 +259,12 @@ class Allocation:
     @property
     def residual_torque(self) -> float:
         """Norm of the torque residual, N·m."""
-        return float(np.linalg.norm(self.residual[:3]))
+        return norm(self.residual[:3])
 
     @property
     def residual_force(self) -> float:
         """Norm of the force residual, N."""
-        return float(np.linalg.norm(self.residual[3:]))
+        return norm(self.residual[3:])
 
     @cached_property
     def active(self) -> tuple[int, ...]:
@@ -296,7 +297,7 @@ class Allocation:
     def __repr__(self) -> str:
         return (
             f"Allocation({self.allocator}, {self.status.value}, fuel={self.fuel:.6g} N, "
-            f"|residual|={np.linalg.norm(self.residual):.3g}, active={len(self.active)})"
+            f"|residual|={norm(self.residual):.3g}, active={len(self.active)})"
         )
 
 

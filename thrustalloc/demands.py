@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +29,7 @@ from thrustalloc._input import (
 )
 from thrustalloc.config import WRENCH_LABELS
 from thrustalloc.errors import DemandError
+from thrustalloc.numeric import number, real_array
 from thrustalloc.validate import closest
 
 __all__ = ["BUILTIN_DEMANDS", "Demands", "load_demands", "save_demands"]
@@ -54,13 +54,11 @@ class Demands:
     wrenches: NDArray[np.float64]
 
     def __post_init__(self) -> None:
-        w = np.array(self.wrenches, dtype=float)
+        w = real_array(self.wrenches, "demands: wrenches", DemandError)
         if w.ndim != 2 or w.shape[1] != 6 or w.shape[0] != len(self.names):
             raise DemandError(
                 f"demands: expected wrenches of shape ({len(self.names)}, 6), found {w.shape}"
             )
-        if not np.isfinite(w).all():
-            raise DemandError("demands: wrenches must be finite")
         seen: set[str] = set()
         for k, name in enumerate(self.names):
             check_name(name, f"demands: demand #{k + 1}", DemandError)
@@ -76,7 +74,7 @@ class Demands:
     @classmethod
     def from_array(cls, wrenches: ArrayLike, names: Sequence[str] | None = None) -> Demands:
         """Demands from an array of shape (k, 6) (or one wrench), named ``demand1...``."""
-        w = np.atleast_2d(np.asarray(wrenches, dtype=float))
+        w = np.atleast_2d(real_array(wrenches, "demands: wrenches", DemandError))
         names = (
             tuple(names) if names is not None else tuple(f"demand{i + 1}" for i in range(len(w)))
         )
@@ -90,17 +88,7 @@ class Demands:
 
 
 def _demand_value(v: object, where: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, str)):
-        raise DemandError(f"{where}: expected a number, found {short(v)}")
-    try:
-        x = float(v)
-    except OverflowError:
-        x = math.inf
-    except ValueError:
-        raise DemandError(f"{where}: expected a number, found {short(v)}") from None
-    if not math.isfinite(x):
-        raise DemandError(f"{where}: must be a finite number, found {short(v)}")
-    return x
+    return number(v, where, DemandError, text=True)
 
 
 def _demand_name(v: object, where: str) -> str | None:

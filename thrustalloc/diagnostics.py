@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc.numeric import number
 
 __all__ = [
     "BATCH",
@@ -115,8 +116,8 @@ def resolve_length(config: ThrusterConfig, length: float | None) -> float:
     """
     if length is None:
         return characteristic_length(config)
-    value = float(length)
-    if not np.isfinite(value) or value <= 0:
+    value = number(length, "length (m)", OptionError)
+    if value <= 0:
         raise OptionError(f"length: must be a positive number of metres, found {length!r}")
     return value
 

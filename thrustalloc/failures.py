@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc.numeric import number, real_array
 
 __all__ = ["FailedLayout", "apply_failures", "failure_limits"]
 
@@ -112,7 +113,7 @@ class FailedLayout:
         OptionError
             When ``working_thrusts`` does not have one value per working thruster.
         """
-        w = np.asarray(working_thrusts, dtype=float)
+        w = real_array(working_thrusts, "working thrusts", OptionError)
         if w.shape != (self.working.n,):
             raise OptionError(
                 f"working thrusts: expected shape ({self.working.n},), found {w.shape}"
@@ -173,12 +174,9 @@ def _parse_stuck(
     thrusts = []
     for i, value in zip(idx, stuck.values(), strict=True):
         name = config.names[i]
-        try:
-            f = float(value)
-        except (TypeError, ValueError):
-            raise OptionError(
-                f"stuck thruster {name!r}: thrust must be a number, found {value!r}"
-            ) from None
+        f = number(
+            value, f"stuck thruster {name!r}: thrust", OptionError, allow_inf=True, allow_nan=True
+        )
         f_max = float(config.f_max[i])
         if not (np.isfinite(f) and 0.0 <= f <= f_max):
             raise OptionError(

@@ -19,10 +19,13 @@ from numpy.typing import NDArray
 from thrustalloc._input import short, type_name
 from thrustalloc.errors import ConfigError
 
-__all__ = ["MAX_FLOAT", "number", "real_array"]
+__all__ = ["MAX_FLOAT", "MAX_RATIO", "norm", "number", "real_array"]
 
 #: Largest float64, about 1.8e308: an integer beyond it is refused, not rounded to inf.
 MAX_FLOAT = float(np.finfo(np.float64).max)
+#: Largest dimensionless option (weights, ``eps``, ``residual_tol``), and the inverse of
+#: the smallest weight: squared and multiplied by a layout's numbers it stays in float64.
+MAX_RATIO = 1e12
 
 #: What a value of each refused numpy dtype kind is called in a message.
 _KIND_WORDS = {
@@ -59,7 +62,8 @@ def _element(v: object, where: str, error: type[Exception]) -> float:
         raise _refuse(
             error,
             where,
-            f"an integer of {digits} digits is beyond the float range (|x| < {MAX_FLOAT:.3g})",
+            f"must be a finite number, found an integer of {digits} digits (beyond "
+            f"{MAX_FLOAT:.3g})",
         ) from None
 
 
@@ -109,7 +113,7 @@ def real_array(
     >>> real_array([1, 10**400], "f_max")
     Traceback (most recent call last):
     ...
-    thrustalloc.errors.ConfigError: f_max[1]: an integer of 401 digits is beyond the float range (|x| < 1.8e+308)
+    thrustalloc.errors.ConfigError: f_max[1]: must be a finite number, found an integer of 401 digits (beyond 1.8e+308)
     """  # noqa: E501
     if value.__class__ is np.ndarray and value.dtype == np.float64:  # type: ignore[attr-defined]
         arr = np.array(value)
@@ -224,3 +228,27 @@ def number(
 
 def _allowed(x: float, allow_inf: bool, allow_nan: bool) -> bool:
     return math.isfinite(x) or (allow_nan if math.isnan(x) else allow_inf)
+
+
+def norm(x: NDArray[np.float64]) -> float:
+    """The Euclidean norm of finite ``x`` without overflow (``|x|`` up to 1.8e308 each).
+
+    ``np.linalg.norm`` squares the entries, so a residual of 1e200 comes out as inf
+    with a RuntimeWarning; here the entries are scaled by the largest first when the
+    plain sum of squares would overflow (otherwise the result is ``np.linalg.norm``'s,
+    bit for bit).
+
+    Examples
+    --------
+    >>> norm(np.array([3.0, 4.0])), norm(np.array([3e300, 4e300]))
+    (5.0, 5e+300)
+    """
+    with np.errstate(over="ignore"):
+        plain = float(np.linalg.norm(x))
+    if plain < math.inf:
+        return plain
+    big = float(np.max(np.abs(x)))
+    if not big < math.inf:
+        return big  # inf or NaN entries: as they are
+    with np.errstate(over="ignore"):
+        return big * float(np.linalg.norm(x / big))

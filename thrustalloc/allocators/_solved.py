@@ -36,6 +36,7 @@ from thrustalloc.allocators.verdict import Check, ReachResult
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import resolve_length
 from thrustalloc.errors import OptionError, ThrustAllocError
+from thrustalloc.numeric import MAX_RATIO, real_array
 from thrustalloc.solvers import LP, Prepared, available_backends, get_backend
 
 __all__ = ["SolvedAllocator", "Stage", "as_weights", "wrench_weights"]
@@ -366,12 +367,12 @@ def as_weights(values: ArrayLike | None, n: int, what: str) -> NDArray[np.float6
     """Validated positive weight vector of length ``n`` (ones when ``values`` is None)."""
     if values is None:
         return np.ones(n)
-    try:
-        w = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
+    w = real_array(values, what, OptionError)
+    if w.shape == (n,) and not np.all((w >= 1 / MAX_RATIO) & (w <= MAX_RATIO)):
         raise OptionError(
-            f"{what}: expected {n} positive finite numbers, found {values!r}"
-        ) from None
+            f"{what}: expected {n} positive finite numbers in [1e-12, 1e12] (MAX_RATIO), "
+            f"found {values!r}"
+        )
     if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
         raise OptionError(f"{what}: expected {n} positive finite numbers, found {values!r}")
     return locked(w)

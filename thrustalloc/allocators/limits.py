@@ -276,4 +276,5 @@ def rate_limit(
             f"{who}: max_rate of {config.names[i]} is {rate[i]}; give a positive rate in "
             "N/s (inf for no limit)"
         )
-    return RateLimit(rate * dt_f), stored, dt_f
+    with np.errstate(over="ignore"):  # a step beyond the float range is no limit
+        return RateLimit(rate * dt_f), stored, dt_f

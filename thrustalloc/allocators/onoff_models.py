@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from thrustalloc.allocators.ontimes import MODES
 from thrustalloc.errors import OptionError
+from thrustalloc.numeric import number
 from thrustalloc.solvers import LP
 from thrustalloc.solvers.branch import SemiContinuous
 from thrustalloc.solvers.highs_milp_ import MILP, PreparedMILP
@@ -58,15 +59,9 @@ def seconds(value: object, what: str) -> float:
     >>> seconds(0.1, "period")
     0.1
     """
-    message = f"onoff: {what} must be a positive number of seconds, found {value!r}"
-    if isinstance(value, bool):
-        raise OptionError(message)
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise OptionError(message) from None
+    v = number(value, f"onoff: {what} (s)", OptionError, allow_inf=True, allow_nan=True)
     if not (math.isfinite(v) and v > 0):
-        raise OptionError(message)
+        raise OptionError(f"onoff: {what} must be a positive number of seconds, found {value!r}")
     return v
 
 

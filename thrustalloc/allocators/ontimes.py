@@ -21,6 +21,7 @@ from thrustalloc.allocation import Allocation
 from thrustalloc.allocators.batch import STATUS_CODES, AllocationBatch
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.errors import OptionError
+from thrustalloc.numeric import real_array
 
 __all__ = [
     "MODES",
@@ -200,12 +201,7 @@ def check_min_on_time(
         Not numbers, wrong shape, negative, NaN or longer than the period.
     """
     n = config.n
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise OptionError(
-            f"{who}: min_on_time must be a number or {n} numbers (s), found {value!r}"
-        ) from None
+    arr = real_array(value, f"{who}: min_on_time (s)", OptionError)
     if arr.ndim == 0:
         per, stored = np.full(n, float(arr)), float(arr)
     elif arr.shape == (n,):

@@ -21,6 +21,7 @@ from thrustalloc.allocators.saturation import check_policy, qp_problems, qp_satu
 from thrustalloc.allocators.verdict import Verdict
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError
+from thrustalloc.numeric import MAX_RATIO, number, real_array
 from thrustalloc.solvers import QP, Prepared, SolverStatus, get_backend
 
 __all__ = ["QpAllocator"]
@@ -73,15 +74,16 @@ class QpAllocator(SolvedAllocator):
     config : ThrusterConfig
         The layout.
     eps : float, default 1e-6
-        Regularisation weight (> 0).
+        Regularisation weight, in ``(0, 1e12]`` (:data:`~thrustalloc.numeric.MAX_RATIO`).
     weights : array_like, shape (n,), optional
-        ``W_u`` diagonal: each thruster's weight in the regularisation (default 1).
+        ``W_u`` diagonal: each thruster's weight in the regularisation (default 1), in
+        ``[1e-12, 1e12]``, with ``eps`` times the largest weight squared at most 1e12.
     preferred : array_like, shape (n,), optional
-        ``F_pref``, N (default 0).
+        ``F_pref``, N (default 0): a thrust in ``[0, f_max]`` for each thruster.
     length : float, optional
         Characteristic length, m (default: the layout's RMS torque arm).
     residual_tol : float, default 1e-4
-        Weighted wrench error, relative to ``f_ref``, above which the answer is not
+        Weighted wrench error (at most 1e12), relative to ``f_ref``, above which the answer is not
         ``optimal``; it is ``saturated`` once the verdict confirms the demand is out of
         reach.
     saturation : {"nearest", "direction", "torque_first"}, default "nearest"
@@ -156,27 +158,35 @@ class QpAllocator(SolvedAllocator):
         super().__init__(config, backend, solver_settings, fallbacks, length)
         self._rate, self.max_rate, self.dt = rate_limit(config, max_rate, dt, "qp")
         self.saturation = check_policy(saturation, "qp")
-        if not (isinstance(eps, (int, float)) and np.isfinite(eps) and eps > 0):
-            raise OptionError(f"qp: eps must be a positive number, found {eps!r}")
-        if not (
-            isinstance(residual_tol, (int, float))
-            and np.isfinite(residual_tol)
-            and residual_tol > 0
-        ):
-            raise OptionError(f"qp: residual_tol must be positive, found {residual_tol!r}")
+        if not 0 < number(eps, "qp: eps", OptionError) <= MAX_RATIO:
+            raise OptionError(f"qp: eps must be a number in (0, 1e12], found {eps!r}")
+        if not 0 < number(residual_tol, "qp: residual_tol", OptionError) <= MAX_RATIO:
+            raise OptionError(f"qp: residual_tol must be in (0, 1e12], found {residual_tol!r}")
         n = config.n
         self.eps = float(eps)
         wu = as_weights(weights, n, "weights")
         self.weights = None if weights is None else tuple(wu.tolist())
-        try:
-            f_pref = np.zeros(n) if preferred is None else np.asarray(preferred, dtype=float)
-        except (TypeError, ValueError):
-            f_pref = np.full(1, np.nan)
-        if f_pref.shape != (n,) or not np.all(np.isfinite(f_pref)):
+        f_pref = (
+            np.zeros(n)
+            if preferred is None
+            else real_array(preferred, "qp: preferred (N)", OptionError)
+        )
+        if f_pref.shape != (n,):
             raise OptionError(f"qp: preferred must be {n} finite thrusts, found {preferred!r}")
+        for i in np.flatnonzero(~((f_pref >= 0) & (f_pref <= config.f_max))):
+            raise OptionError(
+                f"qp: preferred thrust of {config.names[i]} is {f_pref[i]:g} N; give a thrust "
+                f"in [0, f_max = {config.f_max[i]:g}] N"
+            )
         self.preferred = None if preferred is None else tuple(f_pref.tolist())
         self.residual_tol = float(residual_tol)
         wu2 = wu**2
+        if not self.eps * float(wu2.max()) <= MAX_RATIO:
+            raise OptionError(
+                f"qp: eps x weight^2 = {self.eps * float(wu2.max()):g} is above 1e12 "
+                "(MAX_RATIO): the regularisation would drown the wrench error; lower eps "
+                "or the weights"
+            )
         M = self._M  # (6, n): residual r = M u - Wv C / f_ref
         P = 2.0 * (M.T @ M + self.eps * np.diag(wu2))
         self._P = 0.5 * (P + P.T)

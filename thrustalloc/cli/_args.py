@@ -18,6 +18,7 @@ from pathlib import Path
 
 from thrustalloc._input import short
 from thrustalloc.errors import OptionError
+from thrustalloc.numeric import number
 
 __all__ = [
     "check_output_path",
@@ -224,8 +225,8 @@ def parse_stuck(items: Sequence[str] | None) -> dict[str, float]:
             name, eq, value = part.rpartition("=")
             name = name.strip()
             try:
-                thrust = float(value)
-            except ValueError:
+                thrust = number(value, "--stuck", OptionError, text=True)
+            except OptionError:
                 thrust = math.nan
             if not eq or not name or not math.isfinite(thrust):
                 raise OptionError(

@@ -17,6 +17,7 @@ from thrustalloc.cli.cdop import add_run_options, scheduler_option
 from thrustalloc.errors import OptionError
 from thrustalloc.facets import FACET_CHUNK
 from thrustalloc.files import load_config
+from thrustalloc.numeric import number
 from thrustalloc.parallel import parse_positive_int
 
 __all__ = ["add_parser", "parse_number", "parse_offsets", "run"]
@@ -24,11 +25,8 @@ __all__ = ["add_parser", "parse_number", "parse_offsets", "run"]
 
 def parse_number(text: str, what: str, *, positive: bool = False) -> float:
     """Parse a finite number (``positive``: > 0) or raise ``OptionError`` naming the flag."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise OptionError(f"{what} {short(text)}: expected a number") from None
-    if not math.isfinite(value) or (positive and value <= 0):
+    value = number(text, f"{what} {short(text)}", OptionError, text=True)
+    if positive and value <= 0:
         raise OptionError(
             f"{what} {short(text)}: expected a finite {'positive ' if positive else ''}number"
         )

@@ -12,6 +12,7 @@ from thrustalloc.cli._args import check_output_paths, parse_allocators
 from thrustalloc.cli._format import FORMATS, emit, to_csv, to_json
 from thrustalloc.cli.simulate_campaign import campaign_counts, run_campaign
 from thrustalloc.errors import OptionError
+from thrustalloc.numeric import number
 
 __all__ = ["RECORD_KEYS", "add_parser", "format_table", "records_for_export", "run"]
 
@@ -72,7 +73,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     )
     p.add_argument(
         "--min-on-time",
-        type=float,
         metavar="S",
         help="minimum on-time of the pulse modulator, s (with --pulses)",
     )
@@ -218,9 +218,10 @@ def _scenario(args: argparse.Namespace) -> Any:
         if args.pulses is not None:
             pulses["mode"] = args.pulses
         if args.min_on_time is not None:
-            if not math.isfinite(args.min_on_time) or args.min_on_time < 0:
-                raise OptionError(f"--min-on-time {args.min_on_time:g}: expected seconds >= 0")
-            pulses["min_on_time"] = args.min_on_time
+            t_min = number(args.min_on_time, "--min-on-time", OptionError, text=True)
+            if t_min < 0:
+                raise OptionError(f"--min-on-time {t_min:g}: expected seconds >= 0")
+            pulses["min_on_time"] = t_min
         try:
             check_pulses(pulses, sc.layout, sc.control_period)
         except Exception as exc:

@@ -13,6 +13,7 @@ from thrustalloc.allocators import Allocator, allocator, available_allocators
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import DemandError, OptionError
 from thrustalloc.files import Demands
+from thrustalloc.numeric import real_array
 
 __all__ = ["allocator_label", "as_demands", "labelled_allocators"]
 
@@ -46,7 +47,7 @@ def as_demands(demands: Demands | ArrayLike) -> tuple[list[str], FloatArray]:
     """
     if isinstance(demands, Demands):
         return list(demands.names), np.asarray(demands.wrenches, dtype=float)
-    w = np.asarray(demands, dtype=float)
+    w = real_array(demands, "demands", DemandError)
     if w.ndim == 1:
         w = w[None, :]
     if w.ndim != 2 or w.shape[1] != 6 or w.shape[0] == 0:

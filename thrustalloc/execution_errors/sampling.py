@@ -18,6 +18,7 @@ from thrustalloc.allocation import Allocation
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.diagnostics import column_norms_sq
 from thrustalloc.errors import OptionError
+from thrustalloc.numeric import number
 
 __all__ = [
     "ERROR_MODELS",
@@ -78,9 +79,9 @@ def check_model(error: str, sigma: float | None, angle: float | None) -> tuple[s
         if sigma is None or angle is not None:
             raise OptionError(f"error model {error!r}: give sigma, not angle")
         size = sigma
-    size_f = float(size)
-    if not np.isfinite(size_f) or size_f < 0:
-        what = "angle" if error == "direction" else "sigma"
+    what = "angle" if error == "direction" else "sigma"
+    size_f = number(size, what, OptionError)
+    if size_f < 0:
         raise OptionError(f"{what}: must be a finite number >= 0, found {size!r}")
     return error, size_f
 

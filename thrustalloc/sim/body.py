@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import ACTIVE_RTOL
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc.numeric import real_array
 
 __all__ = [
     "DEFAULT_INERTIA",
@@ -50,11 +51,7 @@ DEFAULT_INERTIA = np.diag(
 
 
 def _readonly(a: ArrayLike, shape: tuple[int, ...], what: str) -> FloatArray:
-    arr = np.array(a, dtype=float)
-    if arr.shape != shape:
-        raise ConfigError(f"{what}: expected shape {shape}, found {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(f"{what}: must be finite, found {arr.tolist()}")
+    arr = real_array(a, what, ConfigError, shape=shape)
     arr.setflags(write=False)
     return arr
 

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.errors import ConfigError
+from thrustalloc.numeric import number
 from thrustalloc.sim.body import RigidBody, State, quat_conj, quat_mul, quat_to_matrix
 
 __all__ = ["Gains", "Integral", "PDController", "PIDController"]
@@ -60,9 +61,10 @@ def _non_negative(obj: Any, names: tuple[str, ...]) -> None:
     """Check and store as floats the finite, non-negative fields ``names`` of ``obj``."""
     for name in names:
         v = getattr(obj, name)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 <= v < math.inf):
+        x = number(v, name, ConfigError, allow_inf=True, allow_nan=True)
+        if not 0 <= x < math.inf:
             raise ConfigError(f"{name}: expected a finite number >= 0, found {v!r}")
-        object.__setattr__(obj, name, float(v))
+        object.__setattr__(obj, name, x)
 
 
 class PDController:

@@ -9,11 +9,11 @@ thruster as if it worked.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
+from thrustalloc.numeric import number
 
 __all__ = ["EVENT_KINDS", "Event"]
 
@@ -51,10 +51,7 @@ class Event:
                 f"event kind {self.kind!r}: unknown; use one of {', '.join(EVENT_KINDS)}"
             )
         for name in ("time", "delay", "thrust"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ConfigError(f"event {name}: expected a finite number, found {v!r}")
-            object.__setattr__(self, name, float(v))
+            object.__setattr__(self, name, number(getattr(self, name), f"event {name}"))
         if self.time < 0 or self.delay < 0:
             raise ConfigError(
                 f"event at {self.time:g} s with delay {self.delay:g} s: time and delay "

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
 from thrustalloc.files import load_config
+from thrustalloc.numeric import number
 from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, unit_quaternion
 from thrustalloc.sim.controller import Gains, Integral
 from thrustalloc.sim.events import Event
@@ -249,13 +250,8 @@ class Scenario:
         """Duration, periods: positive, the step within the period, whole periods."""
         for what in ("duration", "control_period", "dynamics_step"):
             v = getattr(self, what)
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ConfigError(f"{what}: expected a positive number of seconds, found {v!r}")
-            try:
-                x = float(v)
-            except OverflowError:  # an int beyond float range
-                x = math.inf
-            if not (0 < x < math.inf):
+            x = number(v, f"{what} (s)", ConfigError)
+            if not x > 0:
                 raise ConfigError(f"{what}: expected a positive number of seconds, found {v!r}")
             object.__setattr__(self, what, x)
         for what in ("control_period", "dynamics_step"):

@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.errors import ConfigError
+from thrustalloc.numeric import number, real_array
 
 __all__ = ["HILL_MODELS", "MU_EARTH", "HillFrame", "cw_state"]
 
@@ -55,9 +56,7 @@ DEFAULT_RADIUS = 6_778_137.0
 
 def positive(value: object, what: str, unit: str) -> float:
     """``value`` as a finite float > 0, or a :class:`ConfigError` naming ``what``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
-        raise ConfigError(f"{what}: expected a number of {unit} > 0, found {value!r}")
-    v = float(value)
+    v = number(value, f"{what} ({unit})", ConfigError, allow_inf=True, allow_nan=True)
     if not (0 < v < math.inf):
         raise ConfigError(f"{what}: expected a finite number of {unit} > 0, found {value!r}")
     return v
@@ -65,10 +64,7 @@ def positive(value: object, what: str, unit: str) -> float:
 
 def vector3(value: ArrayLike, what: str) -> FloatArray:
     """``value`` as a read-only finite 3-vector, or a :class:`ConfigError`."""
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{what}: expected 3 numbers, found {value!r}") from None
+    arr = real_array(value, what, ConfigError, allow_inf=True, allow_nan=True)
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise ConfigError(f"{what}: expected 3 finite numbers, found {value!r}")
     arr.setflags(write=False)

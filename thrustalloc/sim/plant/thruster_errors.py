@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import ACTIVE_RTOL
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
+from thrustalloc.numeric import number
 
 __all__ = ["ErrorSampler", "ExecutionErrors", "ResponseState", "ThrusterResponse"]
 
@@ -52,9 +53,7 @@ SETTLED = 40.0
 
 def non_negative(value: object, what: str, unit: str) -> float:
     """``value`` as a finite float >= 0, or a :class:`ConfigError` naming ``what``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
-        raise ConfigError(f"{what}: expected a number of {unit} >= 0, found {value!r}")
-    v = float(value)
+    v = number(value, f"{what} ({unit})", ConfigError, allow_inf=True, allow_nan=True)
     if not (0 <= v < math.inf):
         raise ConfigError(f"{what}: expected a finite number of {unit} >= 0, found {value!r}")
     return v
