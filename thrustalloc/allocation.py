@@ -48,6 +48,12 @@ class Status(str, enum.Enum):
         real thrusters can execute (the pseudo-inverse does this).
     FAILED
         The allocator or its solver produced no usable answer.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> ta.Status("saturated") is ta.Status.SATURATED, ta.Status.OPTIMAL.value
+    (True, 'optimal')
     """
 
     OPTIMAL = "optimal"
@@ -179,6 +185,16 @@ class Allocation:
     so the control-loop hot path pays only for what it reads. The arrays are private
     read-only copies (views of immutable bytes: ``setflags(write=True)`` raises).
     Allocations pickle and deep-copy.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> result = ta.allocator("lp", config).allocate([0, 0, 0, 0.01, 0, 0])
+    >>> result.status.value, result.fuel, result.active
+    ('optimal', 0.01, (0, 1))
+    >>> result.residual_torque, result.residual_force
+    (0.0, 0.0)
     """
 
     thrusts: FloatArray

@@ -66,6 +66,14 @@ class CompareRecord:
         Why the status is what it is.
     allocation : Allocation or None
         The full answer; None when the allocator could not be built or raised.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> record = ta.compare(config, [[0, 0, 0, 0.01, 0, 0]], "lp").records[0]
+    >>> record.allocator, record.status.value, record.fuel, record.n_active
+    ('lp', 'optimal', 0.01, 2)
     """
 
     demand: str
@@ -237,6 +245,16 @@ class Comparison:
         One per allocator, in ``allocators`` order.
     failures : FailedLayout
         The failed-off and stuck-on thrusters (``failures.any`` is False for none).
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> comparison = ta.compare(config, [[0, 0, 0, 0.01, 0, 0]], ["lp", "qp"])
+    >>> comparison.allocators
+    ('lp', 'qp')
+    >>> [r.status.value for r in comparison.records]
+    ['optimal', 'optimal']
     """
 
     config: ThrusterConfig

@@ -116,6 +116,18 @@ class ThrusterConfig:
     All arrays are private copies that cannot be made writeable again (views of
     immutable bytes). Derived matrices ``A``, ``B`` and ``D`` are computed once and
     cached. A config pickles by its fields and is validated again when unpickled.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.ThrusterConfig(
+    ...     names=["X+", "X-"],
+    ...     positions=[[0, 0.5, 0], [0, -0.5, 0]],
+    ...     directions=[[1, 0, 0], [-1, 0, 0]],
+    ...     f_max=0.04,
+    ... )
+    >>> config.n, config.D[:, 0].tolist()  # torque about z from the 0.5 m arm, force along x
+    (2, [0.0, 0.0, -0.5, 1.0, 0.0, 0.0])
     """
 
     names: tuple[str, ...]

@@ -48,6 +48,13 @@ class Demands:
         One name per demand.
     wrenches : ndarray, shape (k, 6)
         Read-only.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> demands = ta.Demands(("hover", "spin"), [[0, 0, 0, 0, 0, 0.02], [0, 0, 0.01, 0, 0, 0]])
+    >>> demands.names, demands.wrenches.shape, len(demands)
+    (('hover', 'spin'), (2, 6), 2)
     """
 
     names: tuple[str, ...]
@@ -223,6 +230,13 @@ def load_demands(name_or_path: str | Path) -> Demands:
     ------
     DemandError
         One line with the file, row and column at fault.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> demands = ta.load_demands("paper-table1")
+    >>> demands.names[:2], demands.wrenches.shape
+    (('demand1', 'demand2'), (5, 6))
     """
     path = resolve_path(name_or_path, BUILTIN_DEMANDS, "demand set", DemandError)
     suffix = path.suffix.lower()
@@ -243,7 +257,19 @@ def load_demands(name_or_path: str | Path) -> Demands:
 
 
 def save_demands(demands: Demands, path: str | Path) -> Path:
-    """Write demands as CSV or JSON (by extension), with named columns."""
+    """Write demands as CSV or JSON (by extension), with named columns.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import thrustalloc as ta
+    >>> demands = ta.Demands.from_array([[0, 0, 0, 0.01, 0, 0]])
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = ta.save_demands(demands, Path(folder) / "demands.csv")
+    ...     ta.load_demands(path).wrenches.tolist()
+    [[0.0, 0.0, 0.0, 0.01, 0.0, 0.0]]
+    """
     path = Path(path)
     records = [
         {"name": name, **{c: float(v) for c, v in zip(WRENCH_LABELS, w)}} for name, w in demands

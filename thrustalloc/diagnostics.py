@@ -75,6 +75,13 @@ def cdop(config: ThrusterConfig, active: Iterable[int | str] | None = None) -> f
     -------
     float
         CDOP, in the layout's mixed units (N·m and N per N). 0.0 for an empty set.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> round(ta.cdop(config), 4), round(ta.cdop(config, [0, 1, 2, 3, 4, 5]), 4)
+    (4.1952, 2.5456)
     """
     sq = column_norms_sq(config)
     if active is None:
@@ -89,6 +96,13 @@ def pinv_amplification(config: ThrusterConfig, active: Iterable[int | str] | Non
     This is the GNSS-style dilution of precision in the other direction: from an error
     in the demanded wrench to the error in the pseudo-inverse thrusts. It shrinks as
     thrusters are added, where CDOP grows.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> round(ta.pinv_amplification(config), 4)
+    3.1125
     """
     D = config.D if active is None else config.D[:, config.index(active)]
     return float(np.linalg.norm(np.linalg.pinv(D), "fro"))

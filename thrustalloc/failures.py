@@ -59,6 +59,14 @@ class FailedLayout:
         Indices of the thrusters stuck on.
     stuck_thrust : ndarray
         Thrust of each stuck thruster, N, in the order of ``stuck_index``.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> layout = ta.apply_failures(config, failed=["T1"], stuck={"T2": 0.02})
+    >>> layout.working.n, layout.failed_names, layout.stuck
+    (14, ('T1',), {'T2': 0.02})
     """
 
     full: ThrusterConfig
@@ -214,6 +222,14 @@ def apply_failures(
         twice, a thruster both failed and stuck, or no working thruster left.
     OptionError
         For a stuck thrust outside ``[0, f_max]`` of its thruster (named with its limit).
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> layout = ta.apply_failures(config, failed=["T3"])
+    >>> layout.working.names[:3]
+    ('T1', 'T2', 'T4')
     """
     if isinstance(failed, (str, int, np.integer)):
         failed = [failed]
@@ -256,5 +272,12 @@ def failure_limits(
     -------
     f_min, f_max : dict of str to float
         By thruster name: 0 N for each failed-off one, the stuck thrust for each stuck one.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> ta.failure_limits(config, failed=["T1"], stuck={"T2": 0.02})
+    ({'T1': 0.0, 'T2': 0.02}, {'T1': 0.0, 'T2': 0.02})
     """
     return apply_failures(config, failed, stuck).limits

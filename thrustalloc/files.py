@@ -172,6 +172,13 @@ def load_config(name_or_path: str | Path) -> ThrusterConfig:
     ------
     ConfigError
         With the file name, thruster and field, for any problem in the file.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> config.n, config.names[:2]
+    (16, ('T1', 'T2'))
     """
     path = resolve_path(name_or_path, BUILTIN_LAYOUTS, "layout", ConfigError)
     data = _parse_layout(path)
@@ -190,7 +197,19 @@ def _toml_value(v: object) -> str:
 
 
 def save_config(config: ThrusterConfig, path: str | Path) -> Path:
-    """Write a layout to ``path``; the format follows the extension (.toml/.yaml/.json)."""
+    """Write a layout to ``path``; the format follows the extension (.toml/.yaml/.json).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = ta.save_config(config, Path(folder) / "layout.toml")
+    ...     ta.load_config(path).names == config.names
+    True
+    """
     path = Path(path)
     kind = _LAYOUT_SUFFIXES.get(path.suffix.lower())
     if kind is None:

@@ -217,6 +217,13 @@ def positive_span(config: ThrusterConfig, active: Iterable[int | str] | None = N
     See Also
     --------
     subset_positive_span : the exact test used, vectorised over subsets.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> ta.positive_span(config), ta.positive_span(config, range(6))
+    (True, False)
     """
     idx = np.arange(config.n) if active is None else np.asarray(config.index(active))
     return bool(subset_positive_span(config, idx[None, :])[0])

@@ -55,6 +55,14 @@ def cdop_groups(
     -------
     list of CdopGroup
         Sorted by size, then CDOP. Sizes with no full-rank subset contribute nothing.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> groups = ta.cdop_groups(config, [6])
+    >>> [(g.size, round(g.cdop, 4), g.subsets) for g in groups][:1]
+    [(6, 2.5456, 256)]
     """
     return list(iter_cdop_groups(config, sizes, rank=rank, **kwargs))
 
@@ -69,6 +77,13 @@ def smallest_cdop_subset(config: ThrusterConfig, size: int, *, rank: int = 6) ->
     ------
     ConfigError
         If no subset of that size reaches the rank.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> ta.smallest_cdop_subset(config, 6).tolist()
+    [0, 1, 2, 8, 9, 10]
     """
     keep = _rank_test(config, size, rank)
     return _smallest_cdop(config, size, keep, f"has rank {rank}")
@@ -175,6 +190,13 @@ def smallest_cdop_controllable_subset(config: ThrusterConfig, size: int) -> NDAr
     ------
     ConfigError
         If no subset of that size positively spans R^6 (none of fewer than 7 can).
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> ta.smallest_cdop_controllable_subset(config, 12).tolist()
+    [0, 1, 2, 4, 5, 6, 8, 9, 10, 11, 12, 13]
     """
     table = hyperplane_table_or_none(config)
     full = _rank_test(config, size, 6)

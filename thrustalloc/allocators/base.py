@@ -285,7 +285,17 @@ class Allocator(AllocatorState):
 
 
 def register(cls: A) -> A:
-    """Class decorator adding an allocator to the registry under ``cls.name``."""
+    """Class decorator adding an allocator to the registry under ``cls.name``.
+
+    Examples
+    --------
+    >>> from thrustalloc.allocators import LpAllocator, register
+    >>> try:  # a name is registered once
+    ...     register(LpAllocator)
+    ... except ValueError as exc:
+    ...     print(exc)
+    allocator name 'lp' is empty or already registered
+    """
     if not cls.name or cls.name in _REGISTRY:
         raise ValueError(f"allocator name {cls.name!r} is empty or already registered")
     _REGISTRY[cls.name] = cls
@@ -293,7 +303,14 @@ def register(cls: A) -> A:
 
 
 def available_allocators() -> list[str]:
-    """Registered allocator names, in registration order."""
+    """Registered allocator names, in registration order.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> ta.available_allocators()[:3]
+    ['pinv', 'lp', 'qp']
+    """
     return list(_REGISTRY)
 
 
@@ -304,6 +321,12 @@ def get_allocator_class(name: str) -> type[Allocator]:
     ------
     OptionError
         For an unknown name, listing the valid ones.
+
+    Examples
+    --------
+    >>> from thrustalloc.allocators import get_allocator_class
+    >>> get_allocator_class("lp").__name__
+    'LpAllocator'
     """
     try:
         return _REGISTRY[name]
@@ -325,6 +348,14 @@ def allocator(name: str, config: ThrusterConfig, **options: Any) -> Allocator:
     **options
         The allocator's keyword options (an unknown one raises ``OptionError``, also a
         ``TypeError``: :func:`~thrustalloc.allocators.options.check_options`).
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> lp = ta.allocator("lp", config)
+    >>> lp.allocate([0, 0, 0, 0.01, 0, 0]).thrusts[:3].tolist()
+    [0.005, 0.005, 0.0]
     """
     cls = get_allocator_class(name)
     return cls(config, **check_options(cls, options))

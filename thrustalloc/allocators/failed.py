@@ -55,6 +55,15 @@ class FailedAllocator(Allocator):
         From :func:`apply_failures`.
     inner : Allocator
         An allocator built for ``layout.working``.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> fa = ta.failed_allocator("lp", config, failed=["T1"], stuck={"T2": 0.02})
+    >>> result = fa.allocate([0, 0, 0, 0.01, 0, 0])
+    >>> result.status.value, result.thrusts[:2].tolist()  # T1 off, T2 stuck at 0.02 N
+    ('optimal', [0.0, 0.02])
     """
 
     def __init__(self, layout: FailedLayout, inner: Allocator) -> None:
@@ -296,6 +305,14 @@ def failed_allocator(
     -------
     FailedAllocator
         Its allocations refer to the full layout.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> fa = ta.failed_allocator("qp", config, failed=["T1", "T2"])
+    >>> fa.allocate([0, 0, 0, 0.01, 0, 0]).thrusts[:2].tolist()
+    [0.0, 0.0]
     """
     layout = apply_failures(config, failed, stuck)
     return FailedAllocator.from_full(layout, get_allocator_class(name)(config, **options))

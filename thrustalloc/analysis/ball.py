@@ -81,6 +81,14 @@ def inscribed_ball(
     Returns
     -------
     InscribedBall
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> ball = ta.inscribed_ball(config)
+    >>> round(ball.radius, 5), ball.facets
+    (0.0506, 1536)
     """
     L = resolve_length(config, length)
     if layout_rank(config) < 6 or config.n < 6:

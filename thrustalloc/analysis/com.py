@@ -87,6 +87,14 @@ def com_sweep(
     The moved layouts' facets are the unmoved ones mapped by the shift
     (:func:`thrustalloc.facets.shift_matrix`): one pass over the facet table serves
     every offset.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> points = ta.com_sweep(config, "x", [0.0, 0.05])
+    >>> [(p.offset, p.rank, p.positive_span) for p in points]
+    [(0.0, 6, True), (0.05, 6, True)]
     """
     k = axis_index(axis)
     L = resolve_length(config, length)

@@ -114,6 +114,14 @@ def check_layout(
         (:func:`thrustalloc.parallel.map_chunks`).
     chunk : int
         5-column sets per chunk of the facet pass.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> report = ta.check_layout(config)
+    >>> report.rank, report.positive_span, round(report.cdop, 4)
+    (6, True, 4.1952)
     """
     L = resolve_length(config, length)
     shifts: list[FloatArray] = []

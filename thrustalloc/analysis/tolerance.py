@@ -40,6 +40,14 @@ def failure_tolerance(
     (:func:`thrustalloc.facets.failure_spans`) and one batched rank test. Past
     ``MAX_HYPERPLANES`` facets (more than 48 thrusters) one linear programme per
     failure set is faster, and is used instead.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> tolerance = ta.failure_tolerance(config)
+    >>> len(tolerance.single_tolerated), len(tolerance.double_not_tolerated)
+    (16, 24)
     """
     if comb(config.n, 5) > MAX_HYPERPLANES:
         return _tolerance_by_lp(config)

@@ -65,6 +65,16 @@ def monte_carlo(
     -------
     list of MonteCarloRecord
         Allocators in the order given, demands within each.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> records = ta.monte_carlo(config, [[0, 0, 0, 0.01, 0, 0]], ["lp"], sigma=0.001,
+    ...                          samples=200, seed=1)
+    >>> r = records[0]
+    >>> r.allocator, r.samples, r.rms_error > 0
+    ('lp', 200, True)
     """
     if error != "direction" and sigma is None:
         sigma = 1e-3

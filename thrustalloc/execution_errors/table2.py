@@ -69,6 +69,15 @@ def subset_study(
     -------
     list of SubsetGroupRecord
         By size, then CDOP, then demand.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> rows = ta.subset_study(config, [[0, 0, 0, 0.01, 0, 0]], sizes=(7,), samples=50,
+    ...                        subsets_per_group=2)
+    >>> sorted({(r.size, r.sampled) for r in rows})
+    [(7, 2)]
     """
     if error != "direction" and sigma is None:
         sigma = 1e-3
