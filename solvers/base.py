@@ -93,6 +93,17 @@ class Prepared(abc.ABC):
     checked by the copy; values are not validated, to keep the hot path short).  The
     returned ``x`` is the backend's own, never clipped or projected: a bound violation
     of a backend shows in ``x`` and is for the caller to judge.
+
+    Examples
+    --------
+    >>> from thrustalloc.solvers import LP, get_backend
+    >>> lp = LP([1.0, 2.0], A_eq=[[1.0, 1.0]], b_eq=[1.0], lb=[0, 0], ub=[1, 1])
+    >>> prepared = get_backend("simplex").prepare(lp)
+    >>> prepared.kind, prepared.solve().x.tolist()
+    ('lp', [1.0, 0.0])
+    >>> prepared.set_bounds(ub=[0.25, 1.0])  # new bounds, nothing rebuilt
+    >>> prepared.solve().x.tolist()
+    [0.25, 0.75]
     """
 
     # bit flags telling ``_solve`` which vectors changed since the last call
@@ -318,6 +329,13 @@ class Backend(abc.ABC):
         The pip command that installs what it needs.
     defaults : dict
         Settings passed to the backend unless overridden in :meth:`prepare`.
+
+    Examples
+    --------
+    >>> from thrustalloc.solvers import get_backend
+    >>> daqp = get_backend("daqp")
+    >>> daqp.name, sorted(daqp.kinds), daqp.is_approximate("qp")
+    ('daqp', ['lp', 'qp'], False)
     """
 
     name: str = ""

@@ -31,6 +31,11 @@ class SolverStatus(str, enum.Enum):
     """Outcome of one solve, common to every backend.
 
     Anything a backend reports that is not one of these becomes ``FAILED``.
+
+    Examples
+    --------
+    >>> SolverStatus("optimal") is SolverStatus.OPTIMAL, SolverStatus.FAILED.value
+    (True, 'failed')
     """
 
     OPTIMAL = "optimal"
@@ -103,6 +108,15 @@ class LP(_Constraints):
         Cost vector.
     A_eq, b_eq, A_ub, b_ub, lb, ub : array_like, optional
         Constraints; bounds default to ``-inf`` / ``+inf``.
+
+    Examples
+    --------
+    >>> from thrustalloc.solvers import get_backend
+    >>> lp = LP([1.0, 2.0], A_eq=[[1.0, 1.0]], b_eq=[1.0], lb=[0, 0], ub=[1, 1])
+    >>> lp.n, lp.m_eq
+    (2, 1)
+    >>> get_backend("simplex").prepare(lp).solve().x.tolist()
+    [1.0, 0.0]
     """
 
     c: FloatArray = field(default=None)  # type: ignore[assignment]
@@ -141,6 +155,14 @@ class QP(_Constraints):
         Linear cost.
     A_eq, b_eq, A_ub, b_ub, lb, ub : array_like, optional
         Constraints; bounds default to ``-inf`` / ``+inf``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from thrustalloc.solvers import get_backend
+    >>> qp = QP(np.eye(2), [0.0, 0.0], A_eq=[[1.0, 1.0]], b_eq=[1.0], lb=[0, 0], ub=[1, 1])
+    >>> get_backend("daqp").prepare(qp).solve().x.tolist()
+    [0.5, 0.5]
     """
 
     P: FloatArray = field(default=None)  # type: ignore[assignment]
@@ -197,6 +219,14 @@ class Solution:
         Name of the backend (``"daqp"``, ``"cvxpy:CLARABEL"``, ...).
     raw_status : str
         The backend's own status, for diagnostics.
+
+    Examples
+    --------
+    >>> from thrustalloc.solvers import get_backend
+    >>> lp = LP([1.0, 2.0], A_eq=[[1.0, 1.0]], b_eq=[1.0], lb=[0, 0], ub=[1, 1])
+    >>> solution = get_backend("simplex").prepare(lp).solve()
+    >>> solution.status.value, solution.objective, solution.backend
+    ('optimal', 1.0, 'simplex')
     """
 
     x: FloatArray

@@ -74,6 +74,13 @@ class ChunkRunner:
     scheduler : see :func:`resolve_scheduler`
     timeout : float
         Seconds an address has to answer.
+
+    Examples
+    --------
+    >>> from thrustalloc.parallel import ChunkRunner
+    >>> with ChunkRunner() as run:  # no scheduler: in this process
+    ...     run.map(sum, [[1, 2], [3, 4]]), run.workers
+    ([3, 7], 1)
     """
 
     def __init__(self, scheduler: Any = None, *, timeout: float = CONNECT_TIMEOUT) -> None:
@@ -315,6 +322,12 @@ def imap_chunks(
 
     The scheduler is validated (and an address checked) when this is called, before any
     chunk is drawn; a cluster started for it is closed when the iteration ends.
+
+    Examples
+    --------
+    >>> from thrustalloc.parallel import imap_chunks
+    >>> list(imap_chunks(len, ["ab", "cde"]))
+    [2, 3]
     """
     runner = ChunkRunner(scheduler)
 
@@ -374,6 +387,12 @@ def map_chunks(
         For a scheduler that is none of the accepted forms.
     SchedulerError
         For a scheduler address that does not answer.
+
+    Examples
+    --------
+    >>> from thrustalloc.parallel import map_chunks
+    >>> map_chunks(max, [[1, 5], [7, 2]])
+    [5, 7]
     """
     with ChunkRunner(scheduler) as runner:
         return runner.map(

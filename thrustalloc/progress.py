@@ -24,6 +24,14 @@ def progress_bar(
 
     ``progress=None`` shows it only when standard error is a terminal, after
     :data:`PROGRESS_DELAY` seconds.
+
+    Examples
+    --------
+    >>> from thrustalloc.parallel import progress_bar
+    >>> bar = progress_bar(3, "chunks", progress=False)  # off: nothing is drawn
+    >>> bar.disable, bar.total
+    (True, 3)
+    >>> bar.close()
     """
     from tqdm.auto import tqdm
 

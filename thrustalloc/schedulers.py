@@ -106,6 +106,13 @@ class Scheduler:
     """Where chunks run: ``kind`` is ``"inprocess"``, ``"local"``, ``"address"`` or ``"client"``.
 
     Build it with :func:`resolve_scheduler`, which validates the text.
+
+    Examples
+    --------
+    >>> from thrustalloc.parallel import resolve_scheduler
+    >>> scheduler = resolve_scheduler("local:2")
+    >>> scheduler.kind, scheduler.workers, str(scheduler)
+    ('local', 2, 'local:2')
     """
 
     kind: str
@@ -139,6 +146,12 @@ def resolve_scheduler(
         For text that is none of the forms above.
     SchedulerError
         For an address where nothing answers within ``timeout``.
+
+    Examples
+    --------
+    >>> from thrustalloc.parallel import resolve_scheduler
+    >>> resolve_scheduler(None).kind, resolve_scheduler("none").kind
+    ('inprocess', 'inprocess')
     """
     if isinstance(scheduler, Scheduler):
         return scheduler

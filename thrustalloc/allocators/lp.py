@@ -104,6 +104,14 @@ class LpAllocator(SolvedAllocator):
         Backends tried in order when the chosen one gives no answer that passes the
         verdict (default :attr:`default_chain`: ``simplex``, ``highs``, ``daqp``,
         without the chosen one; ``()`` for none).
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> lp = ta.allocator("lp", ta.load_config("paper16"))
+    >>> result = lp.allocate([0, 0, 0, 0.01, 0, 0])  # 0.01 N along x: least fuel
+    >>> result.status.value, result.fuel, result.active
+    ('optimal', 0.01, (0, 1))
     """
 
     name = "lp"

@@ -45,6 +45,14 @@ class NullspaceAllocator(Allocator):
     ----------
     config : ThrusterConfig
         The layout.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> nullspace = ta.allocator("nullspace", ta.load_config("paper16"))
+    >>> result = nullspace.allocate([0, 0, 0, 0.01, 0, 0])
+    >>> result.status.value, bool(result.thrusts.min() >= 0)
+    ('optimal', True)
     """
 
     name = "nullspace"

@@ -49,6 +49,14 @@ class PinvAllocator(Allocator):
         Instead of ``subset``: use the full-rank subset of this many thrusters with the
         smallest CDOP (the paper uses 7); ties go to the lexicographically first set of
         indices.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> pinv = ta.allocator("pinv", ta.load_config("paper16"))
+    >>> result = pinv.allocate([0, 0, 0, 0.01, 0, 0])
+    >>> result.status.value  # the least-norm answer pulls on two thrusters
+    'out_of_limits'
     """
 
     name = "pinv"

@@ -24,6 +24,12 @@ def require_matplotlib() -> ModuleType:
     ------
     PlotUnavailable
         With the pip command that installs it.
+
+    Examples
+    --------
+    >>> from thrustalloc.plots import require_matplotlib
+    >>> require_matplotlib().__name__
+    'matplotlib.pyplot'
     """
     import logging
 

@@ -47,6 +47,12 @@ def check_figure_path(path: str | Path) -> Path:
     ------
     OptionError
         For any other extension, listing the valid ones.
+
+    Examples
+    --------
+    >>> from thrustalloc.plots import check_figure_path
+    >>> check_figure_path("thrusts.svg").suffix
+    '.svg'
     """
     p = Path(path)
     if p.suffix.lower() not in FIGURE_FORMATS:
@@ -65,6 +71,18 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 150) -> Path:
     OptionError
         For an extension not in :data:`FIGURE_FORMATS`, or when the file cannot be
         written (one line, no traceback from the command line).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import thrustalloc as ta
+    >>> from thrustalloc.plots import plot_layout, save_figure
+    >>> fig = plot_layout(ta.load_config("paper16"))
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = save_figure(fig, Path(folder) / "layout.png")  # written, then closed
+    ...     path.stat().st_size > 0
+    True
     """
     p = check_figure_path(path)
     plt = require_matplotlib()
@@ -137,6 +155,18 @@ def plot_thrusts(
     Returns
     -------
     matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> from thrustalloc.plots import require_matplotlib
+    >>> config = ta.load_config("paper16")
+    >>> result = ta.compare(config, ta.load_demands("paper-table1"), ["lp", "qp"])
+    >>> from thrustalloc.plots import plot_thrusts
+    >>> fig = plot_thrusts(result)
+    >>> len(fig.axes)  # one panel per demand
+    5
+    >>> require_matplotlib().close(fig)
     """
     plt = require_matplotlib()
     from matplotlib.patches import Patch
@@ -245,6 +275,18 @@ def plot_cdop_error(result: Comparison, allocators: Sequence[str] | None = None)
     Returns
     -------
     matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> from thrustalloc.plots import require_matplotlib
+    >>> config = ta.load_config("paper16")
+    >>> result = ta.compare(config, ta.load_demands("paper-table1"), ["lp", "qp"])
+    >>> from thrustalloc.plots import plot_cdop_error
+    >>> fig = plot_cdop_error(result)
+    >>> [ax.get_title() for ax in fig.axes]
+    ['Torque residual', 'Force residual']
+    >>> require_matplotlib().close(fig)
     """
     plt = require_matplotlib()
     allocators = list(allocators) if allocators is not None else list(result.allocators)

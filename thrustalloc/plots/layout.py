@@ -55,6 +55,15 @@ def plot_layout(
     Returns
     -------
     matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> from thrustalloc.plots import plot_layout, require_matplotlib
+    >>> fig = plot_layout(ta.load_config("paper16"), failed=["T1"])
+    >>> fig.axes[0].get_title()[:30]
+    'Thruster layout: 16 thrusters '
+    >>> require_matplotlib().close(fig)
     """
     plt = require_matplotlib()
     failed_idx = set(config.index(list(failed)).tolist())

@@ -68,6 +68,18 @@ def plot_execution_error(
     subset study (where the pseudo-inverse may leave a subset member at zero thrust, so
     fewer thrusters err than the group's CDOP counts), each analytic value is a black
     cross.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> from thrustalloc.plots import plot_execution_error, require_matplotlib
+    >>> config = ta.load_config("paper16")
+    >>> records = ta.monte_carlo(config, ta.load_demands("paper-table1"), ["pinv"],
+    ...                          sigma=0.001, samples=200)
+    >>> fig = plot_execution_error(records)
+    >>> len(fig.axes) >= 1
+    True
+    >>> require_matplotlib().close(fig)
     """
     plt = require_matplotlib()
     from matplotlib.lines import Line2D

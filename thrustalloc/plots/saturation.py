@@ -30,6 +30,20 @@ def plot_saturation(
     Returns
     -------
     matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import thrustalloc as ta
+    >>> from thrustalloc.allocators.saturation import policy_sweep
+    >>> from thrustalloc.plots import plot_saturation, require_matplotlib
+    >>> config = ta.load_config("paper16")
+    >>> C5 = ta.load_demands("paper-table1").wrenches[4]
+    >>> records = policy_sweep(config, C5, np.linspace(0.5, 2.0, 4))
+    >>> fig = plot_saturation(records, reach=1.0)
+    >>> len(fig.axes)  # torque, force and direction errors
+    3
+    >>> require_matplotlib().close(fig)
     """
     plt = require_matplotlib()
     if not records:
