@@ -44,7 +44,7 @@ class ConfigError(ThrustAllocError, ValueError):
     ... except ta.ConfigError as exc:
     ...     print(exc)
     thruster 'A' (#1): direction has norm 2, expected a unit vector within 0.001 (divide it by its norm)
-    """
+    """  # noqa: E501
 
 
 class DemandError(ThrustAllocError, ValueError):
