@@ -70,7 +70,16 @@ SUMMARY_KEYS = (
 
 @dataclass(frozen=True)
 class CampaignRun:
-    """One run of a campaign: its index, allocator, draws and results (no record)."""
+    """One run of a campaign: its index, allocator, draws and results (no record).
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import campaign, default_scenario
+    >>> c = campaign(default_scenario(duration=1.0), ["lp"], runs=2, progress=False)
+    >>> run = c.runs[1]
+    >>> run.index, run.allocator, "initial_rate_deg_s" in run.draws, run.results["allocator"]
+    (1, 'lp', True, 'lp')
+    """
 
     index: int
     allocator: str
@@ -110,6 +119,13 @@ class Campaign:
     complete : bool
         False when the campaign was interrupted: ``runs`` and ``summary`` hold only the
         runs that finished.
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import campaign, default_scenario
+    >>> c = campaign(default_scenario(duration=1.0), ["lp"], runs=2, progress=False)
+    >>> len(c.runs), c.seed, c.complete, len(c.summary)  # one summary row per allocator
+    (2, 0, True, 1)
     """
 
     runs: tuple[CampaignRun, ...]

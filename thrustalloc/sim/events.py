@@ -37,6 +37,12 @@ class Event:
         Detection delay, s: the allocator is told at ``time + delay``.
     thrust : float
         Stuck thrust, N (stuck only; 0 for off).
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import Event
+    >>> Event("stuck", "T3", time=10.0, thrust=0.02)
+    Event(kind='stuck', thruster='T3', time=10.0, delay=0.0, thrust=0.02)
     """
 
     kind: str

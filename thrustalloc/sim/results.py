@@ -50,6 +50,13 @@ class SimRecord:
         Errors to the target at each time.
     names : tuple of str
         Thruster names, the order of the thrust columns.
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import default_scenario, simulate
+    >>> record = simulate(default_scenario(duration=1.0), ["lp"])["lp"].record
+    >>> record.time.shape, record.thrusts.shape  # 10 control steps of 16 thrusters
+    ((11,), (10, 16))
     """
 
     time: FloatArray
@@ -107,6 +114,13 @@ class SimResult:
     rms_attitude_error_deg, rms_position_error_m : float
         Root mean square of the errors from the settling time to the end (NaN if it
         never settles).
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import default_scenario, simulate
+    >>> result = simulate(default_scenario(duration=1.0), ["lp"])["lp"]
+    >>> result.allocator, result.statuses["optimal"], result.fuel_Ns > 0
+    ('lp', 10, True)
     """
 
     allocator: str
