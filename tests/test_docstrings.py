@@ -12,6 +12,7 @@ from __future__ import annotations
 import ast
 import doctest
 import importlib
+import importlib.util
 import inspect
 import re
 from pathlib import Path
@@ -20,6 +21,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = re.compile(r"^Examples\n-{3,}\n", re.M)
+#: Modules whose examples need an optional extra, and the module the extra installs.
+OPTIONAL = {"thrustalloc.basilisk": "Basilisk", "thrustalloc.plots": "matplotlib"}
 
 
 def api_modules() -> list[str]:
@@ -65,6 +68,9 @@ def test_the_walk_finds_the_reference_s_names():
 @pytest.mark.parametrize(("module_name", "name"), PUBLIC, ids=[f"{m}.{n}" for m, n in PUBLIC])
 def test_public_name_has_examples_that_run(module_name, name):
     obj = getattr(importlib.import_module(module_name), name)
+    for prefix, extra in OPTIONAL.items():
+        if obj.__module__.startswith(prefix) and importlib.util.find_spec(extra) is None:
+            pytest.skip(f"{extra} is not installed")
     doc = inspect.getdoc(obj) or ""
     assert EXAMPLES.search(doc), f"{module_name}.{name}: no numpydoc Examples section"
     home = importlib.import_module(obj.__module__)

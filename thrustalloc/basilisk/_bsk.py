@@ -29,6 +29,12 @@ def require_basilisk() -> Any:
     ------
     ImportError
         One line saying how to install it, when ``bsk`` is not installed.
+
+    Examples
+    --------
+    >>> from thrustalloc.basilisk import require_basilisk
+    >>> require_basilisk().__name__
+    'Basilisk'
     """
     try:
         import Basilisk

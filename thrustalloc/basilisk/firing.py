@@ -54,6 +54,13 @@ def basilisk_on_times(
         (saturated thrusters at ``1.1 * period``). Basilisk's modules measure the period
         between calls and write zeros on the first two updates of a run started at
         ``t = 0``; those warm-up calls are run before the first row and dropped.
+
+    Examples
+    --------
+    >>> from thrustalloc.basilisk import basilisk_on_times
+    >>> basilisk_on_times([0.04, 0.04], 0.1, [[0.004, 0.03], [0.004, 0.03]],
+    ...                   min_on_time=0.02, mode="remainder").round(9).tolist()
+    [[0.0, 0.075], [0.02, 0.075]]
     """
     require_basilisk()
     from Basilisk.architecture import messaging, sysModel

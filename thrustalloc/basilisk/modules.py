@@ -103,6 +103,15 @@ def allocator_module(
     A saturated thruster (on-time = period) is written as ``1.1 * period``, as
     Basilisk's firing modules do, so that it stays open until the next command. An
     allocation without finite thrusts (status ``failed``) fires nothing that period.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> layout = ta.load_config("paper16")
+    >>> from thrustalloc.basilisk import allocator_module
+    >>> module = allocator_module(ta.allocator("lp", layout), ta.PulseModulator(layout.f_max, 0.1))
+    >>> module.ModelTag
+    'thrustalloc_allocator'
     """
     require_basilisk()
     from Basilisk.architecture import messaging
@@ -261,6 +270,13 @@ def controller_module(
         With the reader ``scStateInMsg`` (``SCStatesMsg``, from ``spacecraft``) and the
         outputs ``cmdTorqueOutMsg`` (``CmdTorqueBodyMsg``) and ``cmdForceOutMsg``
         (``CmdForceBodyMsg``), for :func:`allocator_module`.
+
+    Examples
+    --------
+    >>> from thrustalloc.basilisk import controller_module
+    >>> module = controller_module(lambda state, t: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    >>> module.ModelTag
+    'thrustalloc_controller'
     """
     require_basilisk()
     from Basilisk.architecture import messaging
@@ -335,6 +351,13 @@ def guidance_module(
         With readers ``attGuidInMsg`` (``AttGuidMsg``), ``transNavInMsg``
         (``NavTransMsg``) and ``attNavInMsg`` (``NavAttMsg``), and outputs
         ``cmdTorqueOutMsg`` and ``cmdForceOutMsg`` for :func:`allocator_module`.
+
+    Examples
+    --------
+    >>> from thrustalloc.basilisk import guidance_module
+    >>> from thrustalloc.sim import RigidBody
+    >>> guidance_module(RigidBody(mass=50.0), target_position=[0.0, 0.0, 0.0]).ModelTag
+    'thrustalloc_guidance'
     """
     require_basilisk()
     from Basilisk.architecture import messaging

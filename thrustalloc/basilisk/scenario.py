@@ -52,6 +52,14 @@ class BasiliskRun:
         Median wall-clock time of ``allocate()``, µs.
     wall_time_s : float
         Wall-clock time of the whole Basilisk run, s.
+
+    Examples
+    --------
+    >>> from thrustalloc.basilisk import run_scenario
+    >>> from thrustalloc.sim import default_scenario
+    >>> run = run_scenario(default_scenario(duration=1.0), "lp")
+    >>> run.allocator, run.statuses, run.times.shape
+    ('lp', {'optimal': 10}, (11,))
     """
 
     allocator: str
@@ -115,6 +123,14 @@ def run_scenario(
     Basilisk switches a thruster on or off where its RK4 stages fall, so a pulse edge
     inside a dynamics step ``h`` moves by up to ``h/3``; the harness cuts its steps at the
     edges.
+
+    Examples
+    --------
+    >>> from thrustalloc.basilisk import run_scenario
+    >>> from thrustalloc.sim import default_scenario
+    >>> run = run_scenario(default_scenario(duration=1.0), "qp")
+    >>> run.statuses["optimal"], run.fuel_Ns > 0
+    (10, True)
     """
     require_basilisk()
     from Basilisk.utilities import SimulationBaseClass

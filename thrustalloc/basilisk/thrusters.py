@@ -60,6 +60,15 @@ def thruster_effector(
     -----
     No ramps, no dispersions, no mass flow (``steadyIsp = 0``, ``updateOnly``): the
     thrusters are the ideal on/off valves the allocator and the harness assume.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> layout = ta.load_config("paper16")
+    >>> from thrustalloc.basilisk import thruster_effector
+    >>> effector = thruster_effector(layout, min_on_time=0.02)
+    >>> effector.ModelTag, len(effector.thrusterData)
+    ('thrustalloc_thrusters', 16)
     """
     require_basilisk()
     from Basilisk.simulation import thrusterDynamicEffector
@@ -86,6 +95,14 @@ def thruster_config_message(config: ThrusterConfig) -> Any:
 
     Positions relative to the centre of mass, directions and maximum thrust, as
     Basilisk's ``fswSetupThrusters`` writes them.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> layout = ta.load_config("paper16")
+    >>> from thrustalloc.basilisk import thruster_config_message
+    >>> thruster_config_message(layout).read().numThrusters
+    16
     """
     require_basilisk()
     check_count(config)

@@ -89,6 +89,16 @@ def schedule(sim: Any, until_ns: int) -> list[Call]:
         Sorted by time, then process (higher priority first), then task within its
         process (higher priority first, then the order added), then model within its task
         (higher priority first, then the order added).
+
+    Examples
+    --------
+    >>> from Basilisk.utilities import SimulationBaseClass
+    >>> from thrustalloc.basilisk import controller_module, schedule
+    >>> sim = SimulationBaseClass.SimBaseClass()
+    >>> sim.CreateNewProcess("fly").addTask(sim.CreateNewTask("control", 100_000_000), 200)
+    >>> sim.AddModelToTask("control", controller_module(lambda state, t: [0.0] * 6))
+    >>> [(c.time_ns, c.task) for c in schedule(sim, 200_000_000)]
+    [(0, 'control'), (100000000, 'control'), (200000000, 'control')]
     """
     calls = []
     for key, module_id, period, first, name in _placements(sim):
