@@ -8,7 +8,7 @@ itself is imported when a problem is prepared.
 Backend order
 -------------
 Each backend module registers its backends when imported
-(:func:`~thrustalloc.solvers.registry.register`); this package imports them in this
+(``register``); this package imports them in this
 order, so :func:`all_backends` and :func:`available_backends` list backends in this
 fixed order, fastest exact ones first:
 

@@ -1,7 +1,7 @@
 """Lower bounds of the compiled branch and bound (numba): its rows and its penalties.
 
 :func:`cut_rhs` gives the right-hand side of a node's minimum-value row (the
-strengthening of :mod:`thrustalloc.solvers.branch`); :func:`penalties` the least rise
+strengthening of ``thrustalloc.solvers.branch``); :func:`penalties` the least rise
 of a node's LP value when one basic variable is pushed to 0 or to its threshold, from
 one dual simplex step of the kernel (:mod:`thrustalloc.solvers._simplex_kernel`).
 Imported by :mod:`thrustalloc.solvers._branch_kernel` only; imports numba.

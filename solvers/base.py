@@ -67,7 +67,7 @@ def module_available(name: str) -> bool:
 class Prepared(abc.ABC):
     """A problem set up once for one backend and solved many times.
 
-    Subclasses implement :meth:`_solve`; this class keeps the current vectors in
+    Subclasses implement ``_solve``; this class keeps the current vectors in
     private, writable buffers, times the backend call, maps errors and builds the
     :class:`Solution`.
 

@@ -175,7 +175,7 @@ class _SimplexPrepared(Prepared):
         """The kernel's two state arrays ``(F, iw)`` (None when the kernel is not in use).
 
         For compiled code built on the kernel (the branch and bound of
-        :mod:`thrustalloc.solvers.branch`): the buffers ``lb``, ``ub``, ``b_eq`` are
+        ``thrustalloc.solvers.branch``): the buffers ``lb``, ``ub``, ``b_eq`` are
         views into ``F``; the layout is :func:`~thrustalloc.solvers._simplex_kernel.layout`.
         """
         return (self._F, self._I) if self.kernel else None

@@ -11,6 +11,7 @@ MODULES = [
     "thrustalloc.allocators.options",
     "thrustalloc.allocators.selection",
     "thrustalloc.validate",
+    "thrustalloc.numeric",
     "thrustalloc.wrench",
     "thrustalloc._input",
     "thrustalloc.compare",

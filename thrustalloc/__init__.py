@@ -1,7 +1,7 @@
 """thrustalloc: spacecraft thruster control allocation with CDOP diagnostics.
 
 Describe a layout once (:class:`ThrusterConfig`, :func:`load_config`), build an
-allocator by name (:func:`allocator`), call ``allocate(wrench)`` every control cycle,
+allocator by name (:func:`~thrustalloc.allocator`), call ``allocate(wrench)`` every control cycle,
 and read the :class:`Allocation`: thrusts, status, residual, active set and its CDOP.
 """
 

@@ -249,7 +249,7 @@ def read_text(
 def check_name(name: object, where: str, error: type[Exception], *, what: str = "name") -> str:
     """Return ``name`` if it is usable as a thruster or demand name, else raise ``error``.
 
-    A name is text of 1 to :data:`MAX_NAME_LENGTH` characters without control or other
+    A name is text of 1 to ``MAX_NAME_LENGTH`` characters without control or other
     invisible format characters, without leading or trailing spaces, and without a
     comma (the command line separates names with commas).
     """

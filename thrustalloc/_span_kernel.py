@@ -1,7 +1,7 @@
 """The positive-span test of many subsets, compiled by numba.
 
 :func:`positively_spanning` is the loop of
-:func:`thrustalloc.spanning.subset_positive_span`: a rank-6 subset positively spans
+``thrustalloc.spanning.subset_positive_span``: a rank-6 subset positively spans
 R^6 iff no hyperplane spanned by 5 of its columns has all of its columns on one closed
 side. For each subset it walks its 5-subsets in order and stops at the first one-sided
 hyperplane, so most subsets that do not span cost a few lookups, not all of them.

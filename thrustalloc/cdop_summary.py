@@ -1,6 +1,6 @@
 r"""CDOP of every subset of each size, summarised for a person to read, in bounded memory.
 
-For each subset size, :func:`iter_cdop_summaries` gives a :class:`SizeSummary`: how
+For each subset size, ``iter_cdop_summaries`` gives a :class:`SizeSummary`: how
 many subsets have rank 6 and how many positively span R^6, the smallest CDOP, its
 percentiles and largest, a histogram, the best subsets (smallest CDOP) by name, and
 the grouped table of the paper's Table 2 (each distinct CDOP with its count) where the
@@ -26,7 +26,7 @@ of a few hundred kilobytes, so memory does not grow with the number of subsets:
   most ``max_groups`` groups (:data:`MAX_GROUPS`): paper16's sizes have 1-7, a generic
   layout one per subset.
 
-Positive span is tested exactly (:func:`~thrustalloc.spanning.subset_positive_span`)
+Positive span is tested exactly (``subset_positive_span``)
 for layouts whose hyperplane table can be built (up to about 50 thrusters); beyond,
 spanning subsets are not counted (``spanning`` is None) unless ``controllable=True``,
 which tests each subset by linear programming.
@@ -365,7 +365,7 @@ def _summaries(
 
 
 def cdop_summary(config: ThrusterConfig, sizes: Iterable[int], **kwargs: Any) -> list[SizeSummary]:
-    """:func:`iter_cdop_summaries` as a list (same arguments).
+    """``iter_cdop_summaries`` as a list (same arguments).
 
     Examples
     --------

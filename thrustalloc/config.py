@@ -60,7 +60,7 @@ def _limits(a: ArrayLike, n: int, what: str) -> FloatArray:
 
 
 def _check_scale(who: str, position: FloatArray, arm: FloatArray, f_max: float) -> None:
-    """Refuse a thruster whose numbers would break a build (:data:`MAX_ARM`, :data:`MAX_SCALE`)."""
+    """Refuse a thruster whose numbers would break a build (``MAX_ARM``, ``MAX_SCALE``)."""
     arm_len = float(np.max(np.abs(arm)))
     if not (float(np.max(np.abs(position))) <= MAX_ARM and arm_len <= MAX_ARM):
         raise ConfigError(
@@ -91,7 +91,7 @@ class ThrusterConfig:
         Thruster positions in the body frame, m.
     directions : array_like, shape (n, 3)
         Unit thrust directions (the direction the thruster pushes the spacecraft). A
-        direction whose norm is within :data:`UNIT_TOL` (1e-3) of 1 is divided by its
+        direction whose norm is within ``UNIT_TOL`` (1e-3) of 1 is divided by its
         norm, so ``[0.7071, 0.7071, 0]`` is accepted and stored as the exact unit
         vector; a direction further off raises ``ConfigError``.
     f_max : array_like, shape (n,) or float
@@ -101,10 +101,10 @@ class ThrusterConfig:
     com : array_like, shape (3,), default origin
         Centre of mass in the body frame, m. Torque arms are measured from it.
 
-    Every number is a real finite float (:func:`thrustalloc.numeric.real_array`), and
+    Every number is a real finite float (``thrustalloc.numeric.real_array``), and
     the scale is bounded so that every build works: coordinates and torque arms at most
-    :data:`MAX_ARM` (1e6 m), ``f_max`` and ``f_max`` times its arm at most
-    :data:`MAX_SCALE` (1e100 N, N·m).
+    ``MAX_ARM`` (1e6 m), ``f_max`` and ``f_max`` times its arm at most
+    ``MAX_SCALE`` (1e100 N, N·m).
 
     Raises
     ------

@@ -222,9 +222,9 @@ def _csv_rows(text: str, path: Path) -> tuple[list[dict[str, str]], list[int]]:
 def load_demands(name_or_path: str | Path) -> Demands:
     """Load demands by built-in name (``"paper-table1"``) or from a CSV or JSON file.
 
-    Files above :data:`MAX_DEMAND_BYTES` or with more than :data:`MAX_DEMANDS` demands
+    Files above ``MAX_DEMAND_BYTES`` or with more than ``MAX_DEMANDS`` demands
     are refused, as are files that are not UTF-8 text, repeated or empty column names
-    and names longer than :data:`MAX_NAME_LENGTH` or with control characters.
+    and names longer than ``MAX_NAME_LENGTH`` or with control characters.
 
     Raises
     ------

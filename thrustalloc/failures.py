@@ -133,7 +133,7 @@ class FailedLayout:
 
     @property
     def limits(self) -> tuple[dict[str, float], dict[str, float]]:
-        """``(f_min, f_max)`` by name for :meth:`Allocator.set_limits`.
+        """``(f_min, f_max)`` by name for ``Allocator.set_limits``.
 
         Failed-off thrusters get ``0, 0``, stuck ones ``F_s, F_s``; thrusters not
         named keep whatever limits they have.
@@ -262,7 +262,7 @@ def failure_limits(
     failed: Iterable[str | int] = (),
     stuck: Mapping[str | int, float] | None = None,
 ) -> tuple[dict[str, float], dict[str, float]]:
-    """Limits that fail thrusters off or stuck on, for :meth:`Allocator.set_limits`.
+    """Limits that fail thrusters off or stuck on, for ``Allocator.set_limits``.
 
     ``alloc.set_limits(*failure_limits(config, ["T3"], {"T7": 0.01}))`` switches a
     failure in, mid-run, in one call; the arguments are checked as in

@@ -1,8 +1,8 @@
 """The one conversion of numbers: :func:`real_array` and its scalar form :func:`number`.
 
 Every number from a layout, demand or scenario file, the command line or the API
-(allocator options, :meth:`~thrustalloc.allocators.base.Allocator.set_limits`,
-:class:`~thrustalloc.pulses.PulseModulator`)
+(allocator options, ``set_limits``,
+:class:`~thrustalloc.PulseModulator`)
 goes through :func:`real_array`: text, booleans, complex numbers, integers beyond the
 float range and non-finite values are refused with the project's own error
 (:mod:`thrustalloc.errors`), naming where the value came from. Nothing is rounded to

@@ -16,7 +16,7 @@ gets the results back in chunk order, whatever ran them:
 a ``distributed.Client``
     Used as it is and left open.
 
-Schedulers are resolved by :mod:`thrustalloc.schedulers` (whose names, and
+Schedulers are resolved by ``thrustalloc.schedulers`` (whose names, and
 :func:`~thrustalloc.validate.parse_positive_int`, this module also offers). Dask is
 imported only when a scheduler other than ``None`` is asked for. The function
 must be picklable (a module-level function or a :func:`functools.partial` of one) when it
@@ -163,7 +163,7 @@ class ChunkRunner:
     def close(self) -> None:
         """Close the client and cluster this runner started (not a client it was given).
 
-        A Ctrl-C while closing is held back (:func:`~thrustalloc.interrupts.sigint_held`),
+        A Ctrl-C while closing is held back (``sigint_held``),
         so no worker of a local cluster outlives the runner.
         """
         with sigint_held():

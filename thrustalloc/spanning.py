@@ -214,9 +214,9 @@ def positive_span(config: ThrusterConfig, active: Iterable[int | str] | None = N
     active : iterable of int or str, optional
         The thrusters (indices or names). Default: all of them.
 
-    See Also
-    --------
-    subset_positive_span : the exact test used, vectorised over subsets.
+    Notes
+    -----
+    The test is ``subset_positive_span``'s, exact, vectorised over subsets.
 
     Examples
     --------

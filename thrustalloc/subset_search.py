@@ -38,7 +38,7 @@ def cdop_groups(
 ) -> list[CdopGroup]:
     """Distinct CDOP values among the full-rank subsets of each size, with counts.
 
-    The subsets are enumerated in chunks (:func:`thrustalloc.sweeps.iter_cdop_groups`,
+    The subsets are enumerated in chunks (``thrustalloc.sweeps.iter_cdop_groups``,
     which also streams the groups); ``kwargs`` (``chunk``, ``scheduler``, ``progress``)
     are passed on to it.
 
@@ -142,9 +142,9 @@ def controllable_cdop_groups(
     """Distinct CDOP values among the subsets of each size that positively span R^6.
 
     Like :func:`cdop_groups`, counting only the subsets whose thrusters, push-only,
-    give every wrench near zero (:func:`~thrustalloc.spanning.subset_positive_span`;
+    give every wrench near zero (``subset_positive_span``;
     it takes at least 7). The subsets are enumerated in chunks
-    (:func:`thrustalloc.sweeps.iter_cdop_groups` with ``controllable=True``, which also
+    (``thrustalloc.sweeps.iter_cdop_groups`` with ``controllable=True``, which also
     streams the groups).
 
     Parameters
@@ -155,7 +155,7 @@ def controllable_cdop_groups(
         Subset sizes to enumerate, each in ``1..n`` (sizes below 7 contribute nothing).
     **kwargs
         ``chunk``, ``scheduler``, ``progress``, ``spill``, ``tmpdir`` of
-        :func:`thrustalloc.sweeps.iter_cdop_blocks`.
+        ``thrustalloc.sweeps.iter_cdop_blocks``.
 
     Returns
     -------

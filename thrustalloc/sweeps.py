@@ -12,7 +12,7 @@ runs in chunks (:mod:`thrustalloc.subsets`) and never holds them all:
    (the columns on each such hyperplane), listed once (:mod:`thrustalloc.full_rank`).
    Generic layouts have none of 6 or more thrusters; symmetric ones have a few thousand.
    Only the positive-span test (``controllable=True``) is evaluated per subset
-   (:func:`~thrustalloc.spanning.subset_positive_span`).
+   (``subset_positive_span``).
 2. **Counting.** Each chunk returns its distinct CDOP values with counts. The driver
    keeps at most :data:`SPILL` of them in memory and writes sorted runs to a temporary
    directory beyond that; the groups are then formed bucket by bucket of value (each at

@@ -5,7 +5,7 @@ closest valid key as a hint), a finite number (:func:`number`, :func:`positive`,
 :func:`non_negative`; the conversion itself is :mod:`thrustalloc.numeric`'s), a 3-vector
 (:func:`vector3`), a table (:func:`table`), an integer, a true/false and one of some
 words in a file (:func:`integer`, :func:`boolean`, :func:`choice`), and a count given in
-Python or on the command line (:func:`parse_int`, :func:`parse_positive_int`). Layout
+Python or on the command line (``parse_int``, :func:`parse_positive_int`). Layout
 and demand files (:mod:`thrustalloc.files`), scenario files (:mod:`thrustalloc.sim`) and
 the studies call these; each raises the error its caller names (``ConfigError`` by
 default for files, ``OptionError`` for counts) with a message that starts with ``where``.
@@ -157,7 +157,7 @@ def parse_int(value: Any, what: str, minimum: int = 1) -> int:
 
 
 def parse_positive_int(value: Any, what: str) -> int:
-    """``value`` as an integer >= 1 (:func:`parse_int` with ``minimum=1``).
+    """``value`` as an integer >= 1 (``parse_int`` with ``minimum=1``).
 
     Examples
     --------

@@ -1,7 +1,7 @@
 """Importing this module loads thrustalloc's compiled kernels into the process.
 
 The forkserver of a local Dask cluster imports it before forking any worker
-(:mod:`thrustalloc.local_cluster`), so that every worker starts with numba imported and
+(``thrustalloc.local_cluster``), so that every worker starts with numba imported and
 the kernels in memory instead of loading them itself: the rigid-body integrator and
 the LP simplex (by flying 0.1 s of the built-in manoeuvre with ``lp``) and the
 positive-span test of subset sweeps. Each comes from numba's on-disk cache, or is

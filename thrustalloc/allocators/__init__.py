@@ -1,4 +1,4 @@
-"""Allocators: one module each, one registry (:func:`allocator`).
+"""Allocators: one module each, one registry (:func:`~thrustalloc.allocator`).
 
 Registration order (the order :func:`available_allocators` lists): ``pinv`` (the
 paper's), ``lp``, ``qp``, ``nullspace``, ``onoff`` (on-times of on/off valves).

@@ -3,7 +3,7 @@
 A :class:`SolvedAllocator` prepares its problems once on each backend of an ordered
 *fallback chain* (its chosen backend first, then the rest of the allocator's
 ``default_chain``, skipping those not installed). Per call, the first backend's answer
-goes through the allocator's :class:`~thrustalloc.allocators.verdict.Verdict`; a
+goes through the allocator's ``Verdict``; a
 backend that raises, returns no answer, NaN, a wrong length, thrusts outside the
 limits or a wrench that misses a demand not shown out of reach is followed by the next
 one, after its problems are reset (a backend that once saw a bad problem is not
@@ -48,7 +48,7 @@ def wrench_weights(config: ThrusterConfig, length: float | None = None) -> NDArr
     """Per-row weights ``[1/L, 1/L, 1/L, 1, 1, 1]`` that turn N·m into N.
 
     ``L`` is ``length`` (m) or, by default, the layout's RMS torque arm
-    (:func:`~thrustalloc.diagnostics.characteristic_length`).
+    (``characteristic_length``).
     """
     L = resolve_length(config, length)
     return np.array([1 / L] * 3 + [1.0] * 3)

@@ -68,7 +68,7 @@ class Allocator(AllocatorState):
     Subclasses take the layout and explicit keyword-only options in ``__init__``, store
     each option as an attribute of the same name, and do all precomputation there.
     :meth:`allocate` is the per-cycle hot path: it validates the wrench, calls
-    :meth:`_allocate` under the allocator's lock and wraps the result; it rebuilds
+    ``_allocate`` under the allocator's lock and wraps the result; it rebuilds
     nothing.
 
     Once built, an allocator's public attributes cannot be set (``AttributeError``):
@@ -77,10 +77,10 @@ class Allocator(AllocatorState):
     (calls are serialised). An allocator pickles and deep-copies by being built again
     from its config and options (solver state is never copied).
 
-    The limits in force are :attr:`f_min` and :attr:`f_max` (initially the config's);
+    The limits in force are ``f_min`` and ``f_max`` (initially the config's);
     every answer is judged against them by the allocator's
-    :class:`~thrustalloc.allocators.verdict.Verdict` (the limits, the lock and the
-    sealing are :class:`~thrustalloc.allocators.state.AllocatorState`'s).
+    ``Verdict`` (the limits, the lock and the
+    sealing are ``AllocatorState``'s).
 
     Parameters
     ----------
@@ -182,7 +182,7 @@ class Allocator(AllocatorState):
         )
 
     def _allocate_validated(self, w: FloatArray, size: float) -> Answer:
-        """:meth:`_allocate` for a validated wrench whose largest component is ``size``.
+        """``_allocate`` for a validated wrench whose largest component is ``size``.
 
         Called under the lock, by :meth:`allocate` and for each row a batch answers one
         by one: the one place a huge demand is told apart.
@@ -194,11 +194,11 @@ class Allocator(AllocatorState):
             return self._allocate(w)
 
     def allocate_batch(self, wrenches: ArrayLike) -> AllocationBatch:
-        """Allocate each row of an array of shape (k, 6): one :class:`AllocationBatch`.
+        """Allocate each row of an array of shape (k, 6): one ``AllocationBatch``.
 
         The answers are those of ``k`` calls of :meth:`allocate` in turn, computed
         without a Python loop per wrench where the allocator offers it (see
-        :mod:`thrustalloc.allocators.batch`).
+        ``thrustalloc.allocators.batch``).
 
         Raises
         ------
@@ -347,7 +347,7 @@ def allocator(name: str, config: ThrusterConfig, **options: Any) -> Allocator:
         The layout.
     **options
         The allocator's keyword options (an unknown one raises ``OptionError``, also a
-        ``TypeError``: :func:`~thrustalloc.allocators.options.check_options`).
+        ``TypeError``: ``check_options``).
 
     Examples
     --------

@@ -1,7 +1,7 @@
-"""Many wrenches at once: the result types :class:`AllocationBatch` and :class:`BatchRows`.
+"""Many wrenches at once: the result types ``AllocationBatch`` and :class:`BatchRows`.
 
 ``alloc.allocate_batch(wrenches)`` takes an array of shape ``(k, 6)`` and returns one
-:class:`AllocationBatch` of arrays. The answers are those of ``k`` calls of
+``AllocationBatch`` of arrays. The answers are those of ``k`` calls of
 ``allocate()`` in turn (same thrusts, statuses and fuel; an allocator with a warm
 start carries it from one row to the next, as in a loop), computed without a Python
 loop per wrench where the allocator offers it: the ``lp`` allocator runs its compiled
@@ -300,7 +300,7 @@ def check_wrenches(wrenches: ArrayLike) -> FloatArray:
 
 @dataclass
 class BatchRows:
-    """The rows' answers before they become an :class:`AllocationBatch` (its arrays).
+    """The rows' answers before they become an ``AllocationBatch`` (its arrays).
 
     Attributes
     ----------

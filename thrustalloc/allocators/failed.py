@@ -35,7 +35,7 @@ class FailedAllocator(Allocator):
 
     Built by :func:`failed_allocator` (or :meth:`from_full`): the allocator is built
     once for the full layout and the failures are its limits
-    (:meth:`Allocator.set_limits`: ``0, 0`` for a thruster failed off, ``F_s, F_s`` for
+    (``Allocator.set_limits``: ``0, 0`` for a thruster failed off, ``F_s, F_s`` for
     one stuck at ``F_s``), so :meth:`set_failures` switches another failure in, mid-run,
     in one call.
 
@@ -184,7 +184,7 @@ class FailedAllocator(Allocator):
         Raises
         ------
         OptionError
-            As :meth:`Allocator.set_limits`, and for a change to a failed or stuck
+            As ``Allocator.set_limits``, and for a change to a failed or stuck
             thruster's limits (use :meth:`set_failures`).
         """
         with self._lock:
@@ -243,7 +243,7 @@ class FailedAllocator(Allocator):
         return locked(full_lo), locked(full_hi)
 
     def set_previous(self, thrusts: ArrayLike | None) -> None:
-        """As :meth:`Allocator.set_previous`, for all ``n`` thrusters."""
+        """As ``Allocator.set_previous``, for all ``n`` thrusters."""
         if self._full is not None:
             self._full.set_previous(thrusts)
         else:
@@ -287,7 +287,7 @@ def failed_allocator(
     """Build the allocator ``name`` for ``config`` with thrusters failed or stuck.
 
     The allocator is built once for the full layout; the failures are its limits
-    (:meth:`Allocator.set_limits`), so :meth:`FailedAllocator.set_failures` changes
+    (``Allocator.set_limits``), so :meth:`FailedAllocator.set_failures` changes
     them mid-run without a rebuild.
 
     Parameters

@@ -70,7 +70,7 @@ class LpAllocator(SolvedAllocator):
 
     The LP optimum is often not unique (many thruster sets cost the same fuel). Ties are
     broken by a relative perturbation of ``1e-9`` of the fuel weights
-    (:data:`TIE_BREAK`) and HiGHS solves from scratch, so on one backend an answer
+    (``TIE_BREAK``) and HiGHS solves from scratch, so on one backend an answer
     depends on the demand alone, not on earlier calls. Across backends compare fuel,
     limits and residual, not the thrusts.
 
@@ -82,15 +82,15 @@ class LpAllocator(SolvedAllocator):
         Fuel weight of each thruster (default 1).
     length : float, optional
         Characteristic length, m, dividing torque errors (default: the layout's RMS
-        torque arm, :func:`~thrustalloc.diagnostics.characteristic_length`).
+        torque arm, ``characteristic_length``).
     saturation : {"nearest", "direction", "torque_first"}, default "nearest"
         What to answer for a demand out of reach: the nearest attainable wrench (as
         above), the largest fraction of the demand along its own direction, or the
-        least torque error first (see :mod:`thrustalloc.allocators.saturation`).
+        least torque error first (see ``thrustalloc.allocators.saturation``).
     max_rate : float or array_like, shape (n,), optional
         Rate limit, N/s (``inf`` for none), with ``dt``: each thrust stays within
         ``max_rate * dt`` of the previous command, inside the current limits
-        (see :mod:`thrustalloc.allocators.limits`).
+        (see ``thrustalloc.allocators.limits``).
     dt : float, optional
         Control period, s, of the rate limit (required with ``max_rate``).
     backend : str, optional

@@ -36,7 +36,7 @@ class NullspaceAllocator(Allocator):
     are reported as ``out_of_limits``; when no such ``v`` exists (the thrusters do not
     positively span the wrench space) every call returns ``failed`` and says so.
 
-    With :meth:`set_limits`, thrust is shifted to the current ``f_min``; a thruster
+    With ``set_limits``, thrust is shifted to the current ``f_min``; a thruster
     whose limits are equal (off at 0 N, or stuck on) is held at that thrust and the
     others make the rest, with a positive null vector of their own columns (found by
     an LP once per set of fixed thrusters and kept).

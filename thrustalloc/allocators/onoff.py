@@ -21,7 +21,7 @@ problems are built once (:mod:`thrustalloc.solvers.highs_milp_`); a call changes
 six demand rows, and the bounds when the limits changed.
 
 First a compiled branch and bound over the continuous relaxation
-(:mod:`thrustalloc.solvers.branch`: warm dual simplex per node, minimum-impulse rows,
+(``thrustalloc.solvers.branch``: warm dual simplex per node, minimum-impulse rows,
 the previous answer's pattern as first incumbent), and over its elastic forms for the
 nearest impulse (:mod:`thrustalloc.allocators.onoff_nearest`); past its node budget
 HiGHS' MILPs answer (started from the best pattern known).
@@ -74,7 +74,7 @@ class OnOffAllocator(Allocator):
     r"""On-times of on/off valves: least fuel with a minimum on-time, by branch and bound.
 
     Thrust while a valve is open is the thruster's rated ``f_max`` (the layout's). The
-    answer is an :class:`~thrustalloc.allocators.ontimes.OnOffAllocation`: ``thrusts``
+    answer is an ``OnOffAllocation``: ``thrusts``
     are period-average thrusts ``f_max * on_times / period``, ``on_times`` the valve
     times (s) and ``gap`` the proved relative optimality gap. See the module notes for
     the formulation.
@@ -220,7 +220,7 @@ class OnOffAllocator(Allocator):
         return OnOffAllocation.of(a, times, gap)
 
     def allocate_batch(self, wrenches: ArrayLike) -> OnOffBatch:
-        """Allocate each row of an array (k, 6) in turn: an :class:`OnOffBatch`.
+        """Allocate each row of an array (k, 6) in turn: an ``OnOffBatch``.
 
         Raises
         ------

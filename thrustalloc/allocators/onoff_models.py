@@ -102,7 +102,7 @@ def check_choices(
 class OnOffModels:
     """The problems: exact MILP, least error, least fuel at an error, relaxation, B&B.
 
-    Build with :meth:`build`; :meth:`set_limits` pushes bounds into the MILPs and the
+    Build with :meth:`build`; ``set_limits`` pushes bounds into the MILPs and the
     relaxation (the branch-and-bound searches take theirs per call): ``branch`` over
     the relaxation, ``near_bb`` and ``fuel_bb`` over its elastic forms (columns
     ``[u, s+, s-]``, the least error; the least fuel with ``sum s`` bounded by its one

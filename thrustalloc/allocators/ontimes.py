@@ -2,7 +2,7 @@
 
 :class:`OnOffAllocation` is an :class:`~thrustalloc.allocation.Allocation` that also
 carries the on-time of each thruster in the control period and the optimality gap the
-allocator proved; :class:`OnOffBatch` is the same for many demands. The option checks
+allocator proved; ``OnOffBatch`` is the same for many demands. The option checks
 of :class:`~thrustalloc.allocators.onoff.OnOffAllocator` and the rule every on-time it
 answers keeps (:func:`ontime_violations`) are here too.
 """
@@ -175,7 +175,7 @@ def _rebuild_batch(
     on_times: FloatArray,
     gaps: FloatArray,
 ) -> OnOffBatch:
-    """Unpickle an :class:`OnOffBatch`: the base part as :class:`AllocationBatch` does."""
+    """Unpickle an ``OnOffBatch``: the base part as ``AllocationBatch`` does."""
     obj = object.__new__(OnOffBatch)
     times, gap = np.array(on_times, dtype=float), np.array(gaps, dtype=float)
     times.flags.writeable = gap.flags.writeable = False

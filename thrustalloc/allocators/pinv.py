@@ -33,7 +33,7 @@ class PinvAllocator(Allocator):
     such an answer has status ``out_of_limits`` and a message naming each thrust that
     breaks a limit.
 
-    A thruster whose limits are equal (:meth:`set_limits` with ``f_min = f_max``: off
+    A thruster whose limits are equal (``set_limits`` with ``f_min = f_max``: off
     at 0 N, or stuck on) is held at that thrust and the others make the rest,
     ``F_S = D_S^+ (C - D_fix F_fix)``, as :func:`~thrustalloc.failed_allocator` does;
     with ``subset_size`` the subset is chosen again among the other thrusters. The map

@@ -74,7 +74,7 @@ class QpAllocator(SolvedAllocator):
     config : ThrusterConfig
         The layout.
     eps : float, default 1e-6
-        Regularisation weight, in ``(0, 1e12]`` (:data:`~thrustalloc.numeric.MAX_RATIO`).
+        Regularisation weight, in ``(0, 1e12]`` (``MAX_RATIO``).
     weights : array_like, shape (n,), optional
         ``W_u`` diagonal: each thruster's weight in the regularisation (default 1), in
         ``[1e-12, 1e12]``, with ``eps`` times the largest weight squared at most 1e12.
@@ -89,11 +89,11 @@ class QpAllocator(SolvedAllocator):
     saturation : {"nearest", "direction", "torque_first"}, default "nearest"
         What to answer for a demand out of reach: the least-squares nearest wrench (as
         above), the largest fraction of the demand along its own direction, or the
-        least torque error first (see :mod:`thrustalloc.allocators.saturation`).
+        least torque error first (see ``thrustalloc.allocators.saturation``).
     max_rate : float or array_like, shape (n,), optional
         Rate limit, N/s (``inf`` for none), with ``dt``: each thrust stays within
         ``max_rate * dt`` of the previous command, inside the current limits
-        (see :mod:`thrustalloc.allocators.limits`).
+        (see ``thrustalloc.allocators.limits``).
     dt : float, optional
         Control period, s, of the rate limit (required with ``max_rate``).
     backend : str, optional
@@ -201,7 +201,7 @@ class QpAllocator(SolvedAllocator):
 
     @property
     def thrust_weights(self) -> tuple[float, ...] | None:
-        """Former name of :attr:`weights` (deprecated, goes in the next release)."""
+        """Former name of ``weights`` (deprecated, goes in the next release)."""
         warnings.warn(
             "qp: thrust_weights is deprecated and goes in the next release; use weights",
             DeprecationWarning,

@@ -1,7 +1,7 @@
 """The independent feasibility check of a solver allocator: is a demand within reach.
 
 When a backend's answer misses a demand and no cheap certificate shows the demand out
-of reach, the :class:`~thrustalloc.allocators.verdict.Verdict` asks this check. It
+of reach, the ``Verdict`` asks this check. It
 solves a small feasibility LP (least fuel with ``M u = b`` inside the bounds, in the
 allocator's scaled units) on HiGHS first, whose Farkas ray is checked here (so its word
 is not needed), then on one backend of another family, whose status is trusted only

@@ -2,7 +2,7 @@
 
 An allocator's ``_allocate_batch`` computes every row's thrusts its own way (a compiled
 kernel, vectorised numpy, one solver call per row) and hands them here with what it
-owns: its :class:`~thrustalloc.allocators.verdict.Verdict`, the size beyond which a
+owns: its ``Verdict``, the size beyond which a
 demand is *huge* and ``answer_rows(W, rows, out)``, its per-call path (the path of
 ``allocate()``, under its lock) for the rows these functions do not settle. Nothing
 here reads an allocator's state: what it needs is passed in.

@@ -2,7 +2,7 @@
 
 :func:`allocator_names` turns what a caller gave (a name, a list, nothing) into the
 names to run; :func:`options_for` merges and checks the options of each with
-:func:`~thrustalloc.allocators.options.check_options`. :func:`~thrustalloc.compare`,
+``check_options``. :func:`~thrustalloc.compare`,
 :func:`~thrustalloc.sim.simulate`, :func:`~thrustalloc.sim.campaign`, scenario files
 and the command line use these two, so a mistake gives the same
 :class:`~thrustalloc.errors.OptionError` wherever it is made.
@@ -122,7 +122,7 @@ def options_for(
     ------
     OptionError
         Options for an allocator not run, or an option an allocator does not have
-        (:func:`~thrustalloc.allocators.options.check_options`).
+        (``check_options``).
     BackendNotFound
         An unknown or missing backend (the message lists the known ones).
 

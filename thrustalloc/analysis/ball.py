@@ -64,7 +64,7 @@ def inscribed_ball(
     :math:`-h_Z(-n) \le n^T x \le h_Z(n)` over those normals. The ball of radius ``r``
     about a point ``p`` is inside iff
     :math:`r \le \min_n \min(h_Z(n) - n^T p,\ h_Z(-n) + n^T p)`. The C(n, 5) normals
-    come from batched SVDs over chunks of 5-column sets (:mod:`thrustalloc.facets`; 4368
+    come from batched SVDs over chunks of 5-column sets (``thrustalloc.facets``; 4368
     for 16 thrusters, 7.6 million for 64), so memory stays bounded.
 
     Parameters
@@ -72,7 +72,7 @@ def inscribed_ball(
     config : ThrusterConfig
         The layout.
     length : float, optional
-        ``L``, m. Default: :func:`~thrustalloc.diagnostics.characteristic_length` (the RMS
+        ``L``, m. Default: ``characteristic_length`` (the RMS
         torque arm).
     scheduler, progress
         Where the facet chunks run and whether to show progress
@@ -103,7 +103,7 @@ def ball_radius(s: BallSummary) -> float:
     Parameters
     ----------
     s : BallSummary
-        From a facet sweep (:func:`~thrustalloc.facets.facet_sweep`).
+        From a facet sweep (``facet_sweep``).
 
     Returns
     -------
@@ -128,7 +128,7 @@ def ball_from_summary(s: BallSummary, L: float) -> InscribedBall:
     Parameters
     ----------
     s : BallSummary
-        The full layout's facets, from :func:`~thrustalloc.facets.facet_sweep`.
+        The full layout's facets, from ``facet_sweep``.
     L : float
         ``L`` of the sweep, m.
 

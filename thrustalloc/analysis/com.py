@@ -150,7 +150,7 @@ def com_points(
     shifts : list of ndarray (3,)
         The displacements, m, as given to the facet sweep.
     sweep : FacetSweep
-        From :func:`~thrustalloc.facets.facet_sweep` with ``spans=True`` and these
+        From ``facet_sweep`` with ``spans=True`` and these
         ``shifts`` (whose ``L`` the ball radii are in).
 
     Returns

@@ -1,7 +1,7 @@
 """The report of ``thrustalloc check``: every measure of :mod:`thrustalloc.analysis` at once.
 
 :func:`check_layout` makes one pass over the layout's facet table
-(:func:`thrustalloc.facets.facet_sweep`) for the inscribed ball, the ball after each
+(``thrustalloc.facets.facet_sweep``) for the inscribed ball, the ball after each
 single failure, positive span after every single and double failure and the balls of
 a centre-of-mass sweep, and adds rank, CDOP, ``||pinv(D)||_F`` and the axis extremes.
 """
@@ -95,7 +95,7 @@ def check_layout(
 ) -> CheckReport:
     """Controllability, failure tolerance, attainable set and error amplification.
 
-    One pass over the facet table (:func:`thrustalloc.facets.facet_sweep`) gives the
+    One pass over the facet table (``thrustalloc.facets.facet_sweep``) gives the
     inscribed ball, the ball after each single failure, positive span after every
     single and double failure and the balls of the centre-of-mass sweep.
 

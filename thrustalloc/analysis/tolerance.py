@@ -37,7 +37,7 @@ def failure_tolerance(
     """Test positive span after every single and every double thruster failure.
 
     All of them come from one pass over the layout's facet table
-    (:func:`thrustalloc.facets.failure_spans`) and one batched rank test. Past
+    (``thrustalloc.facets.failure_spans``) and one batched rank test. Past
     ``MAX_HYPERPLANES`` facets (more than 48 thrusters) one linear programme per
     failure set is faster, and is used instead.
 
@@ -78,7 +78,7 @@ def tolerance_from_sweep(config: ThrusterConfig, sweep: FacetSweep) -> FailureTo
     config : ThrusterConfig
         The layout.
     sweep : FacetSweep
-        From :func:`~thrustalloc.facets.facet_sweep` with ``spans=True``.
+        From ``facet_sweep`` with ``spans=True``.
 
     Returns
     -------
@@ -107,7 +107,7 @@ def sweep_positive_span(config: ThrusterConfig, rank: int, sweep: FacetSweep) ->
     rank : int
         Its rank (:func:`~thrustalloc.diagnostics.layout_rank`).
     sweep : FacetSweep
-        From :func:`~thrustalloc.facets.facet_sweep` with ``spans=True``.
+        From ``facet_sweep`` with ``spans=True``.
 
     Returns
     -------

@@ -12,10 +12,10 @@ never by ``import thrustalloc`` or ``import thrustalloc.basilisk``.
   reads a wrench command (``CmdTorqueBodyMsg`` and ``CmdForceBodyMsg``), allocates it
   with any thrustalloc allocator, turns the thrusts into on-times with a
   :class:`~thrustalloc.pulses.PulseModulator` and writes ``THRArrayOnTimeCmdMsg``
-  (:mod:`.modules`).
+  (``thrustalloc.basilisk.modules``).
 - :func:`on_time_module` is the same for an allocator that answers with on-times (the
   ``onoff`` allocator): its on-times go straight to ``THRArrayOnTimeCmdMsg``, no
-  modulator (:mod:`.ontimes`).
+  modulator (``thrustalloc.basilisk.ontimes``).
 - :func:`controller_module` wraps a controller callable ``(state, t) -> wrench`` (such
   as :class:`thrustalloc.sim.PDController`) as a module that reads the spacecraft state
   and writes the two wrench messages: attitude and translation guidance in one piece.
@@ -23,13 +23,13 @@ never by ``import thrustalloc`` or ``import thrustalloc.basilisk``.
   ``AttGuidMsg`` (e.g. from ``attTrackingError``) and the navigation messages.
 - :func:`basilisk_on_times` runs Basilisk's own ``thrFiringSchmitt`` or
   ``thrFiringRemainder`` on a sequence of thrust commands, to check a modulator against
-  (:mod:`.firing`).
+  (``thrustalloc.basilisk.firing``).
 - :func:`check_wiring` refuses a simulation in which the thruster effector would take
   each command late (or early): where the effector sits decides when a command acts
-  (:mod:`.wiring`, with the right wiring).
+  (``thrustalloc.basilisk.wiring``, with the right wiring).
 - :func:`run_scenario` flies a :class:`thrustalloc.sim.Scenario` in Basilisk (spacecraft
   hub, thrusters, the modules above) and returns what the harness reports
-  (:mod:`.scenario`).
+  (``thrustalloc.basilisk.scenario``).
 """
 
 from __future__ import annotations

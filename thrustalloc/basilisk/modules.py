@@ -84,7 +84,7 @@ def allocator_module(
         module runs in (checked every call). For no minimum on-time, use
         ``PulseModulator(config.f_max, period, mode="plain")``.
     record : bool
-        Keep a :class:`StepRecord` of every call in ``module.records``.
+        Keep a ``StepRecord`` of every call in ``module.records``.
     model_tag : str
         ``ModelTag`` of the module.
 

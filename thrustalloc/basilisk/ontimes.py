@@ -43,7 +43,7 @@ def on_time_module(
         (``thrustalloc.allocator("onoff", config, period=...)``); ``period`` must be the
         rate of the task the module runs in (checked every call).
     record : bool
-        Keep a :class:`~thrustalloc.basilisk.modules.StepRecord` of every call in
+        Keep a ``StepRecord`` of every call in
         ``module.records``.
     model_tag : str
         ``ModelTag`` of the module.

@@ -63,7 +63,7 @@ def subset_study(
     scheduler : optional
         Where the subset enumeration runs (:func:`thrustalloc.parallel.map_chunks`). The
         groups are found in chunks, holding only their distinct CDOP values
-        (:mod:`thrustalloc.study_groups`), not every subset.
+        (``thrustalloc.study_groups``), not every subset.
 
     Returns
     -------

@@ -43,9 +43,9 @@ def plot_execution_error(
     Parameters
     ----------
     records : sequence of MonteCarloRecord or SubsetGroupRecord
-        From :func:`thrustalloc.execution_errors` (one colour per allocator, each marker at
+        From :func:`~thrustalloc.monte_carlo` (one colour per allocator, each marker at
         the CDOP of the thrusters the answer fires) or
-        :func:`thrustalloc.montecarlo.subset_study` (the pseudo-inverse ``pinv`` over
+        :func:`~thrustalloc.subset_study` (the pseudo-inverse ``pinv`` over
         sampled subsets; one colour per subset size, each marker at its group's CDOP,
         the value ``thrustalloc cdop`` lists).
     ax : matplotlib Axes, optional

@@ -21,7 +21,7 @@ def plot_saturation(
     Parameters
     ----------
     records : sequence of mapping
-        From :func:`thrustalloc.allocators.saturation.policy_sweep`.
+        From ``thrustalloc.allocators.saturation.policy_sweep``.
     title : str, optional
         Figure title.
     reach : float, optional

@@ -8,7 +8,7 @@ holds its finished runs, never a list of all its chunks); a chunk builds its all
 once and resets its limits before each run (``reset_limits``), and
 :func:`thrustalloc.parallel.imap_chunks` runs the chunks where ``scheduler`` says.
 
-A campaign has at most :data:`MAX_RUNS` runs per allocator. Interrupted (Ctrl-C), it
+A campaign has at most ``MAX_RUNS`` runs per allocator. Interrupted (Ctrl-C), it
 stops the runs, shuts down a cluster it started, and raises
 :class:`~thrustalloc.interrupts.Interrupted` whose ``partial`` is the
 :class:`Campaign` of the runs that finished, with ``complete=False`` (in-process every
@@ -89,7 +89,7 @@ class CampaignRun:
     def as_dict(self, timings: bool = True) -> dict[str, Any]:
         """Plain values: ``run``, the results' keys, then the draws.
 
-        ``timings=False`` leaves out the wall-clock keys (:data:`TIMING_KEYS`).
+        ``timings=False`` leaves out the wall-clock keys (``TIMING_KEYS``).
         """
         out = {"run": self.index, **self.results, **self.draws}
         if not timings:
@@ -166,7 +166,7 @@ def _chunk_runs(context: tuple[Any, ...], chunk: tuple[str, Sequence[int]]) -> l
 
 
 def check_runs(runs: Any, what: str = "runs") -> int:
-    """``runs`` as a count of runs per allocator, at most :data:`MAX_RUNS`.
+    """``runs`` as a count of runs per allocator, at most ``MAX_RUNS``.
 
     Raises
     ------
@@ -268,7 +268,7 @@ def campaign(
     Returns
     -------
     Campaign
-        The same records (but for the wall-clock keys :data:`TIMING_KEYS`) on any
+        The same records (but for the wall-clock keys ``TIMING_KEYS``) on any
         scheduler with the same ``chunk_size``. Across chunk sizes, allocators whose
         solver warm-starts from the previous call (``qp``) may differ in the last
         digits (solver tolerance); ``lp``, ``pinv`` and ``nullspace`` do not.
@@ -276,7 +276,7 @@ def campaign(
     Raises
     ------
     OptionError
-        More than :data:`MAX_RUNS` runs, a bad count, scheduler, allocator or option
+        More than ``MAX_RUNS`` runs, a bad count, scheduler, allocator or option
         (checked before any run, every allocator built once).
     SchedulerError
         A scheduler address where no Dask scheduler answers.

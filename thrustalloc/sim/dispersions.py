@@ -21,7 +21,7 @@ Dispersions (each 0 switches it off):
   random fails at a time drawn from ``U(failure_window)`` and is detected
   ``failure_delay`` s later; a stuck one at a thrust drawn from ``U(0, f_max)``.
 
-A scenario's execution errors and sensor noise (:mod:`thrustalloc.sim.plant`) keep their
+A scenario's execution errors and sensor noise (``thrustalloc.sim.plant``) keep their
 sizes; each run draws them from streams of its own, seeded :func:`run_seed` of the
 model's seed, the campaign seed and the run index.
 """

@@ -185,7 +185,7 @@ def run(
         Built for ``scenario.layout`` (it is told of failures with ``set_limits``).
     controller : callable, optional
         ``(state, t) -> wrench``; default the scenario's PD or PID controller
-        (:func:`~thrustalloc.sim.assembly.scenario_controller`). It sees the state
+        (``scenario_controller``). It sees the state
         through the scenario's sensors, and is reset first if it has ``reset()``.
     modulator : object, optional
         Anything with ``on_times(thrusts) -> seconds`` (and optionally ``reset()``,

@@ -128,7 +128,7 @@ class Scenario:
         Thresholds of the settling time.
     orbit : HillFrame or None
         Circular reference orbit: position and target are then relative to it, in its
-        Hill frame (:mod:`thrustalloc.sim.plant`); None (default): free space.
+        Hill frame (``thrustalloc.sim.plant``); None (default): free space.
     disturbances : tuple
         ``ConstantTorque``, ``ConstantForce`` and ``GravityGradient`` objects.
     errors, response, sensors : ExecutionErrors, ThrusterResponse, SensorNoise or None
@@ -163,12 +163,12 @@ class Scenario:
     Notes
     -----
     Sizes are bounded before any run, so a run cannot exhaust memory or time unseen:
-    control period and dynamics step at least :data:`MIN_TIME_STEP`, at most
-    :data:`MAX_CONTROL_STEPS` control steps and :data:`MAX_DYNAMICS_STEPS` RK4 steps,
-    a record of at most :data:`MAX_RECORD_BYTES`; each loop's bandwidth at most the
+    control period and dynamics step at least ``MIN_TIME_STEP``, at most
+    ``MAX_CONTROL_STEPS`` control steps and ``MAX_DYNAMICS_STEPS`` RK4 steps,
+    a record of at most ``MAX_RECORD_BYTES``; each loop's bandwidth at most the
     Nyquist frequency ``pi / control_period`` (a loop sampled every period cannot be
-    faster) and its damping ratio at most :data:`MAX_DAMPING`; the numbers of the body,
-    the initial state, the target and the thrust scale at most :data:`MAX_MAGNITUDE`
+    faster) and its damping ratio at most ``MAX_DAMPING``; the numbers of the body,
+    the initial state, the target and the thrust scale at most ``MAX_MAGNITUDE``
     (mass and principal inertias at least its inverse).
 
     Examples

@@ -324,7 +324,7 @@ def scenario_from_dict(data: object, base: Path | None = None) -> Scenario:
         One line naming the table and key at fault.
     OptionError
         An unknown allocator, an allocator given twice, or an option an allocator
-        does not have (:func:`~thrustalloc.allocators.options.check_options`).
+        does not have (``check_options``).
 
     Examples
     --------
@@ -361,7 +361,7 @@ def load_scenario(path: str | Path) -> Scenario:
     ConfigError
         One line that starts with the file name and names the item at fault.
     OptionError
-        The same, for an allocator name or option (see :func:`scenario_from_dict`).
+        The same, for an allocator name or option (see ``scenario_from_dict``).
 
     Examples
     --------

@@ -2,7 +2,7 @@
 
 Read by :func:`~thrustalloc.sim.load_scenario` with the other sections (the table of
 section parsers is :mod:`thrustalloc.sim.scenario_file`'s; these are its entries for the
-plant models of :mod:`thrustalloc.sim.plant`). Every section and key is optional; a
+plant models of ``thrustalloc.sim.plant``). Every section and key is optional; a
 missing section is an ideal part (free space, exact thrusters, perfect sensors, PD
 control), so a file without them flies as it always has. Units are SI::
 

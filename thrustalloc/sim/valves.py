@@ -1,7 +1,7 @@
 """Allocators that answer with valve on-times, in the closed loop.
 
 An allocator whose answers carry ``on_times`` (the ``onoff`` allocator's
-:class:`~thrustalloc.allocators.ontimes.OnOffAllocation`) times the valves itself: the
+``OnOffAllocation``) times the valves itself: the
 loop fires each thruster at its full thrust for its on-time from the start of the
 control period (no pulse modulator), as a valve driver would. Such an allocator plans
 for a period of its own (its ``period`` option): it must be the scenario's control
