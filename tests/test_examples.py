@@ -15,6 +15,7 @@ MODULES = [
     "thrustalloc.wrench",
     "thrustalloc._input",
     "thrustalloc.compare",
+    "thrustalloc.interrupts",
     "thrustalloc.cli._args",
     "thrustalloc.sim.results",
     "thrustalloc.sim.run",
