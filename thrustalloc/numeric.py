@@ -131,6 +131,8 @@ def real_array(
         raise _refuse(error, where, f"expected {expected}, found shape {arr.shape}")
     if allow_inf and allow_nan:
         return arr
+    if not allow_inf and not allow_nan and np.isfinite(arr).all():  # the common case, fast
+        return arr
     bad = np.isinf(arr) if allow_nan else np.isnan(arr) if allow_inf else ~np.isfinite(arr)
     if bad.any():
         k = np.unravel_index(int(np.argmax(bad)), arr.shape) if arr.ndim else ()

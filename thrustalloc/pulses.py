@@ -184,6 +184,7 @@ class PulseModulator:
         # period * 0 for a thruster that cannot fire; period * 1 is exact
         self._period_live = period_s * (fmax > 0.0)
         self._safe_f_max = np.where(fmax > 0.0, fmax, 1.0)
+        self._neg_f_max = -fmax
         self._safe_min = np.where(self._min_on_time > 0.0, self._min_on_time, 1.0)
         self._firing = np.zeros(n, dtype=bool)
         self._remainder = np.zeros(n)  # in minimum on-times, as Basilisk stores it
@@ -193,6 +194,7 @@ class PulseModulator:
             self._min_on_time,
             self._period_live,
             self._safe_f_max,
+            self._neg_f_max,
             self._safe_min,
         ):
             a.setflags(write=False)
@@ -288,10 +290,12 @@ class PulseModulator:
         # decides as in Basilisk, to the bit; a thrust beyond f_max is f_max first (the
         # whole period either way, and F / f_max cannot overflow)
         if self._off_pulsing:
-            t = np.clip(f, -self._f_max, 0.0)
+            t = np.minimum(f, 0.0)
+            np.maximum(t, self._neg_f_max, out=t)
             t += self._f_max
         else:
-            t = np.clip(f, 0.0, self._f_max)
+            t = np.maximum(f, 0.0)
+            np.minimum(t, self._f_max, out=t)
         t /= self._safe_f_max
         t *= self._period_live
         t_min = self._min_on_time
