@@ -334,3 +334,22 @@ def test_scenario_numbers_are_one_line(tmp_path, capsys, line):
     path = tmp_path / "sc.toml"
     path.write_text(line + "\n")
     cli_one_line(["simulate", str(path)], capsys, str(path))
+
+
+@pytest.mark.parametrize("value", HOSTILE, ids=repr)
+def test_harness_and_analysis_numbers_work_or_are_one_line(paper16, value):
+    from thrustalloc.sim import Dispersions, RigidBody, Scenario
+
+    calls = [
+        lambda v: Scenario(layout=paper16, target_position=[v, 0.0, 0.0]),
+        lambda v: Scenario(layout=paper16, thrust_scale=[v] * paper16.n),
+        lambda v: Scenario(layout=paper16, duration=v),
+        lambda v: RigidBody(mass=v),
+        lambda v: RigidBody(inertia=[v, 3.0, 3.0]),
+        lambda v: Dispersions(attitude_deg=v),
+        lambda v: ta.com_sweep(paper16, "x", [v]),
+        lambda v: ta.inscribed_ball(paper16, length=v),
+        lambda v: paper16.with_com([v, 0.0, 0.0]),
+    ]
+    for call in calls:
+        refused_or_float(call, value, ThrustAllocError)

@@ -16,7 +16,7 @@ from math import comb
 import numpy as np
 from numpy.typing import NDArray
 
-from thrustalloc.config import ThrusterConfig
+from thrustalloc.config import MAX_ARM, ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
 from thrustalloc.numeric import number
 
@@ -126,11 +126,16 @@ def resolve_length(config: ThrusterConfig, length: float | None) -> float:
     Raises
     ------
     OptionError
-        For a length that is not a positive finite number.
+        For a length that is not a finite number in [1e-6, 1e6] m (``MAX_ARM``).
     """
     if length is None:
         return characteristic_length(config)
     value = number(length, "length (m)", OptionError)
+    if not 1 / MAX_ARM <= value <= MAX_ARM:  # T / L and its square stay in float64
+        raise OptionError(
+            f"length: {value:g} m is outside [{1 / MAX_ARM:g}, {MAX_ARM:g}] m (MAX_ARM); "
+            "give the length in m"
+        )
     if value <= 0:
         raise OptionError(f"length: must be a positive number of metres, found {length!r}")
     return value

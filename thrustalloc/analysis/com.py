@@ -12,10 +12,11 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.analysis.attainable import AXES, support_function
 from thrustalloc.analysis.ball import ball_radius
 from thrustalloc.analysis.tolerance import sweep_positive_span
-from thrustalloc.config import ThrusterConfig
+from thrustalloc.config import MAX_ARM, ThrusterConfig
 from thrustalloc.diagnostics import cdop, layout_rank, resolve_length
 from thrustalloc.errors import OptionError
 from thrustalloc.facets import FacetSweep, facet_sweep
+from thrustalloc.numeric import real_array
 
 __all__ = ["ComSweepPoint", "axis_index", "checked_offsets", "com_points", "com_sweep"]
 
@@ -127,8 +128,13 @@ def checked_offsets(offsets: Iterable[float] | ArrayLike) -> FloatArray:
     >>> checked_offsets([[-0.1, 0.0], [0.1, 0.2]]).tolist()
     [-0.1, 0.0, 0.1, 0.2]
     """
-    offs = np.asarray(offsets, dtype=float).ravel()
-    if offs.size == 0 or not np.all(np.isfinite(offs)):
+    offs = real_array(offsets, "com offsets", OptionError).ravel()
+    if offs.size and float(np.abs(offs).max()) > MAX_ARM:
+        raise OptionError(
+            f"com offsets: {float(np.abs(offs).max()):g} m is beyond {MAX_ARM:g} m (MAX_ARM); "
+            "give offsets in m"
+        )
+    if offs.size == 0:
         raise OptionError(f"com offsets: expected finite numbers, found {offs.tolist()}")
     return offs
 

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import ACTIVE_RTOL
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
-from thrustalloc.numeric import real_array
+from thrustalloc.numeric import number, real_array
 
 __all__ = [
     "DEFAULT_INERTIA",
@@ -165,9 +165,9 @@ class RigidBody:
 
     def __post_init__(self) -> None:
         m = self.mass
-        if isinstance(m, bool) or not isinstance(m, (int, float)) or not (0 < m < math.inf):
+        if not 0 < number(m, "mass (kg)", ConfigError, allow_inf=True, allow_nan=True) < math.inf:
             raise ConfigError(f"mass: expected a positive number of kg, found {m!r}")
-        J = np.array(self.inertia, dtype=float)
+        J = real_array(self.inertia, "inertia", ConfigError)
         if J.shape == (3,):
             J = np.diag(J)
         J = _readonly(J, (3, 3), "inertia")

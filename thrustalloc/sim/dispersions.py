@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
+from thrustalloc.numeric import number
 from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, quat_mul
 from thrustalloc.sim.events import EVENT_KINDS, Event
 from thrustalloc.sim.scenario import Scenario
@@ -103,9 +104,10 @@ class Dispersions:
             "failure_delay",
         ):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 <= v < math.inf):
+            x = number(v, f"dispersions {name}", ConfigError, allow_inf=True, allow_nan=True)
+            if not 0 <= x < math.inf:
                 raise ConfigError(f"dispersions {name}: expected a number >= 0, found {v!r}")
-            object.__setattr__(self, name, float(v))
+            object.__setattr__(self, name, x)
         for name, limit in _LIMITS.items():
             if getattr(self, name) > limit:
                 raise ConfigError(

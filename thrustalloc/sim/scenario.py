@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
 from thrustalloc.files import load_config
-from thrustalloc.numeric import number
+from thrustalloc.numeric import number, real_array
 from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, unit_quaternion
 from thrustalloc.sim.controller import Gains, Integral
 from thrustalloc.sim.events import Event
@@ -342,8 +342,8 @@ class Scenario:
         if not isinstance(self.initial, State):
             raise ConfigError(f"initial: expected a State, found {type(self.initial).__name__}")
         for what in ("position", "velocity", "rate"):
-            v = np.asarray(getattr(self.initial, what), dtype=float)
-            if v.shape != (3,) or not np.all(np.isfinite(v)):
+            v = real_array(getattr(self.initial, what), f"initial {what}", ConfigError)
+            if v.shape != (3,):
                 raise ConfigError(
                     f"initial {what}: expected 3 finite numbers, found {np.asarray(v).tolist()}"
                 )
@@ -357,8 +357,8 @@ class Scenario:
                 (f"initial {w}", np.asarray(getattr(self.initial, w)))
                 for w in ("position", "velocity", "rate")
             ),
-            ("target position", np.asarray(self.target_position, dtype=float)),
-            ("thrust_scale", [] if self.thrust_scale is None else np.asarray(self.thrust_scale)),
+            ("target position", real_array(self.target_position, "target position")),
+            ("thrust_scale", [] if self.thrust_scale is None else self._thrust_scale()),
         ]
         for what, v in values:
             big = float(np.max(np.abs(v))) if len(v) else 0.0
@@ -374,10 +374,13 @@ class Scenario:
                 f"{1 / MAX_MAGNITUDE:g} (1 / MAX_MAGNITUDE) in SI units; check the units"
             )
 
+    def _thrust_scale(self) -> FloatArray:
+        return real_array(self.thrust_scale, "thrust_scale", ConfigError)
+
     def _check_arrays(self) -> None:
         """Thrust scale and target position: finite, of their shapes, made read-only."""
         if self.thrust_scale is not None:
-            sc = np.array(self.thrust_scale, dtype=float)
+            sc = self._thrust_scale()
             if sc.shape != (self.layout.n,) or not np.all(np.isfinite(sc)) or sc.min() < 0:
                 raise ConfigError(
                     f"thrust_scale: expected {self.layout.n} finite factors >= 0, found "
