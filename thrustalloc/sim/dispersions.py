@@ -39,7 +39,8 @@ from numpy.typing import NDArray
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
 from thrustalloc.numeric import number
-from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, quat_mul
+from thrustalloc.sim.attitude import quat_from_axis_angle, quat_mul
+from thrustalloc.sim.body import RigidBody, State
 from thrustalloc.sim.events import EVENT_KINDS, Event
 from thrustalloc.sim.scenario import Scenario
 from thrustalloc.validate import unknown_keys
@@ -74,13 +75,6 @@ class Dispersions:
     See the module docstring for how each is drawn. The defaults are those of a
     typical small-spacecraft campaign: 5° and 0.05°/s initial attitude and rate, 0.5°
     thruster misalignment, 2 % thrust scale, 5 mm centre-of-mass offset, no failures.
-
-    Examples
-    --------
-    >>> from thrustalloc.sim import Dispersions
-    >>> d = Dispersions(attitude_deg=2.0)
-    >>> d.attitude_deg, d.thrust_scale, d.random_failure
-    (2.0, 0.02, None)
     """
 
     attitude_deg: float = 5.0
