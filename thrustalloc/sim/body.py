@@ -73,6 +73,13 @@ class RigidBody:
     com : ndarray, shape (3,), or None
         The true centre of mass in the layout's frame, m; None means the layout's own
         ``com`` (what the allocator assumes).
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import RigidBody
+    >>> body = RigidBody(mass=50.0, inertia=[[2.0, 0, 0], [0, 3.0, 0], [0, 0, 3.0]])
+    >>> body.mass, body.inertia.diagonal().tolist()
+    (50.0, [2.0, 3.0, 3.0])
     """
 
     mass: float = DEFAULT_MASS
@@ -109,6 +116,14 @@ class State:
         Unit quaternion ``[w, x, y, z]``, body to inertial.
     rate : ndarray, shape (3,)
         Angular rate, body frame, rad/s.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from thrustalloc.sim import State
+    >>> s = State(np.zeros(3), np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(3))
+    >>> s.attitude.tolist()  # [w, x, y, z]: no rotation
+    [1.0, 0.0, 0.0, 0.0]
     """
 
     position: FloatArray

@@ -44,6 +44,12 @@ class Gains:
         Natural frequency of the translation loop, rad/s (default 0.015).
     position_damping : float
         Its damping ratio (default 0.9).
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import Gains
+    >>> Gains(attitude_bandwidth=0.1).attitude_bandwidth, Gains().position_damping
+    (0.1, 0.9)
     """
 
     attitude_bandwidth: float = 0.05
@@ -94,6 +100,16 @@ class PDController:
         Inertial position to reach, m.
     gains : Gains, optional
         Default :class:`Gains`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from thrustalloc.sim import PDController, RigidBody, State
+    >>> body = RigidBody(mass=50.0)
+    >>> pd = PDController(body, target_attitude=[1, 0, 0, 0], target_position=[1.0, 0, 0])
+    >>> at_origin = State(np.zeros(3), np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(3))
+    >>> pd(at_origin, 0.0).round(6).tolist()  # m w^2 x = 50 * 0.015^2 * 1 N along x
+    [0.0, 0.0, 0.0, 0.01125, 0.0, 0.0]
     """
 
     def __init__(
@@ -154,6 +170,13 @@ class Integral:
     ------
     ConfigError
         A value that is not a finite number >= 0.
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import Integral
+    >>> i = Integral(attitude_rate=0.01)
+    >>> i.attitude_rate, i.position_rate, i.attitude_window_deg
+    (0.01, 0.0, 10.0)
     """
 
     attitude_rate: float = 0.0

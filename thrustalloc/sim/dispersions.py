@@ -75,6 +75,13 @@ class Dispersions:
     See the module docstring for how each is drawn. The defaults are those of a
     typical small-spacecraft campaign: 5° and 0.05°/s initial attitude and rate, 0.5°
     thruster misalignment, 2 % thrust scale, 5 mm centre-of-mass offset, no failures.
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import Dispersions
+    >>> d = Dispersions(attitude_deg=2.0)
+    >>> d.attitude_deg, d.thrust_scale, d.random_failure
+    (2.0, 0.02, None)
     """
 
     attitude_deg: float = 5.0

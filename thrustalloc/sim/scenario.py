@@ -68,6 +68,12 @@ class Settling:
     The settling time is the first control step from which, to the end of the run,
     the attitude error stays at or below ``attitude_deg`` and the position error at or
     below ``position_m``; a run that ends outside them never settled.
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import Settling
+    >>> Settling(attitude_deg=1.0)
+    Settling(attitude_deg=1.0, position_m=0.05)
     """
 
     attitude_deg: float = 0.5
@@ -161,6 +167,14 @@ class Scenario:
     faster) and its damping ratio at most ``MAX_DAMPING``; the numbers of the body,
     the initial state, the target and the thrust scale at most ``MAX_MAGNITUDE``
     (mass and principal inertias at least its inverse).
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> from thrustalloc.sim import Scenario
+    >>> sc = Scenario(layout=ta.load_config("paper16"), duration=2.0, control_period=0.1)
+    >>> sc.steps, sc.layout.n, sc.dynamics_step
+    (20, 16, 0.001)
     """
 
     layout: ThrusterConfig
