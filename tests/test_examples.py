@@ -14,6 +14,7 @@ MODULES = [
     "thrustalloc.solvers.dualsimplex_",
     "thrustalloc.solvers.elastic",
     "thrustalloc.validate",
+    "thrustalloc.numeric",
     "thrustalloc.wrench",
     "thrustalloc._input",
     "thrustalloc.compare_allocators",

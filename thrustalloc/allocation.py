@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import cdop
 from thrustalloc.errors import AllocationError
+from thrustalloc.numeric import norm
 
 __all__ = [
     "ACTIVE_RTOL",
@@ -47,6 +48,12 @@ class Status(str, enum.Enum):
         real thrusters can execute (the pseudo-inverse does this).
     FAILED
         The allocator or its solver produced no usable answer.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> ta.Status("saturated") is ta.Status.SATURATED, ta.Status.OPTIMAL.value
+    (True, 'optimal')
     """
 
     OPTIMAL = "optimal"
@@ -178,6 +185,16 @@ class Allocation:
     so the control-loop hot path pays only for what it reads. The arrays are private
     read-only copies (views of immutable bytes: ``setflags(write=True)`` raises).
     Allocations pickle and deep-copy.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> result = ta.allocator("lp", config).allocate([0, 0, 0, 0.01, 0, 0])
+    >>> result.status.value, result.fuel, result.active
+    ('optimal', 0.01, (0, 1))
+    >>> result.residual_torque, result.residual_force
+    (0.0, 0.0)
     """
 
     thrusts: FloatArray
@@ -258,12 +275,12 @@ class Allocation:
     @property
     def residual_torque(self) -> float:
         """Norm of the torque residual, N·m."""
-        return float(np.linalg.norm(self.residual[:3]))
+        return norm(self.residual[:3])
 
     @property
     def residual_force(self) -> float:
         """Norm of the force residual, N."""
-        return float(np.linalg.norm(self.residual[3:]))
+        return norm(self.residual[3:])
 
     @cached_property
     def active(self) -> tuple[int, ...]:
@@ -296,7 +313,7 @@ class Allocation:
     def __repr__(self) -> str:
         return (
             f"Allocation({self.allocator}, {self.status.value}, fuel={self.fuel:.6g} N, "
-            f"|residual|={np.linalg.norm(self.residual):.3g}, active={len(self.active)})"
+            f"|residual|={norm(self.residual):.3g}, active={len(self.active)})"
         )
 
 

@@ -16,8 +16,9 @@ from math import comb
 import numpy as np
 from numpy.typing import NDArray
 
-from thrustalloc.config import ThrusterConfig
+from thrustalloc.config import MAX_ARM, ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc.numeric import number
 
 __all__ = [
     "BATCH",
@@ -74,6 +75,13 @@ def cdop(config: ThrusterConfig, active: Iterable[int | str] | None = None) -> f
     -------
     float
         CDOP, in the layout's mixed units (N·m and N per N). 0.0 for an empty set.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> round(ta.cdop(config), 4), round(ta.cdop(config, [0, 1, 2, 3, 4, 5]), 4)
+    (4.1952, 2.5456)
     """
     sq = column_norms_sq(config)
     if active is None:
@@ -88,6 +96,13 @@ def pinv_amplification(config: ThrusterConfig, active: Iterable[int | str] | Non
     This is the GNSS-style dilution of precision in the other direction: from an error
     in the demanded wrench to the error in the pseudo-inverse thrusts. It shrinks as
     thrusters are added, where CDOP grows.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> round(ta.pinv_amplification(config), 4)
+    3.1125
     """
     D = config.D if active is None else config.D[:, config.index(active)]
     return float(np.linalg.norm(np.linalg.pinv(D), "fro"))
@@ -111,12 +126,17 @@ def resolve_length(config: ThrusterConfig, length: float | None) -> float:
     Raises
     ------
     OptionError
-        For a length that is not a positive finite number.
+        For a length that is not a finite number in [1e-6, 1e6] m (``MAX_ARM``).
     """
     if length is None:
         return characteristic_length(config)
-    value = float(length)
-    if not np.isfinite(value) or value <= 0:
+    value = number(length, "length (m)", OptionError)
+    if not 1 / MAX_ARM <= value <= MAX_ARM:  # T / L and its square stay in float64
+        raise OptionError(
+            f"length: {value:g} m is outside [{1 / MAX_ARM:g}, {MAX_ARM:g}] m (MAX_ARM); "
+            "give the length in m"
+        )
+    if value <= 0:
         raise OptionError(f"length: must be a positive number of metres, found {length!r}")
     return value
 

@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc.numeric import number, real_array
 
 __all__ = ["FailedLayout", "apply_failures", "failure_limits"]
 
@@ -58,6 +59,14 @@ class FailedLayout:
         Indices of the thrusters stuck on.
     stuck_thrust : ndarray
         Thrust of each stuck thruster, N, in the order of ``stuck_index``.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> layout = ta.apply_failures(config, failed=["T1"], stuck={"T2": 0.02})
+    >>> layout.working.n, layout.failed_names, layout.stuck
+    (14, ('T1',), {'T2': 0.02})
     """
 
     full: ThrusterConfig
@@ -112,7 +121,7 @@ class FailedLayout:
         OptionError
             When ``working_thrusts`` does not have one value per working thruster.
         """
-        w = np.asarray(working_thrusts, dtype=float)
+        w = real_array(working_thrusts, "working thrusts", OptionError)
         if w.shape != (self.working.n,):
             raise OptionError(
                 f"working thrusts: expected shape ({self.working.n},), found {w.shape}"
@@ -124,7 +133,7 @@ class FailedLayout:
 
     @property
     def limits(self) -> tuple[dict[str, float], dict[str, float]]:
-        """``(f_min, f_max)`` by name for :meth:`Allocator.set_limits`.
+        """``(f_min, f_max)`` by name for ``Allocator.set_limits``.
 
         Failed-off thrusters get ``0, 0``, stuck ones ``F_s, F_s``; thrusters not
         named keep whatever limits they have.
@@ -173,12 +182,9 @@ def _parse_stuck(
     thrusts = []
     for i, value in zip(idx, stuck.values(), strict=True):
         name = config.names[i]
-        try:
-            f = float(value)
-        except (TypeError, ValueError):
-            raise OptionError(
-                f"stuck thruster {name!r}: thrust must be a number, found {value!r}"
-            ) from None
+        f = number(
+            value, f"stuck thruster {name!r}: thrust", OptionError, allow_inf=True, allow_nan=True
+        )
         f_max = float(config.f_max[i])
         if not (np.isfinite(f) and 0.0 <= f <= f_max):
             raise OptionError(
@@ -216,6 +222,14 @@ def apply_failures(
         twice, a thruster both failed and stuck, or no working thruster left.
     OptionError
         For a stuck thrust outside ``[0, f_max]`` of its thruster (named with its limit).
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> layout = ta.apply_failures(config, failed=["T3"])
+    >>> layout.working.names[:3]
+    ('T1', 'T2', 'T4')
     """
     if isinstance(failed, (str, int, np.integer)):
         failed = [failed]
@@ -248,7 +262,7 @@ def failure_limits(
     failed: Iterable[str | int] = (),
     stuck: Mapping[str | int, float] | None = None,
 ) -> tuple[dict[str, float], dict[str, float]]:
-    """Limits that fail thrusters off or stuck on, for :meth:`Allocator.set_limits`.
+    """Limits that fail thrusters off or stuck on, for ``Allocator.set_limits``.
 
     ``alloc.set_limits(*failure_limits(config, ["T3"], {"T7": 0.01}))`` switches a
     failure in, mid-run, in one call; the arguments are checked as in
@@ -258,5 +272,12 @@ def failure_limits(
     -------
     f_min, f_max : dict of str to float
         By thruster name: 0 N for each failed-off one, the stuck thrust for each stuck one.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> ta.failure_limits(config, failed=["T1"], stuck={"T2": 0.02})
+    ({'T1': 0.0, 'T2': 0.02}, {'T1': 0.0, 'T2': 0.02})
     """
     return apply_failures(config, failed, stuck).limits

@@ -16,7 +16,7 @@ gets the results back in chunk order, whatever ran them:
 a ``distributed.Client``
     Used as it is and left open.
 
-Schedulers are resolved by :mod:`thrustalloc.schedulers` (whose names, and
+Schedulers are resolved by ``thrustalloc.schedulers`` (whose names, and
 :func:`~thrustalloc.validate.parse_positive_int`, this module also offers). Dask is
 imported only when a scheduler other than ``None`` is asked for. The function
 must be picklable (a module-level function or a :func:`functools.partial` of one) when it
@@ -74,6 +74,13 @@ class ChunkRunner:
     scheduler : see :func:`resolve_scheduler`
     timeout : float
         Seconds an address has to answer.
+
+    Examples
+    --------
+    >>> from thrustalloc.parallel import ChunkRunner
+    >>> with ChunkRunner() as run:  # no scheduler: in this process
+    ...     run.map(sum, [[1, 2], [3, 4]]), run.workers
+    ([3, 7], 1)
     """
 
     def __init__(self, scheduler: Any = None, *, timeout: float = CONNECT_TIMEOUT) -> None:
@@ -157,7 +164,7 @@ class ChunkRunner:
     def close(self) -> None:
         """Close the client and cluster this runner started (not a client it was given).
 
-        A Ctrl-C while closing is held back (:func:`~thrustalloc.interrupts.sigint_held`),
+        A Ctrl-C while closing is held back (``sigint_held``),
         so no worker of a local cluster outlives the runner.
         """
         with sigint_held():
@@ -316,6 +323,12 @@ def imap_chunks(
 
     The scheduler is validated (and an address checked) when this is called, before any
     chunk is drawn; a cluster started for it is closed when the iteration ends.
+
+    Examples
+    --------
+    >>> from thrustalloc.parallel import imap_chunks
+    >>> list(imap_chunks(len, ["ab", "cde"]))
+    [2, 3]
     """
     runner = ChunkRunner(scheduler)
 
@@ -375,6 +388,12 @@ def map_chunks(
         For a scheduler that is none of the accepted forms.
     SchedulerError
         For a scheduler address that does not answer.
+
+    Examples
+    --------
+    >>> from thrustalloc.parallel import map_chunks
+    >>> map_chunks(max, [[1, 5], [7, 2]])
+    [5, 7]
     """
     with ChunkRunner(scheduler) as runner:
         return runner.map(

@@ -38,7 +38,7 @@ def cdop_groups(
 ) -> list[CdopGroup]:
     """Distinct CDOP values among the full-rank subsets of each size, with counts.
 
-    The subsets are enumerated in chunks (:func:`thrustalloc.sweeps.iter_cdop_groups`,
+    The subsets are enumerated in chunks (``thrustalloc.sweeps.iter_cdop_groups``,
     which also streams the groups); ``kwargs`` (``chunk``, ``scheduler``, ``progress``)
     are passed on to it.
 
@@ -55,6 +55,14 @@ def cdop_groups(
     -------
     list of CdopGroup
         Sorted by size, then CDOP. Sizes with no full-rank subset contribute nothing.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> groups = ta.cdop_groups(config, [6])
+    >>> [(g.size, round(g.cdop, 4), g.subsets) for g in groups][:1]
+    [(6, 2.5456, 256)]
     """
     return list(iter_cdop_groups(config, sizes, rank=rank, **kwargs))
 
@@ -69,6 +77,13 @@ def smallest_cdop_subset(config: ThrusterConfig, size: int, *, rank: int = 6) ->
     ------
     ConfigError
         If no subset of that size reaches the rank.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> ta.smallest_cdop_subset(config, 6).tolist()
+    [0, 1, 2, 8, 9, 10]
     """
     keep = _rank_test(config, size, rank)
     return _smallest_cdop(config, size, keep, f"has rank {rank}")
@@ -127,9 +142,9 @@ def controllable_cdop_groups(
     """Distinct CDOP values among the subsets of each size that positively span R^6.
 
     Like :func:`cdop_groups`, counting only the subsets whose thrusters, push-only,
-    give every wrench near zero (:func:`~thrustalloc.spanning.subset_positive_span`;
+    give every wrench near zero (``subset_positive_span``;
     it takes at least 7). The subsets are enumerated in chunks
-    (:func:`thrustalloc.sweeps.iter_cdop_groups` with ``controllable=True``, which also
+    (``thrustalloc.sweeps.iter_cdop_groups`` with ``controllable=True``, which also
     streams the groups).
 
     Parameters
@@ -140,7 +155,7 @@ def controllable_cdop_groups(
         Subset sizes to enumerate, each in ``1..n`` (sizes below 7 contribute nothing).
     **kwargs
         ``chunk``, ``scheduler``, ``progress``, ``spill``, ``tmpdir`` of
-        :func:`thrustalloc.sweeps.iter_cdop_blocks`.
+        ``thrustalloc.sweeps.iter_cdop_blocks``.
 
     Returns
     -------
@@ -175,6 +190,13 @@ def smallest_cdop_controllable_subset(config: ThrusterConfig, size: int) -> NDAr
     ------
     ConfigError
         If no subset of that size positively spans R^6 (none of fewer than 7 can).
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> ta.smallest_cdop_controllable_subset(config, 12).tolist()
+    [0, 1, 2, 4, 5, 6, 8, 9, 10, 11, 12, 13]
     """
     table = hyperplane_table_or_none(config)
     full = _rank_test(config, size, 6)

@@ -3,7 +3,7 @@
 A :class:`SolvedAllocator` prepares its problems once on each backend of an ordered
 *fallback chain* (its chosen backend first, then the rest of the allocator's
 ``default_chain``, skipping those not installed). Per call, the first backend's answer
-goes through the allocator's :class:`~thrustalloc.allocators.verdict.Verdict`; a
+goes through the allocator's ``Verdict``; a
 backend that raises, returns no answer, NaN, a wrong length, thrusts outside the
 limits or a wrench that misses a demand not shown out of reach is followed by the next
 one, after its problems are reset (a backend that once saw a bad problem is not
@@ -36,6 +36,7 @@ from thrustalloc.allocators.verdict import Check, ReachResult
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import resolve_length
 from thrustalloc.errors import OptionError, ThrustAllocError
+from thrustalloc.numeric import MAX_RATIO, real_array
 from thrustalloc.solvers import LP, Prepared, available_backends, get_backend
 
 __all__ = ["SolvedAllocator", "Stage", "as_weights", "wrench_weights"]
@@ -47,7 +48,7 @@ def wrench_weights(config: ThrusterConfig, length: float | None = None) -> NDArr
     """Per-row weights ``[1/L, 1/L, 1/L, 1, 1, 1]`` that turn N·m into N.
 
     ``L`` is ``length`` (m) or, by default, the layout's RMS torque arm
-    (:func:`~thrustalloc.diagnostics.characteristic_length`).
+    (``characteristic_length``).
     """
     L = resolve_length(config, length)
     return np.array([1 / L] * 3 + [1.0] * 3)
@@ -366,12 +367,12 @@ def as_weights(values: ArrayLike | None, n: int, what: str) -> NDArray[np.float6
     """Validated positive weight vector of length ``n`` (ones when ``values`` is None)."""
     if values is None:
         return np.ones(n)
-    try:
-        w = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
+    w = real_array(values, what, OptionError)
+    if w.shape == (n,) and not np.all((w >= 1 / MAX_RATIO) & (w <= MAX_RATIO)):
         raise OptionError(
-            f"{what}: expected {n} positive finite numbers, found {values!r}"
-        ) from None
+            f"{what}: expected {n} positive finite numbers in [1e-12, 1e12] (MAX_RATIO), "
+            f"found {values!r}"
+        )
     if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
         raise OptionError(f"{what}: expected {n} positive finite numbers, found {values!r}")
     return locked(w)

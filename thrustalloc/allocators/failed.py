@@ -35,7 +35,7 @@ class FailedAllocator(Allocator):
 
     Built by :func:`failed_allocator` (or :meth:`from_full`): the allocator is built
     once for the full layout and the failures are its limits
-    (:meth:`Allocator.set_limits`: ``0, 0`` for a thruster failed off, ``F_s, F_s`` for
+    (``Allocator.set_limits``: ``0, 0`` for a thruster failed off, ``F_s, F_s`` for
     one stuck at ``F_s``), so :meth:`set_failures` switches another failure in, mid-run,
     in one call.
 
@@ -55,6 +55,15 @@ class FailedAllocator(Allocator):
         From :func:`apply_failures`.
     inner : Allocator
         An allocator built for ``layout.working``.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> fa = ta.failed_allocator("lp", config, failed=["T1"], stuck={"T2": 0.02})
+    >>> result = fa.allocate([0, 0, 0, 0.01, 0, 0])
+    >>> result.status.value, result.thrusts[:2].tolist()  # T1 off, T2 stuck at 0.02 N
+    ('optimal', [0.0, 0.02])
     """
 
     def __init__(self, layout: FailedLayout, inner: Allocator) -> None:
@@ -175,7 +184,7 @@ class FailedAllocator(Allocator):
         Raises
         ------
         OptionError
-            As :meth:`Allocator.set_limits`, and for a change to a failed or stuck
+            As ``Allocator.set_limits``, and for a change to a failed or stuck
             thruster's limits (use :meth:`set_failures`).
         """
         with self._lock:
@@ -234,7 +243,7 @@ class FailedAllocator(Allocator):
         return locked(full_lo), locked(full_hi)
 
     def set_previous(self, thrusts: ArrayLike | None) -> None:
-        """As :meth:`Allocator.set_previous`, for all ``n`` thrusters."""
+        """As ``Allocator.set_previous``, for all ``n`` thrusters."""
         if self._full is not None:
             self._full.set_previous(thrusts)
         else:
@@ -278,7 +287,7 @@ def failed_allocator(
     """Build the allocator ``name`` for ``config`` with thrusters failed or stuck.
 
     The allocator is built once for the full layout; the failures are its limits
-    (:meth:`Allocator.set_limits`), so :meth:`FailedAllocator.set_failures` changes
+    (``Allocator.set_limits``), so :meth:`FailedAllocator.set_failures` changes
     them mid-run without a rebuild.
 
     Parameters
@@ -296,6 +305,14 @@ def failed_allocator(
     -------
     FailedAllocator
         Its allocations refer to the full layout.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> fa = ta.failed_allocator("qp", config, failed=["T1", "T2"])
+    >>> fa.allocate([0, 0, 0, 0.01, 0, 0]).thrusts[:2].tolist()
+    [0.0, 0.0]
     """
     layout = apply_failures(config, failed, stuck)
     return FailedAllocator.from_full(layout, get_allocator_class(name)(config, **options))

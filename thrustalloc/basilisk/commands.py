@@ -125,7 +125,7 @@ def command_module_class() -> type:
         def keep(
             self, nanos: int, w: FloatArray, answer: Any, on: FloatArray, elapsed: float
         ) -> None:
-            """Count the answer's status and, when recording, keep its :class:`StepRecord`."""
+            """Count the answer's status and, when recording, keep its ``StepRecord``."""
             self.last = answer
             self.statuses[str(answer.status)] += 1
             if self.record:

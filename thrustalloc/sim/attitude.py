@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.errors import ConfigError
+from thrustalloc.numeric import real_array
 
 __all__ = [
     "attitude_error_deg",
@@ -40,11 +41,7 @@ def finite_array(a: ArrayLike, shape: tuple[int, ...], what: str) -> FloatArray:
     >>> finite_array([1, 2, 3], (3,), "com").tolist()
     [1.0, 2.0, 3.0]
     """
-    arr = np.array(a, dtype=float)
-    if arr.shape != shape:
-        raise ConfigError(f"{what}: expected shape {shape}, found {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(f"{what}: must be finite, found {arr.tolist()}")
+    arr = real_array(a, what, ConfigError, shape=shape)
     arr.setflags(write=False)
     return arr
 

@@ -21,7 +21,7 @@ Dispersions (each 0 switches it off):
   random fails at a time drawn from ``U(failure_window)`` and is detected
   ``failure_delay`` s later; a stuck one at a thrust drawn from ``U(0, f_max)``.
 
-A scenario's execution errors and sensor noise (:mod:`thrustalloc.sim.plant`) keep their
+A scenario's execution errors and sensor noise (``thrustalloc.sim.plant``) keep their
 sizes; each run draws them from streams of its own, seeded :func:`run_seed` of the
 model's seed, the campaign seed and the run index.
 """
@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
+from thrustalloc.numeric import number
 from thrustalloc.sim.attitude import quat_from_axis_angle, quat_mul
 from thrustalloc.sim.body import RigidBody, State
 from thrustalloc.sim.events import EVENT_KINDS, Event
@@ -74,6 +75,13 @@ class Dispersions:
     See the module docstring for how each is drawn. The defaults are those of a
     typical small-spacecraft campaign: 5° and 0.05°/s initial attitude and rate, 0.5°
     thruster misalignment, 2 % thrust scale, 5 mm centre-of-mass offset, no failures.
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import Dispersions
+    >>> d = Dispersions(attitude_deg=2.0)
+    >>> d.attitude_deg, d.thrust_scale, d.random_failure
+    (2.0, 0.02, None)
     """
 
     attitude_deg: float = 5.0
@@ -97,9 +105,10 @@ class Dispersions:
             "failure_delay",
         ):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 <= v < math.inf):
+            x = number(v, f"dispersions {name}", ConfigError, allow_inf=True, allow_nan=True)
+            if not 0 <= x < math.inf:
                 raise ConfigError(f"dispersions {name}: expected a number >= 0, found {v!r}")
-            object.__setattr__(self, name, float(v))
+            object.__setattr__(self, name, x)
         for name, limit in _LIMITS.items():
             if getattr(self, name) > limit:
                 raise ConfigError(
