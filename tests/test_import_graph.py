@@ -54,6 +54,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "thrustalloc.schedulers",
             "thrustalloc.progress",
             "thrustalloc.parallel",
+            "thrustalloc.dask_window",
         ),
     ),
     ("allocation", ("thrustalloc.allocation",)),

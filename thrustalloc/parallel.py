@@ -39,6 +39,7 @@ from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
+from thrustalloc.dask_window import submit_windowed
 from thrustalloc.errors import SchedulerError
 from thrustalloc.interrupts import quiet_dask_cancel_race, sigint_blocked, sigint_held
 from thrustalloc.progress import PROGRESS_DELAY, progress_bar
@@ -249,8 +250,6 @@ class ChunkRunner:
         weight: Callable[[C], int] | None,
         ordered: bool = True,
     ) -> Iterator[R]:
-        from distributed import wait
-
         it = iter(chunks)
         pending: deque[tuple[Any, int]] = deque()
         exhausted = False
@@ -273,35 +272,20 @@ class ChunkRunner:
             args = (client.scatter(context, broadcast=True, hash=False),)
         # a tuple or list is scattered item by item (futures inside it)
         scattered = [f for a in args for f in (a if isinstance(a, (list, tuple)) else [a])]
-        window = 2 * self.workers + 1
         try:
-            while True:
-                while not exhausted and len(pending) < window:
-                    try:
-                        chunk = next(it)
-                    except StopIteration:
-                        exhausted = True
-                        break
-                    future = client.submit(fn, *args, chunk, pure=False)
-                    pending.append((future, 1 if weight is None else weight(chunk)))
-                if not pending:
-                    return
-                k = 0 if ordered else next((j for j, (f, _) in enumerate(pending) if f.done()), 0)
-                head, units = pending[k]
-                if not head.done() and hasattr(head, "key"):  # a Dask future
-                    wait(
-                        [f for f, _ in pending if hasattr(f, "key")], return_when="FIRST_COMPLETED"
-                    )
-                    continue
-                del pending[k]
-                result = head.result()  # one that runs here: waits for it
-                if hasattr(head, "release"):
-                    head.release()
-                bar.update(units)
-                yield result
+            yield from submit_windowed(
+                client,
+                fn,
+                args,
+                it,
+                pending,
+                2 * self.workers + 1,
+                weight,
+                bar,
+                ordered,
+                exhausted=exhausted,
+            )
         finally:  # nothing of this map stays on the cluster (Ctrl-C included)
-            for future, _ in pending:
-                future.cancel()
             for future in scattered:
                 future.release()
 
