@@ -16,6 +16,7 @@ MODULES = [
     "thrustalloc.solvers.dualsimplex_",
     "thrustalloc.solvers.elastic",
     "thrustalloc.validate",
+    "thrustalloc.numeric",
     "thrustalloc.wrench",
     "thrustalloc._input",
     "thrustalloc.compare_allocators",
@@ -30,6 +31,8 @@ MODULES = [
     "thrustalloc.sim.dispersions",
     "thrustalloc.sim.modulator",
     "thrustalloc.sim.simulation",
+    "thrustalloc.sim.cdop_study",
+    "thrustalloc.sim.study_stats",
 ]
 
 

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import cdop
 from thrustalloc.errors import AllocationError
+from thrustalloc.numeric import norm
 
 __all__ = [
     "ACTIVE_RTOL",
@@ -49,6 +50,12 @@ class Status(str, enum.Enum):
         real thrusters can execute (the pseudo-inverse does this).
     FAILED
         The allocator or its solver produced no usable answer.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> ta.Status("saturated") is ta.Status.SATURATED, ta.Status.OPTIMAL.value
+    (True, 'optimal')
     """
 
     OPTIMAL = "optimal"
@@ -134,6 +141,7 @@ _FIELDS = (
     *("thrusts", "requested", "status", "allocator", "config", "options", "backend"),
     *("solve_time", "iterations", "message", "fallback_reason", "error_bound", "error_gap"),
 )
+_LAZY_FIELDS = ("_thrusts", *_FIELDS[1:])  # allocation_from() keeps the thrusts as bytes
 
 
 def _readonly(a: Any) -> FloatArray:
@@ -197,10 +205,12 @@ class Allocation:
     Examples
     --------
     >>> import thrustalloc as ta
-    >>> lp = ta.allocator("lp", ta.load_config("paper16"))
-    >>> a = lp.allocate([0, 0, 0, 1.0, 0, 0])  # beyond what the thrusters make
-    >>> a.status.value, bool(a.error_gap <= 1e-8 * (a.error_bound + 1))
-    ('saturated', True)
+    >>> config = ta.load_config("paper16")
+    >>> result = ta.allocator("lp", config).allocate([0, 0, 0, 0.01, 0, 0])
+    >>> result.status.value, result.fuel, result.active
+    ('optimal', 0.01, (0, 1))
+    >>> result.residual_torque, result.residual_force
+    (0.0, 0.0)
     """
 
     thrusts: FloatArray
@@ -273,12 +283,12 @@ class Allocation:
     @property
     def residual_torque(self) -> float:
         """Norm of the torque residual, N·m."""
-        return float(np.linalg.norm(self.residual[:3]))
+        return norm(self.residual[:3])
 
     @property
     def residual_force(self) -> float:
         """Norm of the force residual, N."""
-        return float(np.linalg.norm(self.residual[3:]))
+        return norm(self.residual[3:])
 
     @cached_property
     def active(self) -> tuple[int, ...]:
@@ -311,7 +321,7 @@ class Allocation:
     def __repr__(self) -> str:
         return (
             f"Allocation({self.allocator}, {self.status.value}, fuel={self.fuel:.6g} N, "
-            f"|residual|={np.linalg.norm(self.residual):.3g}, active={len(self.active)})"
+            f"|residual|={norm(self.residual):.3g}, active={len(self.active)})"
         )
 
 
@@ -325,8 +335,7 @@ class _FromBytes:
     def __get__(self, obj: Any, cls: type | None = None) -> Any:
         if obj is None:
             return self
-        d = obj.__dict__
-        value = d[self.name] = np.frombuffer(d[self.key])
+        value = obj.__dict__[self.name] = np.frombuffer(obj.__dict__[self.key])
         return value
 
 
@@ -337,25 +346,12 @@ Allocation.thrusts = _FromBytes("thrusts")  # type: ignore[assignment, misc]
 _new = object.__new__
 
 
-def allocation_from(
-    thrusts: bytes,
-    requested: FloatArray,
-    status: Status,
-    allocator: str,
-    config: ThrusterConfig,
-    options: Mapping[str, Any],
-    backend: str,
-    solve_time: float,
-    iterations: int,
-    message: str,
-    fallback_reason: str,
-    error_bound: float,
-    error_gap: float,
-) -> Allocation:
+def allocation_from(*values: Any) -> Allocation:
     """The :class:`Allocation` an allocator returns, built as cheaply as Python can.
 
-    ``thrusts``: the bytes of the float64 thrusts (made an array when first read);
-    ``requested``: a read-only view of immutable bytes (as ``wrench_and_size`` gives).
+    ``values`` are the thirteen fields in the order of ``Allocation(...)``, with the
+    thrusts as the bytes of a float64 array (made an array when first read) and the
+    requested wrench a read-only view of immutable bytes (as ``wrench_and_size`` gives).
 
     Examples
     --------
@@ -363,27 +359,13 @@ def allocation_from(
     >>> import thrustalloc as ta
     >>> cfg = ta.load_config("paper16")
     >>> c = np.frombuffer(np.zeros(6).tobytes())
-    >>> a = allocation_from(np.zeros(16).tobytes(), c, Status.OPTIMAL, "lp", cfg, {}, "", 0.0, 0,
-    ...            "", "", math.nan, math.nan)
+    >>> a = allocation_from(np.zeros(16).tobytes(), c, Status.OPTIMAL, "lp", cfg, {}, "",
+    ...                     0.0, 0, "", "", math.nan, math.nan)
     >>> a.thrusts.shape, a.thrusts.flags.writeable
     ((16,), False)
     """
     a = _new(Allocation)
-    a.__dict__.update(
-        _thrusts=thrusts,
-        requested=requested,
-        status=status,
-        allocator=allocator,
-        config=config,
-        options=options,
-        backend=backend,
-        solve_time=solve_time,
-        iterations=iterations,
-        message=message,
-        fallback_reason=fallback_reason,
-        error_bound=error_bound,
-        error_gap=error_gap,
-    )
+    a.__dict__.update(zip(_LAZY_FIELDS, values, strict=True))
     return a
 
 

@@ -214,9 +214,16 @@ def positive_span(config: ThrusterConfig, active: Iterable[int | str] | None = N
     active : iterable of int or str, optional
         The thrusters (indices or names). Default: all of them.
 
-    See Also
+    Notes
+    -----
+    The test is ``subset_positive_span``'s, exact, vectorised over subsets.
+
+    Examples
     --------
-    subset_positive_span : the exact test used, vectorised over subsets.
+    >>> import thrustalloc as ta
+    >>> config = ta.load_config("paper16")
+    >>> ta.positive_span(config), ta.positive_span(config, range(6))
+    (True, False)
     """
     idx = np.arange(config.n) if active is None else np.asarray(config.index(active))
     return bool(subset_positive_span(config, idx[None, :])[0])

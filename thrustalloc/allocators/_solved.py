@@ -3,7 +3,7 @@
 A :class:`SolvedAllocator` prepares its problems once on each backend of an ordered
 *fallback chain* (its chosen backend first, then the rest of the allocator's
 ``default_chain``, skipping those not installed). Per call, the first backend's answer
-goes through the allocator's :class:`~thrustalloc.allocators.verdict.Verdict`; a
+goes through the allocator's ``Verdict``; a
 backend that raises, returns no answer, NaN, a wrong length, thrusts outside the
 limits or a wrench that misses a demand not shown out of reach is followed by the next
 one, after its problems are reset (a backend that once saw a bad problem is not

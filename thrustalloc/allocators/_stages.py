@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.diagnostics import resolve_length
 from thrustalloc.errors import OptionError
+from thrustalloc.numeric import MAX_RATIO, real_array
 from thrustalloc.solvers import Prepared
 
 __all__ = ["Stage", "as_weights", "wrench_weights"]
@@ -24,7 +25,7 @@ def wrench_weights(config: ThrusterConfig, length: float | None = None) -> NDArr
     """Per-row weights ``[1/L, 1/L, 1/L, 1, 1, 1]`` that turn N·m into N.
 
     ``L`` is ``length`` (m) or, by default, the layout's RMS torque arm
-    (:func:`~thrustalloc.diagnostics.characteristic_length`).
+    (``characteristic_length``).
     """
     L = resolve_length(config, length)
     return np.array([1 / L] * 3 + [1.0] * 3)
@@ -71,12 +72,12 @@ def as_weights(values: ArrayLike | None, n: int, what: str) -> NDArray[np.float6
     """Validated positive weight vector of length ``n`` (ones when ``values`` is None)."""
     if values is None:
         return np.ones(n)
-    try:
-        w = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
+    w = real_array(values, what, OptionError)
+    if w.shape == (n,) and not np.all((w >= 1 / MAX_RATIO) & (w <= MAX_RATIO)):
         raise OptionError(
-            f"{what}: expected {n} positive finite numbers, found {values!r}"
-        ) from None
+            f"{what}: expected {n} positive finite numbers in [1e-12, 1e12] (MAX_RATIO), "
+            f"found {values!r}"
+        )
     if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
         raise OptionError(f"{what}: expected {n} positive finite numbers, found {values!r}")
     return locked(w)

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
 from thrustalloc.files import load_config
+from thrustalloc.numeric import number, real_array
 from thrustalloc.sim.attitude import quat_from_axis_angle, unit_quaternion
 from thrustalloc.sim.body import RigidBody, State
 from thrustalloc.sim.controller import Gains, Integral
@@ -67,6 +68,12 @@ class Settling:
     The settling time is the first control step from which, to the end of the run,
     the attitude error stays at or below ``attitude_deg`` and the position error at or
     below ``position_m``; a run that ends outside them never settled.
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import Settling
+    >>> Settling(attitude_deg=1.0)
+    Settling(attitude_deg=1.0, position_m=0.05)
     """
 
     attitude_deg: float = 0.5
@@ -75,9 +82,10 @@ class Settling:
     def __post_init__(self) -> None:
         for name in ("attitude_deg", "position_m"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v < math.inf):
+            x = number(v, f"settling {name}", ConfigError, allow_inf=True, allow_nan=True)
+            if not 0 < x < math.inf:
                 raise ConfigError(f"settling {name}: expected a positive number, found {v!r}")
-            object.__setattr__(self, name, float(v))
+            object.__setattr__(self, name, x)
 
 
 def at_rest() -> State:
@@ -117,7 +125,7 @@ class Scenario:
         Thresholds of the settling time.
     orbit : HillFrame or None
         Circular reference orbit: position and target are then relative to it, in its
-        Hill frame (:mod:`thrustalloc.sim.plant`); None (default): free space.
+        Hill frame (``thrustalloc.sim.plant``); None (default): free space.
     disturbances : tuple
         ``ConstantTorque``, ``ConstantForce`` and ``GravityGradient`` objects.
     errors, response, sensors : ExecutionErrors, ThrusterResponse, SensorNoise or None
@@ -152,13 +160,21 @@ class Scenario:
     Notes
     -----
     Sizes are bounded before any run, so a run cannot exhaust memory or time unseen:
-    control period and dynamics step at least :data:`MIN_TIME_STEP`, at most
-    :data:`MAX_CONTROL_STEPS` control steps and :data:`MAX_DYNAMICS_STEPS` RK4 steps,
-    a record of at most :data:`MAX_RECORD_BYTES`; each loop's bandwidth at most the
+    control period and dynamics step at least ``MIN_TIME_STEP``, at most
+    ``MAX_CONTROL_STEPS`` control steps and ``MAX_DYNAMICS_STEPS`` RK4 steps,
+    a record of at most ``MAX_RECORD_BYTES``; each loop's bandwidth at most the
     Nyquist frequency ``pi / control_period`` (a loop sampled every period cannot be
-    faster) and its damping ratio at most :data:`MAX_DAMPING`; the numbers of the body,
-    the initial state, the target and the thrust scale at most :data:`MAX_MAGNITUDE`
+    faster) and its damping ratio at most ``MAX_DAMPING``; the numbers of the body,
+    the initial state, the target and the thrust scale at most ``MAX_MAGNITUDE``
     (mass and principal inertias at least its inverse).
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> from thrustalloc.sim import Scenario
+    >>> sc = Scenario(layout=ta.load_config("paper16"), duration=2.0, control_period=0.1)
+    >>> sc.steps, sc.layout.n, sc.dynamics_step
+    (20, 16, 0.001)
     """
 
     layout: ThrusterConfig
@@ -260,8 +276,8 @@ class Scenario:
         if not isinstance(self.initial, State):
             raise ConfigError(f"initial: expected a State, found {type(self.initial).__name__}")
         for what in ("position", "velocity", "rate"):
-            v = np.asarray(getattr(self.initial, what), dtype=float)
-            if v.shape != (3,) or not np.all(np.isfinite(v)):
+            v = real_array(getattr(self.initial, what), f"initial {what}", ConfigError)
+            if v.shape != (3,):
                 raise ConfigError(
                     f"initial {what}: expected 3 finite numbers, found {np.asarray(v).tolist()}"
                 )
@@ -271,7 +287,7 @@ class Scenario:
     def _check_arrays(self) -> None:
         """Thrust scale and target position: finite, of their shapes, made read-only."""
         if self.thrust_scale is not None:
-            sc = np.array(self.thrust_scale, dtype=float)
+            sc = real_array(self.thrust_scale, "thrust_scale", ConfigError)
             if sc.shape != (self.layout.n,) or not np.all(np.isfinite(sc)) or sc.min() < 0:
                 raise ConfigError(
                     f"thrust_scale: expected {self.layout.n} finite factors >= 0, found "
@@ -279,8 +295,8 @@ class Scenario:
                 )
             sc.setflags(write=False)
             object.__setattr__(self, "thrust_scale", sc)
-        tp = np.array(self.target_position, dtype=float)
-        if tp.shape != (3,) or not np.all(np.isfinite(tp)):
+        tp = real_array(self.target_position, "target position", ConfigError)
+        if tp.shape != (3,):
             raise ConfigError(f"target position: expected 3 finite numbers, found {tp.tolist()}")
         tp.setflags(write=False)
         object.__setattr__(self, "target_position", tp)

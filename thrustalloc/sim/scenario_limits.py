@@ -1,12 +1,12 @@
 """The limits a scenario is held to before any run, and the checks that apply them.
 
 Sizes are bounded so that a run cannot exhaust memory or time unseen: control period
-and dynamics step at least :data:`MIN_TIME_STEP`, at most :data:`MAX_CONTROL_STEPS`
-control steps and :data:`MAX_DYNAMICS_STEPS` RK4 steps, a record of at most
-:data:`MAX_RECORD_BYTES`; each loop's bandwidth at most the Nyquist frequency
-``pi / control_period`` and its damping ratio at most :data:`MAX_DAMPING`; the numbers
+and dynamics step at least ``MIN_TIME_STEP``, at most ``MAX_CONTROL_STEPS``
+control steps and ``MAX_DYNAMICS_STEPS`` RK4 steps, a record of at most
+``MAX_RECORD_BYTES``; each loop's bandwidth at most the Nyquist frequency
+``pi / control_period`` and its damping ratio at most ``MAX_DAMPING``; the numbers
 of the body, the initial state, the target and the thrust scale at most
-:data:`MAX_MAGNITUDE` (mass and principal inertias at least its inverse).
+``MAX_MAGNITUDE`` (mass and principal inertias at least its inverse).
 :class:`~thrustalloc.sim.scenario.Scenario` calls these checks when it is built.
 """
 
@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from thrustalloc.errors import ConfigError
+from thrustalloc.numeric import number, real_array
 from thrustalloc.sim.body import RigidBody, State
 from thrustalloc.sim.controller import Gains
 
@@ -55,13 +56,8 @@ MAX_MAGNITUDE = 1e100
 
 def _seconds(v: object, what: str) -> float:
     """``v`` as a positive finite number of seconds, or a :class:`ConfigError`."""
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ConfigError(f"{what}: expected a positive number of seconds, found {v!r}")
-    try:
-        x = float(v)
-    except OverflowError:  # an int beyond float range
-        x = math.inf
-    if not (0 < x < math.inf):
+    x = number(v, f"{what} (s)", ConfigError)
+    if not x > 0:
         raise ConfigError(f"{what}: expected a positive number of seconds, found {v!r}")
     return x
 
@@ -75,8 +71,8 @@ def check_timing(
     ------
     ConfigError
         For a value that is not a positive number of seconds, a step below
-        :data:`MIN_TIME_STEP`, a dynamics step longer than the control period, more than
-        :data:`MAX_CONTROL_STEPS` control steps, or a duration that is not a whole
+        ``MIN_TIME_STEP``, a dynamics step longer than the control period, more than
+        ``MAX_CONTROL_STEPS`` control steps, or a duration that is not a whole
         number of control periods.
 
     Examples
@@ -120,8 +116,8 @@ def check_sizes(
     Raises
     ------
     ConfigError
-        For more than :data:`MAX_DYNAMICS_STEPS` RK4 steps or a record larger than
-        :data:`MAX_RECORD_BYTES`.
+        For more than ``MAX_DYNAMICS_STEPS`` RK4 steps or a record larger than
+        ``MAX_RECORD_BYTES``.
 
     Examples
     --------
@@ -154,7 +150,7 @@ def check_gains(gains: object, control_period: float) -> None:
     ConfigError
         For something other than :class:`~thrustalloc.sim.Gains`, a bandwidth above
         the Nyquist frequency ``pi / control_period`` or a damping ratio above
-        :data:`MAX_DAMPING`.
+        ``MAX_DAMPING``.
 
     Examples
     --------
@@ -187,7 +183,7 @@ def check_magnitudes(
     Raises
     ------
     ConfigError
-        For a number above :data:`MAX_MAGNITUDE`, or a mass or principal inertia below
+        For a number above ``MAX_MAGNITUDE``, or a mass or principal inertia below
         its inverse.
 
     Examples
@@ -203,8 +199,8 @@ def check_magnitudes(
             (f"initial {w}", np.asarray(getattr(initial, w)))
             for w in ("position", "velocity", "rate")
         ),
-        ("target position", np.asarray(target_position, dtype=float)),
-        ("thrust_scale", [] if thrust_scale is None else np.asarray(thrust_scale)),
+        ("target position", real_array(target_position, "target position", ConfigError)),
+        ("thrust_scale", [] if thrust_scale is None else real_array(thrust_scale, "thrust_scale")),
     ]
     for what, v in values:
         big = float(np.max(np.abs(v))) if len(v) else 0.0
