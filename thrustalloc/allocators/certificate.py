@@ -169,10 +169,12 @@ def certify(
         top = float(np.abs(r).max())
         a = np.abs(r / top) if top > 0 else np.zeros(6)  # scaled: no overflow
         err = top * float(np.sqrt(a @ a) if l2 else a.sum())
-        candidates = [*duals, wv * r]
+        # a solver's duals in either sign; the answer's own directions point outwards
+        candidates = [k * y for y in duals for k in (1, -1)]
+        candidates.append(wv * r)
         if not l2:
             candidates.append(_l1_direction(verdict, x, residual, wv))
-        bounds = [error_bound(verdict, k * y, wrench, wv, l2) for y in candidates for k in (1, -1)]
+        bounds = [error_bound(verdict, y, wrench, wv, l2) for y in candidates]
         bound = max((b for b in bounds if np.isfinite(b)), default=0.0)
         gap = err - bound
         tol = SATURATED_RTOL * (err + f_ref) + (slack / err if err > 0 else np.inf)

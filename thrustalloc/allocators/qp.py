@@ -245,7 +245,10 @@ class QpAllocator(SolvedAllocator):
         return "qp"
 
     def _error_slack(self) -> float:
-        return qp_slack(self.eps, self._wu2, *self._bounds(), self._u_pref) * self._f_ref**2
+        if self.__dict__.get("_slack_for") is not self._verdict:  # once per set of limits
+            slack = qp_slack(self.eps, self._wu2, *self._bounds(), self._u_pref)
+            self._slack, self._slack_for = slack * self._f_ref**2, self._verdict
+        return self._slack
 
     def _build(self, backend: str, settings: Mapping[str, Any]) -> tuple[Prepared, ...]:
         lb, ub = self._bounds()
