@@ -49,11 +49,14 @@ def _rebuild(
     config: ThrusterConfig,
     options: dict[str, Any],
     limits: tuple[FloatArray, FloatArray] | None,
+    state: dict[str, Any] | None = None,
 ) -> Allocator:
-    """Unpickle an allocator: build it again from its config and options."""
+    """Unpickle an allocator: build it again from its config and options, then its state."""
     obj = cls(config, **options)
-    if limits is not None:
-        obj._restore_limits(*limits)
+    if state is not None:
+        obj._restore_state(state)
+    elif limits is not None:
+        obj.set_limits(*limits)
     return obj
 
 
@@ -74,8 +77,10 @@ class Allocator(AllocatorState):
     Once built, an allocator's public attributes cannot be set (``AttributeError``):
     nothing a caller writes changes its answers. Its mutable solver state is private
     and guarded by one lock per allocator, so one allocator may be shared by threads
-    (calls are serialised). An allocator pickles and deep-copies by being built again
-    from its config and options (solver state is never copied).
+    (calls are serialised). An allocator pickles and copies by being built again from
+    its config and options, then given, from one snapshot, the limits set and in force
+    and its per-call state (the rate limit's previous command): the copy answers as
+    the original would (solver warm starts are not copied; they change no answer).
 
     The limits in force are :attr:`f_min` and :attr:`f_max` (initially the config's);
     every answer is judged against them by the allocator's
@@ -152,7 +157,7 @@ class Allocator(AllocatorState):
         with self._lock:
             rate = self._rate
             if rate is not None:  # the rate window becomes the limits of this call
-                bounds = rate.open(self._f_min_set, self._f_max_set)
+                bounds = rate.open(*self._set)
                 if bounds is not None:
                     self._set_limit_arrays(*bounds)
             try:
@@ -208,10 +213,12 @@ class Allocator(AllocatorState):
         """
         t0 = perf_counter()
         W = check_wrenches(wrenches)
-        if self._rate is not None or self._any_fixed:  # per-call state: allocate() per row
-            rows = call_rows(self, W)
-        else:
-            rows = self._allocate_batch(W)
+        with self._lock:  # one whole set of limits for every row (the lock is re-entrant)
+            if self._rate is not None or self._any_fixed:  # per-call state: allocate() per row
+                rows = call_rows(self, W)
+            else:
+                rows = self._allocate_batch(W)
+            f_min, f_max = self.in_force
         return AllocationBatch(
             rows.thrusts,
             W,
@@ -225,8 +232,8 @@ class Allocator(AllocatorState):
             rows.messages,
             rows.backends,
             rows.lazy,
-            self.f_min,
-            self.f_max,
+            f_min,
+            f_max,
         )
 
     def allocate_many(self, wrenches: ArrayLike) -> list[Allocation]:
@@ -267,17 +274,11 @@ class Allocator(AllocatorState):
                 out.set_row(int(i), x, status, it, message, backend, default)
 
     # ------------------------------------------------------------------ copies
-    def _restore_limits(self, f_min: FloatArray, f_max: FloatArray) -> None:
-        """Re-install limits after unpickling, when they differ from the config's."""
-        self.set_limits(f_min, f_max)
-
     def __reduce__(self) -> tuple[Any, ...]:
         options = {k: _plain(v) for k, v in self.options.items()}
-        same = np.array_equal(self._f_min_set, self._config.f_min) and np.array_equal(
-            self._f_max_set, self._config.f_max
-        )
-        limits = None if same else (self._f_min_set, self._f_max_set)
-        return (_rebuild, (type(self), self._config, options, limits))
+        with self._lock:  # one snapshot: limits set, limits in force, per-call state
+            state = self._copy_state()
+        return (_rebuild, (type(self), self._config, options, state["limits"], state))
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in self.options.items())

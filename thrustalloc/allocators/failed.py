@@ -16,7 +16,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import Allocation
 from thrustalloc.allocators.base import Allocator, Answer, get_allocator_class
-from thrustalloc.allocators.limits import parse_limits
+from thrustalloc.allocators.batch import AllocationBatch
+from thrustalloc.allocators.limits import Limits, parse_limits
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.errors import OptionError
 from thrustalloc.failures import FailedLayout, apply_failures
@@ -84,18 +85,24 @@ class FailedAllocator(Allocator):
                 f"{alloc.name}: the allocator must be built for layout.full "
                 f"({layout.full.n} thrusters), found one for {alloc.config.n}"
             )
+        self = cls._around(apply_failures(layout.full), alloc)
+        self.set_failures(
+            layout.failed_index.tolist(),
+            dict(zip(layout.stuck_index.tolist(), layout.stuck_thrust.tolist(), strict=True)),
+        )
+        return self
+
+    @classmethod
+    def _around(cls, layout: FailedLayout, alloc: Allocator) -> FailedAllocator:
+        """Wrap ``alloc`` (for ``layout.full``) whose limits already hold ``layout``'s failures."""
         self = cls.__new__(cls)
         Allocator.__init__(self, layout.full)
         self.name = alloc.name  # type: ignore[misc]
         self._full = alloc
         self._inner = None
-        self._layout = apply_failures(layout.full)
-        self._offset = self._layout.offset
+        self._layout = layout
+        self._offset = layout.offset
         object.__setattr__(self, "_sealed", True)
-        self.set_failures(
-            layout.failed_index.tolist(),
-            dict(zip(layout.stuck_index.tolist(), layout.stuck_thrust.tolist(), strict=True)),
-        )
         return self
 
     @property
@@ -198,10 +205,11 @@ class FailedAllocator(Allocator):
         """The layout's limits for every thruster that is not failed or stuck."""
         lo = np.array(self._config.f_min)
         hi = np.array(self._config.f_max)
-        out = np.concatenate([self._layout.failed_index, self._layout.stuck_index])
-        cur_lo, cur_hi = self.limits
-        lo[out], hi[out] = cur_lo[out], cur_hi[out]
-        self.set_limits(lo, hi)
+        with self._lock:  # the failures and the limits read as one
+            out = np.concatenate([self._layout.failed_index, self._layout.stuck_index])
+            cur_lo, cur_hi = self.limits
+            lo[out], hi[out] = cur_lo[out], cur_hi[out]
+            self.set_limits(lo, hi)
 
     @property
     def limits(self) -> tuple[FloatArray, FloatArray]:
@@ -211,27 +219,30 @@ class FailedAllocator(Allocator):
         return self._expand_limits(*self.inner.limits)
 
     @property
+    def in_force(self) -> Limits:
+        """The limits in force for all ``n`` thrusters, ``(f_min, f_max)``, in one read."""
+        if self._full is not None:
+            return self._full.in_force
+        return self._expand_limits(*self.inner.in_force)
+
+    @property
     def f_min(self) -> FloatArray:
         """Minimum thrust of each of the ``n`` thrusters now in force, N."""
-        if self._full is not None:
-            return self._full.f_min
-        return self._expand_limits(self.inner.f_min, self.inner.f_max)[0]
+        return self.in_force.f_min
 
     @property
     def f_max(self) -> FloatArray:
         """Maximum thrust of each of the ``n`` thrusters now in force, N."""
-        if self._full is not None:
-            return self._full.f_max
-        return self._expand_limits(self.inner.f_min, self.inner.f_max)[1]
+        return self.in_force.f_max
 
-    def _expand_limits(self, lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def _expand_limits(self, lo: FloatArray, hi: FloatArray) -> Limits:
         lay = self._layout
         full_lo = np.zeros(self._config.n)
         full_hi = np.zeros(self._config.n)
         full_lo[lay.working_index], full_hi[lay.working_index] = lo, hi
         full_lo[lay.stuck_index] = lay.stuck_thrust
         full_hi[lay.stuck_index] = lay.stuck_thrust
-        return locked(full_lo), locked(full_hi)
+        return Limits(locked(full_lo), locked(full_hi))
 
     def set_previous(self, thrusts: ArrayLike | None) -> None:
         """As :meth:`Allocator.set_previous`, for all ``n`` thrusters."""
@@ -247,6 +258,16 @@ class FailedAllocator(Allocator):
             return self._full.allocate(wrench)
         return super().allocate(wrench)
 
+    def allocate_batch(self, wrenches: ArrayLike) -> AllocationBatch:
+        """Allocate each row of a (k, 6) array for the full layout (:meth:`Allocator.allocate_batch`).
+
+        A :func:`failed_allocator` answers with its allocator's own batch path, under
+        the limits in force (failures included).
+        """
+        if self._full is not None:
+            return self._full.allocate_batch(wrenches)
+        return super().allocate_batch(wrenches)
+
     def _allocate(self, wrench: FloatArray) -> Answer:
         result = self.inner.allocate(wrench - self._offset)
         thrusts = self._layout.expand(result.thrusts)
@@ -260,12 +281,19 @@ class FailedAllocator(Allocator):
         )
 
     def __reduce__(self) -> tuple[Any, ...]:
-        if self._full is not None:
-            return (FailedAllocator.from_full, (self._layout, self._full))
-        return (FailedAllocator, (self._layout, self.inner))
+        with self._lock:  # the failures and the wrapped allocator's state as one
+            if self._full is not None:
+                return (_rebuild_around, (self._layout, self._full.__reduce__()))
+            return (FailedAllocator, (self._layout, self.inner))
 
     def __repr__(self) -> str:
         return f"FailedAllocator({self._full or self.inner!r}, {self._layout.describe()})"
+
+
+def _rebuild_around(layout: FailedLayout, full: tuple[Any, ...]) -> FailedAllocator:
+    """Unpickle a :func:`failed_allocator`: the allocator with its state, then the wrapper."""
+    rebuild, args = full[:2]
+    return FailedAllocator._around(layout, rebuild(*args))
 
 
 def failed_allocator(

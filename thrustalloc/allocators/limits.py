@@ -27,7 +27,7 @@ problems.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,9 +36,24 @@ from thrustalloc.allocation import LIMIT_RTOL
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
 
-__all__ = ["RateLimit", "limit_tables", "parse_limits", "rate_limit"]
+__all__ = ["Limits", "RateLimit", "limit_tables", "parse_limits", "rate_limit"]
 
 FloatArray = NDArray[np.float64]
+
+
+class Limits(NamedTuple):
+    """One whole set of thrust limits, N: replaced as one object, never in part.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> lo, hi = Limits(np.zeros(2), np.full(2, 0.04))
+    >>> float(hi[1])
+    0.04
+    """
+
+    f_min: FloatArray
+    f_max: FloatArray
 
 
 def _one(
@@ -235,6 +250,17 @@ class RateLimit:
         """After a call: an executable answer is the previous command of the next."""
         if status.value in ("optimal", "saturated"):
             self.previous = np.array(thrusts)
+
+    def snapshot(self) -> tuple[FloatArray | None, bool]:
+        """The per-call state a copy carries: the previous command, whether windowed."""
+        prev = self.previous
+        return (None if prev is None else np.array(prev)), self._windowed
+
+    def restore(self, state: tuple[FloatArray | None, bool]) -> None:
+        """Take the state of :meth:`snapshot` (of a rate limit with the same step)."""
+        prev, windowed = state
+        self.previous = None if prev is None else np.array(prev, dtype=float)
+        self._windowed = bool(windowed)
 
 
 def rate_limit(

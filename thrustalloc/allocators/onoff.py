@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 import threading
 from time import perf_counter
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -169,7 +170,8 @@ class OnOffAllocator(Allocator):
         self._cost = w * fr / f_ref
         # a met demand misses by at most tol per row: this much weighted scaled L1 error
         self._met_error = self._verdict.tol * float(self._rs.sum())
-        self._calls = threading.Lock()  # allocate() and its answer's on-times together
+        # allocate() and its answer's on-times together; a batch holds it for all its rows
+        self._calls = threading.RLock()
         self._last: tuple[FloatArray, float] | None = None
         self._start: FloatArray | None = None  # [u, z] of the previous answer
         self._models = OnOffModels.build(
@@ -229,8 +231,21 @@ class OnOffAllocator(Allocator):
         """
         t0 = perf_counter()
         W = check_wrenches(wrenches)
-        rows = [self.allocate(w) for w in W]
-        return OnOffBatch.from_rows(rows, W, self, perf_counter() - t0)
+        with self._calls, self._lock:  # one whole set of limits for every row
+            rows = [self.allocate(w) for w in W]
+            return OnOffBatch.from_rows(rows, W, self, perf_counter() - t0)
+
+    def _copy_state(self) -> dict[str, Any]:
+        state = super()._copy_state()
+        start = self._start  # the warm start picks among equal-fuel answers: it travels
+        state["start"] = None if start is None else np.array(start)
+        return state
+
+    def _restore_state(self, state: dict[str, Any]) -> None:
+        super()._restore_state(state)
+        start = state.get("start")
+        with self._lock:
+            self._start = None if start is None else np.array(start, dtype=float)
 
     @property
     def backend(self) -> str:

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import LIMIT_RTOL
-from thrustalloc.allocators.limits import RateLimit, limit_tables, parse_limits
+from thrustalloc.allocators.limits import Limits, RateLimit, limit_tables, parse_limits
 from thrustalloc.allocators.verdict import Verdict
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.errors import OptionError
@@ -72,11 +72,13 @@ class AllocatorState(ABC, metaclass=_Sealed):
                 f"{self.name}: config must be a ThrusterConfig, found {type(config).__name__}"
             )
         self._config = config
-        self._lock = threading.Lock()
+        # re-entrant: a batch holds it for all its rows, which take it again
+        self._lock = threading.RLock()
         self._rate: RateLimit | None = None  # set by allocators with a max_rate option
         self._set_limit_arrays(config.f_min, config.f_max)
-        # the limits set (set_limits); those in force differ only inside a rate window
-        self._f_min_set, self._f_max_set = self._f_min_now, self._f_max_now
+        # the limits set (set_limits), one object replaced whole; those in force
+        # (self._now) differ only inside a rate window
+        self._set: Limits = self._now
 
     def __setattr__(self, name: str, value: Any) -> None:
         if not name.startswith("_") and self.__dict__.get("_sealed", False):
@@ -114,6 +116,7 @@ class AllocatorState(ABC, metaclass=_Sealed):
         self.__dict__.update(
             _f_min_now=f_min_now,
             _f_max_now=f_max_now,
+            _now=Limits(f_min_now, f_max_now),  # what readers outside the lock see
             _verdict=verdict,
             _huge=huge,
             _size=0.0,  # max |C_j| of the demand being allocated (set under the lock)
@@ -149,14 +152,30 @@ class AllocatorState(ABC, metaclass=_Sealed):
 
     # -- per-cycle limits (thrustalloc.allocators.limits) -----------------------------
     @property
-    def limits(self) -> tuple[FloatArray, FloatArray]:
-        """The limits set, ``(f_min, f_max)``, N (read-only arrays).
+    def limits(self) -> Limits:
+        """The limits set, ``(f_min, f_max)``, N (read-only arrays), as one whole set.
 
         The layout's until :meth:`set_limits` changes them. :attr:`f_min` and
         :attr:`f_max` are the same, except with a rate limit, where they are the
         bounds of the last call (the rate window inside these limits).
         """
-        return self._f_min_set, self._f_max_set
+        return self._set
+
+    @property
+    def in_force(self) -> Limits:
+        """The limits in force, ``(f_min, f_max)``, N: :attr:`f_min` and :attr:`f_max` in one read.
+
+        Read while another thread calls :meth:`set_limits`, both belong to the same set.
+
+        Examples
+        --------
+        >>> import thrustalloc as ta
+        >>> lp = ta.allocator("lp", ta.load_config("paper16"))
+        >>> lp.set_limits(f_min={"T2": 0.01})
+        >>> [float(v[1]) for v in lp.in_force]
+        [0.01, 0.04]
+        """
+        return self._now
 
     def set_limits(self, f_min: Any = None, f_max: Any = None) -> None:
         """Change the thrust limits for every following call, without a rebuild.
@@ -184,8 +203,7 @@ class AllocatorState(ABC, metaclass=_Sealed):
                 self._config,
                 f_min,
                 f_max,
-                self._f_min_set,
-                self._f_max_set,
+                *self._set,
                 lookup=tables[0],
                 rated=tables[1],
             )
@@ -199,7 +217,7 @@ class AllocatorState(ABC, metaclass=_Sealed):
     def _install_limits(self, f_min: FloatArray, f_max: FloatArray) -> None:
         """Make ``f_min``, ``f_max`` the limits set and in force (under the lock)."""
         self._set_limit_arrays(f_min, f_max)
-        self._f_min_set, self._f_max_set = self._f_min_now, self._f_max_now
+        self._set = self._now  # one store: a reader sees the old set or the new
 
     def set_previous(self, thrusts: ArrayLike | None) -> None:
         """Set (or clear, with ``None``) the previous command the rate limit starts from.
@@ -221,6 +239,37 @@ class AllocatorState(ABC, metaclass=_Sealed):
         with self._lock:
             rate.set_previous(self._config, thrusts)
 
+    # -- copies: one snapshot of everything a copy carries ---------------------------
+    def _copy_state(self) -> dict[str, Any]:
+        """The state a copy carries besides config and options (taken under the lock).
+
+        ``limits``: the limits set (None when the layout's); ``now``: the limits in
+        force when they differ (the last call's rate window); ``rate``: the rate
+        limit's previous command. Subclasses add their per-call state (call the base).
+        """
+        limits, now = self._set, self._now
+        layout = np.array_equal(limits.f_min, self._config.f_min) and np.array_equal(
+            limits.f_max, self._config.f_max
+        )
+        rate = self._rate
+        return {
+            "limits": None if layout else limits,
+            "now": None if now is limits else now,
+            "rate": None if rate is None else rate.snapshot(),
+        }
+
+    def _restore_state(self, state: dict[str, Any]) -> None:
+        """Take the state of :meth:`_copy_state` (an allocator built with the same options)."""
+        limits = state.get("limits")
+        if limits is not None:
+            self.set_limits(*limits)  # validated as any limits
+        with self._lock:
+            rate, now = self._rate, state.get("now")
+            if rate is not None and state.get("rate") is not None:
+                rate.restore(state["rate"])
+            if now is not None:
+                self._set_limit_arrays(*now)
+
     @property
     def config(self) -> ThrusterConfig:
         """The layout (read-only)."""
@@ -229,9 +278,9 @@ class AllocatorState(ABC, metaclass=_Sealed):
     @property
     def f_min(self) -> FloatArray:
         """Minimum thrust of each thruster now in force, N (read-only)."""
-        return self._f_min_now
+        return self._now.f_min
 
     @property
     def f_max(self) -> FloatArray:
         """Maximum thrust of each thruster now in force, N (read-only)."""
-        return self._f_max_now
+        return self._now.f_max

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import Allocation, Status
 from thrustalloc.allocators.base import HUGE_FACTOR
 from thrustalloc.allocators.batch import AllocationBatch, check_wrenches
-from thrustalloc.allocators.limits import limit_tables, parse_limits, rate_limit
+from thrustalloc.allocators.limits import Limits, limit_tables, parse_limits, rate_limit
 from thrustalloc.config import ThrusterConfig, wrench_and_size
 from thrustalloc.errors import OptionError
 from thrustalloc.flight.abi import bind
@@ -44,9 +44,12 @@ def _rebuild(
     options: dict[str, Any],
     prefix: str,
     limits: tuple[FloatArray, FloatArray] | None,
+    state: bytes | None = None,
 ) -> FlightAllocator:
     obj = FlightAllocator(config, prefix=prefix, **options)
-    if limits is not None:
+    if state is not None:  # the C state whole: limits, rate window, previous command
+        obj._restore_state(state)
+    elif limits is not None:
         obj.set_limits(*limits)
     return obj
 
@@ -120,7 +123,7 @@ class FlightAllocator:
         self._rate = rate_limit(config, max_rate, dt, "lp")[0]
         self._tables = limit_tables(config)
         self._out = np.empty(n)
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()  # every read and write of the C state
         self._fn["init"](self._ptr)
 
     # ------------------------------------------------------------------ interface
@@ -139,25 +142,36 @@ class FlightAllocator:
         """``sizeof(prefix_state)``: all the memory one allocator uses, bytes."""
         return ctypes.sizeof(self._state)
 
-    def _array(self, field: str) -> FloatArray:
-        a = np.array(getattr(self._state, field))
-        a.setflags(write=False)
-        return a
+    def _arrays(self, *fields: str) -> Limits:
+        """Read-only copies of two fields of the C state, read together (take the lock)."""
+        out = []
+        for field in fields:
+            a = np.array(getattr(self._state, field))
+            a.setflags(write=False)
+            out.append(a)
+        return Limits(*out)
 
     @property
-    def limits(self) -> tuple[FloatArray, FloatArray]:
-        """The limits set, ``(f_min, f_max)``, N (read-only copies)."""
-        return self._array("f_min_set"), self._array("f_max_set")
+    def limits(self) -> Limits:
+        """The limits set, ``(f_min, f_max)``, N (read-only copies of one whole set)."""
+        with self._lock:
+            return self._arrays("f_min_set", "f_max_set")
+
+    @property
+    def in_force(self) -> Limits:
+        """The limits in force in the last call (the rate window), ``(f_min, f_max)``, N."""
+        with self._lock:
+            return self._arrays("f_min", "f_max")
 
     @property
     def f_min(self) -> FloatArray:
         """Minimum thrusts in force in the last call (the rate window), N."""
-        return self._array("f_min")
+        return self.in_force.f_min
 
     @property
     def f_max(self) -> FloatArray:
         """Maximum thrusts in force in the last call (the rate window), N."""
-        return self._array("f_max")
+        return self.in_force.f_max
 
     def set_limits(self, f_min: Any = None, f_max: Any = None) -> None:
         """Change the thrust limits for every following call (C ``prefix_set_limits``).
@@ -233,9 +247,9 @@ class FlightAllocator:
         """
         if self._rate is None:
             raise OptionError("lp: no rate limit to start from; build it with max_rate and dt")
-        self._rate.set_previous(self._config, thrusts)  # the library's check
-        prev = self._rate.previous
         with self._lock:
+            self._rate.set_previous(self._config, thrusts)  # the library's check
+            prev = self._rate.previous
             if prev is None:
                 self._fn["set_previous"](self._ptr, None)
             else:
@@ -348,6 +362,7 @@ class FlightAllocator:
                 codes.ctypes.data,
                 iterations.ctypes.data,
             )
+            f_min, f_max = self._arrays("f_min", "f_max")  # those of these rows
         failed = np.flatnonzero(codes == 2)
         messages = {int(i): self._message(Status.FAILED, 0.0, 0.0) for i in failed}
         return AllocationBatch(
@@ -361,8 +376,8 @@ class FlightAllocator:
             perf_counter() - t0,
             iterations.astype(np.int64),
             messages,
-            f_min=self.f_min,
-            f_max=self.f_max,
+            f_min=f_min,
+            f_max=f_max,
         )
 
     def allocate_many(self, wrenches: ArrayLike) -> list[Allocation]:
@@ -372,12 +387,25 @@ class FlightAllocator:
 
     # ------------------------------------------------------------------ copies
     def __reduce__(self) -> tuple[Any, ...]:
-        f_min, f_max = self.limits
+        with self._lock:  # one snapshot of the C state (plain numbers, no pointers)
+            state = bytes(self._state)
+            f_min, f_max = self._arrays("f_min_set", "f_max_set")
         same = np.array_equal(f_min, self._config.f_min) and np.array_equal(
             f_max, self._config.f_max
         )
         limits = None if same else (f_min, f_max)
-        return (_rebuild, (self._config, dict(self._options), self.prefix, limits))
+        return (_rebuild, (self._config, dict(self._options), self.prefix, limits, state))
+
+    def _restore_state(self, state: bytes) -> None:
+        """Take a copy's C state (:meth:`__reduce__`) whole: it answers as the original."""
+        size = ctypes.sizeof(self._state)
+        if len(state) != size:
+            raise OptionError(
+                f"lp flight: the copied state has {len(state)} bytes, this build {size}; "
+                "copy between builds of the same layout and options"
+            )
+        with self._lock:
+            ctypes.memmove(self._ptr, state, size)
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in self._options.items() if v is not None)
