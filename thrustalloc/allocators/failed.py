@@ -259,7 +259,7 @@ class FailedAllocator(Allocator):
         return super().allocate(wrench)
 
     def allocate_batch(self, wrenches: ArrayLike) -> AllocationBatch:
-        """Allocate each row of a (k, 6) array for the full layout (:meth:`Allocator.allocate_batch`).
+        """Allocate each row of a (k, 6) array for the full layout, as ``allocate_batch``.
 
         A :func:`failed_allocator` answers with its allocator's own batch path, under
         the limits in force (failures included).
