@@ -116,6 +116,31 @@ def test_batch_arrays_are_read_only_and_batches_pickle():
     assert batch.valid.sum() == batch.counts()["optimal"] + batch.counts()["saturated"]
 
 
+@pytest.mark.parametrize("name", ["qp", "nullspace", "onoff"])
+def test_batch_attributes_cannot_be_reassigned_or_deleted(name):
+    cfg = ta.load_config("paper16")
+    W = demands(cfg, 4)
+    batch = ta.allocator(name, cfg).allocate_batch(W)
+    fuel, codes = batch.fuel.copy(), batch.codes.copy()
+    again = pickle.loads(pickle.dumps(batch))
+    for b in (batch, again):
+        for attr in ("thrusts", "requested", "codes", "f_min", "f_max", "allocator", "fuel"):
+            with pytest.raises(AttributeError, match=f"{attr} cannot be set"):
+                setattr(b, attr, getattr(b, attr) * 2)
+            with pytest.raises(AttributeError, match=f"{attr} cannot be deleted"):
+                delattr(b, attr)
+        with pytest.raises(AttributeError, match="cannot be set"):
+            b.new_field = 1  # type: ignore[attr-defined]
+        with pytest.raises(ValueError, match="read-only"):
+            b.f_max[0] = 1.0
+        np.testing.assert_array_equal(b.fuel, fuel)  # the answers it reports are unchanged
+        np.testing.assert_array_equal(b.codes, codes)
+        np.testing.assert_allclose(b.fuel, b.thrusts.sum(axis=1), rtol=0, atol=1e-15)
+    if name == "onoff":
+        with pytest.raises(AttributeError, match="on_times cannot be set"):
+            batch.on_times = batch.on_times * 0  # type: ignore[misc]
+
+
 @pytest.mark.parametrize(
     "bad, what",
     [

@@ -95,8 +95,19 @@ class AllocationBatch:
     -----
     ``achieved``, ``residual``, ``fuel``, ``active``, ``valid`` and ``cdop`` are
     computed on first access (``cdop`` once per distinct active set). Every array is
-    read-only; batches pickle (arrays stay read-only). ``batch[i]`` is row ``i`` as
-    an :class:`~thrustalloc.allocation.Allocation`.
+    read-only and no attribute can be set once built (``AttributeError``): a batch
+    reports what was answered. Batches pickle (arrays stay read-only). ``batch[i]`` is
+    row ``i`` as an :class:`~thrustalloc.allocation.Allocation`.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> batch = ta.allocator("lp", ta.load_config("paper16")).allocate_batch([[0] * 6])
+    >>> try:
+    ...     batch.thrusts = batch.thrusts * 2
+    ... except AttributeError as exc:
+    ...     print(str(exc).split(";")[0])
+    AllocationBatch.thrusts cannot be set
     """
 
     def __init__(
@@ -138,6 +149,18 @@ class AllocationBatch:
         self._lazy = lazy
         self.f_min = _locked(config.f_min if f_min is None else np.array(f_min))
         self.f_max = _locked(config.f_max if f_max is None else np.array(f_max))
+        self.__dict__["_sealed"] = True
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if self.__dict__.get("_sealed", False):
+            raise AttributeError(
+                f"{type(self).__name__}.{name} cannot be set; a batch reports what was "
+                "answered: allocate again for other answers"
+            )
+        object.__setattr__(self, name, value)
+
+    def __delattr__(self, name: str) -> None:
+        raise AttributeError(f"{type(self).__name__}.{name} cannot be deleted")
 
     def __len__(self) -> int:
         return self.requested.shape[0]

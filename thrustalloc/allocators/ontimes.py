@@ -124,8 +124,7 @@ class OnOffBatch(AllocationBatch):
         times.flags.writeable = False
         gap = np.array(gaps, dtype=float)
         gap.flags.writeable = False
-        self.on_times = times
-        self.gaps = gap
+        self.__dict__.update(on_times=times, gaps=gap)  # the base class has sealed it
 
     def __getitem__(self, i: int) -> OnOffAllocation:
         a = super().__getitem__(i)
