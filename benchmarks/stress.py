@@ -32,8 +32,11 @@ Violations counted per allocator:
 
 Then a threads check (``--thread-calls`` demands allocated by 4 threads sharing one
 allocator, compared with a serial run of a fresh one; run in a subprocess so a crash
-is reported, not suffered) and a pickling check (a pickled and restored allocator, and
-a deep copy, answer ``--pickle-calls`` demands as the original does).
+is reported, not suffered), a pickling check (a pickled and restored allocator, and
+a deep copy, answer ``--pickle-calls`` demands as the original does) and the limits
+races of ``benchmarks/stress_limits.py`` (``set_limits`` flipped while threads
+allocate, batch, copy and read: ``--limit-calls`` threaded calls per allocator, 0
+mixed answers; ``--limits-full`` for 10^5).
 
 Answers are compared as the soak script does: same status; lp fuel to 1e-9
 relative (plus 1e-12 of the total rated thrust, for fuels of round-off size); qp
@@ -575,6 +578,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--allocators", default=",".join(ta.available_allocators()))
     p.add_argument("--thread-calls", type=int, default=20_000)
     p.add_argument("--pickle-calls", type=int, default=2_000)
+    p.add_argument("--limit-calls", type=int, default=5_000)
+    p.add_argument(
+        "--limits-full", action="store_true", help="10^5 threaded calls in the limits races"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quick", action="store_true", help="10^4 calls per allocator")
     p.add_argument(
@@ -628,6 +635,12 @@ def main(argv: list[str] | None = None) -> int:
         res = check_pickle(name, args.pickle_calls, args.seed)
         print(f"  {name}: {res}")
         bad |= bool(res["differ"] or res["errors"])
+    sys.path.insert(0, str(Path(__file__).parent))
+    import stress_limits
+
+    print()
+    limit_args = ["--full"] if args.limits_full else ["--calls", str(args.limit_calls)]
+    bad |= stress_limits.main(limit_args) != 0
     return 1 if bad else 0
 
 

@@ -296,6 +296,21 @@ class ElasticChain:
         if self._check.shape != (4 * self.n + D.size + 2,):
             raise ValueError("set_check: lo, hi, f_min, f_max need one entry per column")
 
+    def set_check_bounds(
+        self, lo: FloatArray, hi: FloatArray, f_min: FloatArray, f_max: FloatArray
+    ) -> None:
+        """Change the bounds of the tests of :meth:`set_check` (called before), in place.
+
+        The same as :meth:`set_check` with the other values unchanged, without building
+        the packed vector again.
+        """
+        n, c = self.n, self._check
+        k = 2 * n + self.parts[0].m * n + 1  # after lo, hi, D and tol
+        c[:n] = lo
+        c[n : 2 * n] = hi
+        c[k : k + n] = f_min
+        c[k + n : k + 2 * n] = f_max
+
     def solve_checked(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float, int]:
         """:meth:`solve` and the tests of :meth:`set_check`, in one compiled call.
 

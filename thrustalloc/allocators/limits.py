@@ -153,11 +153,40 @@ def parse_limits(
         rated = config.f_max * (1 + LIMIT_RTOL)
     lo = _one(config, "f_min", f_min, current_min, lookup)
     hi = _one(config, "f_max", f_max, current_max, lookup)
-    # one test for every rule (NaN and inf fail it too); the details only on failure
-    ok = (lo >= 0) & (hi >= lo) & (hi <= rated)
-    if not ok.all():
+    # only the thrusters a mapping names can break a rule: the others keep limits in force
+    touched = _touched(f_min, f_max, lookup)
+    if touched is None:
+        ok = _obeyed(lo, hi, rated)
+    else:
+        idx = list(touched)
+        ok = _obeyed(lo[idx], hi[idx], rated[idx])
+    if not ok:
         _explain(config, lo, hi)
     return lo, hi
+
+
+def _obeyed(lo: FloatArray, hi: FloatArray, rated: FloatArray) -> bool:
+    """Every rule in one test (NaN and inf fail it too); the details come from _explain."""
+    return bool(((lo >= 0) & (hi >= lo) & (hi <= rated)).all())
+
+
+def _touched(f_min: Any, f_max: Any, lookup: Mapping[Any, int]) -> set[int] | None:
+    """Indices a pair of mappings (or None) names by thruster name; None for anything else.
+
+    The limits they do not name are those in force, which met every rule already.
+    """
+    out: set[int] = set()
+    for value in (f_min, f_max):
+        if value is None:
+            continue
+        if not isinstance(value, Mapping):
+            return None
+        for key in value:
+            i = lookup.get(key) if isinstance(key, str) else None
+            if i is None:  # by index: checked in full
+                return None
+            out.add(i)
+    return out
 
 
 def _explain(config: ThrusterConfig, lo: FloatArray, hi: FloatArray) -> None:

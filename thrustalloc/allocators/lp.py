@@ -191,6 +191,10 @@ class LpAllocator(SolvedAllocator):
     def _install_check(self) -> None:
         """Give the compiled chain the verdict's own met test (limits in force, tolerance)."""
         v = self._verdict
+        if self._checked is not None:  # new limits: the bounds alone, in place
+            self._chain0.set_check_bounds(v.lo, v.hi, v.f_min, v.f_max)
+            self._checked = v
+            return
         # the compiled met test is held to a tighter residual than the verdict: an exact
         # vertex meets the demand to round-off, and a basis that misses it by more is
         # ill-conditioned (its fuel can lie below the true least fuel): HiGHS answers then

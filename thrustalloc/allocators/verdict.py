@@ -38,6 +38,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -69,6 +70,8 @@ class Check(enum.IntEnum):
 
 
 _MET = (Check.MET, "")
+#: The attributes of a verdict that depend on the limits beyond the band.
+_ROWS = frozenset(("row_max", "row_min", "row_mag", "reach"))
 
 
 def wrench_scale(config: ThrusterConfig) -> float:
@@ -132,29 +135,35 @@ class Verdict:
         # thrusts larger than this could overflow a wrench or a sum: treated as not finite
         self._safe = 1e300 / (self.n * max(1.0, float(np.abs(self.D).max())))
         self._2n = 2 * self.n
-        # h(+e_j) and -h(-e_j): the largest and smallest value of row j of D F
-        Dp, Dm = self.D * f_max, self.D * f_min
-        self.row_max = np.maximum(Dp, Dm).sum(axis=1)
-        self.row_min = np.minimum(Dp, Dm).sum(axis=1)
-        self.row_mag = np.abs(Dp).sum(axis=1) + np.abs(Dm).sum(axis=1)
-        #: Largest magnitude of any attainable wrench component, for scaling demands.
-        self.reach = float(np.maximum(np.abs(self.row_max), np.abs(self.row_min)).max())
 
-    def with_limits(self, f_min: FloatArray, f_max: FloatArray) -> Verdict:
-        """The same verdict for other limits (what depends on the layout is kept)."""
-        new = object.__new__(Verdict)
-        d = dict(self.__dict__)
-        G = d.get("_parts")
-        if G is None:  # [max(D, 0); min(D, 0); |D|] and a buffer for [f_max, f_min]
+    #: What depends on the limits beyond the band: computed when first read
+    #: (:meth:`_limit_rows`), so a change of limits costs only the band.
+    _LAZY = frozenset(("row_max", "row_min", "row_mag", "reach", "_parts", "_f2"))
+
+    def __getattr__(self, name: str) -> Any:
+        # only for attributes not set yet: the limit rows, computed once per verdict
+        if name in Verdict._LAZY:
+            self._limit_rows()
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def _limit_rows(self) -> None:
+        """``h(+e_j)`` and ``-h(-e_j)``: the largest and smallest value of row ``j`` of ``D F``.
+
+        Also ``row_mag`` (the scale of row ``j``) and ``reach``, the largest magnitude
+        of any attainable wrench component.
+        """
+        d = self.__dict__
+        f_min, f_max = self.f_min, self.f_max
+        if "_parts" not in d:  # [max(D, 0); min(D, 0); |D|] and a buffer for [f_max, f_min]
             D = self.D
-            G = np.vstack([np.maximum(D, 0), np.minimum(D, 0), np.abs(D)])
-            d["_parts"] = self.__dict__["_parts"] = G
-            d["_f2"] = self.__dict__["_f2"] = np.empty((self.n, 2))
+            d["_parts"] = np.vstack([np.maximum(D, 0), np.minimum(D, 0), np.abs(D)])
+            d["_f2"] = np.empty((self.n, 2))
         F = d["_f2"]
         F[:, 0] = f_max
         F[:, 1] = f_min
         if F[:, 1].min() >= 0:  # push-only limits: the row sums are one matrix product
-            P = np.dot(G, F)  # (18, 2)
+            P = np.dot(d["_parts"], F)  # (18, 2)
             row_max = P[:6, 0] + P[6:12, 1]
             row_min = P[6:12, 0] + P[:6, 1]
             row_mag = P[12:, 0] + P[12:, 1]
@@ -163,18 +172,26 @@ class Verdict:
             row_max = np.maximum(Dp, Dm).sum(axis=1)
             row_min = np.minimum(Dp, Dm).sum(axis=1)
             row_mag = np.abs(Dp).sum(axis=1) + np.abs(Dm).sum(axis=1)
-        lo, hi = limit_band(self.config.f_max, f_min, f_max)
         d.update(
-            f_min=f_min,
-            f_max=f_max,
-            lo=lo,
-            hi=hi,
             row_max=row_max,
             row_min=row_min,
             row_mag=row_mag,
             # row_max >= row_min, so the largest magnitude is at one of their ends
             reach=max(float(row_max.max()), -float(row_min.min())),
         )
+
+    def with_limits(self, f_min: FloatArray, f_max: FloatArray) -> Verdict:
+        """The same verdict for other limits (what depends on the layout is kept).
+
+        Cheap: the band of thrusts within limits; the rows that depend on the limits
+        are computed when a certificate first needs them.
+        """
+        new = object.__new__(Verdict)
+        d = self.__dict__.copy()
+        for key in _ROWS.intersection(d):
+            del d[key]
+        lo, hi = limit_band(self.config.f_max, f_min, f_max)
+        d.update(f_min=f_min, f_max=f_max, lo=lo, hi=hi)
         new.__dict__ = d
         return new
 
