@@ -266,25 +266,48 @@ def saturated_table(args: argparse.Namespace, config: ta.ThrusterConfig, ref: di
 
 
 def limits_table(args: argparse.Namespace, config: ta.ThrusterConfig, ref: dict) -> None:
-    """set_limits then allocate, per call, when the allocators have set_limits."""
-    probe = ta.allocator("lp", config)
-    if not hasattr(probe, "set_limits"):
-        print("\nset_limits: not available in this version (skipped)")
-        return
+    """set_limits then allocate, per call, against allocate alone (the same run)."""
     rng = np.random.default_rng(4)
     traj = trajectory_stream(config, args.calls)
     highs = [config.f_max * rng.uniform(0.7, 1.0, config.n) for _ in range(len(traj))]
-    print(f"\nset_limits(f_max=...) + allocate() per call ({args.config}, microseconds)")
+    names = config.names
+    print(f"\nset_limits + allocate() per call ({args.config}, microseconds, trajectory)")
+    print(f"{'':34s} {'allocate':>9s} {'set+alloc':>10s} {'now':>6s} {'goal':>6s}")
     for name in ("lp", "qp"):
-        alloc = ta.allocator(name, config)
-        it = iter(range(10**9))
+        plain = ta.allocator(name, config)
+        alone = median_us(plain.allocate, traj, args.repeat)
+        for label, change in (
+            ("f_max array (derate)", lambda k: (None, highs[k % len(highs)])),
+            (
+                "one thruster off / back on",
+                lambda k: (
+                    {names[k // 2 % config.n]: 0.0},
+                    {names[k // 2 % config.n]: 0.0 if k % 2 == 0 else 0.04},
+                ),
+            ),
+        ):
+            alloc = ta.allocator(name, config)
+            it = iter(range(10**9))
 
-        def step(w: np.ndarray, alloc=alloc, it=it) -> object:
-            alloc.set_limits(f_max=highs[next(it) % len(highs)])
-            return alloc.allocate(w)
+            def step(w: np.ndarray, alloc=alloc, it=it, change=change) -> object:
+                alloc.set_limits(*change(next(it)))
+                return alloc.allocate(w)
 
-        t = median_us(step, traj, args.repeat)
-        print(f"{name:4s} {t:8.1f}  x daqp {t / ref['trajectory']:.2f}")
+            t = median_us(step, traj, args.repeat)
+            print(f"{name:4s} {label:29s} {alone:9.1f} {t:10.1f} {t / alone:5.2f}x {'<= 2x':>6s}")
+
+
+def batch_equal(name: str, config: ta.ThrusterConfig, W: np.ndarray) -> int:
+    """Rows of a batch that differ from allocate() in turn on a fresh allocator."""
+    batch = ta.allocator(name, config).allocate_batch(W)
+    one = ta.allocator(name, config)
+    tol = (1e-6 if name == "qp" else 1e-8) * float(config.f_max.max())
+    differ = 0
+    for i, w in enumerate(W):
+        a = one.allocate(w)
+        same = batch.status[i] == a.status.value
+        differ += not (same and np.allclose(batch.thrusts[i], a.thrusts, rtol=0, atol=tol))
+    return differ
 
 
 def batch_table(args: argparse.Namespace, config: ta.ThrusterConfig) -> None:
@@ -298,24 +321,30 @@ def batch_table(args: argparse.Namespace, config: ta.ThrusterConfig) -> None:
         "attainable (trajectory)": trajectory_stream(config, k, seed=8),
         "20 % out of reach": random_stream(config, k, seed=9),
     }
-    streams["attainable (random)"] = (
-        config.D
-        @ (np.random.default_rng(7).uniform(0, 0.6, (config.n, k)) * config.f_max[:, None])
-    ).T
+    goals = {
+        ("lp", "attainable (trajectory)"): 1e6,
+        ("lp", "20 % out of reach"): 3e5,
+        ("qp", "attainable (trajectory)"): 2e5,
+        ("nullspace", "attainable (trajectory)"): 5e6,
+        ("pinv", "attainable (trajectory)"): 5e6,
+    }
     print(f"\nallocate_batch throughput ({args.config}, {k} wrenches, allocations per second)")
-    print(f"{'':10s} " + " ".join(f"{s:>24s}" for s in streams))
+    print(f"{'':10s} {'stream':24s} {'now':>12s} {'goal':>12s} {'rows != allocate()':>19s}")
     for name in ("lp", "qp", "pinv", "nullspace"):
         alloc = ta.allocator(name, config)
         alloc.allocate_batch(streams["20 % out of reach"][:50])  # compiles the batch loop
-        rates = []
-        for W in streams.values():
+        for label, W in streams.items():
             best = np.inf
             for _ in range(args.repeat):
                 t0 = time.perf_counter()
                 alloc.allocate_batch(W)
                 best = min(best, time.perf_counter() - t0)
-            rates.append(k / best)
-        print(f"{name:10s} " + " ".join(f"{r:24,.0f}" for r in rates))
+            goal = goals.get((name, label))
+            differ = batch_equal(name, config, W[:2000])
+            print(
+                f"{name:10s} {label:24s} {k / best:12,.0f} "
+                f"{'' if goal is None else f'>= {goal:,.0f}':>12s} {differ:>11d} of 2000"
+            )
 
 
 def main() -> None:

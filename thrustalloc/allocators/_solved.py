@@ -313,6 +313,8 @@ class SolvedAllocator(Allocator):
         first: tuple[FloatArray, np.ndarray, np.ndarray, np.ndarray],
         note: Any = None,
         directions: FloatArray | None = None,
+        checked: Any = None,
+        big: np.ndarray | None = None,
     ) -> BatchRows:
         """The batch statuses of the first backend's answers (``first``) for ``W``.
 
@@ -329,7 +331,16 @@ class SolvedAllocator(Allocator):
                     return stage_reach(wrench)
 
         return solved_rows(
-            self._verdict, W, first, reach, self._huge, self._answer_rows, note, directions
+            self._verdict,
+            W,
+            first,
+            reach,
+            self._huge,
+            self._answer_rows,
+            note,
+            directions,
+            checked,
+            big,
         )
 
     # ------------------------------------------------------------------ reach check

@@ -252,7 +252,7 @@ class Allocator(AllocatorState):
         return list(self.allocate_batch(wrenches))
 
     def _allocate_batch(self, wrenches: FloatArray) -> BatchRows:
-        """The rows' answers for validated wrenches (k, 6); takes the lock itself.
+        """The rows' answers for validated wrenches (k, 6), called under the lock.
 
         The default runs the per-call path over the rows; allocators override it with
         a vectorised or compiled form giving the same answers (the batch driver,

@@ -12,9 +12,9 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import SolvedAllocator, Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
-from thrustalloc.allocators.batch import BatchRows, rows_times
+from thrustalloc.allocators.batch import BatchRows
 from thrustalloc.allocators.limits import rate_limit
-from thrustalloc.allocators.rows import huge_rows, scaled_rows
+from thrustalloc.allocators.rows import scaled_rows
 from thrustalloc.allocators.saturation import check_policy, lp_problems, lp_saturated
 from thrustalloc.allocators.verdict import CERT_RTOL
 from thrustalloc.config import ThrusterConfig
@@ -308,37 +308,40 @@ class LpAllocator(SolvedAllocator):
             # the policies are solved phase by phase; a backend without the compiled
             # chain answers row by row
             return super()._allocate_batch(wrenches)
-        T = scaled_rows(wrenches, self._huge)
+        size = np.abs(wrenches).max(axis=1, initial=0.0)  # once, for every use below
+        big = size > self._huge
+        T = scaled_rows(wrenches, self._huge, size)
         # a huge demand starts from the crash bases, as in allocate(): the rows are run
         # in segments that each begin at one
-        huge = set(np.flatnonzero(huge_rows(wrenches, self._huge)))
-        cuts = [0, *sorted(int(i) for i in huge if i > 0), len(T)]
+        huge = set(np.flatnonzero(big).tolist())
+        cuts = [0, *sorted(i for i in huge if i > 0), len(T)]
         parts = []
-        with self._lock:
-            if stage.bounds != self._bounds_version:  # new limits: to the problems
-                self._synced(stage)
-            for a, b in pairwise(cuts):
-                if a in huge:
-                    stage.reset()
-                parts.append(chain.solve_many(T[a:b]))
+        if stage.bounds != self._bounds_version:  # new limits: to the problems
+            self._synced(stage)
+        for a, b in pairwise(cuts):
+            if a in huge:
+                stage.reset()
+            parts.append(chain.solve_many(T[a:b]))
         if len(parts) == 1:
             thrusts, phase, code, iters, errors, duals = parts[0]
         else:
             thrusts, phase, code, iters, errors, duals = (
                 np.concatenate([p[i] for p in parts]) for i in range(6)
             )
+        # the verdict's row tests once, on the rows as solved (a huge row is answered
+        # again by the per-call path); the compiled path's residual tests read them
+        checked = self._verdict.met_rows(thrusts, T)
         settled = code == 0
-        if settled.any():  # the compiled path's residual tests, as allocate() holds them
-            rows = np.flatnonzero(settled)
-            with np.errstate(all="ignore"):
-                err = np.abs(rows_times(thrusts[rows], self._config.D) - T[rows]).max(axis=1)
-            tol = self._verdict.tol
-            exact = phase[rows] == 0
-            # an exact vertex to round-off; a saturated answer that does miss the demand
-            settled[rows] = np.where(exact, err <= tol * TIGHT_RESIDUAL, err > tol)
+        with np.errstate(all="ignore"):
+            err = np.abs(checked[2]).max(axis=0)
+        tol = self._verdict.tol
+        # an exact vertex to round-off; a saturated answer that does miss the demand
+        settled &= np.where(phase == 0, err <= tol * TIGHT_RESIDUAL, err > tol)
         return self._solved_rows(
             wrenches,
             (thrusts, phase == 0, settled, iters),
             lambda i: self._error_note(float(errors[i])),
             duals * self._row_scale,  # separating directions in wrench units
+            checked,
+            big,
         )

@@ -61,7 +61,7 @@ def huge_rows(W: FloatArray, huge: float) -> NDArray[np.bool_]:
     return np.abs(W).max(axis=1, initial=0.0) > huge
 
 
-def scaled_rows(W: FloatArray, huge: float) -> FloatArray:
+def scaled_rows(W: FloatArray, huge: float, size: FloatArray | None = None) -> FloatArray:
     """The rows as ``allocate()`` hands them to the solvers: a huge demand scaled down.
 
     A demand whose largest component exceeds ``huge`` is solved for its direction at
@@ -75,7 +75,8 @@ def scaled_rows(W: FloatArray, huge: float) -> FloatArray:
     >>> scaled_rows(np.array([[0, 0, 0, 0, 40.0, -20.0]]), 10.0).tolist()
     [[0.0, 0.0, 0.0, 0.0, 10.0, -5.0]]
     """
-    size = np.abs(W).max(axis=1, initial=0.0)
+    if size is None:  # the largest component of each row, when not known already
+        size = np.abs(W).max(axis=1, initial=0.0)
     huge_ = size > huge
     if not huge_.any():
         return W
@@ -164,6 +165,8 @@ def solved_rows(
     answer_rows: AnswerRows,
     note: Callable[[int], str] | None = None,
     directions: FloatArray | None = None,
+    checked: tuple[NDArray[np.bool_], NDArray[np.bool_], FloatArray] | None = None,
+    big: NDArray[np.bool_] | None = None,
 ) -> BatchRows:
     """Statuses of a solver allocator's first-backend answers, by the vectorised verdict.
 
@@ -188,6 +191,11 @@ def solved_rows(
         ``note(i)``: the allocator's note on a saturated row (else the verdict's).
     directions : ndarray, shape (k, 6), optional
         More candidate separating directions per row.
+    checked : tuple, optional
+        ``verdict.met_rows(thrusts, W)`` when the caller has it already (rows that are
+        huge demands may be judged against their scaled form: they are answered again).
+    big : ndarray of bool, shape (k,), optional
+        ``huge_rows(W, huge)`` when the caller has it already.
 
     Returns
     -------
@@ -207,7 +215,7 @@ def solved_rows(
     k = W.shape[0]
     n = verdict.n
     thrusts, claims, settled, iters = first
-    met, inside, R = verdict.met_rows(thrusts, W)
+    met, inside, R = verdict.met_rows(thrusts, W) if checked is None else checked
     codes = np.full(k, FAILED, dtype=np.int8)
     codes[met & settled] = OPTIMAL
     maybe = settled & ~met & ~claims & inside
@@ -231,7 +239,7 @@ def solved_rows(
     if sat.any():
         out.lazy = _saturated_note(verdict, R, sat, note)
     slow = ~(codes == OPTIMAL) & ~sat
-    slow |= huge_rows(W, huge)
+    slow |= huge_rows(W, huge) if big is None else big
     answer_rows(W, np.flatnonzero(slow), out)
     return out
 
