@@ -113,6 +113,8 @@ nitpick_ignore = [
     ("py:attr", "f_max"),
     ("py:attr", "weights"),
     ("py:class", "thrustalloc.allocators.state.AllocatorState"),
+    ("py:class", "Limits"),
+    ("py:class", "thrustalloc.allocators.limits.Limits"),
     ("py:func", "iter_cdop_summaries"),
     ("py:func", "thrustalloc.cdop_summary.iter_cdop_summaries"),
     ("py:func", "thrustalloc.solvers.registry.register"),
