@@ -173,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = ta.load_config("paper16")
     print(
         f"set_limits racing allocate, batches, copies and reads (paper16, {calls} threaded "
-        "calls per allocator and pair of limit sets):"
+        "calls per allocator, half with each pair of limit sets):"
     )
     bad = False
     for name in args.allocators.split(","):
