@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 
 from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import Allocator, Answer, register
-from thrustalloc.allocators.batch import BatchRows
+from thrustalloc.allocators.batch import BatchRows, cols_times
 from thrustalloc.allocators.rows import closed_form_rows
 from thrustalloc.allocators.verdict import Check
 from thrustalloc.config import ThrusterConfig, locked
@@ -153,7 +153,7 @@ class NullspaceAllocator(Allocator):
         if v is None or not self._full_rank or self._t0 is not None:
             return super()._allocate_batch(wrenches)  # no answer, or thrusters held fixed
         with np.errstate(all="ignore"):
-            f0 = np.einsum("ij,kj->ik", self._pinv, wrenches)  # (n, k): steps on the long axis
+            f0 = cols_times(self._pinv, wrenches)  # (n, k): the shift reduces the long axis
             shift = np.max((self._f_min_now[:, None] - f0) / v[:, None], axis=0)
             f0 += shift * v[:, None]
         return closed_form_rows(self._verdict, wrenches, f0.T, self._huge, self._answer_rows)

@@ -44,6 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from thrustalloc.allocation import limit_band, limit_violations
+from thrustalloc.allocators.batch import rows_times
 from thrustalloc.config import ThrusterConfig
 
 __all__ = ["CERT_RTOL", "WRENCH_RTOL", "Check", "Verdict", "wrench_scale"]
@@ -353,7 +354,7 @@ class Verdict:
         inside = np.logical_and.reduce(Tt >= self.lo[:, None], axis=0)
         inside &= np.logical_and.reduce(Tt <= self.hi[:, None], axis=0)
         with np.errstate(all="ignore"):
-            R = np.einsum("ij,kj->ik", self.D, T) - W.T
+            R = (rows_times(T, self.D) - W).T
             if self.l2:
                 Rw = R * self.wv[:, None]
                 ok = np.einsum("ij,ij->j", Rw, Rw) <= self._tol2
