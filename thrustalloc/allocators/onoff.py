@@ -32,7 +32,6 @@ from __future__ import annotations
 import math
 import threading
 from time import perf_counter
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -50,6 +49,7 @@ from thrustalloc.allocators.ontimes import (
     check_min_on_time,
     ontime_violations,
 )
+from thrustalloc.allocators.rows import huge_scaled
 from thrustalloc.allocators.verdict import Check, ReachResult
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ThrustAllocError
@@ -135,6 +135,7 @@ class OnOffAllocator(Allocator):
 
     name = "onoff"
     claims_limits = True
+    _cycle_state = ("_start",)  # the warm start picks among equal-fuel answers: copies keep it
 
     def __init__(
         self,
@@ -170,8 +171,7 @@ class OnOffAllocator(Allocator):
         self._cost = w * fr / f_ref
         # a met demand misses by at most tol per row: this much weighted scaled L1 error
         self._met_error = self._verdict.tol * float(self._rs.sum())
-        # allocate() and its answer's on-times together; a batch holds it for all its rows
-        self._calls = threading.RLock()
+        self._calls = threading.RLock()  # allocate() and its on-times; a batch holds it
         self._last: tuple[FloatArray, float] | None = None
         self._start: FloatArray | None = None  # [u, z] of the previous answer
         self._models = OnOffModels.build(
@@ -235,18 +235,6 @@ class OnOffAllocator(Allocator):
             rows = [self.allocate(w) for w in W]
             return OnOffBatch.from_rows(rows, W, self, perf_counter() - t0)
 
-    def _copy_state(self) -> dict[str, Any]:
-        state = super()._copy_state()
-        start = self._start  # the warm start picks among equal-fuel answers: it travels
-        state["start"] = None if start is None else np.array(start)
-        return state
-
-    def _restore_state(self, state: dict[str, Any]) -> None:
-        super()._restore_state(state)
-        start = state.get("start")
-        with self._lock:
-            self._start = None if start is None else np.array(start, dtype=float)
-
     @property
     def backend(self) -> str:
         """``"highs"`` (each answer names its own: ``simplex`` for the branch and bound)."""
@@ -257,7 +245,7 @@ class OnOffAllocator(Allocator):
         if self._synced != self._version:
             self._sync()
         huge = self._size > self._huge
-        target = wrench * (self._huge / self._size) if huge else wrench
+        target = huge_scaled(wrench, self._size, self._huge)
         b = self._rs * target
         try:
             got = None if huge else self._branched(target, b, deadline)

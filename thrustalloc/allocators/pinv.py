@@ -10,7 +10,8 @@ from numpy.typing import NDArray
 
 from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import Allocator, Answer, register
-from thrustalloc.allocators.batch import BatchRows, rows_times
+from thrustalloc.allocators.batch import BatchRows
+from thrustalloc.allocators.products import rows_times
 from thrustalloc.allocators.rows import closed_form_rows
 from thrustalloc.allocators.verdict import Check
 from thrustalloc.config import ThrusterConfig, locked

@@ -9,6 +9,7 @@ lock that serialises calls. Once ``__init__`` has run, public attributes are sea
 
 from __future__ import annotations
 
+import copy
 import threading
 from abc import ABC, ABCMeta
 from typing import Any, ClassVar
@@ -65,6 +66,8 @@ class AllocatorState(ABC, metaclass=_Sealed):
 
     #: Registered name of the allocator.
     name: ClassVar[str] = ""
+    #: Private attributes of per-call state that copies carry (with the rate limit's).
+    _cycle_state: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, config: ThrusterConfig) -> None:
         if not isinstance(config, ThrusterConfig):
@@ -245,7 +248,7 @@ class AllocatorState(ABC, metaclass=_Sealed):
 
         ``limits``: the limits set (None when the layout's); ``now``: the limits in
         force when they differ (the last call's rate window); ``rate``: the rate
-        limit's previous command. Subclasses add their per-call state (call the base).
+        limit's previous command; ``cycle``: the attributes named by ``_cycle_state``.
         """
         limits, now = self._set, self._now
         layout = np.array_equal(limits.f_min, self._config.f_min) and np.array_equal(
@@ -256,6 +259,7 @@ class AllocatorState(ABC, metaclass=_Sealed):
             "limits": None if layout else limits,
             "now": None if now is limits else now,
             "rate": None if rate is None else rate.snapshot(),
+            "cycle": {k: copy.deepcopy(getattr(self, k)) for k in self._cycle_state},
         }
 
     def _restore_state(self, state: dict[str, Any]) -> None:
@@ -269,6 +273,9 @@ class AllocatorState(ABC, metaclass=_Sealed):
                 rate.restore(state["rate"])
             if now is not None:
                 self._set_limit_arrays(*now)
+            for key, value in state.get("cycle", {}).items():
+                if key in self._cycle_state:
+                    setattr(self, key, copy.deepcopy(value))
 
     @property
     def config(self) -> ThrusterConfig:

@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from thrustalloc.allocation import limit_band, limit_violations
-from thrustalloc.allocators.batch import rows_times
+from thrustalloc.allocators.products import rows_times
 from thrustalloc.config import ThrusterConfig
 
 __all__ = ["CERT_RTOL", "WRENCH_RTOL", "Check", "Verdict", "wrench_scale"]

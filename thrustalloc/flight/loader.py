@@ -23,7 +23,7 @@ from thrustalloc.allocation import Allocation, Status
 from thrustalloc.allocators.base import HUGE_FACTOR
 from thrustalloc.allocators.batch import AllocationBatch, check_wrenches
 from thrustalloc.allocators.limits import Limits, limit_tables, parse_limits, rate_limit
-from thrustalloc.config import ThrusterConfig, wrench_and_size
+from thrustalloc.config import ThrusterConfig, locked, wrench_and_size
 from thrustalloc.errors import OptionError
 from thrustalloc.flight.abi import bind
 from thrustalloc.flight.compiler import build_library
@@ -123,7 +123,7 @@ class FlightAllocator:
         self._rate = rate_limit(config, max_rate, dt, "lp")[0]
         self._tables = limit_tables(config)
         self._out = np.empty(n)
-        self._lock = threading.Lock()  # every read and write of the C state
+        self._lock = threading.RLock()  # every read and write of the C state
         self._fn["init"](self._ptr)
 
     # ------------------------------------------------------------------ interface
@@ -142,26 +142,20 @@ class FlightAllocator:
         """``sizeof(prefix_state)``: all the memory one allocator uses, bytes."""
         return ctypes.sizeof(self._state)
 
-    def _arrays(self, *fields: str) -> Limits:
-        """Read-only copies of two fields of the C state, read together (take the lock)."""
-        out = []
-        for field in fields:
-            a = np.array(getattr(self._state, field))
-            a.setflags(write=False)
-            out.append(a)
-        return Limits(*out)
+    def _arrays(self, lo: str, hi: str) -> Limits:
+        """Read-only copies of two fields of the C state, read together."""
+        with self._lock:
+            return Limits(*(locked(getattr(self._state, field)) for field in (lo, hi)))
 
     @property
     def limits(self) -> Limits:
         """The limits set, ``(f_min, f_max)``, N (read-only copies of one whole set)."""
-        with self._lock:
-            return self._arrays("f_min_set", "f_max_set")
+        return self._arrays("f_min_set", "f_max_set")
 
     @property
     def in_force(self) -> Limits:
         """The limits in force in the last call (the rate window), ``(f_min, f_max)``, N."""
-        with self._lock:
-            return self._arrays("f_min", "f_max")
+        return self._arrays("f_min", "f_max")
 
     @property
     def f_min(self) -> FloatArray:
@@ -389,23 +383,14 @@ class FlightAllocator:
     def __reduce__(self) -> tuple[Any, ...]:
         with self._lock:  # one snapshot of the C state (plain numbers, no pointers)
             state = bytes(self._state)
-            f_min, f_max = self._arrays("f_min_set", "f_max_set")
-        same = np.array_equal(f_min, self._config.f_min) and np.array_equal(
-            f_max, self._config.f_max
-        )
-        limits = None if same else (f_min, f_max)
-        return (_rebuild, (self._config, dict(self._options), self.prefix, limits, state))
+        return (_rebuild, (self._config, dict(self._options), self.prefix, None, state))
 
     def _restore_state(self, state: bytes) -> None:
         """Take a copy's C state (:meth:`__reduce__`) whole: it answers as the original."""
-        size = ctypes.sizeof(self._state)
-        if len(state) != size:
-            raise OptionError(
-                f"lp flight: the copied state has {len(state)} bytes, this build {size}; "
-                "copy between builds of the same layout and options"
-            )
+        if len(state) != ctypes.sizeof(self._state):  # the same layout and options build it
+            raise OptionError(f"lp flight: a copied state of {len(state)} bytes; build again")
         with self._lock:
-            ctypes.memmove(self._ptr, state, size)
+            ctypes.memmove(self._ptr, state, len(state))
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in self._options.items() if v is not None)
