@@ -18,7 +18,7 @@ the kernel) is retried from the crash basis, then handed to the ``fallback`` bac
 (HiGHS by default, prepared on first need), which also takes problems the kernel does
 not fit (a free variable, no rows, rank-deficient rows).
 
-:class:`~thrustalloc.solvers.elastic.ElasticChain` (:mod:`thrustalloc.solvers.elastic`,
+``ElasticChain`` (:mod:`thrustalloc.solvers.elastic`,
 re-exported here) runs, in one compiled call, an LP with equality rows and, when it is
 infeasible, its elastic forms: least weighted L1 row error, then least cost at that
 error.
@@ -213,7 +213,7 @@ class _SimplexPrepared(Prepared):
         """The kernel's two state arrays ``(F, iw)`` (None when the kernel is not in use).
 
         For compiled code built on the kernel (the branch and bound of
-        :mod:`thrustalloc.solvers.branch`): the buffers ``lb``, ``ub``, ``b_eq`` are
+        ``thrustalloc.solvers.branch``): the buffers ``lb``, ``ub``, ``b_eq`` are
         views into ``F``; the layout is :func:`~thrustalloc.solvers._simplex_kernel.layout`.
         """
         return (self._F, self._I) if self.kernel else None

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import ACTIVE_RTOL
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc.numeric import number, real_array
 from thrustalloc.sim.attitude import (
     attitude_error_deg,
     finite_array,
@@ -72,6 +73,13 @@ class RigidBody:
     com : ndarray, shape (3,), or None
         The true centre of mass in the layout's frame, m; None means the layout's own
         ``com`` (what the allocator assumes).
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import RigidBody
+    >>> body = RigidBody(mass=50.0, inertia=[[2.0, 0, 0], [0, 3.0, 0], [0, 0, 3.0]])
+    >>> body.mass, body.inertia.diagonal().tolist()
+    (50.0, [2.0, 3.0, 3.0])
     """
 
     mass: float = DEFAULT_MASS
@@ -80,9 +88,9 @@ class RigidBody:
 
     def __post_init__(self) -> None:
         m = self.mass
-        if isinstance(m, bool) or not isinstance(m, (int, float)) or not (0 < m < math.inf):
+        if not 0 < number(m, "mass (kg)", ConfigError, allow_inf=True, allow_nan=True) < math.inf:
             raise ConfigError(f"mass: expected a positive number of kg, found {m!r}")
-        J = np.array(self.inertia, dtype=float)
+        J = real_array(self.inertia, "inertia", ConfigError)
         if J.shape == (3,):
             J = np.diag(J)
         J = finite_array(J, (3, 3), "inertia")
@@ -108,6 +116,14 @@ class State:
         Unit quaternion ``[w, x, y, z]``, body to inertial.
     rate : ndarray, shape (3,)
         Angular rate, body frame, rad/s.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from thrustalloc.sim import State
+    >>> s = State(np.zeros(3), np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(3))
+    >>> s.attitude.tolist()  # [w, x, y, z]: no rotation
+    [1.0, 0.0, 0.0, 0.0]
     """
 
     position: FloatArray

@@ -9,11 +9,11 @@ thruster as if it worked.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
+from thrustalloc.numeric import number
 
 __all__ = ["EVENT_KINDS", "Event"]
 
@@ -37,6 +37,12 @@ class Event:
         Detection delay, s: the allocator is told at ``time + delay``.
     thrust : float
         Stuck thrust, N (stuck only; 0 for off).
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import Event
+    >>> Event("stuck", "T3", time=10.0, thrust=0.02)
+    Event(kind='stuck', thruster='T3', time=10.0, delay=0.0, thrust=0.02)
     """
 
     kind: str
@@ -51,10 +57,7 @@ class Event:
                 f"event kind {self.kind!r}: unknown; use one of {', '.join(EVENT_KINDS)}"
             )
         for name in ("time", "delay", "thrust"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ConfigError(f"event {name}: expected a finite number, found {v!r}")
-            object.__setattr__(self, name, float(v))
+            object.__setattr__(self, name, number(getattr(self, name), f"event {name}"))
         if self.time < 0 or self.delay < 0:
             raise ConfigError(
                 f"event at {self.time:g} s with delay {self.delay:g} s: time and delay "
