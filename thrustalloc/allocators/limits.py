@@ -27,7 +27,7 @@ problems.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,9 +37,24 @@ from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError, OptionError
 from thrustalloc.numeric import number, real_array
 
-__all__ = ["RateLimit", "limit_tables", "parse_limits", "rate_limit"]
+__all__ = ["Limits", "RateLimit", "limit_tables", "parse_limits", "rate_limit"]
 
 FloatArray = NDArray[np.float64]
+
+
+class Limits(NamedTuple):
+    """One whole set of thrust limits, N: replaced as one object, never in part.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> lo, hi = Limits(np.zeros(2), np.full(2, 0.04))
+    >>> float(hi[1])
+    0.04
+    """
+
+    f_min: FloatArray
+    f_max: FloatArray
 
 
 def _one(
@@ -128,11 +143,40 @@ def parse_limits(
         rated = config.f_max * (1 + LIMIT_RTOL)
     lo = _one(config, "f_min", f_min, current_min, lookup)
     hi = _one(config, "f_max", f_max, current_max, lookup)
-    # one test for every rule (NaN and inf fail it too); the details only on failure
-    ok = (lo >= 0) & (hi >= lo) & (hi <= rated)
-    if not ok.all():
+    # only the thrusters a mapping names can break a rule: the others keep limits in force
+    touched = _touched(f_min, f_max, lookup)
+    if touched is None:
+        ok = _obeyed(lo, hi, rated)
+    else:
+        idx = list(touched)
+        ok = _obeyed(lo[idx], hi[idx], rated[idx])
+    if not ok:
         _explain(config, lo, hi)
     return lo, hi
+
+
+def _obeyed(lo: FloatArray, hi: FloatArray, rated: FloatArray) -> bool:
+    """Every rule in one test (NaN and inf fail it too); the details come from _explain."""
+    return bool(((lo >= 0) & (hi >= lo) & (hi <= rated)).all())
+
+
+def _touched(f_min: Any, f_max: Any, lookup: Mapping[Any, int]) -> set[int] | None:
+    """Indices a pair of mappings (or None) names by thruster name; None for anything else.
+
+    The limits they do not name are those in force, which met every rule already.
+    """
+    out: set[int] = set()
+    for value in (f_min, f_max):
+        if value is None:
+            continue
+        if not isinstance(value, Mapping):
+            return None
+        for key in value:
+            i = lookup.get(key) if isinstance(key, str) else None
+            if i is None:  # by index: checked in full
+                return None
+            out.add(i)
+    return out
 
 
 def _explain(config: ThrusterConfig, lo: FloatArray, hi: FloatArray) -> None:
@@ -222,6 +266,17 @@ class RateLimit:
         """After a call: an executable answer is the previous command of the next."""
         if status.value in ("optimal", "saturated"):
             self.previous = np.array(thrusts)
+
+    def snapshot(self) -> tuple[FloatArray | None, bool]:
+        """The per-call state a copy carries: the previous command, whether windowed."""
+        prev = self.previous
+        return (None if prev is None else np.array(prev)), self._windowed
+
+    def restore(self, state: tuple[FloatArray | None, bool]) -> None:
+        """Take the state of :meth:`snapshot` (of a rate limit with the same step)."""
+        prev, windowed = state
+        self.previous = None if prev is None else np.array(prev, dtype=float)
+        self._windowed = bool(windowed)
 
 
 def rate_limit(

@@ -135,6 +135,7 @@ class OnOffAllocator(Allocator):
 
     name = "onoff"
     claims_limits = True
+    _cycle_state = ("_start",)  # the warm start picks among equal-fuel answers: copies keep it
 
     def __init__(
         self,
@@ -170,7 +171,7 @@ class OnOffAllocator(Allocator):
         self._cost = w * fr / f_ref
         # a met demand misses by at most tol per row: this much weighted scaled L1 error
         self._met_error = self._verdict.tol * float(self._rs.sum())
-        self._calls = threading.Lock()  # allocate() and its answer's on-times together
+        self._calls = threading.RLock()  # allocate() and its on-times; a batch holds it
         self._last: tuple[FloatArray, float] | None = None
         self._start: FloatArray | None = None  # [u, z] of the previous answer
         self._models = OnOffModels.build(
@@ -233,8 +234,9 @@ class OnOffAllocator(Allocator):
         """
         t0 = perf_counter()
         W = check_wrenches(wrenches)
-        rows = [self.allocate(w) for w in W]
-        return OnOffBatch.from_rows(rows, W, self, perf_counter() - t0)
+        with self._calls, self._lock:  # one whole set of limits for every row
+            rows = [self.allocate(w) for w in W]
+            return OnOffBatch.from_rows(rows, W, self, perf_counter() - t0)
 
     @property
     def backend(self) -> str:

@@ -14,9 +14,10 @@ from numpy.typing import ArrayLike, NDArray
 from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import SolvedAllocator, Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
-from thrustalloc.allocators.batch import BatchRows, rows_times
+from thrustalloc.allocators.batch import BatchRows
 from thrustalloc.allocators.certificate import qp_slack
 from thrustalloc.allocators.limits import rate_limit
+from thrustalloc.allocators.products import rows_times
 from thrustalloc.allocators.rows import scaled_rows
 from thrustalloc.allocators.saturation import check_policy, qp_problems, qp_saturated
 from thrustalloc.allocators.verdict import Verdict
