@@ -50,7 +50,7 @@ def state_type(n: int) -> type[ctypes.Structure]:
     class Lp(ctypes.Structure):
         _fields_ = [
             ("x", _D * cols),
-            ("d", _D * cols),
+            ("d", _D * (cols + 1)),
             ("lb", _D * cols),
             ("ub", _D * cols),
             ("binv", _D * 49),
@@ -68,7 +68,8 @@ def state_type(n: int) -> type[ctypes.Structure]:
     fields += [(name, _D * n) for name in ("lo", "hi", "prev")]
     fields += [("has_prev", _I), ("bounds_set", _I), ("iterations", _I), ("budget", _I)]
     fields += [("error", _D)]
-    fields += [(name, _D * cols) for name in ("alpha", "t_lo", "t_hi", "a_abs")]
+    fields += [("alpha", _D * (cols + 1))]
+    fields += [(name, _D * cols) for name in ("t_lo", "t_hi", "a_abs")]
     fields += [(name, _D * 7) for name in ("rho", "col", "w", "r", "y")]
     fields += [("fact", _D * 98), ("cand", _I * cols), ("flips", _I * cols)]
     return type("State", (ctypes.Structure,), {"_fields_": fields})

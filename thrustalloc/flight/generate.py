@@ -60,7 +60,8 @@ class FlightData:
         The ``lp`` options it was made with (``weights``, ``length``, ``max_rate``,
         ``dt``), as the library's allocator stores them.
     arrays : dict of str to ndarray
-        Named float arrays (``D``, ``A0``, ``A1``, ``A2`` column-major, ``C0``..``C2``,
+        Named float arrays (``D``, ``A0``, ``A1``, ``A2`` column-major, ``R0``..``R2``
+        the same row-major with rows padded to an even width, ``C0``..``C2``,
         ``RS``, ``CS``, ``WV``, ``F_MIN``, ``F_MAX``, ``RATED``, ``SLACK`` and, with a
         rate limit, ``STEP``).
     cold : tuple of ndarray
@@ -131,6 +132,14 @@ def _crash_basis(A: FloatArray, prefer: NDArray[np.int64]) -> NDArray[np.int64]:
         f"the layout's D has rank {len(chosen)} < 6: the flight allocator needs thrusters "
         "that make every wrench direction (check the layout with `thrustalloc check`)"
     )
+
+
+def _row_major(A: FloatArray) -> FloatArray:
+    """``A`` row by row, each row padded with zeros to an even width (vector lanes)."""
+    m, n = A.shape
+    out = np.zeros((m, n + n % 2))
+    out[:, :n] = A
+    return out.ravel()
 
 
 def _crash_order(n: int, total: int, slacks: int) -> NDArray[np.int64]:
@@ -209,6 +218,9 @@ def flight_data(
         "A0": M.T.ravel(),
         "A1": A1.T.ravel(),
         "A2": A2.T.ravel(),
+        "R0": _row_major(M),
+        "R1": _row_major(A1),
+        "R2": _row_major(A2),
         "C0": cost,
         "C1": c1,
         "C2": c2,
@@ -305,6 +317,23 @@ def package_version() -> str:
         return "unknown"
 
 
+def simplex_source(k: int, m: int, cost: FloatArray) -> str:
+    """The simplex of LP ``k`` (``m`` rows, costs ``cost``) with its sizes as constants.
+
+    Examples
+    --------
+    >>> "static int simplex1(" in simplex_source(1, 6, np.ones(28))
+    True
+    """
+    n = len(cost)
+    cmax = max([1.0, *np.abs(cost).tolist()])
+    fields = {"@k@": k, "@KM@": m, "@KN@": n, "@KNP@": n + n % 2, "@KCMAX@": c_double(cmax)}
+    text = template("simplex.c.in")
+    for key, value in fields.items():
+        text = text.replace(key, str(value))
+    return text
+
+
 def render(data: FlightData, prefix: str, version: str | None = None) -> tuple[str, str]:
     """The header and the C source for ``data``, with names ``prefix_*``.
 
@@ -362,7 +391,8 @@ def render(data: FlightData, prefix: str, version: str | None = None) -> tuple[s
         f"#define WRENCH_TOL {prefix.upper()}_WRENCH_TOL\n\n"
         f"typedef {prefix}_lp LP;\ntypedef {prefix}_state WORK;\n\n"
     )
-    source = intro + block + "\n" + template("kernel.c.in") + "\n" + template("allocator.c.in")
+    copies = [simplex_source(k, m, data.arrays[f"C{k}"]) for k, m in enumerate((6, 6, 7))]
+    source = "\n".join([intro + block, template("kernel.c.in"), *copies, template("allocator.c.in")])
     out = []
     for text in (header, source):
         text = text.replace("@p@", prefix).replace("@P@", prefix.upper())
