@@ -121,7 +121,8 @@ def _call_graph(text: str) -> dict[str, set[str]]:
 
 def test_no_function_calls_itself_directly_or_not(pair):
     graph = _call_graph(pair[1].source.read_text())
-    assert {"simplex", "chain", "settle", "pair_allocate", "entering", "factor"} <= set(graph)
+    kernels = {f"{f}{k}" for f in ("simplex", "entering", "pivot", "factor") for k in range(3)}
+    assert {"chain", "settle", "pair_allocate", *kernels} <= set(graph)
     state = dict.fromkeys(graph, 0)  # 0 new, 1 on the path, 2 done
 
     def visit(f: str, path: list[str]) -> None:

@@ -327,7 +327,17 @@ def simplex_source(k: int, m: int, cost: FloatArray) -> str:
     """
     n = len(cost)
     cmax = max([1.0, *np.abs(cost).tolist()])
-    fields = {"@k@": k, "@KM@": m, "@KN@": n, "@KNP@": n + n % 2, "@KCMAX@": c_double(cmax)}
+    alpha = "0.0"
+    for i in range(m):
+        alpha = f"({alpha} + rho[{i}] * KR[{i} * KNP + j])"
+    fields = {
+        "@k@": k,
+        "@KM@": m,
+        "@KN@": n,
+        "@KNP@": n + n % 2,
+        "@KCMAX@": c_double(cmax),
+        "@ALPHA@": alpha[1:-1],
+    }
     text = template("simplex.c.in")
     for key, value in fields.items():
         text = text.replace(key, str(value))
@@ -392,7 +402,8 @@ def render(data: FlightData, prefix: str, version: str | None = None) -> tuple[s
         f"typedef {prefix}_lp LP;\ntypedef {prefix}_state WORK;\n\n"
     )
     copies = [simplex_source(k, m, data.arrays[f"C{k}"]) for k, m in enumerate((6, 6, 7))]
-    source = "\n".join([intro + block, template("kernel.c.in"), *copies, template("allocator.c.in")])
+    parts = [intro + block, template("kernel.c.in"), *copies, template("allocator.c.in")]
+    source = "\n".join(parts)
     out = []
     for text in (header, source):
         text = text.replace("@p@", prefix).replace("@P@", prefix.upper())
