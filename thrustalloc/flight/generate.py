@@ -60,8 +60,8 @@ class FlightData:
         The ``lp`` options it was made with (``weights``, ``length``, ``max_rate``,
         ``dt``), as the library's allocator stores them.
     arrays : dict of str to ndarray
-        Named float arrays (``D``, ``A0``, ``A1``, ``A2`` column-major, ``R0``..``R2``
-        the same row-major with rows padded to an even width, ``C0``..``C2``,
+        Named float arrays (``D``, the three LPs' matrices ``R0``..``R2`` row by row with
+        each row padded with zeros to an even width, ``C0``..``C2``,
         ``RS``, ``CS``, ``WV``, ``F_MIN``, ``F_MAX``, ``RATED``, ``SLACK`` and, with a
         rate limit, ``STEP``).
     cold : tuple of ndarray
@@ -184,8 +184,8 @@ def flight_data(
     --------
     >>> import thrustalloc as ta
     >>> data = flight_data(ta.load_config("paper16"))
-    >>> data.arrays["A2"].shape, data.rate_limited
-    ((203,), False)
+    >>> data.arrays["R2"].shape, data.rate_limited
+    ((210,), False)
     """
     if not isinstance(config, ThrusterConfig):
         raise OptionError(f"config must be a ThrusterConfig, found {type(config).__name__}")
@@ -215,9 +215,6 @@ def flight_data(
     tol = WRENCH_RTOL * wrench_scale(config)
     arrays = {
         "D": np.array(config.D).ravel(),
-        "A0": M.T.ravel(),
-        "A1": A1.T.ravel(),
-        "A2": A2.T.ravel(),
         "R0": _row_major(M),
         "R1": _row_major(A1),
         "R2": _row_major(A2),
