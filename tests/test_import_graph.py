@@ -22,7 +22,7 @@ PACKAGES = {"thrustalloc": ROOT / "thrustalloc", "thrustalloc.solvers": ROOT / "
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("errors", ("thrustalloc.errors", "thrustalloc.interrupts")),
     ("solvers", ("thrustalloc.solvers",)),
-    ("input checks", ("thrustalloc.validate", "thrustalloc._input")),
+    ("input checks", ("thrustalloc.validate", "thrustalloc.numeric", "thrustalloc._input")),
     (
         "config and files",
         (
@@ -46,7 +46,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "thrustalloc.facets",
             "thrustalloc.sweeps",
             "thrustalloc.study_groups",
-            "thrustalloc.cdop_summary",
+            "thrustalloc.cdop_sizes",
             "thrustalloc.cdop_stats",
             "thrustalloc.sweep_tables",
             "thrustalloc._span_kernel",
@@ -54,6 +54,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "thrustalloc.schedulers",
             "thrustalloc.progress",
             "thrustalloc.parallel",
+            "thrustalloc.dask_window",
         ),
     ),
     ("allocation", ("thrustalloc.allocation",)),
@@ -61,7 +62,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     (
         "studies",
         (
-            "thrustalloc.compare",
+            "thrustalloc.compare_allocators",
             "thrustalloc.comparison",
             "thrustalloc.analysis",
             "thrustalloc.execution_errors",

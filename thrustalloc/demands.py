@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +29,7 @@ from thrustalloc._input import (
 )
 from thrustalloc.config import WRENCH_LABELS
 from thrustalloc.errors import DemandError
+from thrustalloc.numeric import number, real_array
 from thrustalloc.validate import closest
 
 __all__ = ["BUILTIN_DEMANDS", "Demands", "load_demands", "save_demands"]
@@ -48,19 +48,24 @@ class Demands:
         One name per demand.
     wrenches : ndarray, shape (k, 6)
         Read-only.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> demands = ta.Demands(("hover", "spin"), [[0, 0, 0, 0, 0, 0.02], [0, 0, 0.01, 0, 0, 0]])
+    >>> demands.names, demands.wrenches.shape, len(demands)
+    (('hover', 'spin'), (2, 6), 2)
     """
 
     names: tuple[str, ...]
     wrenches: NDArray[np.float64]
 
     def __post_init__(self) -> None:
-        w = np.array(self.wrenches, dtype=float)
+        w = real_array(self.wrenches, "demands: wrenches", DemandError)
         if w.ndim != 2 or w.shape[1] != 6 or w.shape[0] != len(self.names):
             raise DemandError(
                 f"demands: expected wrenches of shape ({len(self.names)}, 6), found {w.shape}"
             )
-        if not np.isfinite(w).all():
-            raise DemandError("demands: wrenches must be finite")
         seen: set[str] = set()
         for k, name in enumerate(self.names):
             check_name(name, f"demands: demand #{k + 1}", DemandError)
@@ -76,7 +81,7 @@ class Demands:
     @classmethod
     def from_array(cls, wrenches: ArrayLike, names: Sequence[str] | None = None) -> Demands:
         """Demands from an array of shape (k, 6) (or one wrench), named ``demand1...``."""
-        w = np.atleast_2d(np.asarray(wrenches, dtype=float))
+        w = np.atleast_2d(real_array(wrenches, "demands: wrenches", DemandError))
         names = (
             tuple(names) if names is not None else tuple(f"demand{i + 1}" for i in range(len(w)))
         )
@@ -90,17 +95,7 @@ class Demands:
 
 
 def _demand_value(v: object, where: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, str)):
-        raise DemandError(f"{where}: expected a number, found {short(v)}")
-    try:
-        x = float(v)
-    except OverflowError:
-        x = math.inf
-    except ValueError:
-        raise DemandError(f"{where}: expected a number, found {short(v)}") from None
-    if not math.isfinite(x):
-        raise DemandError(f"{where}: must be a finite number, found {short(v)}")
-    return x
+    return number(v, where, DemandError, text=True)
 
 
 def _demand_name(v: object, where: str) -> str | None:
@@ -227,14 +222,21 @@ def _csv_rows(text: str, path: Path) -> tuple[list[dict[str, str]], list[int]]:
 def load_demands(name_or_path: str | Path) -> Demands:
     """Load demands by built-in name (``"paper-table1"``) or from a CSV or JSON file.
 
-    Files above :data:`MAX_DEMAND_BYTES` or with more than :data:`MAX_DEMANDS` demands
+    Files above ``MAX_DEMAND_BYTES`` or with more than ``MAX_DEMANDS`` demands
     are refused, as are files that are not UTF-8 text, repeated or empty column names
-    and names longer than :data:`MAX_NAME_LENGTH` or with control characters.
+    and names longer than ``MAX_NAME_LENGTH`` or with control characters.
 
     Raises
     ------
     DemandError
         One line with the file, row and column at fault.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> demands = ta.load_demands("paper-table1")
+    >>> demands.names[:2], demands.wrenches.shape
+    (('demand1', 'demand2'), (5, 6))
     """
     path = resolve_path(name_or_path, BUILTIN_DEMANDS, "demand set", DemandError)
     suffix = path.suffix.lower()
@@ -255,7 +257,19 @@ def load_demands(name_or_path: str | Path) -> Demands:
 
 
 def save_demands(demands: Demands, path: str | Path) -> Path:
-    """Write demands as CSV or JSON (by extension), with named columns."""
+    """Write demands as CSV or JSON (by extension), with named columns.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import thrustalloc as ta
+    >>> demands = ta.Demands.from_array([[0, 0, 0, 0.01, 0, 0]])
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = ta.save_demands(demands, Path(folder) / "demands.csv")
+    ...     ta.load_demands(path).wrenches.tolist()
+    [[0.0, 0.0, 0.0, 0.01, 0.0, 0.0]]
+    """
     path = Path(path)
     records = [
         {"name": name, **{c: float(v) for c, v in zip(WRENCH_LABELS, w)}} for name, w in demands

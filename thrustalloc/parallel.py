@@ -16,7 +16,7 @@ gets the results back in chunk order, whatever ran them:
 a ``distributed.Client``
     Used as it is and left open.
 
-Schedulers are resolved by :mod:`thrustalloc.schedulers` (whose names, and
+Schedulers are resolved by ``thrustalloc.schedulers`` (whose names, and
 :func:`~thrustalloc.validate.parse_positive_int`, this module also offers). Dask is
 imported only when a scheduler other than ``None`` is asked for. The function
 must be picklable (a module-level function or a :func:`functools.partial` of one) when it
@@ -39,6 +39,7 @@ from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
+from thrustalloc.dask_window import submit_windowed
 from thrustalloc.errors import SchedulerError
 from thrustalloc.interrupts import quiet_dask_cancel_race, sigint_blocked, sigint_held
 from thrustalloc.progress import PROGRESS_DELAY, progress_bar
@@ -74,6 +75,13 @@ class ChunkRunner:
     scheduler : see :func:`resolve_scheduler`
     timeout : float
         Seconds an address has to answer.
+
+    Examples
+    --------
+    >>> from thrustalloc.parallel import ChunkRunner
+    >>> with ChunkRunner() as run:  # no scheduler: in this process
+    ...     run.map(sum, [[1, 2], [3, 4]]), run.workers
+    ([3, 7], 1)
     """
 
     def __init__(self, scheduler: Any = None, *, timeout: float = CONNECT_TIMEOUT) -> None:
@@ -157,7 +165,7 @@ class ChunkRunner:
     def close(self) -> None:
         """Close the client and cluster this runner started (not a client it was given).
 
-        A Ctrl-C while closing is held back (:func:`~thrustalloc.interrupts.sigint_held`),
+        A Ctrl-C while closing is held back (``sigint_held``),
         so no worker of a local cluster outlives the runner.
         """
         with sigint_held():
@@ -242,8 +250,6 @@ class ChunkRunner:
         weight: Callable[[C], int] | None,
         ordered: bool = True,
     ) -> Iterator[R]:
-        from distributed import wait
-
         it = iter(chunks)
         pending: deque[tuple[Any, int]] = deque()
         exhausted = False
@@ -266,35 +272,20 @@ class ChunkRunner:
             args = (client.scatter(context, broadcast=True, hash=False),)
         # a tuple or list is scattered item by item (futures inside it)
         scattered = [f for a in args for f in (a if isinstance(a, (list, tuple)) else [a])]
-        window = 2 * self.workers + 1
         try:
-            while True:
-                while not exhausted and len(pending) < window:
-                    try:
-                        chunk = next(it)
-                    except StopIteration:
-                        exhausted = True
-                        break
-                    future = client.submit(fn, *args, chunk, pure=False)
-                    pending.append((future, 1 if weight is None else weight(chunk)))
-                if not pending:
-                    return
-                k = 0 if ordered else next((j for j, (f, _) in enumerate(pending) if f.done()), 0)
-                head, units = pending[k]
-                if not head.done() and hasattr(head, "key"):  # a Dask future
-                    wait(
-                        [f for f, _ in pending if hasattr(f, "key")], return_when="FIRST_COMPLETED"
-                    )
-                    continue
-                del pending[k]
-                result = head.result()  # one that runs here: waits for it
-                if hasattr(head, "release"):
-                    head.release()
-                bar.update(units)
-                yield result
+            yield from submit_windowed(
+                client,
+                fn,
+                args,
+                it,
+                pending,
+                2 * self.workers + 1,
+                weight,
+                bar,
+                ordered,
+                exhausted=exhausted,
+            )
         finally:  # nothing of this map stays on the cluster (Ctrl-C included)
-            for future, _ in pending:
-                future.cancel()
             for future in scattered:
                 future.release()
 
@@ -316,6 +307,12 @@ def imap_chunks(
 
     The scheduler is validated (and an address checked) when this is called, before any
     chunk is drawn; a cluster started for it is closed when the iteration ends.
+
+    Examples
+    --------
+    >>> from thrustalloc.parallel import imap_chunks
+    >>> list(imap_chunks(len, ["ab", "cde"]))
+    [2, 3]
     """
     runner = ChunkRunner(scheduler)
 
@@ -375,6 +372,12 @@ def map_chunks(
         For a scheduler that is none of the accepted forms.
     SchedulerError
         For a scheduler address that does not answer.
+
+    Examples
+    --------
+    >>> from thrustalloc.parallel import map_chunks
+    >>> map_chunks(max, [[1, 5], [7, 2]])
+    [5, 7]
     """
     with ChunkRunner(scheduler) as runner:
         return runner.map(

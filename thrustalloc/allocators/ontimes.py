@@ -2,7 +2,7 @@
 
 :class:`OnOffAllocation` is an :class:`~thrustalloc.allocation.Allocation` that also
 carries the on-time of each thruster in the control period and the optimality gap the
-allocator proved; :class:`OnOffBatch` is the same for many demands. The option checks
+allocator proved; ``OnOffBatch`` is the same for many demands. The option checks
 of :class:`~thrustalloc.allocators.onoff.OnOffAllocator` and the rule every on-time it
 answers keeps (:func:`ontime_violations`) are here too.
 """
@@ -21,6 +21,7 @@ from thrustalloc.allocation import Allocation
 from thrustalloc.allocators.batch import STATUS_CODES, AllocationBatch
 from thrustalloc.config import ThrusterConfig, locked
 from thrustalloc.errors import OptionError
+from thrustalloc.numeric import real_array
 
 __all__ = [
     "MODES",
@@ -174,7 +175,7 @@ def _rebuild_batch(
     on_times: FloatArray,
     gaps: FloatArray,
 ) -> OnOffBatch:
-    """Unpickle an :class:`OnOffBatch`: the base part as :class:`AllocationBatch` does."""
+    """Unpickle an ``OnOffBatch``: the base part as ``AllocationBatch`` does."""
     obj = object.__new__(OnOffBatch)
     times, gap = np.array(on_times, dtype=float), np.array(gaps, dtype=float)
     times.flags.writeable = gap.flags.writeable = False
@@ -200,12 +201,7 @@ def check_min_on_time(
         Not numbers, wrong shape, negative, NaN or longer than the period.
     """
     n = config.n
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise OptionError(
-            f"{who}: min_on_time must be a number or {n} numbers (s), found {value!r}"
-        ) from None
+    arr = real_array(value, f"{who}: min_on_time (s)", OptionError)
     if arr.ndim == 0:
         per, stored = np.full(n, float(arr)), float(arr)
     elif arr.shape == (n,):

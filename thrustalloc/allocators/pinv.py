@@ -33,7 +33,7 @@ class PinvAllocator(Allocator):
     such an answer has status ``out_of_limits`` and a message naming each thrust that
     breaks a limit.
 
-    A thruster whose limits are equal (:meth:`set_limits` with ``f_min = f_max``: off
+    A thruster whose limits are equal (``set_limits`` with ``f_min = f_max``: off
     at 0 N, or stuck on) is held at that thrust and the others make the rest,
     ``F_S = D_S^+ (C - D_fix F_fix)``, as :func:`~thrustalloc.failed_allocator` does;
     with ``subset_size`` the subset is chosen again among the other thrusters. The map
@@ -49,6 +49,14 @@ class PinvAllocator(Allocator):
         Instead of ``subset``: use the full-rank subset of this many thrusters with the
         smallest CDOP (the paper uses 7); ties go to the lexicographically first set of
         indices.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> pinv = ta.allocator("pinv", ta.load_config("paper16"))
+    >>> result = pinv.allocate([0, 0, 0, 0.01, 0, 0])
+    >>> result.status.value  # the least-norm answer pulls on two thrusters
+    'out_of_limits'
     """
 
     name = "pinv"

@@ -17,7 +17,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.errors import ConfigError
-from thrustalloc.sim.body import RigidBody, State, quat_conj, quat_mul, quat_to_matrix
+from thrustalloc.numeric import number
+from thrustalloc.sim.attitude import quat_conj, quat_mul, quat_to_matrix
+from thrustalloc.sim.body import RigidBody, State
 
 __all__ = ["Gains", "Integral", "PDController", "PIDController"]
 
@@ -42,6 +44,12 @@ class Gains:
         Natural frequency of the translation loop, rad/s (default 0.015).
     position_damping : float
         Its damping ratio (default 0.9).
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import Gains
+    >>> Gains(attitude_bandwidth=0.1).attitude_bandwidth, Gains().position_damping
+    (0.1, 0.9)
     """
 
     attitude_bandwidth: float = 0.05
@@ -60,9 +68,10 @@ def _non_negative(obj: Any, names: tuple[str, ...]) -> None:
     """Check and store as floats the finite, non-negative fields ``names`` of ``obj``."""
     for name in names:
         v = getattr(obj, name)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 <= v < math.inf):
+        x = number(v, name, ConfigError, allow_inf=True, allow_nan=True)
+        if not 0 <= x < math.inf:
             raise ConfigError(f"{name}: expected a finite number >= 0, found {v!r}")
-        object.__setattr__(obj, name, float(v))
+        object.__setattr__(obj, name, x)
 
 
 class PDController:
@@ -91,6 +100,16 @@ class PDController:
         Inertial position to reach, m.
     gains : Gains, optional
         Default :class:`Gains`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from thrustalloc.sim import PDController, RigidBody, State
+    >>> body = RigidBody(mass=50.0)
+    >>> pd = PDController(body, target_attitude=[1, 0, 0, 0], target_position=[1.0, 0, 0])
+    >>> at_origin = State(np.zeros(3), np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(3))
+    >>> pd(at_origin, 0.0).round(6).tolist()  # m w^2 x = 50 * 0.015^2 * 1 N along x
+    [0.0, 0.0, 0.0, 0.01125, 0.0, 0.0]
     """
 
     def __init__(
@@ -151,6 +170,13 @@ class Integral:
     ------
     ConfigError
         A value that is not a finite number >= 0.
+
+    Examples
+    --------
+    >>> from thrustalloc.sim import Integral
+    >>> i = Integral(attitude_rate=0.01)
+    >>> i.attitude_rate, i.position_rate, i.attitude_window_deg
+    (0.01, 0.0, 10.0)
     """
 
     attitude_rate: float = 0.0

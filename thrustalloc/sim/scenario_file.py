@@ -80,7 +80,8 @@ from thrustalloc.allocators.options import check_options
 from thrustalloc.allocators.selection import allocator_names
 from thrustalloc.errors import BackendNotFound, ConfigError, OptionError
 from thrustalloc.files import BUILTIN_LAYOUTS, load_config
-from thrustalloc.sim.body import RigidBody, State, quat_from_axis_angle, unit_quaternion
+from thrustalloc.sim.attitude import quat_from_axis_angle, unit_quaternion
+from thrustalloc.sim.body import RigidBody, State
 from thrustalloc.sim.dispersions import dispersions_from_dict
 from thrustalloc.sim.events import EVENT_KINDS, Event
 from thrustalloc.sim.modulator import check_pulses
@@ -324,7 +325,7 @@ def scenario_from_dict(data: object, base: Path | None = None) -> Scenario:
         One line naming the table and key at fault.
     OptionError
         An unknown allocator, an allocator given twice, or an option an allocator
-        does not have (:func:`~thrustalloc.allocators.options.check_options`).
+        does not have (``check_options``).
 
     Examples
     --------
@@ -361,7 +362,7 @@ def load_scenario(path: str | Path) -> Scenario:
     ConfigError
         One line that starts with the file name and names the item at fault.
     OptionError
-        The same, for an allocator name or option (see :func:`scenario_from_dict`).
+        The same, for an allocator name or option (see ``scenario_from_dict``).
 
     Examples
     --------

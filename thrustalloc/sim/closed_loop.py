@@ -41,7 +41,8 @@ from thrustalloc.allocation import LIMIT_RTOL, Status
 from thrustalloc.allocators.base import Allocator
 from thrustalloc.errors import DemandError, OptionError
 from thrustalloc.sim.assembly import assemble
-from thrustalloc.sim.body import Plant, State, attitude_error_deg
+from thrustalloc.sim.attitude import attitude_error_deg
+from thrustalloc.sim.body import Plant, State
 from thrustalloc.sim.modulator import make_modulator
 from thrustalloc.sim.results import SimRecord, SimResult, run_measures, settling_time
 from thrustalloc.sim.scenario import Scenario
@@ -185,7 +186,7 @@ def run(
         Built for ``scenario.layout`` (it is told of failures with ``set_limits``).
     controller : callable, optional
         ``(state, t) -> wrench``; default the scenario's PD or PID controller
-        (:func:`~thrustalloc.sim.assembly.scenario_controller`). It sees the state
+        (``scenario_controller``). It sees the state
         through the scenario's sensors, and is reset first if it has ``reset()``.
     modulator : object, optional
         Anything with ``on_times(thrusts) -> seconds`` (and optionally ``reset()``,
