@@ -77,7 +77,7 @@ static int cmp(const void *a, const void *b)
 int main(int argc, char **argv)
 {
     static bench_state s;
-    double x[BENCH_N], best = 1e300, best_cpu = 1e300, *w, *t;
+    double x[BENCH_N], best = 1e300, best_cpu = 1e300, *w, *t, pivots = 0.0;
     long k, calls, r, repeat = atol(argv[2]), counts[3] = {0, 0, 0};
     FILE *f = argc == 3 ? fopen(argv[1], "rb") : NULL;
     if (!f) {
@@ -110,6 +110,7 @@ int main(int argc, char **argv)
         double t0 = now_ns();
         bench_allocate(&s, w + 6 * k, x);
         t[k] = now_ns() - t0;
+        pivots += s.iterations;
     }
     qsort(t, (size_t)calls, sizeof(double), cmp);
     printf("{\"mean_ns\": %.1f, \"cpu_ns\": %.1f, \"p50_ns\": %.0f, ",
@@ -117,6 +118,7 @@ int main(int argc, char **argv)
     printf("\"p99_ns\": %.0f, \"max_ns\": %.0f, ", t[calls - calls / 100], t[calls - 1]);
     printf("\"optimal\": %ld, \"saturated\": %ld, \"failed\": %ld, ",
            counts[0], counts[1], counts[2]);
+    printf("\"pivots\": %.3f, ", pivots / (double)calls);
     printf("\"state_bytes\": %lu}\n", (unsigned long)sizeof(bench_state));
     free(w);
     free(t);
@@ -215,11 +217,13 @@ def main() -> None:
         "the process was descheduled by the machine's other load does not count), C wall = "
         "the same passes in CLOCK_MONOTONIC; p50 / p99 / max of a pass timed call by call "
         f"(wall); lp = the library's allocate(), daqp = raw daqp.Model (median of "
-        f"{args.py_calls}); x p16 = C cpu over paper16's"
+        f"{args.py_calls}); x p16 = C cpu over paper16's; pivots = simplex pivots a call, "
+        "over the three LPs (the per-call pass)"
     )
     print(
         f"{'n':>3s} {'stream':>10s} {'C cpu':>7s} {'C wall':>7s} {'p50':>6s} {'p99':>6s} "
-        f"{'max':>8s} {'lp':>6s} {'daqp':>6s} {'lp/C':>5s} {'x p16':>6s}  opt/sat/failed"
+        f"{'max':>8s} {'lp':>6s} {'daqp':>6s} {'lp/C':>5s} {'x p16':>6s} {'pivots':>6s}  "
+        "opt/sat/failed"
     )
     for n, (c, py, dq, *_rest) in rows.items():
         for s in ("trajectory", "random"):
@@ -228,8 +232,8 @@ def main() -> None:
             print(
                 f"{n:3d} {s:>10s} {r['cpu_ns'] / 1e3:7.3f} {r['mean_ns'] / 1e3:7.3f} "
                 f"{r['p50_ns'] / 1e3:6.2f} {r['p99_ns'] / 1e3:6.2f} {r['max_ns'] / 1e3:8.1f} "
-                f"{py[s]:6.1f} {dq[s]:6.1f} {py[s] * 1e3 / r['cpu_ns']:5.0f} {ratio:6.2f}  "
-                f"{r['optimal']}/{r['saturated']}/{r['failed']}"
+                f"{py[s]:6.1f} {dq[s]:6.1f} {py[s] * 1e3 / r['cpu_ns']:5.0f} {ratio:6.2f} "
+                f"{r['pivots']:6.2f}  {r['optimal']}/{r['saturated']}/{r['failed']}"
             )
     print(
         f"\nworst case over {args.fuzz_calls} fuzzed calls (-O2; every kind of demand, random "
