@@ -23,11 +23,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import ACTIVE_RTOL, Allocation, Status, limit_violations
+from thrustalloc.allocators.products import rows_times
 from thrustalloc.config import WRENCH_LABELS, ThrusterConfig, wrench_and_size
 from thrustalloc.diagnostics import cdop
 from thrustalloc.errors import DemandError
 
-__all__ = ["STATUS_CODES", "AllocationBatch", "BatchRows", "check_wrenches", "rows_times"]
+__all__ = ["STATUS_CODES", "AllocationBatch", "BatchRows", "check_wrenches"]
 
 FloatArray = NDArray[np.float64]
 
@@ -41,16 +42,6 @@ STATUS_CODES: tuple[Status, ...] = (
 _CODE = {s: i for i, s in enumerate(STATUS_CODES)}
 _NAMES = np.array([s.value for s in STATUS_CODES])
 OPTIMAL, SATURATED, OUT_OF_LIMITS, FAILED = range(4)
-
-
-def rows_times(X: FloatArray, A: FloatArray) -> FloatArray:
-    """``X @ A.T`` for many short rows ``X`` (k, p) and a small ``A`` (q, p).
-
-    By ``einsum``'s own loops rather than BLAS: for such skinny products a threaded
-    BLAS spends more time waking its threads than computing (10x slower measured on a
-    loaded 2-core machine).
-    """
-    return np.einsum("kj,ij->ki", X, A)
 
 
 def _locked(a: Any, dtype: Any = float) -> np.ndarray:
@@ -95,8 +86,19 @@ class AllocationBatch:
     -----
     ``achieved``, ``residual``, ``fuel``, ``active``, ``valid`` and ``cdop`` are
     computed on first access (``cdop`` once per distinct active set). Every array is
-    read-only; batches pickle (arrays stay read-only). ``batch[i]`` is row ``i`` as
-    an :class:`~thrustalloc.allocation.Allocation`.
+    read-only and no attribute can be set once built (``AttributeError``): a batch
+    reports what was answered. Batches pickle (arrays stay read-only). ``batch[i]`` is
+    row ``i`` as an :class:`~thrustalloc.allocation.Allocation`.
+
+    Examples
+    --------
+    >>> import thrustalloc as ta
+    >>> batch = ta.allocator("lp", ta.load_config("paper16")).allocate_batch([[0] * 6])
+    >>> try:
+    ...     batch.thrusts = batch.thrusts * 2
+    ... except AttributeError as exc:
+    ...     print(str(exc).split(";")[0])
+    AllocationBatch.thrusts cannot be set
     """
 
     def __init__(
@@ -138,6 +140,18 @@ class AllocationBatch:
         self._lazy = lazy
         self.f_min = _locked(config.f_min if f_min is None else np.array(f_min))
         self.f_max = _locked(config.f_max if f_max is None else np.array(f_max))
+        self.__dict__["_sealed"] = True
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if self.__dict__.get("_sealed", False):
+            raise AttributeError(
+                f"{type(self).__name__}.{name} cannot be set; a batch reports what was "
+                "answered: allocate again for other answers"
+            )
+        object.__setattr__(self, name, value)
+
+    def __delattr__(self, name: str) -> None:
+        raise AttributeError(f"{type(self).__name__}.{name} cannot be deleted")
 
     def __len__(self) -> int:
         return self.requested.shape[0]
