@@ -41,7 +41,8 @@ import numpy as np
 import thrustalloc as ta
 from thrustalloc.flight.compiler import STRICT_FLAGS, compile_c, require_compiler
 from thrustalloc.flight.fuzz import run_fuzz
-from thrustalloc.flight.generate import flight_data, render
+from thrustalloc.flight.generate import flight_data
+from thrustalloc.flight.render import render
 from thrustalloc.spanning import positive_span_lp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

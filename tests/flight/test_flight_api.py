@@ -260,9 +260,10 @@ def test_random_layouts_load():
 def test_the_iteration_bound_ends_a_call_with_failed_and_f_min(paper16, monkeypatch):
     import thrustalloc.flight.generate as generate
     import thrustalloc.flight.loader as loader
+    import thrustalloc.flight.render as render
 
-    monkeypatch.setattr(generate, "ITERATION_BOUND", (0, 2))
-    monkeypatch.setattr(loader, "ITERATION_BOUND", (0, 2))
+    for module in (generate, loader, render):
+        monkeypatch.setattr(module, "ITERATION_BOUND", (0, 2))
     fa = FlightAllocator(paper16, prefix="bounded")
     assert "#define BOUNDED_MAX_ITERATIONS (0 * (BOUNDED_N + 13) + 2)" in fa.header
     fa.set_limits(f_min={4: 0.01})

@@ -23,7 +23,8 @@ from flight_cases import CC, FUZZ_CALLS, LAYOUTS, layout, needs_cc
 import thrustalloc as ta
 from thrustalloc.flight.compiler import STRICT_FLAGS, compile_c
 from thrustalloc.flight.fuzz import run_fuzz
-from thrustalloc.flight.generate import ITERATION_BOUND, flight_data, render
+from thrustalloc.flight.generate import ITERATION_BOUND, flight_data
+from thrustalloc.flight.render import render
 
 pytestmark = needs_cc
 

@@ -86,6 +86,7 @@ def test_the_page_states_the_bound_of_the_generator():
         "thrustalloc.flight.fuzz",
         "thrustalloc.flight.generate",
         "thrustalloc.flight.loader",
+        "thrustalloc.flight.render",
     ],
 )
 def test_docstring_examples_run(module):

@@ -180,7 +180,8 @@ def build_library(prefix: str, header: str, source: str) -> Path:
     Examples
     --------
     >>> import thrustalloc as ta
-    >>> from thrustalloc.flight.generate import flight_data, render
+    >>> from thrustalloc.flight.generate import flight_data
+    >>> from thrustalloc.flight.render import render
     >>> lib = build_library("doc", *render(flight_data(ta.load_config("paper16")), "doc"))
     >>> lib.suffix, lib.parent == cache_dir()
     ('.so', True)

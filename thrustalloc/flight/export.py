@@ -9,7 +9,8 @@ from numpy.typing import ArrayLike
 
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError
-from thrustalloc.flight.generate import flight_data, render, valid_prefix
+from thrustalloc.flight.generate import flight_data, valid_prefix
+from thrustalloc.flight.render import render
 
 __all__ = ["FlightSource", "export_c"]
 

@@ -23,7 +23,8 @@ from numpy.typing import ArrayLike
 
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.flight.compiler import STRICT_FLAGS, compile_c, require_compiler
-from thrustalloc.flight.generate import c_double, flight_data, render, template
+from thrustalloc.flight.generate import flight_data
+from thrustalloc.flight.render import c_double, render, template
 
 __all__ = ["SANITIZE_FLAGS", "FuzzReport", "fuzz_source", "run_fuzz"]
 

@@ -2,9 +2,8 @@
 
 :class:`FlightAllocator` generates the C pair of a layout, builds it with the system C
 compiler (once; see :mod:`thrustalloc.flight.compiler`) and calls it: every answer,
-status, limit and rate window comes from the C code, the Python side only validates
-arguments as the library does and wraps the results in
-:class:`~thrustalloc.allocation.Allocation` and
+status, limit and rate window comes from the C code; Python validates arguments as the
+library does and wraps the results in :class:`~thrustalloc.allocation.Allocation` and
 :class:`~thrustalloc.allocators.batch.AllocationBatch`.
 """
 
@@ -27,7 +26,8 @@ from thrustalloc.config import ThrusterConfig, locked, wrench_and_size
 from thrustalloc.errors import OptionError
 from thrustalloc.flight.abi import bind
 from thrustalloc.flight.compiler import build_library
-from thrustalloc.flight.generate import ITERATION_BOUND, flight_data, render, valid_prefix
+from thrustalloc.flight.generate import ITERATION_BOUND, flight_data, valid_prefix
+from thrustalloc.flight.render import render
 
 __all__ = ["FlightAllocator"]
 
