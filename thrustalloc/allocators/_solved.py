@@ -32,7 +32,7 @@ from thrustalloc.allocation import Status
 from thrustalloc.allocators._stages import Stage, as_weights, wrench_weights
 from thrustalloc.allocators.base import HUGE_FACTOR, Allocator, Answer
 from thrustalloc.allocators.batch import BatchRows
-from thrustalloc.allocators.certificate import certify, not_nearest
+from thrustalloc.allocators.certificate import certify, certify_rows, not_nearest
 from thrustalloc.allocators.reach import Found, family, reach_lps, reach_solve
 from thrustalloc.allocators.rows import huge_scaled, solved_rows
 from thrustalloc.allocators.verdict import Check, ReachResult
@@ -339,8 +339,8 @@ class SolvedAllocator(Allocator):
     ) -> BatchRows:
         """The batch statuses of the first backend's answers (``first``) for ``W``.
 
-        See :func:`~thrustalloc.allocators.rows.solved_rows`: rows the vectorised
-        verdict does not settle take the chain, one by one.
+        See :func:`~thrustalloc.allocators.rows.solved_rows` (saturated rows certified as by
+        ``allocate()``): rows the vectorised verdict does not settle take the chain, one by one.
         """
         stage_reach = self._stages[0].reach
         reach = None
@@ -350,6 +350,11 @@ class SolvedAllocator(Allocator):
                 with self._lock:  # the reach LPs are solver state; each row is a new demand
                     self._memo = None
                     return stage_reach(wrench)
+
+        def certify(rows: np.ndarray) -> tuple[FloatArray, FloatArray, np.ndarray]:
+            duals = None if directions is None else directions[rows]  # lp's, as its kernel
+            how = (self._wv, self._l2, self._f_ref, self._error_slack())
+            return certify_rows(self._verdict, first[0][rows], W[rows], *how, duals)
 
         return solved_rows(
             self._verdict,
@@ -362,6 +367,7 @@ class SolvedAllocator(Allocator):
             directions,
             checked,
             big,
+            certify,
         )
 
     # ------------------------------------------------------------------ reach check

@@ -242,6 +242,8 @@ class Allocator(AllocatorState):
             rows.lazy,
             f_min,
             f_max,
+            rows.error_bound,
+            rows.error_gap,
         )
 
     def allocate_many(self, wrenches: ArrayLike) -> list[Allocation]:
@@ -279,7 +281,8 @@ class Allocator(AllocatorState):
                 x, status, it, message, backend = self._allocate_validated(
                     w, float(np.abs(w).max())
                 )[:5]
-                out.set_row(int(i), x, status, it, message, backend, default)
+                cert = self._cert if status is _SATURATED else _NO_CERT
+                out.set_row(int(i), x, status, it, message, backend, default, cert)
 
     # ------------------------------------------------------------------ copies
     def __reduce__(self) -> tuple[Any, ...]:

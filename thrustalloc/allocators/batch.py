@@ -81,6 +81,10 @@ class AllocationBatch:
         Wall-clock seconds of the whole batch call.
     f_min, f_max : ndarray, shape (n,)
         The limits in force for this batch.
+    error_bound, error_gap : ndarray, shape (k,)
+        A saturated row's certificate, as ``allocate()`` gives it: the proved lower
+        bound on the least weighted error and the row's error above it, N; NaN where
+        the row is not saturated.
 
     Notes
     -----
@@ -99,6 +103,10 @@ class AllocationBatch:
     ... except AttributeError as exc:
     ...     print(str(exc).split(";")[0])
     AllocationBatch.thrusts cannot be set
+    >>> far = [0, 0, 0, 1.0, 0, 0]  # 1 N along x: out of reach
+    >>> b = ta.allocator("lp", batch.config).allocate_batch([[0] * 6, far])
+    >>> b.status.tolist(), str(b.error_bound[0]), bool(b.error_gap[1] < 1e-9)
+    (['optimal', 'saturated'], 'nan', True)
     """
 
     def __init__(
@@ -117,6 +125,8 @@ class AllocationBatch:
         lazy: Callable[[int], str] | None = None,
         f_min: FloatArray | None = None,
         f_max: FloatArray | None = None,
+        error_bound: FloatArray | None = None,
+        error_gap: FloatArray | None = None,
     ) -> None:
         thrusts = _locked(thrusts)
         requested = _locked(requested)
@@ -140,6 +150,8 @@ class AllocationBatch:
         self._lazy = lazy
         self.f_min = _locked(config.f_min if f_min is None else np.array(f_min))
         self.f_max = _locked(config.f_max if f_max is None else np.array(f_max))
+        self.error_bound = _locked(np.full(k, np.nan) if error_bound is None else error_bound)
+        self.error_gap = _locked(np.full(k, np.nan) if error_gap is None else error_gap)
         self.__dict__["_sealed"] = True
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -222,6 +234,9 @@ class AllocationBatch:
             float("nan"),
             int(self.iterations[i]),
             self.message(i),
+            "",
+            float(self.error_bound[i]),
+            float(self.error_gap[i]),
         )
 
     def counts(self) -> dict[str, int]:
@@ -254,6 +269,8 @@ class AllocationBatch:
                 None,
                 self.f_min,
                 self.f_max,
+                self.error_bound,
+                self.error_gap,
             ),
         )
 
@@ -328,6 +345,8 @@ class BatchRows:
         A row's message, and its backend where another than the allocator's answered.
     lazy : callable, optional
         ``lazy(i)``: row ``i``'s message when it is not in ``messages`` (``""``: none).
+    error_bound, error_gap : ndarray, shape (k,)
+        A saturated row's certificate (NaN elsewhere; NaN rows when not given).
 
     Examples
     --------
@@ -344,6 +363,12 @@ class BatchRows:
     messages: dict[int, str] = field(default_factory=dict)
     backends: dict[int, str] = field(default_factory=dict)
     lazy: Callable[[int], str] | None = None
+    error_bound: FloatArray = field(default_factory=lambda: np.empty(0))
+    error_gap: FloatArray = field(default_factory=lambda: np.empty(0))
+
+    def __post_init__(self) -> None:  # no certificate given: NaN rows
+        if self.error_bound.shape != self.codes.shape:
+            self.error_bound, self.error_gap = np.full((2, self.codes.shape[0]), np.nan)
 
     @classmethod
     def empty(cls, k: int, n: int) -> BatchRows:
@@ -359,12 +384,14 @@ class BatchRows:
         message: str,
         backend: str,
         default_backend: str,
+        certificate: tuple[float, float] = (np.nan, np.nan),
     ) -> None:
-        """Write row ``i``'s answer (its backend only when not ``default_backend``)."""
+        """Write row ``i``'s answer, its certificate and its backend (when not the default)."""
         self.thrusts[i] = thrusts
+        self.error_bound[i], self.error_gap[i] = certificate
         self.codes[i] = _CODE[status]
         self.iterations[i] = iterations
         if message:
             self.messages[i] = message
-        if backend and backend != default_backend:
+        if backend != default_backend:  # "" too: a failed row names none
             self.backends[i] = backend

@@ -40,7 +40,15 @@ from numpy.typing import NDArray
 
 from thrustalloc.allocators.verdict import Verdict
 
-__all__ = ["SATURATED_RTOL", "Certificate", "certify", "error_bound", "not_nearest", "qp_slack"]
+__all__ = [
+    "SATURATED_RTOL",
+    "Certificate",
+    "certify",
+    "certify_rows",
+    "error_bound",
+    "not_nearest",
+    "qp_slack",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -57,8 +65,11 @@ Certificate = tuple[float, float, bool]
 
 def error_bound(
     verdict: Verdict, y: FloatArray, wrench: FloatArray, wv: FloatArray, l2: bool
-) -> float:
+) -> Any:
     """The lower bound on the least weighted error that direction ``y`` proves (N).
+
+    ``y`` and ``wrench`` are one direction and one demand, shape (6,) (a float is
+    returned), or one per row, shape (k, 6) (an array of shape (k,)).
 
     Examples
     --------
@@ -71,17 +82,20 @@ def error_bound(
     >>> reach_x = float(np.maximum(cfg.D[3] * cfg.f_max, 0).sum())
     >>> bool(abs(error_bound(v, np.eye(6)[3], far, np.ones(6), False) - (1 - reach_x)) < 1e-12)
     True
+    >>> error_bound(v, np.eye(6)[[3, 0]], np.array([far, 0 * far]), np.ones(6), False).shape
+    (2,)
     """
     z = np.abs(y) / wv
-    top = float(z.max())
-    if not top > 0:
-        return 0.0
+    top = z.max(axis=-1, keepdims=True)
+    some = top > 0
+    top = np.where(some, top, 1.0)
     y = y / top  # the bound does not depend on the scale of y; this keeps it finite
     z = z / top
     p = y @ verdict.D
-    h = float(np.maximum(p * verdict.f_min, p * verdict.f_max).sum())
-    scale = float(np.sqrt(z @ z)) if l2 else 1.0
-    return (float(y @ wrench) - h) / scale
+    h = np.maximum(p * verdict.f_min, p * verdict.f_max).sum(axis=-1)
+    scale = np.sqrt((z * z).sum(axis=-1)) if l2 else 1.0
+    bound = np.where(some[..., 0], ((y * wrench).sum(axis=-1) - h) / scale, 0.0)
+    return float(bound) if bound.ndim == 0 else bound
 
 
 def _l1_direction(verdict: Verdict, x: FloatArray, gap: FloatArray, wv: FloatArray) -> FloatArray:
@@ -177,8 +191,68 @@ def certify(
         bounds = [error_bound(verdict, y, wrench, wv, l2) for y in candidates]
         bound = max((b for b in bounds if np.isfinite(b)), default=0.0)
         gap = err - bound
-        tol = SATURATED_RTOL * (err + f_ref) + (slack / err if err > 0 else np.inf)
-    return bound, gap, bool(gap <= tol)
+    return bound, gap, bool(gap <= _tolerance(err, f_ref, slack))
+
+
+def _tolerance(err: Any, f_ref: float, slack: float) -> Any:
+    """The largest gap of a certified answer whose error is ``err`` (N; a float or rows)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return SATURATED_RTOL * (err + f_ref) + np.where(err > 0, slack / err, np.inf)
+
+
+def certify_rows(
+    verdict: Verdict,
+    X: FloatArray,
+    W: FloatArray,
+    wv: FloatArray,
+    l2: bool,
+    f_ref: float,
+    slack: float = 0.0,
+    duals: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """:func:`certify` for rows: ``(bound, gap, near)``, arrays of shape (k,).
+
+    ``X`` (k, n) are saturated answers to the demands ``W`` (k, 6). ``duals`` (k, 6),
+    optional, are the first backend's nearest-wrench duals (wrench units): a row they
+    separate from the attainable set (:meth:`Verdict.separates`) is certified by the
+    bound they prove, as the compiled ``lp`` chain certifies its answer; any other row
+    by :func:`certify`, with its dual among the candidates. Without duals, an L2 row's
+    one candidate is its own residual direction, as in :func:`certify`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import thrustalloc as ta
+    >>> from thrustalloc.allocators.verdict import Verdict
+    >>> cfg = ta.load_config("paper16")
+    >>> far = np.array([[0, 0, 0, 1.0, 0, 0]])
+    >>> x = ta.allocator("qp", cfg).allocate(far[0]).thrusts
+    >>> bound, gap, near = certify_rows(Verdict(cfg, cfg.f_min, cfg.f_max), x[None], far,
+    ...                                 np.ones(6), True, 1.0)
+    >>> near.tolist(), bool(gap[0] < 1e-9)
+    ([True], True)
+    """
+    k = W.shape[0]
+    bound, gap, near = np.empty(k), np.empty(k), np.zeros(k, dtype=bool)
+    fast = np.abs(W).max(axis=1, initial=0.0) <= _SAFE
+    if duals is not None:  # the compiled chain's: rows its duals separate
+        fast &= verdict.separates(duals, W)
+    elif not l2:
+        fast[:] = False
+    if fast.any():
+        with np.errstate(all="ignore"):
+            R = wv * (W[fast] - X[fast] @ verdict.D.T)
+            err = np.sqrt((R * R).sum(axis=1)) if l2 else np.abs(R).sum(axis=1)
+            # certify's one L2 candidate without duals: the answer's own direction
+            Y = wv * R if duals is None else duals[fast]
+            bound[fast] = error_bound(verdict, Y, W[fast], wv, l2)
+            gap[fast] = err - bound[fast]
+            near[fast] = gap[fast] <= _tolerance(err, f_ref, slack)
+    alone = ~fast
+    for i in np.flatnonzero(alone):
+        more = () if duals is None else (duals[i],)
+        bound[i], gap[i], near[i] = certify(verdict, X[i], W[i], wv, l2, f_ref, slack, more)
+    return bound, gap, near
 
 
 def qp_slack(

@@ -37,6 +37,10 @@ FloatArray = NDArray[np.float64]
 #: through its per-call path and writes them into ``out``.
 AnswerRows = Callable[[FloatArray, np.ndarray, BatchRows], None]
 
+#: ``certify(rows)``: ``(error_bound, error_gap, near)`` of the saturated answers of
+#: ``rows`` (arrays, one entry per row), as ``allocate()`` certifies them.
+CertifyRows = Callable[[np.ndarray], tuple[FloatArray, FloatArray, NDArray[np.bool_]]]
+
 
 class Allocates(Protocol):
     """What :func:`call_rows` uses of an allocator: its public per-call face."""
@@ -149,7 +153,8 @@ def call_rows(alloc: Allocates, W: FloatArray) -> BatchRows:
     default = alloc.backend
     for i in range(W.shape[0]):
         a = alloc.allocate(W[i])
-        out.set_row(i, a.thrusts, a.status, a.iterations, a.message, a.backend, default)
+        cert = (a.error_bound, a.error_gap)
+        out.set_row(i, a.thrusts, a.status, a.iterations, a.message, a.backend, default, cert)
     return out
 
 
@@ -194,6 +199,7 @@ def solved_rows(
     directions: FloatArray | None = None,
     checked: tuple[NDArray[np.bool_], NDArray[np.bool_], FloatArray] | None = None,
     big: NDArray[np.bool_] | None = None,
+    certify: CertifyRows | None = None,
 ) -> BatchRows:
     """Statuses of a solver allocator's first-backend answers, by the vectorised verdict.
 
@@ -223,6 +229,10 @@ def solved_rows(
         huge demands may be judged against their scaled form: they are answered again).
     big : ndarray of bool, shape (k,), optional
         ``huge_rows(W, huge)`` when the caller has it already.
+    certify : callable, optional
+        ``certify(rows)``: the certificate ``(bound, gap, near)`` (arrays) of the
+        saturated answers of ``rows``, as ``allocate()`` gives it; a row not near goes
+        through ``answer_rows`` (the next backend, or ``failed``).
 
     Returns
     -------
@@ -267,6 +277,13 @@ def solved_rows(
         out.lazy = _saturated_note(verdict, R, sat, note)
     slow = ~(codes == OPTIMAL) & ~sat
     slow |= huge_rows(W, huge) if big is None else big
+    rows = np.flatnonzero(sat & ~slow)
+    if certify is not None and len(rows):
+        out.error_bound[rows], out.error_gap[rows], near = certify(rows)
+        slow[rows[~near]] = True
+    sat &= ~slow  # answered again: their own message
+    for i in np.flatnonzero(slow):
+        out.messages.pop(int(i), None)
     answer_rows(W, np.flatnonzero(slow), out)
     return out
 

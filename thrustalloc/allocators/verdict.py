@@ -36,7 +36,6 @@ answers an allocator that claims the limits may return.
 from __future__ import annotations
 
 import enum
-import math
 from collections.abc import Callable
 from typing import Any
 
@@ -310,13 +309,17 @@ class Verdict:
         """``""`` when every thrust is inside the current limits, else each breach."""
         return limit_violations(self.config, x, self.f_min, self.f_max)
 
-    def separates(self, y: FloatArray, wrench: FloatArray) -> bool:
-        """True when ``y.C > h(y)`` by more than round-off: ``C`` is out of reach."""
+    def separates(self, y: FloatArray, wrench: FloatArray) -> Any:
+        """True when ``y.C > h(y)`` by more than round-off: ``C`` is out of reach.
+
+        One ``y`` and ``C`` (shape (6,): a bool), or one per row (shape (k, 6): an array).
+        """
         p = y @ self.D
         h = np.maximum(p * self.f_min, p * self.f_max)
-        margin = float(y @ wrench) - float(h.sum())
-        size = float(np.abs(y) @ np.abs(wrench)) + float(np.abs(h).sum())
-        return math.isfinite(margin) and margin > CERT_RTOL * size
+        margin = (y * wrench).sum(axis=-1) - h.sum(axis=-1)
+        size = (np.abs(y) * np.abs(wrench)).sum(axis=-1) + np.abs(h).sum(axis=-1)
+        found = np.isfinite(margin) & (margin > CERT_RTOL * size)
+        return bool(found) if found.ndim == 0 else found
 
     def out_of_reach(self, wrench: FloatArray, residual: FloatArray | None = None) -> bool:
         """Cheap certificates that no thrusts inside the limits make ``wrench``.
@@ -388,9 +391,5 @@ class Verdict:
             if extra is not None:
                 candidates.append(extra)
             for Y in candidates:
-                P = np.einsum("kj,ji->ki", Y, self.D)
-                h = np.maximum(P * self.f_min, P * self.f_max)
-                margin = np.einsum("ij,ij->i", Y, W) - h.sum(axis=1)
-                size = np.einsum("ij,ij->i", np.abs(Y), np.abs(W)) + np.abs(h).sum(axis=1)
-                found |= np.isfinite(margin) & (margin > CERT_RTOL * size) & np.any(Y != 0, axis=1)
+                found |= self.separates(Y, W) & np.any(Y != 0, axis=1)
         return found
