@@ -57,6 +57,7 @@ SATURATED_RTOL = 1e-8
 
 #: Demands up to this size are certified in their own units (no overflow in the sums).
 _SAFE = 1e250
+_TINY = np.finfo(float).tiny
 
 #: ``(bound, gap, certified)``: the lower bound on the least weighted error (N), the
 #: answer's error above it (N) and whether that is within the tolerance.
@@ -86,15 +87,15 @@ def error_bound(
     (2,)
     """
     z = np.abs(y) / wv
-    top = z.max(axis=-1, keepdims=True)
-    some = top > 0
-    top = np.where(some, top, 1.0)
-    y = y / top  # the bound does not depend on the scale of y; this keeps it finite
+    # the bound does not depend on the scale of y; scaled to max |y_j| / wv_j = 1 it
+    # stays finite (y = 0, divided by the tiny, stays 0 and proves the bound 0)
+    top = np.maximum(z.max(axis=-1, keepdims=True), _TINY)
+    y = y / top
     z = z / top
     p = y @ verdict.D
     h = np.maximum(p * verdict.f_min, p * verdict.f_max).sum(axis=-1)
-    scale = np.sqrt((z * z).sum(axis=-1)) if l2 else 1.0
-    bound = np.where(some[..., 0], ((y * wrench).sum(axis=-1) - h) / scale, 0.0)
+    scale = np.sqrt(np.maximum(np.vecdot(z, z), 1.0)) if l2 else 1.0  # >= 1 unless y = 0
+    bound = (np.vecdot(y, wrench) - h) / scale
     return float(bound) if bound.ndim == 0 else bound
 
 
@@ -196,8 +197,10 @@ def certify(
 
 def _tolerance(err: Any, f_ref: float, slack: float) -> Any:
     """The largest gap of a certified answer whose error is ``err`` (N; a float or rows)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return SATURATED_RTOL * (err + f_ref) + np.where(err > 0, slack / err, np.inf)
+    if np.ndim(err) == 0:  # one answer: plain floats
+        return SATURATED_RTOL * (err + f_ref) + (slack / err if err > 0 else np.inf)
+    extra = np.divide(slack, err, out=np.full(err.shape, np.inf), where=err > 0)
+    return SATURATED_RTOL * (err + f_ref) + extra
 
 
 def certify_rows(

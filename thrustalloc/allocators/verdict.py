@@ -316,8 +316,8 @@ class Verdict:
         """
         p = y @ self.D
         h = np.maximum(p * self.f_min, p * self.f_max)
-        margin = (y * wrench).sum(axis=-1) - h.sum(axis=-1)
-        size = (np.abs(y) * np.abs(wrench)).sum(axis=-1) + np.abs(h).sum(axis=-1)
+        margin = np.vecdot(y, wrench) - h.sum(axis=-1)
+        size = np.vecdot(np.abs(y), np.abs(wrench)) + np.abs(h).sum(axis=-1)
         found = np.isfinite(margin) & (margin > CERT_RTOL * size)
         return bool(found) if found.ndim == 0 else found
 
