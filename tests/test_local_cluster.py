@@ -114,3 +114,18 @@ def test_an_error_in_a_chunk_run_here_is_raised_as_on_the_cluster():
 
     with pytest.raises(ValueError, match="chunk 0 failed"):
         map_chunks(failing_chunk, range(4), scheduler="local:2")
+
+
+def test_the_forkserver_preload_imports_no_optional_package_of_dask_here():
+    """Dask's own forkserver preload imports pandas and its other optional packages into
+    this process (2-15 s, beside a chunk that holds the GIL); ours replaces it."""
+    script = (
+        "import sys\n"
+        "from thrustalloc.local_cluster import _forkserver_preload\n"
+        "_forkserver_preload()\n"
+        "print(sorted(m for m in ('pandas', 'lz4', 'pyarrow', 'bokeh') if m in sys.modules))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr

@@ -54,10 +54,14 @@ def _forkserver_preload() -> bool:
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return False
     import dask
-    from distributed.utils import get_mp_context
+    from distributed import utils
 
+    # Dask's own preload, set on its first call, imports every optional package it
+    # knows of (pandas among them, 2-15 s) into this process; ours replaces it, so
+    # Dask is told it is set already.
+    utils._forkserver_preload_set = True
     with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
-        ctx = get_mp_context()  # Dask's own preload is set once; ours replaces it
+        ctx = utils.get_mp_context()
     ctx.set_forkserver_preload(list(PRELOAD))  # no effect once the server runs
     return True
 
@@ -115,6 +119,10 @@ class ClusterStart:
     """
 
     def __init__(self, workers: int) -> None:
+        # Dask's import (1-2 s, thousands of files) here, before any chunk runs: in the
+        # thread, beside a chunk that holds the GIL, it takes many times longer.
+        import distributed  # noqa: F401
+
         self._done = threading.Event()
         self._cluster: Any = None
         self._error: BaseException | None = None
