@@ -41,6 +41,7 @@ import numpy as np
 import thrustalloc as ta
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _pages import markdown_table, write_between
 from bench_allocators import controllable_layout, trajectory_stream
 
 PERIOD = 0.1
@@ -130,10 +131,7 @@ def _cell(key: str, value: Any) -> str:
 
 def table(rows: list[dict[str, Any]]) -> str:
     """The Markdown table of ``rows``."""
-    head = "| " + " | ".join(title for _, title in COLUMNS) + " |"
-    rule = "| " + " | ".join("---" for _ in COLUMNS) + " |"
-    body = ["| " + " | ".join(_cell(k, r[k]) for k, _ in COLUMNS) + " |" for r in rows]
-    return "\n".join([head, rule, *body])
+    return markdown_table(COLUMNS, rows, _cell)
 
 
 def shown(meta: dict[str, Any]) -> str:
@@ -150,9 +148,7 @@ def shown(meta: dict[str, Any]) -> str:
 
 def write_page(page: Path, meta: dict[str, Any]) -> None:
     """Put :func:`shown` of ``meta`` between the markers of ``page``."""
-    text = page.read_text(encoding="utf-8")
-    start, end = text.index(MARK_BEGIN) + len(MARK_BEGIN), text.index(MARK_END)
-    page.write_text(text[:start] + "\n" + shown(meta) + "\n" + text[end:], encoding="utf-8")
+    write_between(page, MARK_BEGIN, MARK_END, shown(meta))
 
 
 def main() -> None:

@@ -33,6 +33,9 @@ import sys
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _pages import write_between
+
 ROOT = Path(__file__).resolve().parents[1]
 
 #: Error sizes, N: 1 % and 0.1 % of the 0.04 N thrusters' f_max.
@@ -221,9 +224,7 @@ def publish(rows: list[dict], summary: dict, figure: str, page: str | None) -> N
     print(f"wrote {figure}")
     if page:
         path = Path(page)
-        text = path.read_text(encoding="utf-8")
-        start, end = text.index(MARK_BEGIN) + len(MARK_BEGIN), text.index(MARK_END)
-        path.write_text(text[:start] + "\n" + markdown(summary) + "\n" + text[end:])
+        write_between(path, MARK_BEGIN, MARK_END, markdown(summary))
         print(f"wrote the tables of {path}")
 
 

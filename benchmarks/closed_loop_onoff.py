@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +36,9 @@ import numpy as np
 
 import thrustalloc as ta
 from thrustalloc.sim import Scenario, SimResult, default_scenario, simulate
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _pages import markdown_table, write_between
 
 MIN_ON = 0.02
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "guide"
@@ -130,17 +134,12 @@ def _cell(key: str, value: Any) -> str:
 
 def table(rows: list[dict[str, Any]]) -> str:
     """The Markdown table of ``rows``."""
-    head = "| " + " | ".join(title for _, title in COLUMNS) + " |"
-    rule = "| " + " | ".join("---" for _ in COLUMNS) + " |"
-    body = ["| " + " | ".join(_cell(k, r[k]) for k, _ in COLUMNS) + " |" for r in rows]
-    return "\n".join([head, rule, *body])
+    return markdown_table(COLUMNS, rows, _cell)
 
 
 def write_page(page: Path, rows: list[dict[str, Any]]) -> None:
     """Put the table of ``rows`` between the markers of ``page``."""
-    text = page.read_text(encoding="utf-8")
-    start, end = text.index(MARK_BEGIN) + len(MARK_BEGIN), text.index(MARK_END)
-    page.write_text(text[:start] + "\n" + table(rows) + "\n" + text[end:], encoding="utf-8")
+    write_between(page, MARK_BEGIN, MARK_END, table(rows))
 
 
 def figure(results: dict[str, dict[str, SimResult]], path: Path) -> None:
