@@ -13,13 +13,15 @@ order, so :func:`all_backends` and :func:`available_backends` list backends in t
 fixed order, fastest exact ones first:
 
 0. ``simplex`` (compiled warm-started dual simplex, LP only; exact, HiGHS as fallback),
-1. ``daqp`` (dual active set, LP and QP),
-2. ``highs`` (highspy: dual simplex for LPs, active-set QP),
-3. ``clarabel`` (interior point, LP and QP),
-4. ``osqp`` (ADMM, LP and QP, approximate),
-5. ``qpsolvers:<solver>`` for ``quadprog, daqp, clarabel, highs, osqp, proxqp, piqp,
+1. ``boxqp`` (compiled warm-started primal active set, QPs with bounds only; exact,
+   DAQP as fallback),
+2. ``daqp`` (dual active set, LP and QP),
+3. ``highs`` (highspy: dual simplex for LPs, active-set QP),
+4. ``clarabel`` (interior point, LP and QP),
+5. ``osqp`` (ADMM, LP and QP, approximate),
+6. ``qpsolvers:<solver>`` for ``quadprog, daqp, clarabel, highs, osqp, proxqp, piqp,
    cvxopt, ecos, scs`` (QP only),
-6. ``cvxpy:<SOLVER>`` for ``CLARABEL, HIGHS, DAQP, OSQP, SCIPY, ECOS, SCS``.
+7. ``cvxpy:<SOLVER>`` for ``CLARABEL, HIGHS, DAQP, OSQP, SCIPY, ECOS, SCS``.
 
 Examples
 --------
@@ -34,7 +36,7 @@ array([0.5, 0. ])
 from __future__ import annotations
 
 # the backend modules, in the documented order: each registers its backends on import
-from . import dualsimplex_, daqp_, highs_, clarabel_, osqp_, qpsolvers_, cvxpy_  # noqa: F401
+from . import dualsimplex_, boxqp_, daqp_, highs_, clarabel_, osqp_, qpsolvers_, cvxpy_  # noqa: F401
 from .base import Backend, Prepared
 from .problems import LP, QP, Solution, SolverStatus
 from .registry import all_backends, available_backends, get_backend

@@ -15,12 +15,12 @@ from thrustalloc.allocation import Status
 from thrustalloc.allocators._solved import SolvedAllocator, Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
 from thrustalloc.allocators.batch import BatchRows
-from thrustalloc.allocators.certificate import qp_slack
+from thrustalloc.allocators.certificate import SATURATED_RTOL, not_nearest, qp_slack
 from thrustalloc.allocators.limits import rate_limit
 from thrustalloc.allocators.products import rows_times
 from thrustalloc.allocators.rows import scaled_rows
 from thrustalloc.allocators.saturation import check_policy, qp_problems, qp_saturated
-from thrustalloc.allocators.verdict import Verdict
+from thrustalloc.allocators.verdict import CERT_RTOL, Verdict
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import OptionError
 from thrustalloc.numeric import MAX_RATIO, number, real_array
@@ -126,8 +126,8 @@ class QpAllocator(SolvedAllocator):
     """
 
     name = "qp"
-    default_backend = "daqp"
-    default_chain = ("daqp", "qpsolvers:quadprog", "highs")
+    default_backend = "boxqp"
+    default_chain = ("boxqp", "daqp", "qpsolvers:quadprog", "highs")
     renamed_options = MappingProxyType({"thrust_weights": "weights"})
     _l2 = True
     # beyond 1e4 x HUGE_FACTOR x reach the L2 nearest wrench to a demand and to its
@@ -210,15 +210,34 @@ class QpAllocator(SolvedAllocator):
         self._first = self._stages[0]
         # the hot path's buffer (allocate() copies the answer) and compiled pieces
         self._out = np.empty(n)
-        from thrustalloc.allocators._qp_kernel import linear_cost, scaled_met  # numba
+        from thrustalloc.allocators import _qp_kernel as kernel  # numba
 
-        self._cost, self._met = linear_cost, scaled_met
+        self._cost, self._met = kernel.linear_cost, kernel.scaled_met
         self._G = np.ascontiguousarray(self._G)
         self._met_C = self._verdict.packed(self._f_scale)
         self._met_for = self._verdict
+        # with the boxqp kernel: cost, solve, met test and certificate in one call
+        self._box = getattr(self._first.problems[0], "kernel_arrays", None)
+        self._backend0 = self._first.backend
+        self._K = np.concatenate([self._G.ravel(), self._q0, np.zeros(11 * n + 12)])
+        self._R = np.zeros(4)
+        self._call, self._rows = kernel.qp_call, kernel.qp_rows
+        self._pack()
         for w in (np.zeros(6), self._config.check_wrench(np.zeros(6))):  # compiles them now
             self._cost(self._G, self._q0, w, np.empty(n))
             self._met(np.zeros(n), w, self._met_C, self._out)
+            if self._box is not None:
+                self._call(self._K, *self._box, w, self._out, self._R)
+        self._first.reset()  # nothing of those calls survives into the first one
+
+    def _pack(self) -> None:
+        """The compiled call's constants for the limits in force (into ``_K``)."""
+        v = self._verdict
+        self._met_C = v.packed(self._f_scale)
+        more = [self._f_ref, self._error_slack(), SATURATED_RTOL, CERT_RTOL]
+        at = self._G.size + self._config.n
+        self._K[at:] = np.concatenate([self._met_C, v.f_min, v.f_max, more])
+        self._met_for = v
 
     @property
     def thrust_weights(self) -> tuple[float, ...] | None:
@@ -269,6 +288,10 @@ class QpAllocator(SolvedAllocator):
         first = self._first
         if first.bounds != self._bounds_version:  # new limits: to the problems
             self._synced(first)
+        if self._met_for is not self._verdict:  # the limits changed
+            self._pack()
+        if self._box is not None and self._size <= self._huge:
+            return self._allocate_box(wrench)
         if first.fast and self._size <= self._huge:
             prepared = first.problems[0]
             q = prepared.cost  # written in place: solve_x then takes it without a copy
@@ -278,9 +301,6 @@ class QpAllocator(SolvedAllocator):
             except Exception:  # a backend's own error: the chain takes it
                 return self._through_chain(wrench, False)
             if x is not None:
-                if self._met_for is not self._verdict:  # the limits changed
-                    self._met_C = self._verdict.packed(self._f_scale)
-                    self._met_for = self._verdict
                 thrusts = self._out
                 # Verdict.met, compiled, on the thrusts x * f_scale it writes to thrusts
                 if self._met(x, wrench, self._met_C, thrusts):
@@ -291,6 +311,33 @@ class QpAllocator(SolvedAllocator):
                 first_answer = (thrusts, False, getattr(prepared, "iterations", -1), "")
                 return self._through_chain(wrench, False, first_answer)
         return super()._allocate(wrench)
+
+    def _allocate_box(self, wrench: NDArray[np.float64]) -> Answer:
+        """The control-loop case in one compiled call of the boxqp kernel (qp_call).
+
+        The cost, the box QP (its answer proven by its KKT check), ``Verdict.met`` on
+        the thrusts and, on a miss, the certificate ``certify`` gives a saturated
+        answer (its residual direction separating the demand, then the gap);
+        anything else goes through the chain.
+        """
+        R = self._R
+        try:
+            code = self._call(self._K, *self._box, wrench, self._out, R)
+        except Exception:  # a backend's own error: the chain takes it
+            return self._through_chain(wrench, False)
+        its = int(R[3])
+        if code == 1:
+            return self._out, _OPTIMAL, its, "", self._backend0, ""
+        if code < 0 or self.saturation != "nearest":  # unproven, or the policy answers
+            return self._through_chain(wrench, False)
+        if code == 2:
+            self._cert = (float(R[0]), float(R[1]))
+            message = f"demand outside the attainable set: weighted wrench error {R[2]:.6g} N"
+            return self._out, Status.SATURATED, its, message, self._backend0, ""
+        if code == 3:  # not the nearest answer: the next backend
+            why = not_nearest(float(R[2]), float(R[0]))
+            return self._through_chain(wrench, False, (None, False, its, why))
+        return self._through_chain(wrench, False, (self._out, False, its, ""))
 
     def _solve_stage(
         self, stage: Stage, wrench: NDArray[np.float64]
@@ -334,35 +381,51 @@ class QpAllocator(SolvedAllocator):
         if self.saturation != "nearest":
             return super()._allocate_batch(wrenches)  # the policies: phase by phase
         k, n = wrenches.shape[0], self._config.n
-        Q = rows_times(scaled_rows(wrenches, self._huge), self._G) + self._q0  # each row's cost
+        T = scaled_rows(wrenches, self._huge)
         thrusts = np.empty((k, n))
         settled = np.zeros(k, dtype=bool)
         iters = np.full(k, -1, dtype=np.int64)
         stage = self._stages[0]
-        prepared = stage.problems[0]
-        fast = prepared.solve_x if stage.fast else None
-        solve = prepared.solve
-        optimal = SolverStatus.OPTIMAL
         with self._lock:
             if stage.bounds != self._bounds_version:  # new limits: to the problems
                 self._synced(stage)
-            for i in range(k):  # one solver call per row, nothing else
-                try:
-                    if fast is not None:
-                        x = fast(q=Q[i])
-                        if x is not None:
-                            thrusts[i] = x
-                            settled[i] = True
-                            continue
-                    sol = solve(q=Q[i])
-                except Exception:  # the per-call path retries this row on the chain
-                    stage.reset()
-                    continue
-                iters[i] = sol.iterations
-                if sol.status is optimal:
-                    thrusts[i] = sol.x
-                    settled[i] = True
-                else:
-                    stage.reset()
-        thrusts *= self._f_scale
+            if self._box is not None:  # one compiled loop: each row's cost and box QP
+                status = np.empty(k, dtype=np.int64)
+                self._rows(self._K, *self._box, T, thrusts, status, iters)
+                settled = status == 0
+            else:
+                self._rows_one_by_one(stage, T, thrusts, settled, iters)
+                thrusts *= self._f_scale
         return self._solved_rows(wrenches, (thrusts, np.zeros(k, dtype=bool), settled, iters))
+
+    def _rows_one_by_one(
+        self,
+        stage: Stage,
+        T: NDArray[np.float64],
+        thrusts: NDArray[np.float64],
+        settled: NDArray[np.bool_],
+        iters: NDArray[np.int64],
+    ) -> None:
+        """One solver call per row (a backend without the compiled loop), scaled units."""
+        Q = rows_times(T, self._G) + self._q0  # each row's cost
+        prepared = stage.problems[0]
+        fast = prepared.solve_x if stage.fast else None
+        optimal = SolverStatus.OPTIMAL
+        for i in range(len(T)):
+            try:
+                if fast is not None:
+                    x = fast(q=Q[i])
+                    if x is not None:
+                        thrusts[i] = x
+                        settled[i] = True
+                        continue
+                sol = prepared.solve(q=Q[i])
+            except Exception:  # the per-call path retries this row on the chain
+                stage.reset()
+                continue
+            iters[i] = sol.iterations
+            if sol.status is optimal:
+                thrusts[i] = sol.x
+                settled[i] = True
+            else:
+                stage.reset()
