@@ -59,9 +59,17 @@ SINGULAR = 2
 NOT_PROVEN = 3
 BAD_INPUT = 4
 
+#: At the start, a bound whose gradient points into the box by more than this
+#: fraction of the scale of its terms is freed at once (a new demand far from the last
+#: one; a near one keeps the last active set).
+PRE = 1e-1
+
+#: Row updates of the factor after which it is computed anew.
+REFACTOR = 64
+
 #: Header sizes of ``F`` and ``iw``.
 HF = 4
-HI = 6
+HI = 8
 
 FREE = 0
 AT_LOWER = 1
@@ -88,7 +96,6 @@ def layout(n: int) -> dict[str, tuple[int, int]]:
         ("x", n),
         ("g", n),
         ("L", n * n),
-        ("A", n * n),
         ("z", n),
         ("r", n),
         ("y", n),
@@ -98,14 +105,14 @@ def layout(n: int) -> dict[str, tuple[int, int]]:
         at += size
     out["F"] = (0, at)
     at = HI
-    for name, size in (("state", n), ("free", n), ("active", n)):
+    for name, size in (("state", n), ("order", n), ("active", n), ("position", n)):
         out[name] = (at, at + size)
         at += size
     out["iw"] = (0, at)
     return out
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
 def _start(F, iw, n, oq, olo, ohi, ox, os_):  # pragma: no cover - compiled
     """Put every variable back on its bound or in the box; False for a bad input."""
     warm = iw[2] != 0
@@ -143,68 +150,175 @@ def _start(F, iw, n, oq, olo, ohi, ox, os_):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True, nogil=True)
-def _cholesky(A, L, k):  # pragma: no cover - compiled
-    """``L L' = A`` (both ``k x k``, row-major); False at a pivot not positive."""
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+def _refactor(H, n, L, ford, pos, k):  # pragma: no cover - compiled
+    """``L L' = H_FF`` for the variables ``ford[:k]`` (rows of ``L`` with stride ``n``).
+
+    False at a pivot that is not positive.
+    """
     for a in range(k):
+        ia = ford[a]
+        pos[ia] = a
         for b in range(a + 1):
-            s = A[a * k + b]
+            s = H[ia * n + ford[b]]
             for c in range(b):
-                s -= L[a * k + c] * L[b * k + c]
+                s -= L[a * n + c] * L[b * n + c]
             if a == b:
                 if not (s > 0.0):
                     return False
-                L[a * k + a] = np.sqrt(s)
+                L[a * n + a] = np.sqrt(s)
             else:
-                L[a * k + b] = s / L[b * k + b]
+                L[a * n + b] = s / L[b * n + b]
     return True
 
 
-@njit(cache=True, nogil=True)
-def _chol_solve(L, k, v):  # pragma: no cover - compiled
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+def _append(H, n, L, ford, pos, k, j):  # pragma: no cover - compiled
+    """Add variable ``j`` as row ``k`` of the factor; False when its pivot is not positive."""
+    row = k * n
+    s2 = H[j * n + j]
+    for a in range(k):
+        s = H[ford[a] * n + j]
+        for c in range(a):
+            s -= L[a * n + c] * L[row + c]
+        v = s / L[a * n + a]
+        L[row + a] = v
+        s2 -= v * v
+    if not (s2 > 0.0):
+        return False
+    L[row + k] = np.sqrt(s2)
+    ford[k] = j
+    pos[j] = k
+    return True
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+def _delete(n, L, ford, pos, k, p):  # pragma: no cover - compiled
+    """Remove row ``p`` of the ``k``-row factor (Givens rotations restore its shape)."""
+    pos[ford[p]] = -1
+    for r in range(p, k - 1):
+        ford[r] = ford[r + 1]
+        pos[ford[r]] = r
+        for c in range(r + 2):
+            L[r * n + c] = L[(r + 1) * n + c]
+    for r in range(p, k - 1):
+        a = L[r * n + r]
+        b = L[r * n + r + 1]
+        h = np.sqrt(a * a + b * b)
+        c = a / h
+        s = b / h
+        for i in range(r, k - 1):
+            u = L[i * n + r]
+            v = L[i * n + r + 1]
+            L[i * n + r] = c * u + s * v
+            L[i * n + r + 1] = c * v - s * u
+        L[r * n + r + 1] = 0.0
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+def _factor(F, iw, H, n, L, ford, pos, os_):  # pragma: no cover - compiled
+    """Bring the factor to the free variables; their number, or -1 when singular.
+
+    The factor of the previous iteration (or call) is updated, a row per variable
+    that left or joined the free set, unless that is more work than a new one or
+    ``REFACTOR`` updates were made since the last new one.
+    """
+    k = iw[5]
+    out = 0
+    for a in range(k):
+        if iw[os_ + ford[a]] != FREE:
+            out += 1
+    new = 0
+    for i in range(n):
+        if iw[os_ + i] == FREE and pos[i] < 0:
+            new += 1
+    if out + new == 0:
+        return k
+    if 3 * (out + new) <= k + 2 and iw[6] + out + new <= REFACTOR:
+        for a in range(k - 1, -1, -1):
+            if iw[os_ + ford[a]] != FREE:
+                _delete(n, L, ford, pos, k, a)
+                k -= 1
+        ok = True
+        for i in range(n):
+            if iw[os_ + i] == FREE and pos[i] < 0:
+                if not _append(H, n, L, ford, pos, k, i):
+                    ok = False
+                    break
+                k += 1
+        if ok:
+            iw[5] = k
+            iw[6] += out + new
+            return k
+    for i in range(n):  # a new factor, in index order
+        pos[i] = -1
+    k = 0
+    for i in range(n):
+        if iw[os_ + i] == FREE:
+            ford[k] = i
+            k += 1
+    iw[6] = 0
+    if not _refactor(H, n, L, ford, pos, k):
+        for i in range(n):
+            pos[i] = -1
+        iw[5] = 0
+        return -1
+    iw[5] = k
+    return k
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+def _chol_solve(L, n, k, v):  # pragma: no cover - compiled
     """``v <- (L L')^{-1} v`` for the first ``k`` entries of ``v``."""
     for a in range(k):
         s = v[a]
         for c in range(a):
-            s -= L[a * k + c] * v[c]
-        v[a] = s / L[a * k + a]
+            s -= L[a * n + c] * v[c]
+        v[a] = s / L[a * n + a]
     for a in range(k - 1, -1, -1):
         s = v[a]
         for c in range(a + 1, k):
-            s -= L[c * k + a] * v[c]
-        v[a] = s / L[a * k + a]
+            s -= L[c * n + a] * v[c]
+        v[a] = s / L[a * n + a]
 
 
-@njit(cache=True, nogil=True)
-def _quad(A, k, e):  # pragma: no cover - compiled
-    """``e' A e`` for the first ``k`` entries of ``e``."""
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+def _quad(H, n, free, k, e):  # pragma: no cover - compiled
+    """``e' H_FF e`` for the first ``k`` entries of ``e`` (variables ``free``)."""
     f = 0.0
     for a in range(k):
+        if e[a] == 0.0:
+            continue
+        row = free[a] * n
         s = 0.0
         for b in range(k):
-            s += A[a * k + b] * e[b]
+            s += H[row + free[b]] * e[b]
         f += e[a] * s
     return f
 
 
-@njit(cache=True, nogil=True)
-def _gradient(F, oH, oq, ox, og, n):  # pragma: no cover - compiled
-    """``g = Hx + q`` into ``F``; returns the scale ``max_i (|q_i| + sum_j |H_ij x_j|)``."""
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+def _gradient(F, oH, oq, ox, og, n, m):  # pragma: no cover - compiled
+    """``g = Hx + q`` into ``F`` and the scale of each row's terms into ``m``.
+
+    ``m_i = |q_i| + sum_j |H_ij x_j|``; returns the largest.
+    """
     scale = 0.0
     for i in range(n):
         s = F[oq + i]
-        m = abs(s)
+        mi = abs(s)
         row = oH + i * n
         for j in range(n):
             t = F[row + j] * F[ox + j]
             s += t
-            m += abs(t)
+            mi += abs(t)
         F[og + i] = s
-        scale = max(scale, m)
+        m[i] = mi
+        scale = max(scale, mi)
     return scale
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
 def _kkt(F, iw, n, olo, ohi, ox, og, os_, scale):  # pragma: no cover - compiled
     """The KKT check of the answer; writes the largest violation and the gap bound."""
     tol = F[0] * scale
@@ -234,8 +348,8 @@ def _kkt(F, iw, n, olo, ohi, ox, og, os_, scale):  # pragma: no cover - compiled
     return ok
 
 
-@njit(cache=True, nogil=True)
-def _blocked(F, iw, olo, ohi, ox, os_, free, k, A, z, e, y, alpha, block, side):  # pragma: no cover - compiled
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+def _blocked(F, iw, H, n, olo, ohi, ox, os_, free, k, z, e, y, alpha, block, side):  # pragma: no cover - compiled
     """The step when the box blocks the way to ``z``: the better of two feasible points.
 
     The step to the first blocking bound (``alpha``; that variable becomes active) and
@@ -243,26 +357,26 @@ def _blocked(F, iw, olo, ohi, ox, os_, free, k, A, z, e, y, alpha, block, side):
     active at the bound it crosses). Both move the free variables only, and ``z``
     minimises over them, so the objective above its value at ``z`` is
     ``0.5 e' H_FF e`` with ``e`` the move from ``z``: the smaller wins, often the
-    projection, which makes many active-set changes at once.
+    projection, which makes many active-set changes at once. True for the projection.
     """
     alpha = max(alpha, 0.0)
     for a in range(k):
         i = free[a]
         e[a] = min(max(z[a], F[olo + i]), F[ohi + i]) - z[a]
-    f_proj = _quad(A, k, e)
+    f_proj = _quad(H, n, free, k, e)
     for a in range(k):
         i = free[a]
         xi = F[ox + i] + alpha * (z[a] - F[ox + i])
         y[a] = min(max(xi, F[olo + i]), F[ohi + i])
-    i = free[block]
-    y[block] = F[olo + i] if side == AT_LOWER else F[ohi + i]
+    j = free[block]
+    y[block] = F[olo + j] if side == AT_LOWER else F[ohi + j]
     for a in range(k):
         e[a] = y[a] - z[a]
-    if not (f_proj < _quad(A, k, e)):
+    if not (f_proj < _quad(H, n, free, k, e)):
         for a in range(k):
             F[ox + free[a]] = y[a]
-        iw[os_ + i] = side
-        return
+        iw[os_ + j] = side
+        return False
     for a in range(k):
         i = free[a]
         if z[a] < F[olo + i]:
@@ -273,46 +387,67 @@ def _blocked(F, iw, olo, ohi, ox, os_, free, k, A, z, e, y, alpha, block, side):
             iw[os_ + i] = AT_UPPER
         else:
             F[ox + i] = z[a]
-
-
-@njit(cache=True, nogil=True)
-def _face_minimiser(F, n, oH, oq, ox, free, k, act, na, A, L, b, z, r):  # pragma: no cover - compiled
-    """``z``: the minimiser over the free variables, the others held; False if singular.
-
-    ``H_FF z = -(q_F + H_FW x_W)`` by Cholesky (``A = H_FF``, ``L`` its factor, ``b``
-    the right-hand side); :func:`_refine` polishes the one the method stops at.
-    """
-    for a in range(k):
-        i = free[a]
-        row = oH + i * n
-        for c in range(k):
-            A[a * k + c] = F[row + free[c]]
-        s = F[oq + i]
-        for c in range(na):
-            j = act[c]
-            s += F[row + j] * F[ox + j]
-        b[a] = -s
-        z[a] = -s
-    if not _cholesky(A, L, k):
-        return False
-    _chol_solve(L, k, z)
     return True
 
 
-@njit(cache=True, nogil=True)
-def _refine(k, A, L, b, z, r):  # pragma: no cover - compiled
-    """One step of iterative refinement of ``A z = b``: ``z`` to round-off."""
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+def _release(F, iw, n, oH, oq, ox, os_, act, na, tol):  # pragma: no cover - compiled
+    """Free each of the variables ``act`` whose gradient points into the box.
+
+    That is, beyond ``tol`` times the scale of its terms; at the minimiser over the
+    free variables these gradients are the bounds' multipliers. Returns how many.
+    """
+    released = 0
+    for c in range(na):
+        i = act[c]
+        st = iw[os_ + i]
+        if st == FIXED or st == FREE:
+            continue
+        row = oH + i * n
+        g = F[oq + i]
+        m = abs(g)
+        for j in range(n):
+            t = F[row + j] * F[ox + j]
+            g += t
+            m += abs(t)
+        if st == AT_LOWER and -g > tol * m or st == AT_UPPER and g > tol * m:
+            iw[os_ + i] = FREE
+            released += 1
+    return released
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+def _face_minimiser(F, H, n, oq, ox, free, k, act, na, L, b, z, r):  # pragma: no cover - compiled
+    """``z``: the minimiser over the free variables ``free[:k]``, the others held.
+
+    ``H_FF z = b = -(q_F + H_FW x_W)`` with the factor ``L``; ``r`` gets ``b``.
+    """
     for a in range(k):
+        row = free[a] * n
+        s = F[oq + free[a]]
+        for c in range(na):
+            j = act[c]
+            s += H[row + j] * F[ox + j]
+        b[a] = -s
+        z[a] = -s
+    _chol_solve(L, n, k, z)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+def _refine(H, n, free, k, L, b, z, r):  # pragma: no cover - compiled
+    """One step of iterative refinement of ``H_FF z = b``: ``z`` to round-off."""
+    for a in range(k):
+        row = free[a] * n
         s = b[a]
         for c in range(k):
-            s -= A[a * k + c] * z[c]
+            s -= H[row + free[c]] * z[c]
         r[a] = s
-    _chol_solve(L, k, r)
+    _chol_solve(L, n, k, r)
     for a in range(k):
         z[a] += r[a]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
 def solve(F, iw):  # pragma: no cover - compiled
     """Solve the problem held in ``F`` and ``iw``; returns (and stores) a status code.
 
@@ -329,17 +464,17 @@ def solve(F, iw):  # pragma: no cover - compiled
     ox = ohi + n
     og = ox + n
     oL = og + n
-    oA = oL + n * n
-    oz = oA + n * n
-    L = F[oL:oA]
-    A = F[oA:oz]
+    oz = oL + n * n
+    H = F[oH:oq]
+    L = F[oL:oz]
     z = F[oz : oz + n]
     r = F[oz + n : oz + 2 * n]
     y = F[oz + 2 * n : oz + 3 * n]
     b = F[oz + 3 * n : oz + 4 * n]
     os_ = HI
-    free = iw[HI + n : HI + 2 * n]
+    ford = iw[HI + n : HI + 2 * n]
     act = iw[HI + 2 * n : HI + 3 * n]
+    pos = iw[HI + 3 * n : HI + 4 * n]
     iw[4] = 0
     F[2] = np.nan
     F[3] = np.nan
@@ -348,28 +483,33 @@ def solve(F, iw):  # pragma: no cover - compiled
         iw[3] = BAD_INPUT
         return BAD_INPUT
     iw[2] = 1
+    na = 0
+    for i in range(n):
+        if iw[os_ + i] != FREE:
+            act[na] = i
+            na += 1
+    # a bound whose gradient points well into the box at the start is freed at once
+    _release(F, iw, n, oH, oq, ox, os_, act, na, PRE)
     status = ITERATION_LIMIT
     for it in range(max_iter):
         iw[4] = it + 1
-        k = 0
         na = 0
         for i in range(n):
-            if iw[os_ + i] == FREE:
-                free[k] = i
-                k += 1
-            else:
+            if iw[os_ + i] != FREE:
                 act[na] = i
                 na += 1
+        k = _factor(F, iw, H, n, L, ford, pos, os_)
+        if k < 0:
+            status = SINGULAR
+            break
         if k > 0:
-            if not _face_minimiser(F, n, oH, oq, ox, free, k, act, na, A, L, b, z, r):
-                status = SINGULAR
-                break
+            _face_minimiser(F, H, n, oq, ox, ford, k, act, na, L, b, z, r)
             # the step towards it, as far as the box allows
             alpha = 1.0
             block = -1
             side = FREE
             for a in range(k):
-                i = free[a]
+                i = ford[a]
                 xi = F[ox + i]
                 za = z[a]
                 if not (za == za):
@@ -387,32 +527,24 @@ def solve(F, iw):  # pragma: no cover - compiled
                 status = SINGULAR
                 break
             if block >= 0:
-                _blocked(F, iw, olo, ohi, ox, os_, free, k, A, z, r, y, alpha, block, side)
+                _blocked(F, iw, H, n, olo, ohi, ox, os_, ford, k, z, r, y, alpha, block, side)
                 continue
-            _refine(k, A, L, b, z, r)
+            _refine(H, n, ford, k, L, b, z, r)
             for a in range(k):  # the refined point, in the box (round-off aside)
-                i = free[a]
+                i = ford[a]
                 F[ox + i] = min(max(z[a], F[olo + i]), F[ohi + i])
         # at the minimiser over the free variables: free every active variable whose
-        # multiplier (its gradient) has the wrong sign
+        # multiplier (its gradient, computed anew) has the wrong sign; else the check
+        scale = _gradient(F, oH, oq, ox, og, n, y)
         released = 0
         for c in range(na):
             i = act[c]
             st = iw[os_ + i]
-            if st == FIXED:
-                continue
-            row = oH + i * n
-            g = F[oq + i]
-            m = abs(g)
-            for j in range(n):
-                t = F[row + j] * F[ox + j]
-                g += t
-                m += abs(t)
-            if st == AT_LOWER and -g > F[1] * m or st == AT_UPPER and g > F[1] * m:
+            g = F[og + i]
+            if st == AT_LOWER and -g > F[1] * y[i] or st == AT_UPPER and g > F[1] * y[i]:
                 iw[os_ + i] = FREE
                 released += 1
         if released == 0:
-            scale = _gradient(F, oH, oq, ox, og, n)
             status = OPTIMAL if _kkt(F, iw, n, olo, ohi, ox, og, os_, scale) else NOT_PROVEN
             break
     iw[3] = status

@@ -70,6 +70,7 @@ class _BoxQpPrepared(Prepared):
         view("hi")[:] = problem.ub
         F[0], F[1] = kkt_tol, dual_tol
         iw[0], iw[1] = n, max_iter
+        iw[slice(*at["position"])] = -1  # no variable in the factor yet
         # the buffers of Prepared become views into the kernel's arrays
         self.cost, self.lb, self.ub = view("q"), view("lo"), view("hi")
         self._x = view("x")

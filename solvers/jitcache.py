@@ -34,6 +34,7 @@ True
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import os
 import platform
@@ -106,6 +107,21 @@ def cache_dir() -> Path | None:
     return private if _writable(private, private=True) else None
 
 
+@functools.lru_cache(maxsize=8)
+def _hashed(path: str, mtime: float, size: int) -> bytes:
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).digest()
+
+
+def _solver_kernels() -> tuple[bytes, ...]:
+    """Content hashes of the solvers' private modules (the compiled kernels among them)."""
+    found = []
+    for path in sorted(Path(__file__).parent.glob("_*.py")):
+        st = path.stat()
+        found.append(_hashed(str(path), st.st_mtime, st.st_size))
+    return tuple(found)
+
+
 def _ours(py_file: str) -> bool:
     """Whether ``py_file`` is a module of this package (installed or checked out)."""
     path = Path(py_file)
@@ -150,6 +166,11 @@ def _install_locator() -> bool:
 
         def get_cache_path(self) -> str:
             return self._cache_path
+
+        def get_source_stamp(self) -> Any:
+            # a kernel may call the solvers' compiled kernels (qp's calls the box-QP
+            # one): cached machine code is fresh only while they are unchanged too
+            return (super().get_source_stamp(), _solver_kernels())
 
         @classmethod
         def from_function(cls, py_func: Any, py_file: str) -> Any:
