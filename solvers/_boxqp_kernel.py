@@ -112,7 +112,7 @@ def layout(n: int) -> dict[str, tuple[int, int]]:
     return out
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, error_model="numpy")
 def _start(F, iw, n, oq, olo, ohi, ox, os_):  # pragma: no cover - compiled
     """Put every variable back on its bound or in the box; False for a bad input."""
     warm = iw[2] != 0
@@ -150,7 +150,7 @@ def _start(F, iw, n, oq, olo, ohi, ox, os_):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, error_model="numpy")
 def _refactor(H, n, L, ford, pos, k):  # pragma: no cover - compiled
     """``L L' = H_FF`` for the variables ``ford[:k]`` (rows of ``L`` with stride ``n``).
 
@@ -172,7 +172,7 @@ def _refactor(H, n, L, ford, pos, k):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, error_model="numpy")
 def _append(H, n, L, ford, pos, k, j):  # pragma: no cover - compiled
     """Add variable ``j`` as row ``k`` of the factor; False when its pivot is not positive."""
     row = k * n
@@ -192,7 +192,7 @@ def _append(H, n, L, ford, pos, k, j):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, error_model="numpy")
 def _delete(n, L, ford, pos, k, p):  # pragma: no cover - compiled
     """Remove row ``p`` of the ``k``-row factor (Givens rotations restore its shape)."""
     pos[ford[p]] = -1
@@ -215,13 +215,15 @@ def _delete(n, L, ford, pos, k, p):  # pragma: no cover - compiled
         L[r * n + r + 1] = 0.0
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
-def _factor(F, iw, H, n, L, ford, pos, os_):  # pragma: no cover - compiled
+@njit(cache=True, nogil=True, error_model="numpy")
+def _factor(F, iw, H, n, L, ford, pos, os_, anew):  # pragma: no cover - compiled
     """Bring the factor to the free variables; their number, or -1 when singular.
 
     The factor of the previous iteration (or call) is updated, a row per variable
     that left or joined the free set, unless that is more work than a new one or
-    ``REFACTOR`` updates were made since the last new one.
+    ``REFACTOR`` updates were made since the last new one. With ``anew`` the factor
+    is the one a new factorisation in index order gives (``iw[7] = 1`` says it is),
+    so that the answer depends on the final active set alone, not on the history.
     """
     k = iw[5]
     out = 0
@@ -232,16 +234,19 @@ def _factor(F, iw, H, n, L, ford, pos, os_):  # pragma: no cover - compiled
     for i in range(n):
         if iw[os_ + i] == FREE and pos[i] < 0:
             new += 1
-    if out + new == 0:
+    if out + new == 0 and (iw[7] == 1 or not anew):
         return k
-    if 3 * (out + new) <= k + 2 and iw[6] + out + new <= REFACTOR:
+    if not anew and 3 * (out + new) <= k + 2 and iw[6] + out + new <= REFACTOR:
         for a in range(k - 1, -1, -1):
             if iw[os_ + ford[a]] != FREE:
                 _delete(n, L, ford, pos, k, a)
                 k -= 1
+                iw[7] = 0
         ok = True
         for i in range(n):
             if iw[os_ + i] == FREE and pos[i] < 0:
+                if k > 0 and i < ford[k - 1]:
+                    iw[7] = 0  # out of index order: not the factor a new one would be
                 if not _append(H, n, L, ford, pos, k, i):
                     ok = False
                     break
@@ -258,6 +263,7 @@ def _factor(F, iw, H, n, L, ford, pos, os_):  # pragma: no cover - compiled
             ford[k] = i
             k += 1
     iw[6] = 0
+    iw[7] = 1
     if not _refactor(H, n, L, ford, pos, k):
         for i in range(n):
             pos[i] = -1
@@ -267,7 +273,7 @@ def _factor(F, iw, H, n, L, ford, pos, os_):  # pragma: no cover - compiled
     return k
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, error_model="numpy")
 def _chol_solve(L, n, k, v):  # pragma: no cover - compiled
     """``v <- (L L')^{-1} v`` for the first ``k`` entries of ``v``."""
     for a in range(k):
@@ -282,7 +288,7 @@ def _chol_solve(L, n, k, v):  # pragma: no cover - compiled
         v[a] = s / L[a * n + a]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, error_model="numpy")
 def _quad(H, n, free, k, e):  # pragma: no cover - compiled
     """``e' H_FF e`` for the first ``k`` entries of ``e`` (variables ``free``)."""
     f = 0.0
@@ -297,7 +303,7 @@ def _quad(H, n, free, k, e):  # pragma: no cover - compiled
     return f
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, error_model="numpy")
 def _gradient(F, oH, oq, ox, og, n, m):  # pragma: no cover - compiled
     """``g = Hx + q`` into ``F`` and the scale of each row's terms into ``m``.
 
@@ -318,7 +324,7 @@ def _gradient(F, oH, oq, ox, og, n, m):  # pragma: no cover - compiled
     return scale
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, error_model="numpy")
 def _kkt(F, iw, n, olo, ohi, ox, og, os_, scale):  # pragma: no cover - compiled
     """The KKT check of the answer; writes the largest violation and the gap bound."""
     tol = F[0] * scale
@@ -348,7 +354,7 @@ def _kkt(F, iw, n, olo, ohi, ox, og, os_, scale):  # pragma: no cover - compiled
     return ok
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, error_model="numpy")
 def _blocked(F, iw, H, n, olo, ohi, ox, os_, free, k, z, e, y, alpha, block, side):  # pragma: no cover - compiled
     """The step when the box blocks the way to ``z``: the better of two feasible points.
 
@@ -390,7 +396,7 @@ def _blocked(F, iw, H, n, olo, ohi, ox, os_, free, k, z, e, y, alpha, block, sid
     return True
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, error_model="numpy")
 def _release(F, iw, n, oH, oq, ox, os_, act, na, tol):  # pragma: no cover - compiled
     """Free each of the variables ``act`` whose gradient points into the box.
 
@@ -416,7 +422,7 @@ def _release(F, iw, n, oH, oq, ox, os_, act, na, tol):  # pragma: no cover - com
     return released
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, error_model="numpy")
 def _face_minimiser(F, H, n, oq, ox, free, k, act, na, L, b, z, r):  # pragma: no cover - compiled
     """``z``: the minimiser over the free variables ``free[:k]``, the others held.
 
@@ -433,7 +439,7 @@ def _face_minimiser(F, H, n, oq, ox, free, k, act, na, L, b, z, r):  # pragma: n
     _chol_solve(L, n, k, z)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, error_model="numpy")
 def _refine(H, n, free, k, L, b, z, r):  # pragma: no cover - compiled
     """One step of iterative refinement of ``H_FF z = b``: ``z`` to round-off."""
     for a in range(k):
@@ -447,7 +453,7 @@ def _refine(H, n, free, k, L, b, z, r):  # pragma: no cover - compiled
         z[a] += r[a]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, error_model="numpy")
 def solve(F, iw):  # pragma: no cover - compiled
     """Solve the problem held in ``F`` and ``iw``; returns (and stores) a status code.
 
@@ -491,6 +497,7 @@ def solve(F, iw):  # pragma: no cover - compiled
     # a bound whose gradient points well into the box at the start is freed at once
     _release(F, iw, n, oH, oq, ox, os_, act, na, PRE)
     status = ITERATION_LIMIT
+    polish = False
     for it in range(max_iter):
         iw[4] = it + 1
         na = 0
@@ -498,7 +505,7 @@ def solve(F, iw):  # pragma: no cover - compiled
             if iw[os_ + i] != FREE:
                 act[na] = i
                 na += 1
-        k = _factor(F, iw, H, n, L, ford, pos, os_)
+        k = _factor(F, iw, H, n, L, ford, pos, os_, polish)
         if k < 0:
             status = SINGULAR
             break
@@ -545,7 +552,11 @@ def solve(F, iw):  # pragma: no cover - compiled
                 iw[os_ + i] = FREE
                 released += 1
         if released == 0:
+            if iw[7] == 0 and not polish and k > 0:
+                polish = True  # once more on a new factor: the answer of this active set
+                continue
             status = OPTIMAL if _kkt(F, iw, n, olo, ohi, ox, og, os_, scale) else NOT_PROVEN
             break
+        polish = False
     iw[3] = status
     return status

@@ -147,8 +147,8 @@ def test_qp_zeros_from_daqp_are_answered_as_allocate(monkeypatch):
     cfg = _layout("paper16")
     W = _mixed_demands(cfg, 90, seed=4)
     monkeypatch.setattr(_DaqpPrepared, "solve_x", lambda self, **kw: np.zeros(self.n))
-    batch = ta.allocator("qp", cfg).allocate_batch(W)
-    ref = [ta.allocator("qp", cfg).allocate(w) for w in W]
+    batch = ta.allocator("qp", cfg, backend="daqp").allocate_batch(W)
+    ref = [ta.allocator("qp", cfg, backend="daqp").allocate(w) for w in W]
     _assert_rows_are_allocate(batch, ref)
     sat = batch.status == "saturated"
     assert sat.sum() >= 20 and (batch.fuel[sat] > 0).all()

@@ -98,10 +98,13 @@ def test_closed_forms_never_return_nan_as_an_answer(paper16, name):
 def _inject(alloc: ta.Allocator, stage: int, problem: int, make_x) -> list[int]:
     """Make one prepared problem of one backend return ``make_x(n)`` as optimal."""
     prepared = alloc._stages[stage].problems[problem]
-    # the lp allocator's one-call form of its phases would bypass the injected solve
+    # the lp allocator's one-call form of its phases, and qp's compiled call of the
+    # box-QP kernel, would bypass the injected solve
     getattr(alloc, "_elastic", {}).pop(alloc._stages[stage].backend, None)
     if stage == 0 and hasattr(alloc, "_chain0"):
         alloc._chain0 = None
+    if stage == 0 and hasattr(alloc, "_box"):
+        alloc._box = None
     calls = []
 
     def solve(**_: object) -> Solution:
@@ -159,12 +162,13 @@ def test_a_backend_that_raises_is_followed_by_the_next(paper16):
     prepared = qp._stages[0].problems[0]
 
     def boom(**_: object) -> Solution:
-        raise ta.BackendError("daqp: boom")
+        raise ta.BackendError("boxqp: boom")
 
     prepared.solve = prepared.solve_x = boom
+    qp._box = None  # the compiled call of the kernel would bypass the patched solve
     result = qp.allocate([0.003, 0.004, 0.005, 0.01, 0.02, 0.03])
     assert result.status is ta.Status.OPTIMAL
-    assert result.backend == "qpsolvers:quadprog"
+    assert result.backend == qp.chain[1] == "daqp"
     assert "boom" in result.fallback_reason
 
 
@@ -176,7 +180,7 @@ def test_a_saturated_claim_for_a_reachable_demand_is_not_believed(paper16):
     assert _reachable(paper16, demand)
     result = qp.allocate(demand)
     assert result.status is ta.Status.OPTIMAL
-    assert result.backend == "qpsolvers:quadprog"
+    assert result.backend == qp.chain[1] == "daqp"
     assert "within reach" in result.fallback_reason
 
 

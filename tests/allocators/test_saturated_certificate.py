@@ -105,12 +105,12 @@ def test_lp_zeros_with_no_other_backend_fail_with_f_min(paper16, monkeypatch):
 
 
 def test_qp_zeros_from_daqp_give_the_next_backends_certified_answer(paper16, monkeypatch):
-    qp = ta.allocator("qp", paper16)
+    qp = ta.allocator("qp", paper16, backend="daqp")
     monkeypatch.setattr(_DaqpPrepared, "solve_x", lambda self, **kw: np.zeros(self.n))
     C = np.array([0, 0, 0, 1.0, 0, 0])
     a = qp.allocate(C)
     assert a.status is ta.Status.SATURATED, a.message
-    assert a.backend == "qpsolvers:quadprog", a.fallback_reason
+    assert a.backend == qp.chain[1] == "boxqp", a.fallback_reason
     assert "daqp: not the nearest attainable wrench" in a.fallback_reason
     assert a.fuel > 0.05
     wv = _weights(qp)
