@@ -130,10 +130,10 @@ def _start(F, iw, n, oq, olo, ohi, ox, os_):  # pragma: no cover - compiled
         xi = F[ox + i] if warm else 0.0
         if s == FIXED:  # fixed before, not now: from its lower bound
             s = AT_LOWER
-        if s == AT_LOWER and lo == -np.inf or s == AT_UPPER and hi == np.inf:
+        if (s == AT_LOWER and lo == -np.inf) or (s == AT_UPPER and hi == np.inf):
             s = FREE
         if s == FREE:
-            if not (xi == xi) or abs(xi) == np.inf:
+            if xi != xi or abs(xi) == np.inf:
                 xi = 0.0
             if xi <= lo:
                 xi = lo
@@ -216,7 +216,7 @@ def _delete(n, L, ford, pos, k, p):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _factor(F, iw, H, n, L, ford, pos, os_, anew):  # pragma: no cover - compiled
+def _factor(iw, H, n, L, ford, pos, os_, anew):  # pragma: no cover - compiled
     """Bring the factor to the free variables; their number, or -1 when singular.
 
     The factor of the previous iteration (or call) is updated, a row per variable
@@ -355,7 +355,9 @@ def _kkt(F, iw, n, olo, ohi, ox, og, os_, scale):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _blocked(F, iw, H, n, olo, ohi, ox, os_, free, k, z, e, y, alpha, block, side):  # pragma: no cover - compiled
+def _blocked(
+    F, iw, H, n, olo, ohi, ox, os_, free, k, z, e, y, alpha, block, side
+):  # pragma: no cover - compiled
     """The step when the box blocks the way to ``z``: the better of two feasible points.
 
     The step to the first blocking bound (``alpha``; that variable becomes active) and
@@ -407,7 +409,7 @@ def _release(F, iw, n, oH, oq, ox, os_, act, na, tol):  # pragma: no cover - com
     for c in range(na):
         i = act[c]
         st = iw[os_ + i]
-        if st == FIXED or st == FREE:
+        if st in (FIXED, FREE):
             continue
         row = oH + i * n
         g = F[oq + i]
@@ -416,17 +418,17 @@ def _release(F, iw, n, oH, oq, ox, os_, act, na, tol):  # pragma: no cover - com
             t = F[row + j] * F[ox + j]
             g += t
             m += abs(t)
-        if st == AT_LOWER and -g > tol * m or st == AT_UPPER and g > tol * m:
+        if (st == AT_LOWER and -g > tol * m) or (st == AT_UPPER and g > tol * m):
             iw[os_ + i] = FREE
             released += 1
     return released
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _face_minimiser(F, H, n, oq, ox, free, k, act, na, L, b, z, r):  # pragma: no cover - compiled
+def _face_minimiser(F, H, n, oq, ox, free, k, act, na, L, b, z):  # pragma: no cover - compiled
     """``z``: the minimiser over the free variables ``free[:k]``, the others held.
 
-    ``H_FF z = b = -(q_F + H_FW x_W)`` with the factor ``L``; ``r`` gets ``b``.
+    ``H_FF z = b = -(q_F + H_FW x_W)`` with the factor ``L``.
     """
     for a in range(k):
         row = free[a] * n
@@ -505,12 +507,12 @@ def solve(F, iw):  # pragma: no cover - compiled
             if iw[os_ + i] != FREE:
                 act[na] = i
                 na += 1
-        k = _factor(F, iw, H, n, L, ford, pos, os_, polish)
+        k = _factor(iw, H, n, L, ford, pos, os_, polish)
         if k < 0:
             status = SINGULAR
             break
         if k > 0:
-            _face_minimiser(F, H, n, oq, ox, ford, k, act, na, L, b, z, r)
+            _face_minimiser(F, H, n, oq, ox, ford, k, act, na, L, b, z)
             # the step towards it, as far as the box allows
             alpha = 1.0
             block = -1
@@ -519,7 +521,7 @@ def solve(F, iw):  # pragma: no cover - compiled
                 i = ford[a]
                 xi = F[ox + i]
                 za = z[a]
-                if not (za == za):
+                if za != za:
                     alpha = -1.0
                     break
                 if za < F[olo + i]:
@@ -548,7 +550,7 @@ def solve(F, iw):  # pragma: no cover - compiled
             i = act[c]
             st = iw[os_ + i]
             g = F[og + i]
-            if st == AT_LOWER and -g > F[1] * y[i] or st == AT_UPPER and g > F[1] * y[i]:
+            if (st == AT_LOWER and -g > F[1] * y[i]) or (st == AT_UPPER and g > F[1] * y[i]):
                 iw[os_ + i] = FREE
                 released += 1
         if released == 0:

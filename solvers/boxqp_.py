@@ -109,9 +109,7 @@ class _BoxQpPrepared(Prepared):
         self.iterations = int(self._I[4])
         return int(st)
 
-    def solve_x(
-        self, *, q: Any = None, b_eq: Any = None
-    ) -> FloatArray | None:
+    def solve_x(self, *, q: Any = None, b_eq: Any = None) -> FloatArray | None:
         """A new cost only: the kernel, warm, and the proven answer or None."""
         if b_eq is not None or not self.kernel:
             return super().solve_x(q=q, b_eq=b_eq)
@@ -136,7 +134,8 @@ class _BoxQpPrepared(Prepared):
         x = None if sol.status is not SolverStatus.OPTIMAL else sol.x
         return x, sol.status, sol.iterations, f"{sol.raw_status} ({fb.backend})"
 
-    def _solve(self, changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:
+    def _solve(self, changed: int) -> tuple[FloatArray | None, SolverStatus, int, str]:  # noqa: ARG002
+        # the buffers are the kernel's own: nothing to push, whatever changed
         if not self.kernel:
             return self._delegate()
         st = self.run()

@@ -108,7 +108,7 @@ def cache_dir() -> Path | None:
 
 
 @functools.lru_cache(maxsize=8)
-def _hashed(path: str, mtime: float, size: int) -> bytes:
+def _hashed(path: str, mtime: float, size: int) -> bytes:  # noqa: ARG001 - the cache key
     with open(path, "rb") as f:
         return hashlib.sha256(f.read()).digest()
 

@@ -11,12 +11,36 @@ checked by :mod:`thrustalloc.allocators.selection`, which uses this check.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping
 from typing import Any, Protocol
 
 from thrustalloc.errors import OptionError
 
-__all__ = ["HasOptions", "check_options"]
+__all__ = ["HasOptions", "caller_stacklevel", "check_options"]
+
+
+def caller_stacklevel() -> int:
+    """The ``stacklevel``, for the function calling this, of the first caller outside thrustalloc.
+
+    A warning from an allocator's ``__init__`` then names the user's line, whether the
+    allocator was built directly, by :func:`~thrustalloc.allocator` or through a
+    wrapper.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> def deprecated_here():
+    ...     warnings.warn("old", DeprecationWarning, stacklevel=caller_stacklevel())
+    >>> caller_stacklevel() >= 1
+    True
+    """
+    frame = inspect.currentframe()
+    level = 0
+    while frame is not None and frame.f_globals.get("__name__", "").startswith("thrustalloc"):
+        frame = frame.f_back
+        level += 1
+    return level
 
 
 class HasOptions(Protocol):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
 import warnings
 from collections.abc import Mapping, Sequence
 from types import MappingProxyType
@@ -17,8 +16,9 @@ from thrustalloc.allocators.base import Answer, register
 from thrustalloc.allocators.batch import BatchRows
 from thrustalloc.allocators.certificate import SATURATED_RTOL, not_nearest, qp_slack
 from thrustalloc.allocators.limits import rate_limit
+from thrustalloc.allocators.options import caller_stacklevel
 from thrustalloc.allocators.products import rows_times
-from thrustalloc.allocators.rows import scaled_rows
+from thrustalloc.allocators.rows import scaled_rows, solve_cost_rows
 from thrustalloc.allocators.saturation import check_policy, qp_problems, qp_saturated
 from thrustalloc.allocators.verdict import CERT_RTOL, Verdict
 from thrustalloc.config import ThrusterConfig
@@ -30,19 +30,10 @@ __all__ = ["QpAllocator"]
 
 _OPTIMAL = Status.OPTIMAL
 
-
-def _caller_outside() -> int:
-    """The ``stacklevel``, for the function calling this, of the first caller outside thrustalloc.
-
-    A warning from ``__init__`` then names the user's line, whether the allocator was
-    built directly, by :func:`~thrustalloc.allocator` or through a wrapper.
-    """
-    frame = inspect.currentframe()
-    level = 0
-    while frame is not None and frame.f_globals.get("__name__", "").startswith("thrustalloc"):
-        frame = frame.f_back
-        level += 1
-    return level
+#: Layouts of up to this many thrusters take the ``boxqp`` backend by default, larger
+#: ones DAQP (benchmarks/bench_allocators.py: per call, boxqp is the faster on paper16
+#: and on trajectories up to this size; DAQP on larger layouts).
+BOXQP_MAX_THRUSTERS = 24
 
 
 @register
@@ -70,8 +61,12 @@ class QpAllocator(SolvedAllocator):
 
     The regularised problem is ill-conditioned (ten eigenvalues of order ``eps``):
     interior-point and ADMM solvers at their default tolerances can return thrusts far
-    from the minimiser while their objective looks converged. The default backend is
-    the dual active-set solver DAQP, which returns the unique minimiser.
+    from the minimiser while their objective looks converged. The default backend,
+    up to ``BOXQP_MAX_THRUSTERS`` (24) thrusters, is ``boxqp``: a compiled primal
+    active-set method warm-started from the last call, whose answer passes the box
+    QP's KKT conditions, checked in the same compiled call as the cost, the met test
+    and a saturated answer's certificate; above, the dual active-set solver DAQP.
+    Both return the unique minimiser.
 
     Parameters
     ----------
@@ -101,13 +96,13 @@ class QpAllocator(SolvedAllocator):
     dt : float, optional
         Control period, s, of the rate limit (required with ``max_rate``).
     backend : str, optional
-        Solver backend (default ``"daqp"``).
+        Solver backend (default ``"boxqp"`` up to 24 thrusters, else ``"daqp"``).
     solver_settings : mapping, optional
         Passed to the chosen backend's ``prepare`` (not to the fallbacks).
     fallbacks : sequence of str, optional
         Backends tried in order when the chosen one gives no answer that passes the
-        verdict (default :attr:`default_chain`: ``daqp``, ``qpsolvers:quadprog``,
-        ``highs``, without the chosen one; ``()`` for none).
+        verdict (default :attr:`default_chain`: ``boxqp``, ``daqp``,
+        ``qpsolvers:quadprog``, ``highs``, without the chosen one; ``()`` for none).
     thrust_weights : array_like, shape (n,), optional
         Former name of ``weights`` (deprecated: taken with a ``DeprecationWarning``
         for one release; giving both is an error).
@@ -161,9 +156,11 @@ class QpAllocator(SolvedAllocator):
                 "qp: thrust_weights is deprecated and goes in the next release; "
                 "use weights (the same per-thruster weights)",
                 DeprecationWarning,
-                stacklevel=_caller_outside(),
+                stacklevel=caller_stacklevel(),
             )
             weights = thrust_weights
+        if backend is None:
+            backend = self.default_backend if config.n <= BOXQP_MAX_THRUSTERS else "daqp"
         super().__init__(config, backend, solver_settings, fallbacks, length)
         self._rate, self.max_rate, self.dt = rate_limit(config, max_rate, dt, "qp")
         self.saturation = check_policy(saturation, "qp")
@@ -393,39 +390,8 @@ class QpAllocator(SolvedAllocator):
                 status = np.empty(k, dtype=np.int64)
                 self._rows(self._K, *self._box, T, thrusts, status, iters)
                 settled = status == 0
-            else:
-                self._rows_one_by_one(stage, T, thrusts, settled, iters)
+            else:  # one solver call per row
+                Q = rows_times(T, self._G) + self._q0  # each row's cost
+                solve_cost_rows(stage, Q, thrusts, settled, iters)
                 thrusts *= self._f_scale
         return self._solved_rows(wrenches, (thrusts, np.zeros(k, dtype=bool), settled, iters))
-
-    def _rows_one_by_one(
-        self,
-        stage: Stage,
-        T: NDArray[np.float64],
-        thrusts: NDArray[np.float64],
-        settled: NDArray[np.bool_],
-        iters: NDArray[np.int64],
-    ) -> None:
-        """One solver call per row (a backend without the compiled loop), scaled units."""
-        Q = rows_times(T, self._G) + self._q0  # each row's cost
-        prepared = stage.problems[0]
-        fast = prepared.solve_x if stage.fast else None
-        optimal = SolverStatus.OPTIMAL
-        for i in range(len(T)):
-            try:
-                if fast is not None:
-                    x = fast(q=Q[i])
-                    if x is not None:
-                        thrusts[i] = x
-                        settled[i] = True
-                        continue
-                sol = prepared.solve(q=Q[i])
-            except Exception:  # the per-call path retries this row on the chain
-                stage.reset()
-                continue
-            iters[i] = sol.iterations
-            if sol.status is optimal:
-                thrusts[i] = sol.x
-                settled[i] = True
-            else:
-                stage.reset()

@@ -11,7 +11,7 @@ here reads an allocator's state: what it needs is passed in.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,6 +20,7 @@ from thrustalloc.allocation import Allocation
 from thrustalloc.allocators.batch import FAILED, OPTIMAL, OUT_OF_LIMITS, SATURATED, BatchRows
 from thrustalloc.allocators.verdict import Check, ReachResult, Verdict
 from thrustalloc.config import ThrusterConfig
+from thrustalloc.solvers import SolverStatus
 
 __all__ = [
     "call_rows",
@@ -28,6 +29,7 @@ __all__ = [
     "huge_scaled",
     "loop_rows",
     "scaled_rows",
+    "solve_cost_rows",
     "solved_rows",
 ]
 
@@ -306,3 +308,34 @@ def _saturated_note(
         return f"demand outside the attainable set: {what}"
 
     return lazy
+
+
+def solve_cost_rows(
+    stage: Any, Q: FloatArray, thrusts: FloatArray, settled: NDArray[np.bool_], iters: np.ndarray
+) -> None:
+    """Solve the first problem of ``stage`` for each cost row of ``Q``, one call per row.
+
+    Into ``thrusts`` (the solver's units), ``settled`` (an optimal answer) and
+    ``iters``; a row whose solve raises or is not optimal resets the stage (the next
+    row starts cold) and is left to the per-call path.
+    """
+    prepared = stage.problems[0]
+    fast = prepared.solve_x if stage.fast else None
+    for i in range(len(Q)):
+        try:
+            if fast is not None:
+                x = fast(q=Q[i])
+                if x is not None:
+                    thrusts[i] = x
+                    settled[i] = True
+                    continue
+            sol = prepared.solve(q=Q[i])
+        except Exception:  # the per-call path retries this row on the chain
+            stage.reset()
+            continue
+        iters[i] = sol.iterations
+        if sol.status is SolverStatus.OPTIMAL:
+            thrusts[i] = sol.x
+            settled[i] = True
+        else:
+            stage.reset()
