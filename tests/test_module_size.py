@@ -17,6 +17,7 @@ MAX_LINES = 400
 
 #: The compiled kernels, exempt from the line limit.
 KERNELS = {
+    "solvers/_boxqp_kernel.py",
     "solvers/_branch_kernel.py",
     "solvers/_simplex_kernel.py",
     "thrustalloc/_span_kernel.py",
