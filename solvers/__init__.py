@@ -16,7 +16,7 @@ fixed order, fastest exact ones first:
 1. ``daqp`` (dual active set, LP and QP),
 2. ``highs`` (highspy: dual simplex for LPs, active-set QP),
 3. ``clarabel`` (interior point, LP and QP),
-4. ``osqp`` (ADMM, LP and QP, approximate),
+4. ``osqp`` (ADMM, LP and QP; approximate for LPs),
 5. ``qpsolvers:<solver>`` for ``quadprog, daqp, clarabel, highs, osqp, proxqp, piqp,
    cvxopt, ecos, scs`` (QP only),
 6. ``cvxpy:<SOLVER>`` for ``CLARABEL, HIGHS, DAQP, OSQP, SCIPY, ECOS, SCS``.

@@ -17,6 +17,7 @@ import numpy as np
 from thrustalloc.errors import BackendError
 
 from .base import Backend, Prepared
+from .polish import polish_setting, polished
 from .problems import LP, QP, FloatArray, SolverStatus, stack_rows
 from .registry import register
 
@@ -52,6 +53,8 @@ class _ClarabelPrepared(Prepared):
             if isinstance(problem, LP)
             else sparse.triu(sparse.csc_matrix(problem.P), format="csc")
         )
+        settings = dict(settings)
+        self._polish = polish_setting(settings, problem)
         cones = []
         if m_eq:
             cones.append(clarabel.ZeroConeT(m_eq))
@@ -110,10 +113,12 @@ class _ClarabelPrepared(Prepared):
         raw = str(sol.status)
         status = _STATUS.get(raw, SolverStatus.FAILED)
         iters = int(sol.iterations)
+        x = None
         if status is SolverStatus.OPTIMAL or raw in ("AlmostSolved", "MaxIterations"):
             x = np.array(sol.x, dtype=float)
-            return (x if np.all(np.isfinite(x)) else None), status, iters, raw
-        return None, status, iters, raw
+            x = x if np.all(np.isfinite(x)) else None
+        x, status, raw = polished(self, self._polish, x, status, raw)
+        return x, status, iters, raw
 
 
 class ClarabelBackend(Backend):
@@ -126,18 +131,23 @@ class ClarabelBackend(Backend):
     a different (equally optimal) ``x`` than a vertex method, and on ill-conditioned
     QPs ``x`` is only determined to about ``sqrt(tol / lambda_min(P))``.
 
-    Labelled approximate for both kinds. QPs: ``x`` off by up to 6e-3 of the bound range
-    on ``P = D'D + 1e-6 I`` (rank 6). LPs: objectives agree to 1e-10 on a single LP,
-    but a lexicographic pair (least fuel subject to an error bound found by a first LP)
-    inherits the first LP's error times the bound's multiplier: up to 2e-7 relative,
-    measured on the ``lp`` allocator's saturated demands; tighter tolerances (1e-12)
-    made it worse (the solver stops short of them).
+    QPs without inequality rows are exact: Clarabel's answer (``x`` off by up to 1.4e-2
+    of the bound range on the ``qp`` allocator's problem, whose ``P`` has ten
+    eigenvalues of order 1e-6) is the starting guess of the solver-neutral KKT polish
+    (:mod:`thrustalloc.solvers.polish`), whose answer is returned only when its
+    certificate bounds ``|x - x*|`` by 1e-7; else Clarabel's own answer is returned,
+    with ``raw_status`` saying it is approximate (``kkt_polish=False`` always returns
+    Clarabel's own). Labelled approximate for LPs: objectives agree to 1e-10 on a
+    single LP, but a lexicographic pair (least fuel subject to an error bound found by
+    a first LP) inherits the first LP's error times the bound's multiplier: up to 2e-7
+    relative, measured on the ``lp`` allocator's saturated demands; tighter tolerances
+    (1e-12) made it worse (the solver stops short of them).
     """
 
     name = "clarabel"
     kinds = frozenset({"lp", "qp"})
     requires = ("clarabel", "scipy")
-    approximate = frozenset({"lp", "qp"})
+    approximate = frozenset({"lp"})
     install = "pip install clarabel"
     defaults: ClassVar[dict[str, Any]] = {
         "verbose": False,

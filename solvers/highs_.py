@@ -21,6 +21,7 @@ import numpy as np
 from thrustalloc.errors import BackendError
 
 from .base import Backend, Prepared
+from .polish import polish_setting, polished
 from .problems import LP, QP, FloatArray, SolverStatus, stack_rows
 from .registry import register
 
@@ -60,6 +61,7 @@ class _HighsPrepared(Prepared):
         h.setOptionValue("output_flag", False)
         settings = dict(settings)
         self._warm = bool(settings.pop("warm_start", True))
+        self._polish = polish_setting(settings, problem)
         for k, v in settings.items():
             if h.setOptionValue(k, v) != highspy.HighsStatus.kOk:
                 raise BackendError(f"{backend}: cannot set option {k!r} to {v!r}")
@@ -189,18 +191,25 @@ class _HighsPrepared(Prepared):
         info = h.getInfo()
         iters = int(info.simplex_iteration_count) + max(int(info.qp_iteration_count), 0)
         if status is not SolverStatus.OPTIMAL:
+            self.error_bound = np.nan
             return None, status, iters, raw
-        return np.array(h.getSolution().col_value), status, iters, raw
+        x, status, raw = polished(
+            self, self._polish, np.array(h.getSolution().col_value), status, raw
+        )
+        return x, status, iters, raw
 
 
 class HighsBackend(Backend):
     """HiGHS via highspy: dual simplex for LPs, primal active set for QPs.
 
     Exact for LPs: dual simplex ends on a basis, so LP objectives match any other
-    exact solver to round-off.  QPs: on well-conditioned problems the minimiser agrees
-    to 1e-6, but on ill-conditioned ones (``P = D'D + 1e-6 I``, ``D`` of rank 6) the
-    QP solver stops with ``x`` up to ~0.14 away from the unique minimiser while the
-    objective agrees (measured); use ``daqp`` for those.  Defaults
+    exact solver to round-off.  QPs: on ill-conditioned problems (``P = D'D + 1e-6 I``,
+    ``D`` of rank 6) the QP solver stops with ``x`` up to ~0.14 away from the unique
+    minimiser while the objective agrees (measured); its answer is the starting guess
+    of the solver-neutral KKT polish (:mod:`thrustalloc.solvers.polish`), whose answer
+    is returned only when its certificate bounds ``|x - x*|`` by 1e-7 (so QPs without
+    inequality rows are exact); else HiGHS' own, with ``raw_status`` saying it is
+    approximate (``kkt_polish=False`` always returns HiGHS' own).  Defaults
     tighten primal and dual feasibility tolerances to 1e-9 and switch presolve off
     so that statuses are definite (no ``Primal infeasible or unbounded``) and hot
     starts reuse the basis of the previous solve.  The QP solver of highspy 1.16 was
@@ -215,7 +224,7 @@ class HighsBackend(Backend):
     name = "highs"
     kinds = frozenset({"lp", "qp"})
     requires = ("highspy",)
-    approximate = frozenset({"qp"})  # its QP solver stops with x off (see above)
+    approximate: frozenset[str] = frozenset()  # QPs: certified by the polish (see above)
     install = "pip install highspy"
     defaults: ClassVar[dict[str, Any]] = {
         "presolve": "off",

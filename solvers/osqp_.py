@@ -12,6 +12,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .base import Backend, Prepared
+from .polish import polish_setting, polished
 from .problems import LP, QP, FloatArray, SolverStatus, stack_rows
 from .registry import register
 
@@ -36,6 +37,8 @@ class _OsqpPrepared(Prepared):
             if isinstance(problem, LP)
             else sparse.triu(sparse.csc_matrix(problem.P), format="csc")
         )
+        settings = dict(settings)
+        self._polish = polish_setting(settings, problem)
         solver = osqp.OSQP()
         solver.setup(P, self.cost.copy(), A_all, self._l.copy(), self._u.copy(), **settings)
         self._solver = solver
@@ -75,31 +78,37 @@ class _OsqpPrepared(Prepared):
         info = res.info
         code = int(info.status_val)
         status = self._status.get(code, SolverStatus.FAILED)
+        x = None
         if status is SolverStatus.OPTIMAL or code in self._keep_x:
             x = np.array(res.x, dtype=float)
             if not np.all(np.isfinite(x)):
                 x = None
-            return x, status, int(info.iter), str(info.status)
-        return None, status, int(info.iter), str(info.status)
+        x, status, raw = polished(self, self._polish, x, status, str(info.status))
+        return x, status, int(info.iter), raw
 
 
 class OsqpBackend(Backend):
     """OSQP, first-order ADMM solver with solution polishing (LP and QP).
 
-    Marked approximate: ADMM converges linearly at best, so even with
-    ``eps_abs = eps_rel = 1e-9`` and ``polish=True`` the returned point is only as
-    good as the polishing step, which fails (silently falling back to the ADMM
-    iterate) on degenerate LPs and on ill-conditioned QPs such as
-    ``P = D'D + 1e-6 I`` with ``D`` of rank 6: the objective looks converged while
-    ``x`` can be far (up to a sizeable fraction of the bound range) from the unique
-    minimiser.  A status ``solved inaccurate`` or ``maximum iterations reached`` is
-    reported as ``FAILED`` with the last iterate as ``x``.
+    ADMM converges linearly at best, so even with ``eps_abs = eps_rel = 1e-9`` and
+    OSQP's own polishing the point can be far from the minimiser on ill-conditioned
+    QPs (up to 8e-4 of the bound range on the ``qp`` allocator's problem, ``P`` with ten
+    eigenvalues of order 1e-6) while the objective looks converged. QPs without
+    inequality rows are exact all the same: OSQP's answer is the starting guess of the
+    solver-neutral KKT polish (:mod:`thrustalloc.solvers.polish`), whose answer is
+    returned only when its certificate bounds ``|x - x*|`` by 1e-7, also after
+    ``solved inaccurate`` or ``maximum iterations reached``; else OSQP's own answer is
+    returned, with ``raw_status`` saying it is approximate (``kkt_polish=False``
+    always returns OSQP's own). A status ``solved inaccurate`` or ``maximum iterations
+    reached`` left uncertified is reported as ``FAILED`` with the last iterate as ``x``.
+    Labelled approximate for LPs: OSQP's polishing fails (silently falling back to the
+    ADMM iterate) on degenerate LPs, and there is nothing to certify an LP with.
     """
 
     name = "osqp"
     kinds = frozenset({"lp", "qp"})
     requires = ("osqp", "scipy")
-    approximate = frozenset({"lp", "qp"})
+    approximate = frozenset({"lp"})
     install = "pip install osqp"
     defaults: ClassVar[dict[str, Any]] = {
         "verbose": False,

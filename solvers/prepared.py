@@ -90,6 +90,8 @@ class Prepared(abc.ABC):
         self._nan.setflags(write=False)
         self._cost_now: FloatArray | None = None
         self._pending = 0  # flags of vectors changed outside solve() (set_bounds)
+        #: Certified bound on ``|x - x*|`` of the last answer (NaN: none); set by _solve.
+        self.error_bound = np.nan
 
     def set_bounds(self, lb: ArrayLike | None = None, ub: ArrayLike | None = None) -> None:
         """Change the variable bounds for the following solves.
@@ -191,7 +193,14 @@ class Prepared(abc.ABC):
         if half_p is None:
             return Solution(x, status, (cost, x), iterations, elapsed, self.backend, raw)
         return Solution(
-            x, status, lambda: x @ (half_p @ x + cost), iterations, elapsed, self.backend, raw
+            x,
+            status,
+            lambda: x @ (half_p @ x + cost),
+            iterations,
+            elapsed,
+            self.backend,
+            raw,
+            self.error_bound,
         )
 
     def solve_x(

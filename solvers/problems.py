@@ -219,6 +219,11 @@ class Solution:
         Name of the backend (``"daqp"``, ``"cvxpy:CLARABEL"``, ...).
     raw_status : str
         The backend's own status, for diagnostics.
+    error_bound : float
+        Proven bound on ``|x - x*|_2``, the distance to the minimiser, when the answer
+        was certified (see :mod:`thrustalloc.solvers.polish`); NaN when it carries no
+        certificate (an exact backend's own answer, or an approximate answer whose
+        certificate failed: ``raw_status`` then says so).
 
     Examples
     --------
@@ -235,6 +240,7 @@ class Solution:
     solve_time: float
     backend: str
     raw_status: str
+    error_bound: float
 
     def __init__(
         self,
@@ -245,6 +251,7 @@ class Solution:
         solve_time: float,
         backend: str,
         raw_status: str = "",
+        error_bound: float = np.nan,
     ) -> None:
         # straight into the instance dict: the frozen __setattr__ is slow on a hot path
         self.__dict__.update(
@@ -255,6 +262,7 @@ class Solution:
             solve_time=solve_time,
             backend=backend,
             raw_status=raw_status,
+            error_bound=error_bound,
         )
 
     @cached_property
