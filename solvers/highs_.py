@@ -21,7 +21,7 @@ import numpy as np
 from thrustalloc.errors import BackendError
 
 from .base import Backend, Prepared
-from .polish import polish_setting, polished
+from .certified import polish_setting, polished
 from .problems import LP, QP, FloatArray, SolverStatus, stack_rows
 from .registry import register
 

@@ -12,7 +12,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .base import Backend, Prepared
-from .polish import polish_setting, polished
+from .certified import polish_setting, polished
 from .problems import LP, QP, FloatArray, SolverStatus, stack_rows
 from .registry import register
 

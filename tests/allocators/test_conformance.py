@@ -215,6 +215,23 @@ def test_qp_thrusts_agree_across_backends(backend, layout):
     )
 
 
+POLISHED_QP = [b for b in ("highs", "clarabel", "osqp") if b in ta.available_backends("qp")]
+
+
+@pytest.mark.parametrize("layout", LAYOUTS)
+@pytest.mark.parametrize("backend", POLISHED_QP)
+def test_polished_qp_backends_answer_as_daqp_themselves(backend, layout):
+    """Without fallbacks, each row answered by the backend itself, within 1e-6 f_max of daqp."""
+    assert not get_backend(backend).is_approximate("qp")
+    cfg = layouts()[layout]
+    alloc = ta.allocator("qp", cfg, backend=backend, fallbacks=())
+    got = [alloc.allocate(w) for w in demands(layout)]
+    assert all(r.backend == backend and r.valid for r in got)
+    daqp = np.array([r.thrusts for r in results("qp", "daqp", layout)])
+    thrusts = np.array([r.thrusts for r in got])
+    np.testing.assert_allclose(thrusts / cfg.f_max, daqp / cfg.f_max, atol=QP_X_ATOL, rtol=0)
+
+
 def test_every_known_backend_is_either_available_or_names_its_install_command():
     for backend in all_backends():
         if backend.available():

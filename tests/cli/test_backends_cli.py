@@ -51,4 +51,6 @@ def test_backends_table_marks_approximate_kinds(capsys):
     header = out[0].split()
     assert header == ["backend", "solves", "exact", "approximate", "installed"]
     osqp = next(line.split() for line in out if line.startswith("osqp "))
-    assert osqp[2] == "-" and osqp[3] == "lp,qp"
+    assert osqp[2] == "qp" and osqp[3] == "lp"  # its QPs certified by the KKT polish
+    wrapped = next(line.split() for line in out if line.startswith("qpsolvers:osqp "))
+    assert wrapped[2] == "-" and wrapped[3] == "qp"

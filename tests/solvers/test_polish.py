@@ -14,7 +14,8 @@ from conftest import qp_reference
 from scipy.optimize import lsq_linear
 
 from thrustalloc.solvers import QP, SolverStatus, available_backends, get_backend
-from thrustalloc.solvers.polish import POLISH_TOL, KktPolish, polish_for, polished
+from thrustalloc.solvers.certified import polish_for, polished
+from thrustalloc.solvers.polish import POLISH_TOL, KktPolish
 
 POLISHED = [b for b in ("highs", "clarabel", "osqp") if b in available_backends("qp")]
 
