@@ -46,6 +46,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .jitcache import compile_notice
 from .problems import FloatArray
 
 __all__ = ["POLISH_TOL", "KktPolish"]
@@ -57,8 +58,6 @@ POLISH_TOL = 1e-7
 ROW_TOL = 1e-11
 
 _U = np.finfo(float).eps
-_LONG = np.longdouble  # 64-bit significand on x86; plain double elsewhere (looser bound)
-_U_LONG = float(np.finfo(_LONG).eps)
 
 
 class KktPolish:
@@ -103,12 +102,16 @@ class KktPolish:
         self.n, self.m = n, self.A.shape[0]
         self.tol = float(tol)
         self.max_steps = n + 10 if max_steps is None else int(max_steps)
-        self._P_long = self.P.astype(_LONG)
-        self._A_long = self.A.astype(_LONG)
-        self._absP = np.abs(self.P)
-        self._absA = np.abs(self.A)
+        from . import _polish_kernel  # imports numba
+
+        self._kernel = _polish_kernel
+        self._no_rows = np.zeros(0)
         self._c = max(float(np.mean(np.diag(self.P))), _U)  # the active-set test's scale
         self.mu = self._modulus()
+        with compile_notice("polish", _polish_kernel.__file__, "the KKT polish kernel", 15):
+            # compiles or loads the kernel now, not on the first solve
+            zero, one = np.zeros(n), np.ones(n)
+            self.polish(zero, zero, -one, one, None if self.m == 0 else np.zeros(self.m))
 
     def _modulus(self) -> float:
         Z = np.eye(self.n)
@@ -150,73 +153,33 @@ class KktPolish:
         bound : float
             Proven bound on ``|x - x*|_2`` of the refined point (``inf`` when none).
         """
-        if not self.mu > 0 or not np.all(np.isfinite(x)):
+        if not self.mu > 0 or not np.isfinite(x).all():
             return None, np.inf
-        b = np.zeros(0) if b_eq is None else np.asarray(b_eq, dtype=float)
-        point = self._dual_steps(x, q, lb, ub, b)
-        bound = np.inf if point is None else self.certify(*point, q, lb, ub, b)
-        if not bound <= self._limit(lb, ub):  # the fast steps cycled: the safe ones
-            point = self._primal_steps(np.clip(x, lb, ub), q, lb, ub, b)
-            bound = np.inf if point is None else self.certify(*point, q, lb, ub, b)
-        if point is not None and bound <= self._limit(lb, ub):
-            return point[0], bound
+        b = self._no_rows if b_eq is None else np.ascontiguousarray(b_eq, dtype=float)
+        kernel, P, A, n = self._kernel, self.P, self.A, self.n
+        limit = self._limit(lb, ub)
+        z, y = np.empty(n), np.empty(self.m)
+        lower, upper = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
+        L = self._guess_gradient(x, q, lb, ub)
+        bound = np.inf
+        if kernel.dual_steps(
+            P, q, A, b, lb, ub, x, L, self._c, self.max_steps, z, y, lower, upper
+        ):
+            bound = kernel.certify(P, q, A, b, lb, ub, z, y, self.mu, ROW_TOL)
+            if bound <= limit:
+                return z, bound
+        # the fast steps cycled or missed: the safe ones, each lowering the cost
+        start = np.clip(x, lb, ub)
+        if kernel.primal_steps(P, q, A, b, lb, ub, start, 3 * n + 10, z, y, lower, upper):
+            bound = kernel.certify(P, q, A, b, lb, ub, z, y, self.mu, ROW_TOL)
+            if bound <= limit:
+                return z, bound
         return None, bound
 
     def _limit(self, lb: FloatArray, ub: FloatArray) -> float:
         """The accepted bound: ``tol`` times ``max(1, largest finite |bound|)``."""
         ends = np.abs(np.concatenate([lb, ub]))
         return self.tol * max(1.0, float(np.max(ends[np.isfinite(ends)], initial=0.0)))
-
-    def _dual_steps(
-        self, x: FloatArray, q: FloatArray, lb: FloatArray, ub: FloatArray, b: FloatArray
-    ) -> tuple[FloatArray, FloatArray] | None:
-        """Primal-dual active-set steps from the guess at ``x`` (fast; may cycle)."""
-        lower, upper = self._guess(x, q, lb, ub)
-        for _ in range(self.max_steps):
-            point = self._solve_fixed(q, lb, ub, b, lower, upper)
-            if point is None:
-                return None
-            z, y = point
-            L = self.P @ z + q + self.A.T @ y
-            new_lower, new_upper = self._sets(z, L, lb, ub, lower | upper)
-            if (new_lower == lower).all() and (new_upper == upper).all():
-                return np.clip(z, lb, ub), y
-            lower, upper = new_lower, new_upper
-        return None
-
-    def _primal_steps(
-        self, x: FloatArray, q: FloatArray, lb: FloatArray, ub: FloatArray, b: FloatArray
-    ) -> tuple[FloatArray, FloatArray] | None:
-        """Primal active-set steps from ``x`` within the bounds (each lowers the cost)."""
-        if self.m and np.max(np.abs(self.A @ x - b)) > ROW_TOL * max(1.0, np.max(np.abs(b))):
-            return None  # no feasible start
-        lower, upper = (x <= lb) | (lb == ub), (x >= ub) & (lb < ub)
-        x = np.where(lower, lb, np.where(upper, ub, x))
-        for _ in range(3 * self.n + 10):
-            point = self._solve_fixed(q, lb, ub, b, lower, upper, x)
-            if point is None:
-                return None
-            z, y = point
-            d = z - x
-            free = ~(lower | upper)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                room = np.where(d < 0, (lb - x) / d, np.where(d > 0, (ub - x) / d, np.inf))
-            room[~free] = np.inf
-            j = int(np.argmin(room))
-            if room[j] < 1.0:  # a bound blocks the step: hold it
-                x = x + room[j] * d
-                hit_lower = d[j] < 0
-                x[j] = lb[j] if hit_lower else ub[j]
-                lower[j], upper[j] = hit_lower, not hit_lower
-                continue
-            x = z
-            L = self.P @ x + q + self.A.T @ y
-            wrong = np.where(lower & (lb < ub), -L, 0.0) + np.where(upper, L, 0.0)
-            k = int(np.argmax(wrong))
-            if wrong[k] <= 0:
-                return x, y
-            lower[k] = upper[k] = False  # release the bound whose multiplier is wrong
-        return None
 
     def certify(
         self,
@@ -253,31 +216,14 @@ class KktPolish:
         >>> bool(bound < 1e-15)
         True
         """
-        if not self.mu > 0 or np.any(x < lb) or np.any(x > ub):
-            return np.inf
-        if self.m:
-            b = np.asarray(b_eq, dtype=float)
-            if np.max(np.abs(self.A @ x - b)) > ROW_TOL * max(1.0, float(np.max(np.abs(b)))):
-                return np.inf
-        # L in extended precision, with a bound on its round-off: x and y are the
-        # doubles given, so the certificate is about this very point
-        xl, yl = x.astype(_LONG), np.asarray(y, dtype=_LONG)
-        L = self._P_long @ xl + q.astype(_LONG) + self._A_long.T @ yl
-        size = self._absP @ np.abs(x) + np.abs(q) + self._absA.T @ np.abs(y)
-        err = (self.n + self.m + 2) * _U_LONG * size
-        L = L.astype(float)
-        at_lb, at_ub = x <= lb, x >= ub
-        v = np.abs(L) + err  # a free variable: any L_i breaks the conditions
-        v[at_lb] = np.maximum(0.0, err[at_lb] - L[at_lb])  # the true L_i may be below 0
-        up = at_ub & ~at_lb
-        v[up] = np.maximum(0.0, L[up] + err[up])
-        v[at_lb & at_ub] = 0.0  # a fixed variable
-        return float(np.linalg.norm(v)) / self.mu
+        b = self._no_rows if b_eq is None else np.ascontiguousarray(b_eq, dtype=float)
+        y = np.ascontiguousarray(y, dtype=float)
+        return float(self._kernel.certify(self.P, q, self.A, b, lb, ub, x, y, self.mu, ROW_TOL))
 
-    def _guess(
+    def _guess_gradient(
         self, x: FloatArray, q: FloatArray, lb: FloatArray, ub: FloatArray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The bounds active at ``x``, by the active-set test on ``x`` and its gradient."""
+    ) -> FloatArray:
+        """The gradient at ``x`` the first active-set test uses (rows: multipliers fitted)."""
         L = self.P @ x + q
         if self.m:  # row multipliers fitted on the variables inside their bounds
             span = np.where(np.isfinite(ub - lb), ub - lb, 1.0)
@@ -285,52 +231,4 @@ class KktPolish:
             if np.any(inside):
                 y = np.linalg.lstsq(self.A[:, inside].T, -L[inside], rcond=None)[0]
                 L = L + self.A.T @ y
-        return self._sets(x, L, lb, ub, np.ones(self.n, dtype=bool))
-
-    def _sets(
-        self, x: FloatArray, L: FloatArray, lb: FloatArray, ub: FloatArray, active: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Next active sets: ``lam + c (l - x) > 0`` at lower, ``lam + c (u - x) < 0`` at upper."""
-        lam = np.where(active, L, 0.0)
-        c = self._c
-        lower = lam + c * (lb - x) > 0
-        upper = (lam + c * (ub - x) < 0) & ~lower
-        fixed = lb == ub
-        lower |= fixed
-        upper &= ~fixed
-        return lower, upper
-
-    def _solve_fixed(
-        self,
-        q: FloatArray,
-        lb: FloatArray,
-        ub: FloatArray,
-        b: FloatArray,
-        lower: np.ndarray,
-        upper: np.ndarray,
-        at: FloatArray | None = None,
-    ) -> tuple[FloatArray, FloatArray] | None:
-        """The minimiser with the given bounds held, the others free (None if singular).
-
-        The held variables take their bound, or their value in ``at`` when given.
-        """
-        z = np.where(lower, lb, np.where(upper, ub, 0.0)) if at is None else at.copy()
-        free = ~(lower | upper)
-        if not np.all(np.isfinite(z[~free])):
-            return None
-        k = int(free.sum())
-        rhs_x = -(q[free] + self.P[np.ix_(free, ~free)] @ z[~free])
-        if self.m:
-            Af = self.A[:, free]
-            K = np.block([[self.P[np.ix_(free, free)], Af.T], [Af, np.zeros((self.m, self.m))]])
-            rhs = np.concatenate([rhs_x, b - self.A[:, ~free] @ z[~free]])
-        else:
-            K, rhs = self.P[np.ix_(free, free)], rhs_x
-        try:
-            sol = np.linalg.solve(K, rhs) if rhs.size else rhs
-        except np.linalg.LinAlgError:
-            return None
-        if not np.all(np.isfinite(sol)):
-            return None
-        z[free] = sol[:k]
-        return z, sol[k:]
+        return L

@@ -18,6 +18,7 @@ MAX_LINES = 400
 #: The compiled kernels, exempt from the line limit.
 KERNELS = {
     "solvers/_branch_kernel.py",
+    "solvers/_polish_kernel.py",
     "solvers/_simplex_kernel.py",
     "thrustalloc/_span_kernel.py",
     "thrustalloc/allocators/_qp_kernel.py",
