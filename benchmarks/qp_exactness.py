@@ -7,8 +7,9 @@ allocator is built on each backend without fallbacks, with the backend's KKT pol
 allocator on daqp (exact active set). Printed per backend: the largest difference in
 units of ``f_max``, the rows over 1e-6 ``f_max``, the rows the backend did not answer,
 the rows whose answer was certified (``Solution.error_bound``, solving the same QP
-through the backend directly), the largest certified bound, and the microseconds per
-``allocate()`` call over the demands.
+through the backend directly), the largest certified bound, the microseconds per
+``allocate()`` call over the demands, and the microseconds the polish alone takes on
+the backend's own answer to that QP (best of three passes).
 
 Run: ``python benchmarks/qp_exactness.py [--backends highs,clarabel,osqp]``.
 """
@@ -25,6 +26,7 @@ import numpy as np
 import thrustalloc as ta
 from thrustalloc.allocators._solved import wrench_weights
 from thrustalloc.solvers import QP, get_backend
+from thrustalloc.solvers.polish import KktPolish
 
 TESTS = Path(__file__).resolve().parents[1] / "tests"
 sys.path[:0] = [str(TESTS), str(TESTS / "allocators")]
@@ -47,18 +49,32 @@ def thrusts(backend: str, layout: str, polish: bool) -> tuple[np.ndarray, np.nda
     return np.array(rows), np.array(answered), us
 
 
-def certified(backend: str, layout: str) -> tuple[int, float]:
-    """Rows whose answer the backend's polish certified, and the largest bound."""
+def certified(backend: str, layout: str) -> tuple[int, float, float]:
+    """Rows the backend's polish certified, the largest bound, and us per polish.
+
+    The same QP as the allocator's, solved through the backend directly; the polish is
+    timed alone (best of three passes) on the backend's own answers.
+    """
     cfg = layouts()[layout]
     wv, f_ref = wrench_weights(cfg), cfg.f_max.max()
     M = (wv / f_ref)[:, None] * cfg.D * cfg.f_max
     P = 2.0 * (M.T @ M + 1e-6 * np.eye(cfg.n))
     P = 0.5 * (P + P.T)
-    qp = QP(P, np.zeros(cfg.n), lb=cfg.f_min / cfg.f_max, ub=np.ones(cfg.n))
+    lb, ub = cfg.f_min / cfg.f_max, np.ones(cfg.n)
+    qp = QP(P, np.zeros(cfg.n), lb=lb, ub=ub)
+    costs = [-2.0 * M.T @ (wv * C / f_ref) for C in demands(layout)]
     prepared = get_backend(backend).prepare(qp)
-    bounds = [prepared.solve(q=-2.0 * M.T @ (wv * C / f_ref)).error_bound for C in demands(layout)]
+    bounds = np.array([prepared.solve(q=q).error_bound for q in costs])
+    own = get_backend(backend).prepare(qp, kkt_polish=False)
+    answers = [(own.solve(q=q).x, q) for q in costs]
+    polish, best = KktPolish(P), np.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for x, q in answers:
+            polish.polish(x, q, lb, ub)
+        best = min(best, (time.perf_counter() - t0) / len(answers) * 1e6)
     done = np.isfinite(bounds)
-    return int(done.sum()), float(np.max(np.array(bounds)[done], initial=0.0))
+    return int(done.sum()), float(np.max(bounds[done], initial=0.0)), best
 
 
 def main() -> None:
@@ -70,7 +86,7 @@ def main() -> None:
     print(f"{total} conformance demands on {', '.join(LAYOUTS)}; differences in f_max")
     print(
         f"{'backend':10s} {'polish':6s} {'max |du|':>9s} {'>1e-6':>6s} {'no answer':>9s} "
-        f"{'certified':>9s} {'max bound':>9s} {'us/call':>8s}"
+        f"{'certified':>9s} {'max bound':>9s} {'us/call':>8s} {'polish us':>9s}"
     )
     for backend in args.backends.split(","):
         for polish in (False, True):
@@ -82,14 +98,15 @@ def main() -> None:
                 over += int(np.sum(diff[answered] > 1e-6))
                 missing += int(np.sum(~answered))
                 us.append(t)
-            cert, bound = ("-", "-")
+            cert, bound, polish_us = "-", "-", "-"
             if polish:
                 counts = [certified(backend, layout) for layout in LAYOUTS]
-                cert = str(sum(c for c, _ in counts))
-                bound = f"{max(b for _, b in counts):.1e}"
+                cert = str(sum(c[0] for c in counts))
+                bound = f"{max(c[1] for c in counts):.1e}"
+                polish_us = f"{np.mean([c[2] for c in counts]):.1f}"
             print(
                 f"{backend:10s} {'on' if polish else 'off':6s} {worst:9.1e} {over:6d} "
-                f"{missing:9d} {cert:>9s} {bound:>9s} {np.mean(us):8.0f}"
+                f"{missing:9d} {cert:>9s} {bound:>9s} {np.mean(us):8.0f} {polish_us:>9s}"
             )
 
 

@@ -13,10 +13,14 @@ still a good guess of which bounds hold at ``x*``. :class:`KktPolish` starts fro
 guess and runs primal-dual active-set steps: fix the guessed bounds, solve the
 remaining equality-constrained system exactly (one dense KKT solve), move the
 variables that left their box to their bound and release the bounds whose multiplier
-has the wrong sign, until the guess repeats.
+has the wrong sign, until the guess repeats. Should those steps cycle (they can on a
+``P`` that is not an M-matrix), primal active-set steps from the answer clipped to the
+bounds take over: each lowers the cost, so they end. The steps and the certificate are
+compiled (:mod:`thrustalloc.solvers._polish_kernel`, numba, cached on disk).
 
 Nothing is taken on the solvers' word. The answer is accepted only when the
-certificate holds: with ``L = P x + q + A^T y`` and ``v_i`` the part of ``L_i`` that
+certificate holds: with ``L = P x + q + A^T y`` (compensated sums: as if in twice the
+working precision, with a proven bound on the rest) and ``v_i`` the part of ``L_i`` that
 breaks the optimality conditions (any ``L_i`` on a free variable, ``L_i < 0`` at a
 lower bound, ``L_i > 0`` at an upper bound, plus the round-off of computing ``L``),
 strong convexity on the null space of ``A`` (modulus ``mu``) gives
@@ -25,9 +29,10 @@ strong convexity on the null space of ``A`` (modulus ``mu``) gives
 
     \lVert x - x^* \rVert_2 \le \lVert v \rVert_2 / \mu
 
-for any ``x`` within the bounds that meets the rows. ``mu`` is the least eigenvalue of
-``P`` on the null space of ``A``, computed once per problem; a singular ``P`` there
-(``mu`` = 0) leaves nothing to certify. The bound, not the solver's status, decides.
+for any ``x`` within the bounds that meets the rows (to :data:`ROW_TOL`). ``mu`` is
+the least eigenvalue of ``P`` on the null space of ``A``, computed once per problem; a
+singular ``P`` there (``mu`` = 0) leaves nothing to certify. The bound, not the
+solver's status, decides.
 
 Examples
 --------
