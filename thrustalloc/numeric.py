@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from thrustalloc._input import short, type_name
 from thrustalloc.errors import ConfigError
 
-__all__ = ["MAX_FLOAT", "MAX_RATIO", "norm", "number", "real_array"]
+__all__ = ["MAX_FLOAT", "MAX_RATIO", "norm", "number", "real_array", "real_vector3"]
 
 #: Largest float64, about 1.8e308: an integer beyond it is refused, not rounded to inf.
 MAX_FLOAT = float(np.finfo(np.float64).max)
@@ -139,6 +139,30 @@ def real_array(
         at = "".join(f"[{i}]" for i in k)
         found = short(value) if arr.ndim == 0 else repr(float(arr[k]))
         raise _refuse(error, where + at, f"must be a finite number, found {found}")
+    return arr
+
+
+def real_vector3(
+    value: object, where: str, error: type[Exception] = ConfigError
+) -> NDArray[np.float64]:
+    """``value`` as a new read-only float64 array of 3 finite numbers, or one line of ``error``.
+
+    The one rule for a position, velocity, rate, torque or force given in code
+    (see :func:`real_array`).
+
+    Examples
+    --------
+    >>> real_vector3([0, 1, 2], "position").tolist()
+    [0.0, 1.0, 2.0]
+    >>> real_vector3([0, 1], "position")
+    Traceback (most recent call last):
+    ...
+    thrustalloc.errors.ConfigError: position: expected 3 finite numbers, found [0.0, 1.0]
+    """
+    arr = real_array(value, where, error, allow_inf=True, allow_nan=True)
+    if arr.shape != (3,) or not np.isfinite(arr).all():
+        raise _refuse(error, where, f"expected 3 finite numbers, found {short(arr.tolist())}")
+    arr.setflags(write=False)
     return arr
 
 

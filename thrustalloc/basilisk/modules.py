@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike
 from thrustalloc.basilisk._bsk import NS, FloatArray, check_count, require_basilisk
 from thrustalloc.basilisk.commands import BASILISK_SATURATION, StepRecord, command_module_class
 from thrustalloc.errors import OptionError
+from thrustalloc.numeric import real_vector3
 from thrustalloc.pulses import PulseModulator
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -295,9 +296,7 @@ def guidance_module(
     from thrustalloc.sim.controller import Gains
 
     g = gains if gains is not None else Gains()
-    target = np.array(target_position, dtype=float)
-    if target.shape != (3,) or not np.all(np.isfinite(target)):
-        raise OptionError(f"target_position: expected 3 finite numbers, found {target_position!r}")
+    target = real_vector3(target_position, "target_position", OptionError)
     inertia = np.array(body.inertia, dtype=float)
     kpa = g.attitude_bandwidth**2
     kda = 2 * g.attitude_damping * g.attitude_bandwidth

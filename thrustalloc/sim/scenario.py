@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.errors import ConfigError
 from thrustalloc.files import load_config
-from thrustalloc.numeric import number, real_array
+from thrustalloc.numeric import number, real_array, real_vector3
 from thrustalloc.sim.attitude import quat_from_axis_angle, unit_quaternion
 from thrustalloc.sim.body import RigidBody, State
 from thrustalloc.sim.controller import Gains, Integral
@@ -276,11 +276,7 @@ class Scenario:
         if not isinstance(self.initial, State):
             raise ConfigError(f"initial: expected a State, found {type(self.initial).__name__}")
         for what in ("position", "velocity", "rate"):
-            v = real_array(getattr(self.initial, what), f"initial {what}", ConfigError)
-            if v.shape != (3,):
-                raise ConfigError(
-                    f"initial {what}: expected 3 finite numbers, found {np.asarray(v).tolist()}"
-                )
+            real_vector3(getattr(self.initial, what), f"initial {what}")
         unit_quaternion(self.initial.attitude, "initial attitude")
         check_magnitudes(self.body, self.initial, self.target_position, self.thrust_scale)
 
@@ -295,11 +291,9 @@ class Scenario:
                 )
             sc.setflags(write=False)
             object.__setattr__(self, "thrust_scale", sc)
-        tp = real_array(self.target_position, "target position", ConfigError)
-        if tp.shape != (3,):
-            raise ConfigError(f"target position: expected 3 finite numbers, found {tp.tolist()}")
-        tp.setflags(write=False)
-        object.__setattr__(self, "target_position", tp)
+        object.__setattr__(
+            self, "target_position", real_vector3(self.target_position, "target position")
+        )
 
     def _check_events(self) -> None:
         """Every event an Event, of a thruster of the layout, within the run."""

@@ -28,9 +28,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.errors import ConfigError
+from thrustalloc.numeric import real_vector3
 from thrustalloc.sim.attitude import quat_to_matrix
 from thrustalloc.sim.body import State
-from thrustalloc.sim.plant.hill import HillFrame, rotation_z, uncompiled, vector3
+from thrustalloc.sim.plant.hill import HillFrame, rotation_z, uncompiled
 
 __all__ = ["FORCE_FRAMES", "ConstantForce", "ConstantTorque", "Disturbance", "GravityGradient"]
 
@@ -76,7 +77,7 @@ class ConstantTorque:
     torque: FloatArray = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "torque", vector3(self.torque, "constant torque"))
+        object.__setattr__(self, "torque", real_vector3(self.torque, "constant torque"))
 
     def wrench(  # the disturbance interface: a constant torque needs none of it
         self,
@@ -121,7 +122,7 @@ class ConstantForce:
     frame: Literal["translation", "body"] = "translation"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "force", vector3(self.force, "constant force"))
+        object.__setattr__(self, "force", real_vector3(self.force, "constant force"))
         if self.frame not in FORCE_FRAMES:
             raise ConfigError(
                 f"constant force frame: unknown {self.frame!r}; valid choices: "

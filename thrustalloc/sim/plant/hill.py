@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.errors import ConfigError
-from thrustalloc.numeric import number, real_array
+from thrustalloc.numeric import number, real_vector3
 
 __all__ = ["HILL_MODELS", "MU_EARTH", "HillFrame", "cw_state"]
 
@@ -60,15 +60,6 @@ def positive(value: object, what: str, unit: str) -> float:
     if not (0 < v < math.inf):
         raise ConfigError(f"{what}: expected a finite number of {unit} > 0, found {value!r}")
     return v
-
-
-def vector3(value: ArrayLike, what: str) -> FloatArray:
-    """``value`` as a read-only finite 3-vector, or a :class:`ConfigError`."""
-    arr = real_array(value, what, ConfigError, allow_inf=True, allow_nan=True)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ConfigError(f"{what}: expected 3 finite numbers, found {value!r}")
-    arr.setflags(write=False)
-    return arr
 
 
 def uncompiled(func: object) -> object:
@@ -167,7 +158,9 @@ class HillFrame:
         """
         from thrustalloc.sim import _kernel
 
-        x = np.concatenate([vector3(position, "position"), vector3(velocity, "velocity")])
+        x = np.concatenate(
+            [real_vector3(position, "position"), real_vector3(velocity, "velocity")]
+        )
         out = np.empty(3)
         uncompiled(_kernel.hill_acceleration)(  # type: ignore[operator]
             self.model_code, self.mean_motion, self.radius, x, out
@@ -190,8 +183,8 @@ class HillFrame:
         :math:`r_N = R_z(nt)(R e_x + \rho)`,
         :math:`v_N = R_z(nt)(\dot\rho + n e_z \times (R e_x + \rho))`.
         """
-        r = np.array([self.radius, 0.0, 0.0]) + vector3(position, "position")
-        v = vector3(velocity, "velocity") + np.cross([0.0, 0.0, self.mean_motion], r)
+        r = np.array([self.radius, 0.0, 0.0]) + real_vector3(position, "position")
+        v = real_vector3(velocity, "velocity") + np.cross([0.0, 0.0, self.mean_motion], r)
         rot = rotation_z(self.mean_motion * float(t))
         return rot @ r, rot @ v
 
@@ -208,8 +201,8 @@ class HillFrame:
         [[1.0, 2.0, 3.0], [0.1, 0.0, -0.1]]
         """
         rot = self.to_hill(t)
-        r = rot @ vector3(position, "position")
-        v = rot @ vector3(velocity, "velocity") - np.cross([0.0, 0.0, self.mean_motion], r)
+        r = rot @ real_vector3(position, "position")
+        v = rot @ real_vector3(velocity, "velocity") - np.cross([0.0, 0.0, self.mean_motion], r)
         return r - np.array([self.radius, 0.0, 0.0]), v
 
 
@@ -261,9 +254,9 @@ def cw_state(
     -166.609
     """
     nn = positive(n, "mean motion", "rad/s")
-    x0, y0, z0 = vector3(position, "position")
-    u0, v0, w0 = vector3(velocity, "velocity")
-    ax, ay, az = vector3(acceleration, "acceleration")
+    x0, y0, z0 = real_vector3(position, "position")
+    u0, v0, w0 = real_vector3(velocity, "velocity")
+    ax, ay, az = real_vector3(acceleration, "acceleration")
     t = float(t)
     nt = nn * t
     c, s = math.cos(nt), math.sin(nt)
