@@ -11,12 +11,15 @@ through the backend directly), the largest certified bound, the microseconds per
 ``allocate()`` call over the demands, and the microseconds the polish alone takes on
 the backend's own answer to that QP (best of three passes).
 
-Run: ``python benchmarks/qp_exactness.py [--backends highs,clarabel,osqp]``.
+Run: ``python benchmarks/qp_exactness.py [--backends highs,clarabel,osqp] [--settings JSON]``
+(``--settings``: solver settings per backend, to try tolerances on the backends' own
+answers).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -33,10 +36,12 @@ sys.path[:0] = [str(TESTS), str(TESTS / "allocators")]
 from test_conformance import LAYOUTS, demands, layouts  # noqa: E402  (the test's own demands)
 
 
-def thrusts(backend: str, layout: str, polish: bool) -> tuple[np.ndarray, np.ndarray, float]:
+def thrusts(
+    backend: str, layout: str, polish: bool, extra: dict | None = None
+) -> tuple[np.ndarray, np.ndarray, float]:
     """The qp thrusts on one backend (NaN rows where it gave none), who answered, us/call."""
     cfg = layouts()[layout]
-    settings = {} if backend == "daqp" else {"kkt_polish": polish}
+    settings = {} if backend == "daqp" else {"kkt_polish": polish, **(extra or {})}
     alloc = ta.allocator("qp", cfg, backend=backend, fallbacks=(), solver_settings=settings)
     rows, answered = [], []
     t0 = time.perf_counter()
@@ -80,7 +85,13 @@ def certified(backend: str, layout: str) -> tuple[int, float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--backends", default="highs,clarabel,osqp")
+    parser.add_argument(
+        "--settings",
+        default="{}",
+        help='solver settings per backend, JSON: {"osqp": {"eps_abs": 1e-12}}',
+    )
     args = parser.parse_args()
+    extra = json.loads(args.settings)
     ref = {layout: thrusts("daqp", layout, False)[0] for layout in LAYOUTS}
     total = sum(len(r) for r in ref.values())
     print(f"{total} conformance demands on {', '.join(LAYOUTS)}; differences in f_max")
@@ -92,7 +103,7 @@ def main() -> None:
         for polish in (False, True):
             worst, over, missing, us = 0.0, 0, 0, []
             for layout in LAYOUTS:
-                got, answered, t = thrusts(backend, layout, polish)
+                got, answered, t = thrusts(backend, layout, polish, extra.get(backend))
                 diff = np.abs(got - ref[layout]).max(axis=1)
                 worst = max(worst, float(np.nanmax(diff, initial=0.0)))
                 over += int(np.sum(diff[answered] > 1e-6))

@@ -190,6 +190,13 @@ class _HighsPrepared(Prepared):
             )
         info = h.getInfo()
         iters = int(info.simplex_iteration_count) + max(int(info.qp_iteration_count), 0)
+        if status is SolverStatus.FAILED and self._polish is not None:
+            # a QP stopped early (iteration or time limit): its point may still polish
+            sol = h.getSolution()
+            x = np.array(sol.col_value) if sol.value_valid else None
+            if x is not None and x.shape == (self.n,) and np.isfinite(x).all():
+                x, status, raw = polished(self, self._polish, x, status, raw)
+                return (x if status is SolverStatus.OPTIMAL else None), status, iters, raw
         if status is not SolverStatus.OPTIMAL:
             self.error_bound = np.nan
             return None, status, iters, raw

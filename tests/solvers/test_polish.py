@@ -168,3 +168,20 @@ def test_backends_answer_certified_and_exact_on_ill_conditioned_qps(name):
 def test_an_exact_backend_carries_no_certificate():
     qp = QP(np.eye(2), [-2.0, 0.5], lb=[0, 0], ub=[1, 1])
     assert np.isnan(get_backend("daqp").prepare(qp).solve().error_bound)
+
+
+@pytest.mark.parametrize(
+    "name, stop", [("highs", {"qp_iteration_limit": 2}), ("osqp", {"max_iter": 25})]
+)
+def test_a_solve_stopped_early_is_optimal_only_when_certified(name, stop):
+    if name not in POLISHED:
+        pytest.skip(f"{name} is not installed")
+    rng = np.random.default_rng(16)
+    P, M = ill_conditioned(rng, 16)
+    qp = QP(P, -2.0 * M.T @ rng.normal(size=6) * 3, lb=np.zeros(16), ub=np.ones(16))
+    own = get_backend(name).prepare(qp, kkt_polish=False, **stop).solve()
+    assert own.status is SolverStatus.FAILED  # the solver stopped short of its tolerances
+    sol = get_backend(name).prepare(qp, **stop).solve()
+    assert sol.status is SolverStatus.OPTIMAL and "polished" in sol.raw_status
+    assert sol.error_bound <= POLISH_TOL
+    np.testing.assert_allclose(sol.x, qp_reference(qp), atol=1e-7, rtol=0)
