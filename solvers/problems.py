@@ -221,7 +221,7 @@ class Solution:
         The backend's own status, for diagnostics.
     error_bound : float
         Proven bound on ``|x - x*|_2``, the distance to the minimiser, when the answer
-        was certified (see :mod:`thrustalloc.solvers.polish`); NaN when it carries no
+        was certified (see ``thrustalloc.solvers.polish``); NaN when it carries no
         certificate (an exact backend's own answer, or an approximate answer whose
         certificate failed: ``raw_status`` then says so).
 
