@@ -131,7 +131,7 @@ class ClarabelBackend(Backend):
     a different (equally optimal) ``x`` than a vertex method, and on ill-conditioned
     QPs ``x`` is only determined to about ``sqrt(tol / lambda_min(P))``.
 
-    QPs without inequality rows are exact: Clarabel's answer (``x`` off by up to 1.4e-2
+    QPs without inequality rows are exact: Clarabel's answer (``x`` off by up to 2.7e-2
     of the bound range on the ``qp`` allocator's problem, whose ``P`` has ten
     eigenvalues of order 1e-6) is the starting guess of the solver-neutral KKT polish
     (:mod:`thrustalloc.solvers.polish`), whose answer is returned only when its
