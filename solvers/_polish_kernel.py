@@ -269,3 +269,43 @@ def certify(P, q, A, b, lb, ub, x, y, mu, row_tol):
             v = abs(L) + err
         total += v * v
     return np.sqrt(total) / mu
+
+
+@njit()
+def limit(lb, ub, tol):
+    """The accepted bound: ``tol`` times ``max(1, largest finite |bound|)``."""
+    big = 1.0
+    for i in range(lb.shape[0]):
+        if np.isfinite(lb[i]):
+            big = max(big, abs(lb[i]))
+        if np.isfinite(ub[i]):
+            big = max(big, abs(ub[i]))
+    return tol * big
+
+
+@njit()
+def polish(P, q, A, b, lb, ub, x, L, c, max_steps, mu, row_tol, tol, z, y):
+    """The whole polish in one call: dual steps, else primal steps, each then certified.
+
+    ``L`` is the gradient at ``x`` for the first guess, with the rows' multipliers
+    fitted (overwritten; without rows it is computed here). Writes the answer to ``z``,
+    ``y``; returns ``(bound, accepted)``.
+    """
+    n = x.shape[0]
+    if A.shape[0] == 0:
+        _gradient(P, q, A, x, y, L)
+    lower, upper = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
+    accept = limit(lb, ub, tol)
+    bound = np.inf
+    if dual_steps(P, q, A, b, lb, ub, x, L, c, max_steps, z, y, lower, upper):
+        bound = certify(P, q, A, b, lb, ub, z, y, mu, row_tol)
+        if bound <= accept:
+            return bound, True
+    start = np.empty(n)
+    for i in range(n):
+        start[i] = min(max(x[i], lb[i]), ub[i])
+    if primal_steps(P, q, A, b, lb, ub, start, 3 * n + 10, z, y, lower, upper):
+        bound = certify(P, q, A, b, lb, ub, z, y, mu, row_tol)
+        if bound <= accept:
+            return bound, True
+    return bound, False

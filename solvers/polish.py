@@ -161,30 +161,13 @@ class KktPolish:
         if not self.mu > 0 or not np.isfinite(x).all():
             return None, np.inf
         b = self._no_rows if b_eq is None else np.ascontiguousarray(b_eq, dtype=float)
-        kernel, P, A, n = self._kernel, self.P, self.A, self.n
-        limit = self._limit(lb, ub)
-        z, y = np.empty(n), np.empty(self.m)
-        lower, upper = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
-        L = self._guess_gradient(x, q, lb, ub)
-        bound = np.inf
-        if kernel.dual_steps(
-            P, q, A, b, lb, ub, x, L, self._c, self.max_steps, z, y, lower, upper
-        ):
-            bound = kernel.certify(P, q, A, b, lb, ub, z, y, self.mu, ROW_TOL)
-            if bound <= limit:
-                return z, bound
-        # the fast steps cycled or missed: the safe ones, each lowering the cost
-        start = np.clip(x, lb, ub)
-        if kernel.primal_steps(P, q, A, b, lb, ub, start, 3 * n + 10, z, y, lower, upper):
-            bound = kernel.certify(P, q, A, b, lb, ub, z, y, self.mu, ROW_TOL)
-            if bound <= limit:
-                return z, bound
-        return None, bound
-
-    def _limit(self, lb: FloatArray, ub: FloatArray) -> float:
-        """The accepted bound: ``tol`` times ``max(1, largest finite |bound|)``."""
-        ends = np.abs(np.concatenate([lb, ub]))
-        return self.tol * max(1.0, float(np.max(ends[np.isfinite(ends)], initial=0.0)))
+        z, y = np.empty(self.n), np.empty(self.m)
+        L = self._guess_gradient(x, q, lb, ub) if self.m else np.empty(self.n)  # box: kernel's
+        bound, accepted = self._kernel.polish(
+            self.P, q, self.A, b, lb, ub, x, L, self._c, self.max_steps, self.mu, ROW_TOL,
+            self.tol, z, y,
+        )  # fmt: skip
+        return (z if accepted else None), float(bound)
 
     def certify(
         self,
