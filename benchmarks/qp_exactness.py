@@ -9,7 +9,9 @@ units of ``f_max``, the rows over 1e-6 ``f_max``, the rows the backend did not a
 the rows whose answer was certified (``Solution.error_bound``, solving the same QP
 through the backend directly), the largest certified bound, the microseconds per
 ``allocate()`` call over the demands, and the microseconds the polish alone takes on
-the backend's own answer to that QP (best of three passes).
+the backend's own answer to that QP (best of three passes). Last, the cost of an
+``allocate()`` call on ``bench_allocators.py``'s random paper16 stream, the polish off
+and on, measured alternately in the same process.
 
 Run: ``python benchmarks/qp_exactness.py [--backends highs,clarabel,osqp] [--settings JSON]``
 (``--settings``: solver settings per backend, to try tolerances on the backends' own
@@ -33,6 +35,7 @@ from thrustalloc.solvers.polish import KktPolish
 
 TESTS = Path(__file__).resolve().parents[1] / "tests"
 sys.path[:0] = [str(TESTS), str(TESTS / "allocators")]
+from bench_allocators import median_us, random_stream  # noqa: E402
 from test_conformance import LAYOUTS, demands, layouts  # noqa: E402  (the test's own demands)
 
 
@@ -82,6 +85,24 @@ def certified(backend: str, layout: str) -> tuple[int, float, float]:
     return int(done.sum()), float(np.max(bounds[done], initial=0.0)), best
 
 
+def call_cost(backend: str, calls: int = 1000) -> tuple[float, float]:
+    """us per ``allocate()`` on paper16's random stream, the polish off and on.
+
+    The stream of ``bench_allocators.py``; the two allocators alternate, best of three.
+    """
+    cfg = ta.load_config("paper16")
+    stream = random_stream(cfg, calls)
+    allocs = [
+        ta.allocator("qp", cfg, backend=backend, fallbacks=(), solver_settings={"kkt_polish": p})
+        for p in (False, True)
+    ]
+    best = [np.inf, np.inf]
+    for _ in range(3):
+        for k, alloc in enumerate(allocs):
+            best[k] = min(best[k], median_us(alloc.allocate, stream, 1))
+    return best[0], best[1]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--backends", default="highs,clarabel,osqp")
@@ -119,6 +140,10 @@ def main() -> None:
                 f"{backend:10s} {'on' if polish else 'off':6s} {worst:9.1e} {over:6d} "
                 f"{missing:9d} {cert:>9s} {bound:>9s} {np.mean(us):8.0f} {polish_us:>9s}"
             )
+    print("\nus per allocate() on paper16's random stream (bench_allocators.py), best of 3")
+    for backend in args.backends.split(","):
+        off, on = call_cost(backend)
+        print(f"{backend:10s} own {off:7.1f}  polished {on:7.1f}  (+{on - off:.1f})")
 
 
 if __name__ == "__main__":

@@ -92,7 +92,7 @@ class OsqpBackend(Backend):
 
     ADMM converges linearly at best, so even with ``eps_abs = eps_rel = 1e-9`` and
     OSQP's own polishing the point can be far from the minimiser on ill-conditioned
-    QPs (up to 4.6e-2 of the bound range on the ``qp`` allocator's problem, ``P`` with ten
+    QPs (up to 5.4e-2 of the bound range on the ``qp`` allocator's problem, ``P`` with ten
     eigenvalues of order 1e-6) while the objective looks converged. QPs without
     inequality rows are exact all the same: OSQP's answer is the starting guess of the
     solver-neutral KKT polish (:mod:`thrustalloc.solvers.polish`), whose answer is
