@@ -9,7 +9,9 @@ units of ``f_max``, the rows over 1e-6 ``f_max``, the rows the backend did not a
 the rows whose answer was certified (``Solution.error_bound``, solving the same QP
 through the backend directly), the largest certified bound, the microseconds per
 ``allocate()`` call over the demands, and the microseconds the polish alone takes on
-the backend's own answer to that QP (best of three passes). Last, the cost of an
+the backend's own answer to that QP (best of three passes). Then the backends' own
+answers to the same QP lifted to a well-conditioned one (the wrench residual as
+variables with equality rows). Last, the cost of an
 ``allocate()`` call on ``bench_allocators.py``'s random paper16 stream, the polish off
 and on, measured alternately in the same process.
 
@@ -30,7 +32,7 @@ import numpy as np
 
 import thrustalloc as ta
 from thrustalloc.allocators._solved import wrench_weights
-from thrustalloc.solvers import QP, get_backend
+from thrustalloc.solvers import QP, SolverStatus, get_backend
 from thrustalloc.solvers.polish import KktPolish
 
 TESTS = Path(__file__).resolve().parents[1] / "tests"
@@ -83,6 +85,42 @@ def certified(backend: str, layout: str) -> tuple[int, float, float]:
         best = min(best, (time.perf_counter() - t0) / len(answers) * 1e6)
     done = np.isfinite(bounds)
     return int(done.sum()), float(np.max(bounds[done], initial=0.0)), best
+
+
+def lifted(backend: str, layout: str) -> tuple[float, int, int]:
+    """The backend's own answers (no polish) to the same QP written with ``r = M u - b``.
+
+    Variables ``(u, r)``, cost ``eps |u|^2 + |r|^2`` (so ``P = 2 diag(eps, 1)``, well
+    conditioned), rows ``M u - r = b``: the same minimiser ``u``. Returns the largest
+    difference from daqp's ``u`` on the allocator's problem, the rows over 1e-6 and the
+    rows not answered.
+    """
+    cfg = layouts()[layout]
+    n, wv, f_ref = cfg.n, wrench_weights(cfg), cfg.f_max.max()
+    M = (wv / f_ref)[:, None] * cfg.D * cfg.f_max
+    P = 2.0 * (M.T @ M + 1e-6 * np.eye(n))
+    P = 0.5 * (P + P.T)
+    lb, ub = cfg.f_min / cfg.f_max, np.ones(n)
+    ref = get_backend("daqp").prepare(QP(P, np.zeros(n), lb=lb, ub=ub))
+    big = QP(
+        2.0 * np.diag(np.r_[np.full(n, 1e-6), np.ones(6)]),
+        np.zeros(n + 6),
+        A_eq=np.hstack([M, -np.eye(6)]),
+        b_eq=np.zeros(6),
+        lb=np.r_[lb, np.full(6, -np.inf)],
+        ub=np.r_[ub, np.full(6, np.inf)],
+    )
+    own = get_backend(backend).prepare(big, kkt_polish=False)
+    worst, over, missing = 0.0, 0, 0
+    for C in demands(layout):
+        b = wv * C / f_ref
+        sol = own.solve(b_eq=b)
+        if sol.status is not SolverStatus.OPTIMAL:
+            missing += 1
+            continue
+        diff = float(np.abs(sol.x[:n] - ref.solve(q=-2.0 * M.T @ b).x).max())
+        worst, over = max(worst, diff), over + (diff > 1e-6)
+    return worst, over, missing
 
 
 def call_cost(backend: str, calls: int = 1000) -> tuple[float, float]:
@@ -140,6 +178,13 @@ def main() -> None:
                 f"{backend:10s} {'on' if polish else 'off':6s} {worst:9.1e} {over:6d} "
                 f"{missing:9d} {cert:>9s} {bound:>9s} {np.mean(us):8.0f} {polish_us:>9s}"
             )
+    print("\nthe backends' own answers to the lifted QP (r = M u - b as rows), no polish")
+    for backend in args.backends.split(","):
+        runs = [lifted(backend, layout) for layout in LAYOUTS]
+        print(
+            f"{backend:10s} max |du| {max(r[0] for r in runs):.1e}, "
+            f"{sum(r[1] for r in runs)} rows over 1e-6, {sum(r[2] for r in runs)} not answered"
+        )
     print("\nus per allocate() on paper16's random stream (bench_allocators.py), best of 3")
     for backend in args.backends.split(","):
         off, on = call_cost(backend)
