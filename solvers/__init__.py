@@ -18,7 +18,7 @@ fixed order, fastest exact ones first:
 2. ``daqp`` (dual active set, LP and QP),
 3. ``highs`` (highspy: dual simplex for LPs, active-set QP),
 4. ``clarabel`` (interior point, LP and QP),
-5. ``osqp`` (ADMM, LP and QP, approximate),
+5. ``osqp`` (ADMM, LP and QP; approximate for LPs),
 6. ``qpsolvers:<solver>`` for ``quadprog, daqp, clarabel, highs, osqp, proxqp, piqp,
    cvxopt, ecos, scs`` (QP only),
 7. ``cvxpy:<SOLVER>`` for ``CLARABEL, HIGHS, DAQP, OSQP, SCIPY, ECOS, SCS``.

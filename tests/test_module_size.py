@@ -19,6 +19,7 @@ MAX_LINES = 400
 KERNELS = {
     "solvers/_boxqp_kernel.py",
     "solvers/_branch_kernel.py",
+    "solvers/_polish_kernel.py",
     "solvers/_simplex_kernel.py",
     "thrustalloc/_span_kernel.py",
     "thrustalloc/allocators/_qp_kernel.py",
