@@ -129,16 +129,19 @@ def l2_certificate(x, w, C, E, R):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def qp_call(K, F, iw, w, out, R):  # pragma: no cover - compiled
+def qp_call(K, F, iw, w, OR):  # pragma: no cover - compiled
     """One ``qp`` allocate() in one call: cost, box QP, met test, certificate.
 
     ``K`` = ``G`` (n x m, row-major) | ``q0`` (n) | :func:`scaled_met`'s ``C`` |
     :func:`l2_certificate`'s ``E``; ``F``, ``iw``: the box-QP kernel's problem
     (:mod:`thrustalloc.solvers._boxqp_kernel`), solved warm. Returns -1 when the
     kernel proves no answer, 1 when :func:`scaled_met` passes on ``out``, else
-    :func:`l2_certificate`'s code (``R``: bound, gap, error; ``R[3]`` iterations).
+    :func:`l2_certificate`'s code. ``OR`` = ``out`` (n, the thrusts) | ``R`` (bound,
+    gap, error, iterations): one argument for both.
     """
     n = iw[0]
+    out = OR[:n]
+    R = OR[n:]
     m = w.shape[0]
     oq = HF + n * n
     for j in range(n):

@@ -206,7 +206,8 @@ class QpAllocator(SolvedAllocator):
         self._build_chain()
         self._first = self._stages[0]
         # the hot path's buffer (allocate() copies the answer) and compiled pieces
-        self._out = np.empty(n)
+        self._OR = np.zeros(n + 4)  # the compiled call's answer | bound, gap, error, its
+        self._out, self._R = self._OR[:n], self._OR[n:]
         from thrustalloc.allocators import _qp_kernel as kernel  # numba
 
         self._cost, self._met = kernel.linear_cost, kernel.scaled_met
@@ -215,16 +216,16 @@ class QpAllocator(SolvedAllocator):
         self._met_for = self._verdict
         # with the boxqp kernel: cost, solve, met test and certificate in one call
         self._box = getattr(self._first.problems[0], "kernel_arrays", None)
+        self._F, self._I = self._box or (None, None)
         self._backend0 = self._first.backend
         self._K = np.concatenate([self._G.ravel(), self._q0, np.zeros(11 * n + 12)])
-        self._R = np.zeros(4)
         self._call, self._rows = kernel.qp_call, kernel.qp_rows
         self._pack()
         for w in (np.zeros(6), self._config.check_wrench(np.zeros(6))):  # compiles them now
             self._cost(self._G, self._q0, w, np.empty(n))
             self._met(np.zeros(n), w, self._met_C, self._out)
             if self._box is not None:
-                self._call(self._K, *self._box, w, self._out, self._R)
+                self._call(self._K, self._F, self._I, w, self._OR)
         self._first.reset()  # nothing of those calls survives into the first one
 
     def _pack(self) -> None:
@@ -319,7 +320,7 @@ class QpAllocator(SolvedAllocator):
         """
         R = self._R
         try:
-            code = self._call(self._K, *self._box, wrench, self._out, R)
+            code = self._call(self._K, self._F, self._I, wrench, self._OR)
         except Exception:  # a backend's own error: the chain takes it
             return self._through_chain(wrench, False)
         its = int(R[3])
