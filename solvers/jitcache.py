@@ -16,6 +16,9 @@ written:
 
 and when none can be written, the kernels are compiled in every process and not
 cached. Setting ``THRUSTALLOC_CACHE_DIR`` to an empty string turns caching off.
+A cached kernel is used while its own source and every private module of the
+solvers (``solvers/_*.py``, the kernels it may call: ``qp``'s hot path calls the
+box-QP kernel) are unchanged; any change compiles it again.
 
 A compile takes seconds; :func:`compile_notice` says so in one line on standard
 error when standard error is a terminal, before it starts.
