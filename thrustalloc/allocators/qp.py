@@ -31,8 +31,9 @@ __all__ = ["QpAllocator"]
 _OPTIMAL = Status.OPTIMAL
 
 #: Layouts of up to this many thrusters take the ``boxqp`` backend by default, larger
-#: ones DAQP (benchmarks/bench_allocators.py: per call, boxqp is the faster on paper16
-#: and on trajectories up to this size; DAQP on larger layouts).
+#: ones DAQP. Per call, boxqp is the faster on paper16 and on slowly moving demands up
+#: to this size; on independent random demands DAQP is from about 16 thrusters of a
+#: random layout on (benchmarks/bench_allocators.py, docs/guide/backends.md).
 BOXQP_MAX_THRUSTERS = 24
 
 
