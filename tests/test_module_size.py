@@ -21,6 +21,7 @@ KERNELS = {
     "solvers/_simplex_kernel.py",
     "thrustalloc/_span_kernel.py",
     "thrustalloc/allocators/_qp_kernel.py",
+    "thrustalloc/allocators/_rows_kernel.py",
 }
 
 

@@ -304,8 +304,9 @@ def check_wrenches(wrenches: ArrayLike) -> FloatArray:
             raise DemandError(f"wrenches: {expected}, found shape {wrenches.shape}")
         if wrenches.dtype.kind in "fiu":
             with np.errstate(over="ignore"):  # a long double beyond float64 becomes inf
-                w = np.array(wrenches, dtype=np.float64)
-            bad = ~np.isfinite(w).all(axis=1)
+                w = np.array(wrenches, dtype=np.float64, order="C")  # rows, as the loops read
+                total = w.sum()  # not finite when an entry is not (or the sum overflows)
+            bad = ~np.isfinite(w).all(axis=1) if not np.isfinite(total) else np.zeros(0, bool)
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
                 raise DemandError(

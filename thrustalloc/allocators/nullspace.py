@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from thrustalloc.allocation import Status
 from thrustalloc.allocators.base import Allocator, Answer, register
 from thrustalloc.allocators.batch import BatchRows
-from thrustalloc.allocators.products import cols_times
+from thrustalloc.allocators.products import rows_times
 from thrustalloc.allocators.rows import closed_form_rows
 from thrustalloc.allocators.verdict import Check
 from thrustalloc.config import ThrusterConfig, locked
@@ -161,11 +161,12 @@ class NullspaceAllocator(Allocator):
         v = self._v
         if v is None or not self._full_rank or self._t0 is not None:
             return super()._allocate_batch(wrenches)  # no answer, or thrusters held fixed
+        from thrustalloc.allocators._rows_kernel import null_shift  # numba
+
         with np.errstate(all="ignore"):
-            f0 = cols_times(self._pinv, wrenches)  # (n, k): the shift reduces the long axis
-            shift = np.max((self._f_min_now[:, None] - f0) / v[:, None], axis=0)
-            f0 += shift * v[:, None]
-        return closed_form_rows(self._verdict, wrenches, f0.T, self._huge, self._answer_rows)
+            f0 = rows_times(wrenches, self._pinv)
+            null_shift(f0, self._f_min_now, v)  # each row moved along v, in place
+        return closed_form_rows(self._verdict, wrenches, f0, self._huge, self._answer_rows)
 
 
 def _shift(ratios: NDArray[np.float64]) -> float:

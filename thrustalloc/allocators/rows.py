@@ -63,6 +63,8 @@ def huge_rows(W: FloatArray, huge: float) -> NDArray[np.bool_]:
     >>> huge_rows(np.array([[1.0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, -30.0]]), 10.0).tolist()
     [False, True]
     """
+    if W.size == 0 or max(W.max(), -W.min()) <= huge:  # two whole-array reductions: fast
+        return np.zeros(W.shape[0], dtype=bool)
     return np.abs(W).max(axis=1, initial=0.0) > huge
 
 
@@ -178,11 +180,15 @@ def closed_form_rows(
     [2]
     """
     k = W.shape[0]
+    thrusts = np.ascontiguousarray(thrusts)
     met, inside, _ = verdict.met_rows(thrusts, W)
-    finite = np.isfinite(thrusts).all(axis=1)
     codes = np.where(met, OPTIMAL, OUT_OF_LIMITS).astype(np.int8)
-    out = BatchRows(np.ascontiguousarray(thrusts), codes, np.full(k, -1, dtype=np.int64))
-    slow = ~met & ~(finite & ~inside)
+    out = BatchRows(thrusts, codes, np.full(k, -1, dtype=np.int64))
+    slow = ~met & inside  # wrench missed
+    with np.errstate(all="ignore"):  # huge demands' thrusts may overflow the sum
+        total = thrusts.sum()
+    if not np.isfinite(total):  # some row not finite (or the sum overflows)
+        slow |= ~inside & ~np.isfinite(thrusts).all(axis=1)  # not finite: the per-call path
     slow |= huge_rows(W, huge)
     answer_rows(W, np.flatnonzero(slow), out)
     return out

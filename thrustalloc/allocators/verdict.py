@@ -43,7 +43,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from thrustalloc.allocation import limit_band, limit_violations
-from thrustalloc.allocators.products import rows_times
 from thrustalloc.config import ThrusterConfig
 
 __all__ = ["CERT_RTOL", "WRENCH_RTOL", "Check", "Verdict", "wrench_scale"]
@@ -85,6 +84,11 @@ def wrench_scale(config: ThrusterConfig) -> float:
 
 #: What ``reach`` returns: ``None`` when undecided, else (in_reach, thrusts or None, note).
 ReachResult = tuple[bool, "FloatArray | None", str] | None
+
+
+def _rows(X: FloatArray) -> FloatArray:
+    """``X`` as a C-contiguous float array (the compiled row loops read rows)."""
+    return np.ascontiguousarray(X, dtype=np.float64)
 
 
 class Verdict:
@@ -135,6 +139,7 @@ class Verdict:
         # thrusts larger than this could overflow a wrench or a sum: treated as not finite
         self._safe = 1e300 / (self.n * max(1.0, float(np.abs(self.D).max())))
         self._2n = 2 * self.n
+        self._ones = np.ones(self.n)
 
     #: What depends on the limits beyond the band: computed when first read
     #: (:meth:`_limit_rows`), so a change of limits costs only the band.
@@ -361,17 +366,14 @@ class Verdict:
         residual : ndarray, shape (6, k)
             ``D F - C`` of each row.
         """
-        Tt = T.T
-        inside = np.logical_and.reduce(Tt >= self.lo[:, None], axis=0)
-        inside &= np.logical_and.reduce(Tt <= self.hi[:, None], axis=0)
+        from thrustalloc.allocators._rows_kernel import met_rows  # numba, one pass
+
+        k = T.shape[0]
+        met, inside = np.empty((2, k), dtype=bool)
+        R = np.empty((k, 6))
         with np.errstate(all="ignore"):
-            R = (rows_times(T, self.D) - W).T
-            if self.l2:
-                Rw = R * self.wv[:, None]
-                ok = np.einsum("ij,ij->j", Rw, Rw) <= self._tol2
-            else:
-                ok = np.logical_and.reduce(np.abs(R) <= self.tol, axis=0)
-        return inside & ok, inside, R
+            met_rows(_rows(T), _rows(W), self.packed(self._ones), met, inside, R)
+        return met, inside, R.T
 
     def out_of_reach_rows(
         self, W: FloatArray, R: FloatArray, extra: FloatArray | None = None
