@@ -647,17 +647,111 @@ def row_duals(F, iw, y):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def warm_optimal(F, iw, dfix):  # pragma: no cover - compiled
+    """:func:`simplex` when the warm basis is optimal for the new ``b``: True if it was.
+
+    The steps :func:`simplex` takes when no pivot is needed, in its order and with its
+    arithmetic (``dfix``: its ``1e-12 * max(1, max |c|)``): the states from the
+    reduced costs, the basic values, no bound violated, then the objective and the
+    status; ``F``/``iw`` end as :func:`simplex` leaves them. False (nothing decided)
+    without a valid warm basis, with a variable at an artificial bound or when a basic
+    value violates a bound: then :func:`simplex` is called and repeats these steps
+    (they are idempotent) before it pivots.
+    """
+    if iw[3] == 0 or iw[6] == 0:
+        return False
+    m = iw[0]
+    N = iw[1]
+    ptol = F[0]
+    o_c = HF
+    o_lb = o_c + N
+    o_ub = o_lb + N
+    o_b = o_ub + N
+    o_x = o_b + m
+    o_binv = o_x + N
+    o_d = o_binv + m * m
+    o_a = o_d + N
+    o_r = o_a + m * N + N + 3 * m
+    c = F[o_c:o_lb]
+    lb = F[o_lb:o_ub]
+    ub = F[o_ub:o_b]
+    x = F[o_x:o_binv]
+    d = F[o_d:o_a]
+    basis = iw[HI : HI + m]
+    state = iw[HI + m : HI + m + N]
+    _assign(state, d, lb, ub, N, dfix)
+    for j in range(N):
+        if state[j] >= 3:
+            return False
+    _primal(
+        F[o_a : o_a + m * N].reshape((m, N)),
+        F[o_b:o_x],
+        x,
+        F[o_binv:o_d].reshape((m, m)),
+        basis,
+        state,
+        lb,
+        ub,
+        1.0,  # the artificial bounds' distance: unused, no variable is at one
+        m,
+        N,
+        F[o_r : o_r + m],
+    )
+    for k in range(m):
+        j = basis[k]
+        if x[j] < lb[j] - ptol or x[j] > ub[j] + ptol:
+            return False
+    obj = 0.0
+    for j in range(N):
+        obj += c[j] * x[j]
+    F[2] = obj
+    iw[4] = OPTIMAL
+    iw[5] = 0
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _dfix(F, iw):  # pragma: no cover - compiled
+    """:func:`simplex`'s ``dfix`` of the problem in ``F``/``iw`` (its costs do not change)."""
+    cmax = 1.0
+    for j in range(iw[1]):
+        cmax = max(cmax, abs(F[HF + j]))
+    return 1e-12 * cmax
+
+
+@njit(cache=True, nogil=True)
 def chain_batch(
     F0, iw0, F1, iw1, F2, iw2, S, W, out, phase, status, iters, errors, duals
 ):  # pragma: no cover - compiled
     """:func:`chain` for each row of ``W`` in turn (each warm-started by the previous).
 
     ``duals[k]`` gets the row duals of problem 1 at its optimum (zero when problem 0
-    was feasible): a direction separating the demand from what ``A0`` can make.
+    was feasible): a direction separating the demand from what ``A0`` can make. A row
+    after one that needed no pivot first tries :func:`warm_optimal` on problem 0 (the
+    answer and the state left are those of :func:`chain`).
     """
     m0 = iw0[0]
+    n = out.shape[1]
+    o_b0 = HF + 3 * iw0[1]
+    o_x0 = o_b0 + m0
+    dfix0 = _dfix(F0, iw0)
+    still = False  # the previous row needed no pivot
     for k in range(W.shape[0]):
+        if still:
+            for i in range(m0):
+                F0[o_b0 + i] = S[i] * W[k, i]
+            if warm_optimal(F0, iw0, dfix0):
+                for j in range(n):
+                    out[k, j] = F0[o_x0 + j] * S[m0 + j]
+                phase[k] = 0
+                status[k] = OPTIMAL
+                iters[k] = 0
+                errors[k] = 0.0
+                for i in range(m0):
+                    duals[k, i] = 0.0
+                continue
         ph, st, it, e = chain(F0, iw0, F1, iw1, F2, iw2, S, W[k], out[k])
+        still = ph == 0 and st == OPTIMAL and it == 0
         phase[k] = ph
         status[k] = st
         iters[k] = it

@@ -18,13 +18,14 @@ __all__ = ["met_rows", "null_shift"]
 
 
 @njit(cache=True, nogil=True)
-def met_rows(T, W, C, met, inside, R):  # pragma: no cover - compiled
-    """Row ``r``: ``inside[r]``, ``met[r]`` and ``R[r] = D T[r] - W[r]``.
+def met_rows(T, W, C, met, inside, R, E):  # pragma: no cover - compiled
+    """Row ``r``: ``inside[r]``, ``met[r]``, ``R[r] = D T[r] - W[r]`` and ``E[r] = max |R[r]|``.
 
     ``T`` (k, n) thrusts, ``W`` (k, m) demands, ``C`` = ``s`` (n, unused) | ``lo`` (n)
     | ``hi`` (n) | ``D`` (m x n, row-major) | ``wv`` (m) | ``tol`` | ``l2`` (1:
     ``|wv (D x - w)|^2 <= tol^2``, 0: ``max |D x - w| <= tol``). Inside: ``lo <= x <=
     hi`` (False for NaN); met: inside and the wrench test, as in :meth:`Verdict.met`.
+    ``E`` of length 0: not computed.
     """
     k, n = T.shape
     m = W.shape[1]
@@ -33,6 +34,7 @@ def met_rows(T, W, C, met, inside, R):  # pragma: no cover - compiled
     tol = C[o_w + m]
     tol2 = tol * tol
     l2 = C[o_w + m + 1] != 0.0
+    errors = E.shape[0] == k  # the largest residuals wanted
     for r in range(k):
         ins = True
         for j in range(n):
@@ -41,12 +43,17 @@ def met_rows(T, W, C, met, inside, R):  # pragma: no cover - compiled
                 ins = False
         ok = True
         total = 0.0
+        big = 0.0  # max |R[r]|, NaN when an entry is
         for i in range(m):
             s = 0.0
             for j in range(n):
                 s += C[o + i * n + j] * T[r, j]
             s -= W[r, i]
             R[r, i] = s
+            if s != s:
+                big = np.nan
+            elif abs(s) > big:  # False once big is NaN
+                big = abs(s)
             if l2:
                 s *= C[o_w + i]
                 total += s * s
@@ -56,6 +63,8 @@ def met_rows(T, W, C, met, inside, R):  # pragma: no cover - compiled
             ok = total <= tol2
         inside[r] = ins
         met[r] = ins and ok
+        if errors:
+            E[r] = big
 
 
 @njit(cache=True, nogil=True)

@@ -15,7 +15,7 @@ from thrustalloc.allocators.base import Answer, register
 from thrustalloc.allocators.batch import BatchRows
 from thrustalloc.allocators.certificate import SATURATED_RTOL, not_nearest
 from thrustalloc.allocators.limits import rate_limit
-from thrustalloc.allocators.rows import scaled_rows
+from thrustalloc.allocators.rows import huge_rows, scaled_rows
 from thrustalloc.allocators.saturation import check_policy, lp_problems, lp_saturated
 from thrustalloc.allocators.verdict import CERT_RTOL
 from thrustalloc.config import ThrusterConfig
@@ -356,9 +356,8 @@ class LpAllocator(SolvedAllocator):
             # the policies are solved phase by phase; a backend without the compiled
             # chain answers row by row
             return super()._allocate_batch(wrenches)
-        size = np.abs(wrenches).max(axis=1, initial=0.0)  # once, for every use below
-        big = size > self._huge
-        T = scaled_rows(wrenches, self._huge, size)
+        big = huge_rows(wrenches, self._huge)
+        T = scaled_rows(wrenches, self._huge) if big.any() else wrenches
         # a huge demand starts from the crash bases, as in allocate(): the rows are run
         # in segments that each begin at one
         huge = set(np.flatnonzero(big).tolist())
@@ -378,10 +377,9 @@ class LpAllocator(SolvedAllocator):
             )
         # the verdict's row tests once, on the rows as solved (a huge row is answered
         # again by the per-call path); the compiled path's residual tests read them
-        checked = self._verdict.met_rows(thrusts, T)
+        err = np.empty(len(T))  # each row's largest residual
+        checked = self._verdict.met_rows(thrusts, T, err)
         settled = code == 0
-        with np.errstate(all="ignore"):
-            err = np.abs(checked[2]).max(axis=0)
         tol = self._verdict.tol
         # an exact vertex to round-off; a saturated answer that does miss the demand
         settled &= np.where(phase == 0, err <= tol * TIGHT_RESIDUAL, err > tol)

@@ -353,9 +353,11 @@ class Verdict:
 
     # ------------------------------------------------------------------ many rows
     def met_rows(
-        self, T: FloatArray, W: FloatArray
+        self, T: FloatArray, W: FloatArray, err: FloatArray | None = None
     ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], FloatArray]:
-        """:meth:`met` for the rows of ``T`` (k, n) and ``W`` (k, 6), vectorised.
+        """:meth:`met` for the rows of ``T`` (k, n) and ``W`` (k, 6), in one compiled pass.
+
+        ``err`` (k,), when given, gets each row's largest residual ``max_j |(D F - C)_j|``.
 
         Returns
         -------
@@ -372,7 +374,8 @@ class Verdict:
         met, inside = np.empty((2, k), dtype=bool)
         R = np.empty((k, 6))
         with np.errstate(all="ignore"):
-            met_rows(_rows(T), _rows(W), self.packed(self._ones), met, inside, R)
+            E = np.empty(0) if err is None else err
+            met_rows(_rows(T), _rows(W), self.packed(self._ones), met, inside, R, E)
         return met, inside, R.T
 
     def out_of_reach_rows(
