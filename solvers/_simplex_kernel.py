@@ -898,3 +898,56 @@ def chain_packed(FB, IB, w, out):  # pragma: no cover - compiled
         FB[f[4] : f[5]],
         FB[f[5] : f[6]],
     )
+
+
+@njit(cache=True, nogil=True)
+def chain_packed_batch(FB, IB, W, out, verdicts, iters, results):  # pragma: no cover - compiled
+    """:func:`chain_packed` for each row of ``W`` in turn (each warm-started by the previous).
+
+    Row ``k``: the answer in ``out[k]``, ``verdicts[k]`` and ``iters[k]`` as
+    :func:`chain_packed` returns them and ``results[k]`` its ``R`` (phase, status,
+    ``e*``, bound, error). A row after one that needed no pivot first tries
+    :func:`warm_optimal` on problem 0; the answers, the verdicts and the state left are
+    those of :func:`chain_packed` called row by row.
+    """
+    f = IB[4:11]
+    F0 = FB[f[0] : f[1]]
+    I0 = IB[IB[0] : IB[1]]
+    F1 = FB[f[1] : f[2]]
+    I1 = IB[IB[1] : IB[2]]
+    F2 = FB[f[2] : f[3]]
+    I2 = IB[IB[2] : IB[3]]
+    S = FB[f[3] : f[4]]
+    C = FB[f[4] : f[5]]
+    R = FB[f[5] : f[6]]
+    m0 = I0[0]
+    n = out.shape[1]
+    o_b0 = HF + 3 * I0[1]
+    o_x0 = o_b0 + m0
+    dfix0 = _dfix(F0, I0)
+    still = False  # the previous row needed no pivot
+    for k in range(W.shape[0]):
+        w = W[k]
+        x = out[k]
+        if still:
+            for i in range(m0):
+                F0[o_b0 + i] = S[i] * w[i]
+            if warm_optimal(F0, I0, dfix0):
+                for j in range(n):
+                    x[j] = F0[o_x0 + j] * S[m0 + j]
+                R[0] = 0.0
+                R[1] = OPTIMAL
+                R[2] = 0.0
+                R[3] = np.nan
+                R[4] = np.nan
+                verdicts[k] = 1 if meets(x, w, C) else 0
+                iters[k] = 0
+                for i in range(5):
+                    results[k, i] = R[i]
+                continue
+        v, it = chain_checked(F0, I0, F1, I1, F2, I2, S, w, x, C, R)
+        verdicts[k] = v
+        iters[k] = it
+        for i in range(5):
+            results[k, i] = R[i]
+        still = R[0] == 0.0 and R[1] == OPTIMAL and it == 0

@@ -105,6 +105,7 @@ class ElasticChain:
         self._chain = kernel.chain
         self._chain_batch = kernel.chain_batch
         self._chain_packed = kernel.chain_packed
+        self._chain_packed_batch = kernel.chain_packed_batch
         self._check: FloatArray | None = None
         for w in _warm_demands(e.m):  # compiles or loads the chain now, for both array kinds
             self.solve(w)
@@ -201,6 +202,31 @@ class ElasticChain:
         The hot path's form: phase, status and ``e*`` are in :attr:`results`.
         """
         return self._chain_packed(self._FB, self._IB, w, out)
+
+    def call_many(self, W: FloatArray) -> tuple[FloatArray, np.ndarray, np.ndarray, FloatArray]:
+        """:meth:`call` for each row of ``W`` (k, m), in order, in one compiled loop.
+
+        Returns ``(out, verdicts, iterations, results)``: row ``k`` of each is what
+        :meth:`call` gives for ``W[k]`` after the calls for the rows before it (the
+        answer, the verdict, the pivots, and ``results[k]`` = phase, status, ``e*``
+        and the :attr:`certificate` bound and error, NaN where not checked).
+        """
+        k = W.shape[0]
+        out = np.empty((k, self.n))
+        verdicts = np.empty(k, dtype=np.int64)
+        iters = np.empty(k, dtype=np.int64)
+        results = np.empty((k, 5))
+        with compile_notice("simplex-batch-checked", _KERNEL, "the LP batch loop", 4):
+            self._chain_packed_batch(
+                self._FB,
+                self._IB,
+                np.ascontiguousarray(W, dtype=float),
+                out,
+                verdicts,
+                iters,
+                results,
+            )
+        return out, verdicts, iters, results
 
     def nearest_duals(self) -> tuple[FloatArray]:
         """The row duals of ``nearest`` at its last basis, times ``rs``: ``(y,)``.

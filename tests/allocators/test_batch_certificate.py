@@ -108,14 +108,15 @@ def test_lp_batch_bounds_hold_against_an_independent_nearest_error(layout):
 
 
 def _zeros_from_the_batch(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The compiled chain's batch loop answers zeros, as its per-call form does."""
-    solve_many = ElasticChain.solve_many
+    """The compiled chain's batch loop answers zeros and its checks say nothing, as its
+    per-call form does (``_zeros_from_the_chain``)."""
+    call_many = ElasticChain.call_many
 
     def zeros(self: ElasticChain, W: np.ndarray) -> tuple[np.ndarray, ...]:
-        thrusts, *rest = solve_many(self, W)
-        return (np.zeros_like(thrusts), *rest)
+        thrusts, verdicts, *rest = call_many(self, W)
+        return (np.zeros_like(thrusts), np.zeros_like(verdicts), *rest)
 
-    monkeypatch.setattr(ElasticChain, "solve_many", zeros)
+    monkeypatch.setattr(ElasticChain, "call_many", zeros)
 
 
 @pytest.mark.parametrize("fallbacks", [None, ()])

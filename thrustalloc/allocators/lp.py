@@ -15,7 +15,7 @@ from thrustalloc.allocators.base import Answer, register
 from thrustalloc.allocators.batch import BatchRows
 from thrustalloc.allocators.certificate import SATURATED_RTOL, not_nearest
 from thrustalloc.allocators.limits import rate_limit
-from thrustalloc.allocators.rows import huge_rows, scaled_rows
+from thrustalloc.allocators.rows import checked_rows, huge_rows, scaled_rows
 from thrustalloc.allocators.saturation import check_policy, lp_problems, lp_saturated
 from thrustalloc.allocators.verdict import CERT_RTOL
 from thrustalloc.config import ThrusterConfig
@@ -351,7 +351,7 @@ class LpAllocator(SolvedAllocator):
 
     def _allocate_batch(self, wrenches: NDArray[np.float64]) -> BatchRows:
         stage = self._stages[0]
-        chain = self._elastic.get(stage.backend)
+        chain = self._chain0
         if self.saturation != "nearest" or chain is None:
             # the policies are solved phase by phase; a backend without the compiled
             # chain answers row by row
@@ -362,32 +362,14 @@ class LpAllocator(SolvedAllocator):
         # in segments that each begin at one
         huge = set(np.flatnonzero(big).tolist())
         cuts = [0, *sorted(i for i in huge if i > 0), len(T)]
-        parts = []
         if stage.bounds != self._bounds_version:  # new limits: to the problems
             self._synced(stage)
+        if self._checked is not self._verdict:  # and to the compiled tests
+            self._install_check()
+        parts = []
         for a, b in pairwise(cuts):
             if a in huge:
                 stage.reset()
-            parts.append(chain.solve_many(T[a:b]))
-        if len(parts) == 1:
-            thrusts, phase, code, iters, errors, duals = parts[0]
-        else:
-            thrusts, phase, code, iters, errors, duals = (
-                np.concatenate([p[i] for p in parts]) for i in range(6)
-            )
-        # the verdict's row tests once, on the rows as solved (a huge row is answered
-        # again by the per-call path); the compiled path's residual tests read them
-        err = np.empty(len(T))  # each row's largest residual
-        checked = self._verdict.met_rows(thrusts, T, err)
-        settled = code == 0
-        tol = self._verdict.tol
-        # an exact vertex to round-off; a saturated answer that does miss the demand
-        settled &= np.where(phase == 0, err <= tol * TIGHT_RESIDUAL, err > tol)
-        return self._solved_rows(
-            wrenches,
-            (thrusts, phase == 0, settled, iters),
-            lambda i: self._error_note(float(errors[i])),
-            duals * self._row_scale,  # separating directions in wrench units
-            checked,
-            big,
-        )
+            parts.append(chain.call_many(T[a:b]))  # allocate()'s compiled call, row by row
+        first = parts[0] if len(parts) == 1 else [np.concatenate(p) for p in zip(*parts)]
+        return checked_rows(wrenches, first, big, self._error_note, self._answer_rows)

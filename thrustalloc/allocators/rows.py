@@ -23,6 +23,7 @@ from thrustalloc.config import ThrusterConfig
 
 __all__ = [
     "call_rows",
+    "checked_rows",
     "closed_form_rows",
     "huge_rows",
     "huge_scaled",
@@ -191,6 +192,52 @@ def closed_form_rows(
         slow |= ~inside & ~np.isfinite(thrusts).all(axis=1)  # not finite: the per-call path
     slow |= huge_rows(W, huge)
     answer_rows(W, np.flatnonzero(slow), out)
+    return out
+
+
+def checked_rows(
+    W: FloatArray,
+    first: tuple[FloatArray, np.ndarray, np.ndarray, FloatArray] | list[np.ndarray],
+    big: NDArray[np.bool_],
+    note: Callable[[float], str],
+    answer_rows: AnswerRows,
+) -> BatchRows:
+    """Statuses of answers a compiled chain checked itself, read as ``allocate()`` reads them.
+
+    ``first`` is ``(thrusts, verdicts, iterations, results)`` of the chain's call for
+    each row (``ElasticChain.call_many``; ``results`` (k, 5): phase, status, ``e*``,
+    bound, error). Verdict 1 is ``optimal``; verdict 2 ``saturated``, with the
+    certificate ``(bound, error - bound)`` and the message ``note(e*)`` tells; any
+    other row, and every huge demand (``big``), goes through ``answer_rows``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> first = (np.zeros((2, 1)), np.array([1, 2]), np.array([0, 3]),
+    ...          np.array([[0, 0, 0, np.nan, np.nan], [2, 0, 1.5, 1.0, 1.5]]))
+    >>> rows = checked_rows(np.zeros((2, 6)), first, np.zeros(2, bool), str, None)
+    >>> rows.codes.tolist(), rows.error_gap.tolist()[1], rows.lazy(1)
+    ([0, 1], 0.5, 'demand outside the attainable set: 1.5')
+    """
+    thrusts, verdicts, iters, results = first
+    codes = np.full(W.shape[0], FAILED, dtype=np.int8)
+    codes[verdicts == 1] = OPTIMAL
+    sat = verdicts == 2
+    codes[sat] = SATURATED
+    out = BatchRows(thrusts, codes, iters)
+    out.error_bound[sat] = results[sat, 3]
+    out.error_gap[sat] = results[sat, 4] - results[sat, 3]
+    slow = (codes == FAILED) | big
+    sat &= ~slow
+    e_star = results[:, 2]
+
+    def lazy(i: int) -> str:
+        return f"demand outside the attainable set: {note(float(e_star[i]))}" if sat[i] else ""
+
+    out.lazy = lazy
+    rows = np.flatnonzero(slow)
+    if len(rows):
+        answer_rows(W, rows, out)
     return out
 
 
