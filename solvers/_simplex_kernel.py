@@ -20,6 +20,10 @@ from Python unboxes few arguments:
     since the last refactorisation`` |
     ``basis`` (m) | ``state`` (N) | ``cold`` (m, the crash basis) | scratch (2N)
 
+The small helpers are inlined where they are called (``inline="always"``): fewer
+array views passed between functions, whose reference counts numba keeps with atomic
+operations.
+
 ``state[j]``: 0 basic, 1 at its lower bound, 2 at its upper bound, 3 at an artificial
 lower bound (``ub - big``, when ``lb = -inf``), 4 at an artificial upper bound
 (``lb + big``, when ``ub = +inf``).
@@ -152,7 +156,7 @@ def _factor(A, basis, m, Binv):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _duals(A, c, Binv, basis, state, d, m, N, y):  # pragma: no cover - compiled
     """Reduced costs ``d = c - A' B^{-T} c_B`` (zero on basic columns); ``y`` is scratch."""
     for i in range(m):
@@ -172,7 +176,7 @@ def _duals(A, c, Binv, basis, state, d, m, N, y):  # pragma: no cover - compiled
             d[j] = s
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _nonbasic_value(j, state, lb, ub, big):  # pragma: no cover - compiled
     s = state[j]
     if s == 1:
@@ -184,7 +188,7 @@ def _nonbasic_value(j, state, lb, ub, big):  # pragma: no cover - compiled
     return lb[j] + big
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N, r):  # pragma: no cover - compiled
     """Nonbasic values from their states, then ``x_B = B^{-1} (b - A_N x_N)`` (``r`` scratch)."""
     for i in range(m):
@@ -203,7 +207,7 @@ def _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N, r):  # pragma: no co
         x[basis[k]] = s
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _assign(state, d, lb, ub, N, dfix):  # pragma: no cover - compiled
     """Put each nonbasic variable at the bound its reduced cost asks for."""
     for j in range(N):
@@ -224,7 +228,7 @@ def _assign(state, d, lb, ub, N, dfix):  # pragma: no cover - compiled
             state[j] = 2 if hi else 1
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _dd(j, state, d):  # pragma: no cover - compiled
     """Reduced cost of nonbasic ``j`` signed to be >= 0 when dual feasible, clipped at 0."""
     s = state[j]
@@ -232,7 +236,7 @@ def _dd(j, state, d):  # pragma: no cover - compiled
     return v if v > 0.0 else 0.0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _cold(basis, state, cold, m, N):  # pragma: no cover - compiled
     for j in range(N):
         state[j] = 1
@@ -630,7 +634,7 @@ def chain(F0, I0, F1, I1, F2, I2, S, w, out):  # pragma: no cover - compiled
     return 2, st, iters, e
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def row_duals(F, iw, y):  # pragma: no cover - compiled
     """Dual values ``y = B^{-T} c_B`` of the rows at the basis left in ``F``/``iw``."""
     m = iw[0]
@@ -646,7 +650,7 @@ def row_duals(F, iw, y):  # pragma: no cover - compiled
                 y[i] += cb * F[o_binv + k * m + i]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def warm_optimal(F, iw, dfix):  # pragma: no cover - compiled
     """:func:`simplex` when the warm basis is optimal for the new ``b``: True if it was.
 
@@ -719,51 +723,7 @@ def _dfix(F, iw):  # pragma: no cover - compiled
     return 1e-12 * cmax
 
 
-@njit(cache=True, nogil=True)
-def chain_batch(
-    F0, iw0, F1, iw1, F2, iw2, S, W, out, phase, status, iters, errors, duals
-):  # pragma: no cover - compiled
-    """:func:`chain` for each row of ``W`` in turn (each warm-started by the previous).
-
-    ``duals[k]`` gets the row duals of problem 1 at its optimum (zero when problem 0
-    was feasible): a direction separating the demand from what ``A0`` can make. A row
-    after one that needed no pivot first tries :func:`warm_optimal` on problem 0 (the
-    answer and the state left are those of :func:`chain`).
-    """
-    m0 = iw0[0]
-    n = out.shape[1]
-    o_b0 = HF + 3 * iw0[1]
-    o_x0 = o_b0 + m0
-    dfix0 = _dfix(F0, iw0)
-    still = False  # the previous row needed no pivot
-    for k in range(W.shape[0]):
-        if still:
-            for i in range(m0):
-                F0[o_b0 + i] = S[i] * W[k, i]
-            if warm_optimal(F0, iw0, dfix0):
-                for j in range(n):
-                    out[k, j] = F0[o_x0 + j] * S[m0 + j]
-                phase[k] = 0
-                status[k] = OPTIMAL
-                iters[k] = 0
-                errors[k] = 0.0
-                for i in range(m0):
-                    duals[k, i] = 0.0
-                continue
-        ph, st, it, e = chain(F0, iw0, F1, iw1, F2, iw2, S, W[k], out[k])
-        still = ph == 0 and st == OPTIMAL and it == 0
-        phase[k] = ph
-        status[k] = st
-        iters[k] = it
-        errors[k] = e
-        if ph != 0 and e == e:
-            row_duals(F1, iw1, duals[k])
-        else:
-            for i in range(m0):
-                duals[k, i] = 0.0
-
-
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def meets(x, w, C):  # pragma: no cover - compiled
     """``lo <= x <= hi`` and ``max_i |(D x - w)_i| <= tol``, with ``C`` = lo | hi | D | tol.
 
@@ -785,7 +745,7 @@ def meets(x, w, C):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def separated(y, w, C, n):  # pragma: no cover - compiled
     """``y.w > h(y) = sum_j max(p_j lo_j, p_j hi_j)``, ``p = y D``, by ``cert * size``.
 
@@ -812,7 +772,7 @@ def separated(y, w, C, n):  # pragma: no cover - compiled
     return margin > cert * size, margin
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def l1_certificate(x, y, w, C, n, margin, R):  # pragma: no cover - compiled
     """The saturated answer's certificate: ``R[3]`` bound, ``R[4]`` error; True when near.
 

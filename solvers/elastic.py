@@ -103,7 +103,6 @@ class ElasticChain:
         (eF, eI), (neF, neI), (aeF, aeI) = (p.kernel_arrays for p in parts)  # rehomed
         self._args = (eF, eI, neF, neI, aeF, aeI, self._S)
         self._chain = kernel.chain
-        self._chain_batch = kernel.chain_batch
         self._chain_packed = kernel.chain_packed
         self._chain_packed_batch = kernel.chain_packed_batch
         self._check: FloatArray | None = None
@@ -252,37 +251,6 @@ class ElasticChain:
     def certificate(self) -> tuple[float, float]:
         """``(bound, error)`` of the last checked solve (NaN unless phase 2 was checked)."""
         return float(self._R[3]), float(self._R[4])
-
-    def solve_many(
-        self, W: FloatArray
-    ) -> tuple[FloatArray, np.ndarray, np.ndarray, np.ndarray, FloatArray, FloatArray]:
-        """:meth:`solve` for each row of ``W`` (k, m), in order, in one compiled loop.
-
-        Returns the same five values as :meth:`solve`, one row (or entry) per row of
-        ``W`` (the answers are those of ``k`` calls of :meth:`solve` in turn), and the
-        row duals ``y`` (k, m) of ``nearest`` at its optimum where ``exact`` was
-        infeasible (zero elsewhere): ``(rs * y) . w`` exceeds what ``A x`` can make
-        in that direction by ``e*``, a certificate the caller can check on its own.
-        """
-        k = W.shape[0]
-        out = np.empty((k, self.n))
-        phase = np.empty(k, dtype=np.int64)
-        status = np.empty(k, dtype=np.int64)
-        iters = np.empty(k, dtype=np.int64)
-        errors = np.empty(k)
-        duals = np.empty((k, self.parts[0].m))
-        with compile_notice("simplex-batch", _KERNEL, "the LP batch loop", 4):
-            self._chain_batch(
-                *self._args,
-                np.ascontiguousarray(W, dtype=float),
-                out,
-                phase,
-                status,
-                iters,
-                errors,
-                duals,
-            )
-        return out, phase, status, iters, errors, duals
 
 
 def elastic_chain(
