@@ -24,7 +24,8 @@ the same on any machine. Further sections:
 * ``allocate_batch`` throughput (allocations per second) on paper16.
 
 Run: ``python benchmarks/bench_allocators.py [--quick] [--calls 2000]``; ``--quick``
-skips the millisecond backends (cvxpy:*, qpsolvers:*) and shortens the streams.
+skips the millisecond backends (cvxpy:*, qpsolvers:*) and shortens the streams;
+``--only batch --wrenches 100000`` runs the batch section alone at its full size.
 Targets (issue "Speed that scales"): ``lp`` paper16 trajectory <= 0.5x and random
 <= 1.0x raw daqp, saturated <= 3x the attainable cost; ``lp`` per call at 28 and 64
 thrusters <= 2x and <= 4x its paper16 cost; ``lp`` build <= 0.5 s up to 64
@@ -312,7 +313,7 @@ def batch_equal(name: str, config: ta.ThrusterConfig, W: np.ndarray) -> int:
 
 def batch_table(args: argparse.Namespace, config: ta.ThrusterConfig) -> None:
     """allocate_batch throughput, allocations per second (best of --repeat runs)."""
-    k = 20_000 if args.quick else 100_000
+    k = args.wrenches or (20_000 if args.quick else 100_000)
     rng = np.random.default_rng(7)
     streams = {
         "attainable (random)": (
@@ -360,6 +361,12 @@ def main() -> None:
     parser.add_argument("--config", default="paper16")
     parser.add_argument(
         "--quick", action="store_true", help="skip the slow backends, shorter runs"
+    )
+    parser.add_argument(
+        "--wrenches",
+        type=int,
+        default=0,
+        help="rows per allocate_batch call (default 100000, 20000 with --quick)",
     )
     parser.add_argument(
         "--only",

@@ -4,9 +4,11 @@
 ``AllocationBatch`` of arrays. The answers are those of ``k`` calls of
 ``allocate()`` in turn (same thrusts, statuses and fuel; an allocator with a warm
 start carries it from one row to the next, as in a loop), computed without a Python
-loop per wrench where the allocator offers it: the ``lp`` allocator runs its compiled
-kernel over the rows, ``pinv`` and ``nullspace`` are vectorised numpy, ``qp`` runs its
-solver over the rows with the per-row Python work taken out. Any other allocator is
+loop per wrench where the allocator offers it: the ``lp`` allocator runs the compiled
+call of ``allocate()`` (solve and checks) over the rows in one compiled loop,
+``pinv`` and ``nullspace`` are BLAS products with the verdict's row tests in one
+compiled pass, ``qp`` runs its solver over the rows with the per-row Python work
+taken out. Any other allocator is
 served by a loop over its own per-call method, with the same result type (the batch
 driver is :mod:`thrustalloc.allocators.rows`).
 """
