@@ -150,13 +150,15 @@ class BoxQpBackend(Backend):
     """Compiled primal active-set box-QP solver, exact, warm-started (module docstring).
 
     Made for small dense strictly convex QPs whose only constraints are variable
-    bounds, solved every control cycle with a new linear cost or new bounds (any
-    ``n`` up to a few hundred). Settings: ``fallback`` (backend for what the kernel
-    cannot settle or does not fit, default ``"daqp"``), ``max_iter`` (active-set
-    iterations per call, default 500), ``kkt_tol`` (the KKT check's tolerance on the
-    gradient, relative to the scale of its terms, default 1e-9), ``dual_tol`` (a
-    bound is released when its multiplier has the wrong sign beyond this, relative,
-    default 1e-14); any other setting goes to the fallback.
+    bounds, solved every control cycle with a new linear cost or new bounds (an
+    iteration costs of order the square of the number of free variables).
+
+    Settings: ``fallback`` (backend for what the kernel cannot settle or does not
+    fit, default ``"daqp"``), ``max_iter`` (active-set iterations per call, default
+    500), ``kkt_tol`` (the KKT check's tolerance on the gradient, relative to the
+    scale of its terms, default 1e-9), ``dual_tol`` (a bound is released when its
+    multiplier has the wrong sign beyond this, relative, default 1e-14); any other
+    setting goes to the fallback.
 
     Examples
     --------

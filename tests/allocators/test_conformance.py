@@ -232,6 +232,24 @@ def test_polished_qp_backends_answer_as_daqp_themselves(backend, layout):
     np.testing.assert_allclose(thrusts / cfg.f_max, daqp / cfg.f_max, atol=QP_X_ATOL, rtol=0)
 
 
+#: ``boxqp`` and ``daqp`` are both exact: their thrusts agree to this (units of f_max).
+BOXQP_X_ATOL = 1e-9
+
+
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_boxqp_answers_every_demand_itself_as_daqp_does(layout):
+    """Without fallbacks, each row answered by boxqp's proven kernel, within 1e-9 f_max of daqp."""
+    cfg = layouts()[layout]
+    alloc = ta.allocator("qp", cfg, backend="boxqp", fallbacks=())
+    got = [alloc.allocate(w) for w in demands(layout)]
+    assert all(r.backend == "boxqp" and r.valid for r in got)
+    ref = results("qp", "daqp", layout)
+    assert [r.status for r in got] == [r.status for r in ref]
+    thrusts = np.array([r.thrusts for r in got])
+    daqp = np.array([r.thrusts for r in ref])
+    np.testing.assert_allclose(thrusts / cfg.f_max, daqp / cfg.f_max, atol=BOXQP_X_ATOL, rtol=0)
+
+
 def test_every_known_backend_is_either_available_or_names_its_install_command():
     for backend in all_backends():
         if backend.available():
