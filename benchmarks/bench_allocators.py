@@ -19,6 +19,7 @@ the same on any machine. Further sections:
 
 * per-call cost against layout size: random controllable layouts of 8 to 64 thrusters,
   trajectory and random demands, ``lp`` and ``qp`` defaults, and the ``lp`` build time;
+  and ``qp`` on each exact backend, ``boxqp`` and ``daqp`` (``qpsizes``);
 * saturated demands (all out of reach) against attainable ones;
 * ``set_limits`` + ``allocate`` per call, when allocators have ``set_limits``;
 * ``allocate_batch`` throughput (allocations per second) on paper16.
@@ -245,6 +246,31 @@ def size_table(args: argparse.Namespace, paper16_lp: dict) -> None:
         )
 
 
+def qp_size_table(args: argparse.Namespace) -> None:
+    """qp on boxqp and on daqp against layout size, both streams, ratio to raw daqp."""
+    sizes = (8, 16, 24, 28, 64) if args.quick else (8, 12, 16, 20, 24, 28, 40, 64)
+    calls = max(200, args.calls // 2)
+    print(
+        f"\nqp per call on each exact backend against layout size (random controllable "
+        f"layouts, {calls} calls, microseconds, x: ratio to raw daqp.Model; the default "
+        "is boxqp up to 24 thrusters, daqp above)"
+    )
+    print(
+        f"{'n':>3s} {'boxqp traj':>10s} {'x':>5s} {'daqp traj':>9s} {'x':>5s} "
+        f"{'boxqp rand':>10s} {'x':>5s} {'daqp rand':>9s} {'x':>5s}"
+    )
+    for n in sizes:
+        cfg = controllable_layout(n, seed=n)
+        raw = raw_daqp(cfg)
+        cells = []
+        for W in (trajectory_stream(cfg, calls), random_stream(cfg, calls)):
+            ref = median_us(raw, W, args.repeat)
+            for backend in ("boxqp", "daqp"):
+                t = median_us(ta.allocator("qp", cfg, backend=backend).allocate, W, args.repeat)
+                cells.append(f"{t:{10 if backend == 'boxqp' else 9}.1f} {t / ref:5.2f}")
+        print(f"{n:3d} " + " ".join(cells))
+
+
 def saturated_table(args: argparse.Namespace, config: ta.ThrusterConfig, ref: dict) -> None:
     """Saturated demands against attainable ones, lp and qp defaults."""
     calls = args.calls
@@ -370,7 +396,7 @@ def main() -> None:
     )
     parser.add_argument(
         "--only",
-        default="backends,sizes,saturated,limits,batch",
+        default="backends,sizes,qpsizes,saturated,limits,batch",
         help="comma-separated sections to run",
     )
     args = parser.parse_args()
@@ -404,6 +430,8 @@ def main() -> None:
         backend_table(args, config, ref)
     if "sizes" in only:
         size_table(args, lp16)
+    if "qpsizes" in only:
+        qp_size_table(args)
     if "saturated" in only:
         saturated_table(args, config, ref)
     if "limits" in only:
