@@ -46,7 +46,9 @@ from thrustalloc.sim.plant import (
 #: plant models were wired in (float.hex): a scenario without them must not move a bit.
 FUEL_BEFORE = {
     "lp": "0x1.af6b01b04d0a5p+1",
-    "qp": "0x1.bd27864c38e90p+1",
+    # on boxqp, the qp default since it replaced DAQP (0x1.bd27864c38e90p+1 there: the
+    # two exact minimisers differ by round-off, 7e-12 of the fuel)
+    "qp": "0x1.bd27864c45d60p+1",
     "pinv": "0x1.9471c99d45391p+1",
     "nullspace": "0x1.907d6547780dep+3",
 }
