@@ -750,7 +750,8 @@ def chain_checked(F0, I0, F1, I1, F2, I2, S, w, out, C, R):  # pragma: no cover 
     """:func:`chain`, then the acceptance tests: returns ``(verdict, iterations)``.
 
     ``R`` gets ``phase, status, e*, bound, error``. ``verdict`` 1: a phase-0 answer
-    passes :func:`meets`; 2: a phase-2 answer lies within ``lo, hi``, misses ``w``
+    passes :func:`meets` (then variables with ``f_min = f_max`` are put at that value
+    exactly, as for verdict 2); 2: a phase-2 answer lies within ``lo, hi``, misses ``w``
     (not :func:`meets`), problem 1's row duals, scaled by the row scales, separate
     ``w`` from what ``f_min <= x <= f_max`` make (:func:`separated`) and the answer's
     weighted L1 error is within the tolerance of the bound they give
@@ -765,7 +766,10 @@ def chain_checked(F0, I0, F1, I1, F2, I2, S, w, out, C, R):  # pragma: no cover 
     if st != OPTIMAL:
         return 0, it
     if ph == 0:
-        return (1 if meets(out, w, C) else 0), it
+        if not meets(out, w, C):
+            return 0, it
+        _at_fixed(out, C, w.shape[0])
+        return 1, it
     n = out.shape[0]
     for j in range(n):
         if not (C[j] <= out[j] and out[j] <= C[n + j]):
@@ -780,7 +784,24 @@ def chain_checked(F0, I0, F1, I1, F2, I2, S, w, out, C, R):  # pragma: no cover 
     ok, margin = separated(y, w, C, n)
     if not ok:
         return 0, it
-    return (2 if l1_certificate(out, y, w, C, n, margin, R) else 3), it
+    if not l1_certificate(out, y, w, C, n, margin, R):
+        return 3, it
+    _at_fixed(out, C, m0)
+    return 2, it
+
+
+@njit(cache=True, nogil=True)
+def _at_fixed(out, C, m):  # pragma: no cover - compiled
+    """Put each variable whose check bounds are equal (``f_min = f_max``) at that value.
+
+    For an answer inside ``lo, hi``: those variables are then within round-off of it.
+    """
+    n = out.shape[0]
+    o_f = 2 * n + m * n + 1
+    for j in range(n):
+        v = C[o_f + j]
+        if v == C[o_f + n + j]:
+            out[j] = v
 
 
 @njit(cache=True, nogil=True)
@@ -804,3 +825,31 @@ def chain_packed(FB, IB, w, out):  # pragma: no cover - compiled
         FB[f[4] : f[5]],
         FB[f[5] : f[6]],
     )
+
+
+@njit(cache=True, nogil=True)
+def chain_bounds(FB, IB, f_min, f_max, lo, hi):  # pragma: no cover - compiled
+    """New bounds of the packed problems of :func:`chain_packed` and of their check.
+
+    The first ``n = len(f_min)`` variables of the three problems get the bounds
+    ``f_min / cs`` and ``f_max / cs`` (``cs``: the column scales in ``S``); the check
+    (``C``) gets ``lo, hi`` (its band) and ``f_min, f_max`` (the bounds of ``h``).
+    """
+    f = IB[4:11]
+    n = f_min.shape[0]
+    m0 = IB[IB[0]]
+    o_cs = f[3] + m0
+    for k in range(3):
+        N = IB[IB[k] + 1]
+        o_lb = f[k] + HF + N
+        o_ub = o_lb + N
+        for j in range(n):
+            FB[o_lb + j] = f_min[j] / FB[o_cs + j]
+            FB[o_ub + j] = f_max[j] / FB[o_cs + j]
+    o_c = f[4]
+    o_f = o_c + 2 * n + m0 * n + 1
+    for j in range(n):
+        FB[o_c + j] = lo[j]
+        FB[o_c + n + j] = hi[j]
+        FB[o_f + j] = f_min[j]
+        FB[o_f + n + j] = f_max[j]

@@ -9,6 +9,8 @@ names). :func:`elastic_chain` builds one where the problems allow it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -105,9 +107,12 @@ class ElasticChain:
         self._chain = kernel.chain
         self._chain_batch = kernel.chain_batch
         self._chain_packed = kernel.chain_packed
+        self._chain_bounds = kernel.chain_bounds
         self._check: FloatArray | None = None
         for w in _warm_demands(e.m):  # compiles or loads the chain now, for both array kinds
             self.solve(w)
+        ro, rw = _warm_demands(self.n)  # and the bounds' call (read-only limits, band)
+        self._chain_bounds(self._FB.copy(), self._IB, ro, ro, rw, rw)
 
     def solve(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float]:
         """Solve for ``b = rs * w``.
@@ -181,11 +186,23 @@ class ElasticChain:
         c[k : k + n] = f_min
         c[k + n : k + 2 * n] = f_max
 
+    def set_bounds(
+        self, f_min: FloatArray, f_max: FloatArray, lo: FloatArray, hi: FloatArray
+    ) -> None:
+        """New bounds of the three problems and of the tests of :meth:`set_check`, in one call.
+
+        The first ``n`` variables get ``f_min / cs`` and ``f_max / cs``: the same as
+        ``set_bounds`` on each problem (their other bounds unchanged) and
+        :meth:`set_check_bounds` with ``lo, hi, f_min, f_max`` (after :meth:`set_check`).
+        """
+        self._chain_bounds(self._FB, self._IB, f_min, f_max, lo, hi)
+
     def solve_checked(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float, int]:
         """:meth:`solve` and the tests of :meth:`set_check`, in one compiled call.
 
         Returns the values of :meth:`solve` and ``verdict``: 1 when phase 0 answered
-        and passes the met test, 2 when phase 2 answered within ``lo, hi``, the demand
+        and passes the met test (variables with ``f_min = f_max`` in the tests are then
+        at that value exactly, as for 2), 2 when phase 2 answered within ``lo, hi``, the demand
         is certified out of reach and the answer is nearest to the tolerance, 3 when
         all but the last hold, else 0. :attr:`certificate` then holds the bound and
         the error of :meth:`set_check`'s nearest test.
@@ -201,6 +218,23 @@ class ElasticChain:
         The hot path's form: phase, status and ``e*`` are in :attr:`results`.
         """
         return self._chain_packed(self._FB, self._IB, w, out)
+
+    def hot_call(self) -> Callable[[FloatArray, FloatArray], tuple[int, int]]:
+        """:meth:`call` by its cheapest entry: ``f(w, out)`` for a read-only float64 ``w``.
+
+        The compiled version for those argument types, called past numba's dispatcher
+        (which types every argument again on each call: a quarter of a microsecond);
+        the dispatcher itself when that version is not compiled yet. Only for a
+        read-only C-contiguous float64 ``w`` of shape (m,) and ``out`` of shape (n,).
+        """
+        from numba import typeof
+
+        w = _warm_demands(self.parts[0].m)[1]
+        out = np.empty(self.n)
+        sig = tuple(typeof(a) for a in (self._FB, self._IB, w, out))
+        compiled = self._chain_packed.overloads.get(sig)
+        call = self._chain_packed if compiled is None else compiled.entry_point
+        return partial(call, self._FB, self._IB)
 
     def nearest_duals(self) -> tuple[FloatArray]:
         """The row duals of ``nearest`` at its last basis, times ``rs``: ``(y,)``.

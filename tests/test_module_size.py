@@ -20,6 +20,7 @@ KERNELS = {
     "solvers/_branch_kernel.py",
     "solvers/_simplex_kernel.py",
     "thrustalloc/_span_kernel.py",
+    "thrustalloc/allocators/_limits_kernel.py",
     "thrustalloc/allocators/_qp_kernel.py",
 }
 

@@ -68,7 +68,7 @@ class Status(str, enum.Enum):
 
 
 def limit_band(
-    rated: FloatArray, f_min: FloatArray, f_max: FloatArray
+    rated: FloatArray, f_min: FloatArray, f_max: FloatArray, slack: FloatArray | None = None
 ) -> tuple[FloatArray, FloatArray]:
     """The band of thrusts within limits: ``(f_min - s, f_max + s)``, ``s = LIMIT_RTOL * rated``.
 
@@ -81,6 +81,8 @@ def limit_band(
         The layout's ``f_max``, N.
     f_min, f_max : ndarray, shape (n,)
         The limits in force, N.
+    slack : ndarray, shape (n,), optional
+        ``LIMIT_RTOL * rated``, when the caller keeps it (computed otherwise).
 
     Returns
     -------
@@ -94,7 +96,8 @@ def limit_band(
     >>> float(lo[0]), float(hi[0])
     (-1e-09, 0.500000001)
     """
-    slack = LIMIT_RTOL * rated
+    if slack is None:
+        slack = LIMIT_RTOL * rated
     return f_min - slack, f_max + slack
 
 
@@ -141,7 +144,6 @@ _FIELDS = (
     *("thrusts", "requested", "status", "allocator", "config", "options", "backend"),
     *("solve_time", "iterations", "message", "fallback_reason", "error_bound", "error_gap"),
 )
-_LAZY_FIELDS = ("_thrusts", *_FIELDS[1:])  # allocation_from() keeps the thrusts as bytes
 
 
 def _readonly(a: Any) -> FloatArray:
@@ -344,6 +346,7 @@ class _FromBytes:
 Allocation.thrusts = _FromBytes("thrusts")  # type: ignore[assignment, misc]
 
 _new = object.__new__
+_set_dict = object.__setattr__  # past the frozen dataclass's __setattr__
 
 
 def allocation_from(*values: Any) -> Allocation:
@@ -364,8 +367,24 @@ def allocation_from(*values: Any) -> Allocation:
     >>> a.thrusts.shape, a.thrusts.flags.writeable
     ((16,), False)
     """
+    x, c, status, name, config, options, backend, t, its, message, why, bound, gap = values
     a = _new(Allocation)
-    a.__dict__.update(zip(_LAZY_FIELDS, values, strict=True))
+    d = {  # one dict display, set as the instance dict: the cheapest way to 13 fields
+        "_thrusts": x,
+        "requested": c,
+        "status": status,
+        "allocator": name,
+        "config": config,
+        "options": options,
+        "backend": backend,
+        "solve_time": t,
+        "iterations": its,
+        "message": message,
+        "fallback_reason": why,
+        "error_bound": bound,
+        "error_gap": gap,
+    }
+    _set_dict(a, "__dict__", d)
     return a
 
 

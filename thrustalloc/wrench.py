@@ -48,6 +48,9 @@ def locked(a: ArrayLike, dtype: object = _F64) -> NDArray[Any]:
     >>> a.flags.writeable
     False
     """
+    bytes_view = isinstance(a, np.ndarray) and a.base.__class__ is bytes
+    if bytes_view and a.dtype == dtype and a.flags.c_contiguous:  # type: ignore[union-attr]
+        return a  # type: ignore[return-value]  # a contiguous view of immutable bytes already
     arr = np.asarray(a, dtype=dtype)
     out = np.frombuffer(arr.tobytes(), dtype=arr.dtype)
     return out if arr.ndim == 1 else out.reshape(arr.shape)
@@ -121,7 +124,8 @@ def wrench_and_size(wrench: object) -> tuple[FloatArray, float]:
         t = w.tolist()
         total = sum(t)
         if total - total == 0.0:  # every entry finite (a NaN or inf makes it NaN)
-            hi, lo = max(t), min(t)
+            t.sort()  # one pass for both ends: cheaper than max() and min()
+            hi, lo = t[5], t[0]
             return w, hi if hi >= -lo else -lo
     elif (cls is list or cls is tuple) and set(map(type, wrench)) <= _PLAIN:  # type: ignore[call-overload]
         try:

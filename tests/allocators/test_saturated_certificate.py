@@ -9,6 +9,8 @@ scipy's bounded-variable least squares for qp's weighted L2 error).
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 import pytest
 from scipy.optimize import linprog, lsq_linear
@@ -67,7 +69,7 @@ def _far_demands(cfg: ta.ThrusterConfig, k: int, seed: int) -> np.ndarray:
 
 # ---------------------------------------------------------------- fault injection
 def _zeros_from_the_chain(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The compiled chain answers zeros and its own check says nothing."""
+    """The compiled chain answers zeros and its own check says nothing (allocators built after)."""
     call = ElasticChain.call
 
     def zeros(self: ElasticChain, w: np.ndarray, out: np.ndarray) -> tuple[int, int]:
@@ -76,13 +78,15 @@ def _zeros_from_the_chain(monkeypatch: pytest.MonkeyPatch) -> None:
         return 0, iterations
 
     monkeypatch.setattr(ElasticChain, "call", zeros)
+    # allocate()'s own entry to the call, taken when an allocator is built (after this)
+    monkeypatch.setattr(ElasticChain, "hot_call", lambda self: partial(zeros, self))
 
 
 def test_lp_zeros_from_the_first_backend_give_the_next_backends_certified_answer(
     paper16, monkeypatch
 ):
-    lp = ta.allocator("lp", paper16)
     _zeros_from_the_chain(monkeypatch)
+    lp = ta.allocator("lp", paper16)
     C = np.array([0, 0, 0, 1.0, 0, 0])
     a = lp.allocate(C)
     assert a.status is ta.Status.SATURATED, a.message
@@ -96,8 +100,8 @@ def test_lp_zeros_from_the_first_backend_give_the_next_backends_certified_answer
 
 
 def test_lp_zeros_with_no_other_backend_fail_with_f_min(paper16, monkeypatch):
-    lp = ta.allocator("lp", paper16, fallbacks=())
     _zeros_from_the_chain(monkeypatch)
+    lp = ta.allocator("lp", paper16, fallbacks=())
     a = lp.allocate([0, 0, 0, 1.0, 0, 0])
     assert a.status is ta.Status.FAILED
     np.testing.assert_array_equal(a.thrusts, paper16.f_min)

@@ -123,8 +123,8 @@ class SolvedAllocator(Allocator):
 
     def _limits_changed(self) -> None:
         # problems take the new bounds when next solved (_sync): a change costs nothing
-        # until then, and only the stages that solve pay
-        self._bounds_version = self.__dict__.get("_bounds_version", -1) + 1
+        # until then, and only the stages that solve pay (set past the sealing __setattr__)
+        self.__dict__["_bounds_version"] = self.__dict__.get("_bounds_version", -1) + 1
 
     def _sync(self, problems: Sequence[Prepared]) -> None:
         """Hand the bounds in force to ``problems`` (thrusts are their first variables)."""

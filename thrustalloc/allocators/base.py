@@ -40,6 +40,8 @@ FloatArray = NDArray[np.float64]
 _FAILED = Status.FAILED
 _SATURATED = Status.SATURATED
 _NO_CERT = (float("nan"), float("nan"))
+_NAN = float("nan")
+_OPTIMAL = Status.OPTIMAL
 
 #: What :meth:`Allocator._allocate` returns: thrusts, status, iterations, message,
 #: backend that answered ("" for closed forms), why earlier backends did not ("").
@@ -160,26 +162,48 @@ class Allocator(AllocatorState):
         t0 = perf_counter()
         w, size = wrench_and_size(wrench)
         with self._lock:
-            rate = self._rate
-            if rate is not None:  # the rate window becomes the limits of this call
-                bounds = rate.open(*self._set)
-                if bounds is not None:
-                    self._set_limit_arrays(*bounds)
-            try:
-                thrusts, status, iterations, message, backend, why = self._allocate_validated(
-                    w, size
-                )
-            except Exception as exc:  # whatever happens inside, a safe command
-                thrusts, status, iterations, backend = np.array(self._f_min_now), _FAILED, -1, ""
-                message = why = f"{type(exc).__name__}: {exc}"[:300] + "; the command is f_min"
-            if self._any_fixed:  # off or stuck thrusters: exactly their value
-                self._snap(thrusts)
-            if rate is not None:
-                rate.close(thrusts, status)
+            hot = self._hot
+            if hot is not None and size <= self._huge:
+                # the control-loop case: one compiled call that also ran the verdict's
+                # own met test on its answer (see _hot)
+                try:
+                    verdict, iterations = hot(w, self._hot_out)
+                except Exception:  # the compiled call's own error: the general path
+                    verdict, iterations = -1, 0
+                if verdict == 1:
+                    return allocation_from(
+                        self._hot_out.tobytes(),
+                        w,
+                        _OPTIMAL,
+                        self.name,
+                        self._config,
+                        self._options or self.options,
+                        self._hot_backend,
+                        perf_counter() - t0,
+                        iterations,
+                        "",
+                        "",
+                        _NAN,
+                        _NAN,
+                    )
+                if verdict < 0:
+                    answer = self._with_cycle_steps(w, size)
+                else:
+                    self.__dict__["_size"] = size
+                    try:
+                        answer = self._after_hot(w, verdict, iterations)
+                    except Exception as exc:  # whatever happens inside, a safe command
+                        answer = self._safe_command(exc)
+                    if self._any_fixed:  # the compiled call put them at their value
+                        self._snap(answer[0])
+            else:
+                answer = self._with_cycle_steps(w, size)
+            thrusts, status, iterations, message, backend, why = answer
+            x = thrusts.tobytes()  # under the lock: the thrusts may be a solver's buffer
             bound, gap = self._cert if status is _SATURATED else _NO_CERT
         # positional: keyword passing costs a microsecond on this hot path
         return allocation_from(
-            thrusts.tobytes(),
+            x,
             w,
             status,
             self.name,

@@ -41,6 +41,9 @@ __all__ = ["Limits", "RateLimit", "limit_tables", "parse_limits", "rate_limit"]
 
 FloatArray = NDArray[np.float64]
 
+_F64 = np.dtype(np.float64)
+_RULE: dict[str, Any] = {}  # the compiled rule, once imported
+
 
 class Limits(NamedTuple):
     """One whole set of thrust limits, N: replaced as one object, never in part.
@@ -141,6 +144,11 @@ def parse_limits(
         lookup = {name: i for i, name in enumerate(config.names)}
     if rated is None:
         rated = config.f_max * (1 + LIMIT_RTOL)
+    common = _common(f_min, current_min, lookup), _common(f_max, current_max, lookup)
+    if common[0] is not None and common[1] is not None:
+        lo, hi = common
+        if _obeyed(lo, hi, rated):  # else the full path below, for its message
+            return lo, hi
     lo = _one(config, "f_min", f_min, current_min, lookup)
     hi = _one(config, "f_max", f_max, current_max, lookup)
     # only the thrusters a mapping names can break a rule: the others keep limits in force
@@ -155,9 +163,42 @@ def parse_limits(
     return lo, hi
 
 
+def _common(value: Any, current: FloatArray, lookup: Mapping[Any, int]) -> FloatArray | None:
+    """:func:`_one` for the common forms, at a fraction of its cost; None for the others.
+
+    ``None``; a float64 array of shape (n,) (a read-only copy); a ``dict`` from thruster
+    name to ``float`` (Python's own). What it returns is :func:`_one`'s answer for them.
+    """
+    if value is None:
+        return current
+    cls = value.__class__
+    if cls is np.ndarray:
+        if value.dtype is _F64 and value.shape == current.shape:
+            return np.frombuffer(value.tobytes())  # what the caller's array holds now
+        return None
+    if cls is not dict:
+        return None
+    out = current.copy()
+    for key, v in value.items():
+        i = lookup.get(key) if key.__class__ is str else None
+        if i is None or v.__class__ is not float:
+            return None
+        out[i] = v
+    return out
+
+
 def _obeyed(lo: FloatArray, hi: FloatArray, rated: FloatArray) -> bool:
-    """Every rule in one test (NaN and inf fail it too); the details come from _explain."""
-    return bool(((lo >= 0) & (hi >= lo) & (hi <= rated)).all())
+    """Every rule in one test (NaN and inf fail it too); the details come from _explain.
+
+    ``0 <= f_min <= f_max <= rated`` (``rated`` with its round-off slack), compiled:
+    :func:`thrustalloc.allocators._limits_kernel.obeyed`.
+    """
+    rule = _RULE.get("obeyed")
+    if rule is None:
+        from thrustalloc.allocators._limits_kernel import obeyed as rule  # numba
+
+        _RULE["obeyed"] = rule
+    return bool(rule(lo, hi, rated))
 
 
 def _touched(f_min: Any, f_max: Any, lookup: Mapping[Any, int]) -> set[int] | None:

@@ -10,14 +10,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import Status
+from thrustalloc.allocators._lp_call import ON_THE_BOUNDARY, TIGHT_RESIDUAL, ChainCall
 from thrustalloc.allocators._solved import SolvedAllocator, Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
 from thrustalloc.allocators.batch import BatchRows
-from thrustalloc.allocators.certificate import SATURATED_RTOL, not_nearest
 from thrustalloc.allocators.limits import rate_limit
 from thrustalloc.allocators.rows import scaled_rows
 from thrustalloc.allocators.saturation import check_policy, lp_problems, lp_saturated
-from thrustalloc.allocators.verdict import CERT_RTOL
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.solvers import LP, Prepared, SolverStatus, get_backend
 from thrustalloc.solvers.dualsimplex_ import elastic_chain
@@ -26,15 +25,6 @@ __all__ = ["LpAllocator"]
 
 _OPTIMAL = Status.OPTIMAL
 
-#: The compiled path takes a least-fuel vertex as exact when it meets the demand to this
-#: fraction of the verdict's tolerance; otherwise the basis is ill-conditioned and the
-#: next backend of the chain answers.
-TIGHT_RESIDUAL = 1e-4
-ILL_CONDITIONED = "ill-conditioned basis: wrench residual above round-off"
-ON_THE_BOUNDARY = (
-    "on the attainable boundary: the least wrench error is round-off, so the least fuel "
-    "is that of the exact LP"
-)
 
 #: Slack on the minimum wrench error when fuel is then minimised at that error:
 #: ``e <= e* (1 + ERROR_RTOL) + ERROR_ATOL * f_ref`` (solver tolerances are ~1e-9). The
@@ -56,7 +46,7 @@ def _last_duals(chain: Any) -> Any:
 
 
 @register
-class LpAllocator(SolvedAllocator):
+class LpAllocator(ChainCall, SolvedAllocator):
     r"""Least fuel that delivers the demand, within the thrust limits.
 
     .. math::
@@ -165,6 +155,9 @@ class LpAllocator(SolvedAllocator):
             self._install_check()
             for w in (np.zeros(6), self._config.check_wrench(np.zeros(6))):
                 self._chain0.call(w, self._out)  # compiles or loads it now, as allocate() does
+            self._hot_call = self._chain0.hot_call()
+            self._hot_out, self._hot_backend = self._out, self._backend0
+            self._arm()
         for stage in self._stages:  # the nearest-wrench LP's duals, for the certificate
             chain = self._elastic.get(stage.backend)
             stage.duals = self._highs_duals if chain is None else _last_duals(chain)
@@ -212,21 +205,6 @@ class LpAllocator(SolvedAllocator):
         policy = lp_problems(self.saturation, backend, M, cost, lb_u, ub_u, settings)
         return (exact, nearest, fuel, *policy)
 
-    def _install_check(self) -> None:
-        """Give the compiled chain the verdict's own tests (limits in force, tolerances)."""
-        v = self._verdict
-        if self._checked is not None:  # new limits: the bounds alone, in place
-            self._chain0.set_check_bounds(v.lo, v.hi, v.f_min, v.f_max)
-            self._checked = v
-            return
-        # the compiled met test is held to a tighter residual than the verdict: an exact
-        # vertex meets the demand to round-off, and a basis that misses it by more is
-        # ill-conditioned (its fuel can lie below the true least fuel): HiGHS answers then
-        tight = v.tol * TIGHT_RESIDUAL
-        near = (SATURATED_RTOL, SATURATED_RTOL * self._f_ref)  # the certificate's tolerance
-        self._chain0.set_check(v.lo, v.hi, v.D, tight, v.f_min, v.f_max, CERT_RTOL, self._wv, near)
-        self._checked = v
-
     def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
         chain = self._chain0
         if self._stages[0].bounds != self._bounds_version:  # new limits: to the problems
@@ -239,31 +217,12 @@ class LpAllocator(SolvedAllocator):
             # anything else goes through the chain
             if self._checked is not self._verdict:  # the limits changed
                 self._install_check()
-            out = self._out
+            self._arm()
             try:
-                verdict, its = chain.call(wrench, out)
+                verdict, its = chain.call(wrench, self._out)
             except Exception:  # a backend's own error: the chain takes it
                 return self._through_chain(wrench, False)
-            if verdict == 1:
-                return out, _OPTIMAL, its, "", self._backend0, ""
-            if self.saturation != "nearest":  # out of reach: the policy, phase by phase
-                return self._through_chain(wrench, False)
-            phase, code, e_star = chain.results
-            if verdict >= 2:  # in limits, missed, certified out of reach
-                bound, error = chain.certificate
-                if verdict == 3:  # but not the nearest answer: the next backend
-                    why = f"{self._backend0}: {not_nearest(error, bound)}"
-                    return self._through_chain(wrench, False, (None, False, its, why))
-                self._cert = (bound, error - bound)
-                message = f"demand outside the attainable set: {self._error_note(e_star)}"
-                return out, Status.SATURATED, its, message, self._backend0, ""
-            if code != 0:  # not settled by the kernel: the chain, phase by phase
-                return self._through_chain(wrench, False)
-            if self._verdict.met(out, wrench):  # met, but not as an exact vertex is
-                why = ILL_CONDITIONED if phase == 0 else ON_THE_BOUNDARY
-                return self._through_chain(wrench, False, (None, phase == 0, its, why))
-            note = "" if phase == 0 else self._error_note(e_star)
-            return self._through_chain(wrench, False, (out, phase == 0, its, note))
+            return self._after_hot(wrench, verdict, its)
         return super()._allocate(wrench)
 
     def _solve_stage(

@@ -17,7 +17,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from thrustalloc.allocation import LIMIT_RTOL
+from thrustalloc.allocation import LIMIT_RTOL, Status
 from thrustalloc.allocators.limits import Limits, RateLimit, limit_tables, parse_limits
 from thrustalloc.allocators.verdict import Verdict
 from thrustalloc.config import ThrusterConfig, locked
@@ -31,6 +31,8 @@ FloatArray = NDArray[np.float64]
 #: rated thrusts can make (``max_j sum_i |D_ji| f_max_i``) is *huge*: certainly out of
 #: reach, and solved for its direction at that size.
 HUGE_FACTOR = 10.0
+
+_FAILED = Status.FAILED
 
 
 class _Sealed(ABCMeta):
@@ -68,6 +70,16 @@ class AllocatorState(ABC, metaclass=_Sealed):
     name: ClassVar[str] = ""
     #: Private attributes of per-call state that copies carry (with the rate limit's).
     _cycle_state: ClassVar[tuple[str, ...]] = ()
+    #: ``hot(w, out) -> (verdict, iterations)``: a compiled call for the limits in force
+    #: that answers into ``_hot_out`` and runs the verdict's met test on it (verdict 1:
+    #: met, status ``optimal``, from ``_hot_backend``, fixed thrusters at their value);
+    #: otherwise the allocator's ``_after_hot(w, verdict, iterations)`` settles the call
+    #: (verdict -1: the compiled call raised, the general path takes it). ``None`` (the
+    #: default) where an allocator has no such call, or not for these limits: only set
+    #: while no rate window needs the per-call steps of :meth:`_with_cycle_steps`.
+    _hot: Any = None
+    _hot_out: FloatArray
+    _hot_backend: str = ""
 
     def __init__(self, config: ThrusterConfig) -> None:
         if not isinstance(config, ThrusterConfig):
@@ -123,10 +135,37 @@ class AllocatorState(ABC, metaclass=_Sealed):
             _verdict=verdict,
             _huge=huge,
             _size=0.0,  # max |C_j| of the demand being allocated (set under the lock)
-            _any_fixed=bool(fixed.any()),
+            _any_fixed=np.count_nonzero(fixed) > 0,
             _fixed=fixed,
         )
         self._limits_changed()
+
+    def _with_cycle_steps(self, w: FloatArray, size: float) -> Any:
+        """The answer of ``_allocate_validated`` (the allocator's) with the per-call steps.
+
+        Under the lock: the rate window opens before and takes the answer after; fixed
+        thrusters are snapped to their value.
+        """
+        rate = self._rate
+        if rate is not None:  # the rate window becomes the limits of this call
+            bounds = rate.open(*self._set)
+            if bounds is not None:
+                self._set_limit_arrays(*bounds)
+        try:
+            answer = self._allocate_validated(w, size)
+        except Exception as exc:  # whatever happens inside, a safe command
+            answer = self._safe_command(exc)
+        thrusts, status = answer[0], answer[1]
+        if self._any_fixed:  # off or stuck thrusters: exactly their value
+            self._snap(thrusts)
+        if rate is not None:
+            rate.close(thrusts, status)
+        return answer
+
+    def _safe_command(self, exc: Exception) -> Any:
+        """The safe command ``f_min``, status ``failed``, for an error inside a call."""
+        message = f"{type(exc).__name__}: {exc}"[:300] + "; the command is f_min"
+        return np.array(self._f_min_now), _FAILED, -1, message, "", message
 
     def _snap(self, thrusts: FloatArray) -> None:
         """Put fixed thrusters exactly at their value, in place, when within round-off.
@@ -220,7 +259,8 @@ class AllocatorState(ABC, metaclass=_Sealed):
     def _install_limits(self, f_min: FloatArray, f_max: FloatArray) -> None:
         """Make ``f_min``, ``f_max`` the limits set and in force (under the lock)."""
         self._set_limit_arrays(f_min, f_max)
-        self._set = self._now  # one store: a reader sees the old set or the new
+        d = self.__dict__  # one store: a reader sees the old set or the new
+        d["_set"] = d["_now"]
 
     def set_previous(self, thrusts: ArrayLike | None) -> None:
         """Set (or clear, with ``None``) the previous command the rate limit starts from.

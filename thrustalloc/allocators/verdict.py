@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from thrustalloc.allocation import limit_band, limit_violations
+from thrustalloc.allocation import LIMIT_RTOL, limit_band, limit_violations
 from thrustalloc.allocators.products import rows_times
 from thrustalloc.config import ThrusterConfig
 
@@ -122,7 +122,8 @@ class Verdict:
         self.D = np.array(config.D)
         self.f_min = f_min
         self.f_max = f_max
-        self.lo, self.hi = limit_band(config.f_max, f_min, f_max)
+        self._slack = LIMIT_RTOL * config.f_max  # of the band, kept for with_limits
+        self.lo, self.hi = limit_band(config.f_max, f_min, f_max, self._slack)
         self.wv = np.ones(6) if row_weights is None else np.asarray(row_weights, float)
         self.wv2 = self.wv**2
         self.scale = wrench_scale(config)
@@ -190,7 +191,7 @@ class Verdict:
         d = self.__dict__.copy()
         for key in _ROWS.intersection(d):
             del d[key]
-        lo, hi = limit_band(self.config.f_max, f_min, f_max)
+        lo, hi = limit_band(self.config.f_max, f_min, f_max, self._slack)
         d.update(f_min=f_min, f_max=f_max, lo=lo, hi=hi)
         new.__dict__ = d
         return new
