@@ -102,6 +102,7 @@ def _inject(alloc: ta.Allocator, stage: int, problem: int, make_x) -> list[int]:
     getattr(alloc, "_elastic", {}).pop(alloc._stages[stage].backend, None)
     if stage == 0 and hasattr(alloc, "_chain0"):
         alloc._chain0 = None
+        alloc._hot = None  # and allocate()'s own call of it
     calls = []
 
     def solve(**_: object) -> Solution:
@@ -363,6 +364,8 @@ def test_an_error_inside_an_allocator_gives_a_safe_failed_command(paper16, name,
         raise ZeroDivisionError("inside")
 
     monkeypatch.setattr(type(alloc), "_allocate", lambda self, w: broken(w))
+    if alloc._hot is not None:  # allocate()'s compiled call fails too: the general path
+        alloc._hot = lambda w, out: broken(w)
     result = alloc.allocate([0.0, 0.0, 0.0, 0.01, 0.0, 0.0])
     assert result.status is ta.Status.FAILED
     np.testing.assert_array_equal(result.thrusts, paper16.f_min)
