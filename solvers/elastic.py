@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -227,14 +228,28 @@ class ElasticChain:
         the dispatcher itself when that version is not compiled yet. Only for a
         read-only C-contiguous float64 ``w`` of shape (m,) and ``out`` of shape (n,).
         """
+        w = _warm_demands(self.parts[0].m)[1]
+        return self._entry(self._chain_packed, w, np.empty(self.n))
+
+    def bounds_call(self) -> Callable[[FloatArray, FloatArray, FloatArray, FloatArray], None]:
+        """:meth:`set_bounds` by its cheapest entry, as :meth:`hot_call` gives :meth:`call`.
+
+        ``f(f_min, f_max, lo, hi)``: only for C-contiguous float64 arrays of shape (n,),
+        ``f_min`` and ``f_max`` read-only, ``lo`` and ``hi`` writable.
+        """
+        ro, rw = _warm_demands(self.n)
+        return self._entry(self._chain_bounds, ro, ro, rw, rw)
+
+    def _entry(self, kernel: Any, *args: Any) -> Callable[..., Any]:
+        """``kernel`` bound to the packed problems, compiled for ``args``' types: its entry.
+
+        Numba's dispatcher itself when that version is not compiled yet.
+        """
         from numba import typeof
 
-        w = _warm_demands(self.parts[0].m)[1]
-        out = np.empty(self.n)
-        sig = tuple(typeof(a) for a in (self._FB, self._IB, w, out))
-        compiled = self._chain_packed.overloads.get(sig)
-        call = self._chain_packed if compiled is None else compiled.entry_point
-        return partial(call, self._FB, self._IB)
+        sig = tuple(typeof(a) for a in (self._FB, self._IB, *args))
+        compiled = kernel.overloads.get(sig)
+        return partial(kernel if compiled is None else compiled.entry_point, self._FB, self._IB)
 
     def nearest_duals(self) -> tuple[FloatArray]:
         """The row duals of ``nearest`` at its last basis, times ``rs``: ``(y,)``.

@@ -103,3 +103,22 @@ def test_derates_and_off_thrusters_answer_as_highs(paper16, policy):
         fixed = f_min == f_max
         np.testing.assert_array_equal(a.thrusts[fixed], f_min[fixed])  # exactly
         assert np.all(a.thrusts >= f_min - 1e-12) and np.all(a.thrusts <= f_max + 1e-12)
+
+
+def test_one_compiled_push_equals_the_problems_own_set_bounds(paper16):
+    """ElasticChain.set_bounds (and its entry) leaves the state set_bounds and
+    set_check_bounds leave, problem by problem."""
+    rng = np.random.default_rng(9)
+    f_min = np.frombuffer((paper16.f_max * rng.uniform(0, 0.3, paper16.n)).tobytes())
+    f_max = np.frombuffer((paper16.f_max * rng.uniform(0.5, 1.0, paper16.n)).tobytes())
+    lo, hi = f_min - 1e-11, f_max + 1e-11
+    chains = [ta.allocator("lp", paper16)._chain0 for _ in range(3)]
+    one, entry, parts = chains
+    one.set_bounds(f_min, f_max, lo, hi)
+    entry.bounds_call()(f_min, f_max, lo, hi)
+    scale = np.asarray(paper16.f_max)
+    for p in parts.parts:
+        p.set_bounds(f_min / scale, f_max / scale)
+    parts.set_check_bounds(lo, hi, f_min, f_max)
+    assert one._FB.tobytes() == parts._FB.tobytes() == entry._FB.tobytes()
+    assert not np.array_equal(one._FB, ta.allocator("lp", paper16)._chain0._FB)

@@ -46,6 +46,7 @@ class ChainCall:
     _out: NDArray[np.float64]
     _backend0: str
     _hot_call: Any
+    _bounds_call: Any
     _verdict: Any
     _stages: Any
     _bounds_version: int
@@ -96,7 +97,7 @@ class ChainCall:
         # the chain's three problems and its check at once, in one compiled call: the
         # same bounds as _sync and _install_check would give them at the next call
         v = self._verdict
-        chain.set_bounds(v.f_min, v.f_max, v.lo, v.hi)
+        self._bounds_call(v.f_min, v.f_max, v.lo, v.hi)  # locked arrays and their band
         self._stages[0].bounds = self._bounds_version
         self.__dict__["_checked"] = v
         self._arm()

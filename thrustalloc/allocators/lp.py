@@ -156,6 +156,7 @@ class LpAllocator(ChainCall, SolvedAllocator):
             for w in (np.zeros(6), self._config.check_wrench(np.zeros(6))):
                 self._chain0.call(w, self._out)  # compiles or loads it now, as allocate() does
             self._hot_call = self._chain0.hot_call()
+            self._bounds_call = self._chain0.bounds_call()
             self._hot_out, self._hot_backend = self._out, self._backend0
             self._arm()
         for stage in self._stages:  # the nearest-wrench LP's duals, for the certificate

@@ -135,7 +135,7 @@ class AllocatorState(ABC, metaclass=_Sealed):
             _verdict=verdict,
             _huge=huge,
             _size=0.0,  # max |C_j| of the demand being allocated (set under the lock)
-            _any_fixed=np.count_nonzero(fixed) > 0,
+            _any_fixed=b"\x01" in fixed.tobytes(),  # a bool array's bytes: cheaper than any()
             _fixed=fixed,
         )
         self._limits_changed()

@@ -189,8 +189,9 @@ class Verdict:
         """
         new = object.__new__(Verdict)
         d = self.__dict__.copy()
-        for key in _ROWS.intersection(d):
-            del d[key]
+        if "reach" in d:  # the limit rows, computed together (_limit_rows): not for these
+            for key in _ROWS:
+                del d[key]
         lo, hi = limit_band(self.config.f_max, f_min, f_max, self._slack)
         d.update(f_min=f_min, f_max=f_max, lo=lo, hi=hi)
         new.__dict__ = d
