@@ -20,6 +20,10 @@ from Python unboxes few arguments:
     since the last refactorisation`` |
     ``basis`` (m) | ``state`` (N) | ``cold`` (m, the crash basis) | scratch (2N)
 
+The small helpers are inlined where they are called (``inline="always"``): fewer
+array views passed between functions, whose reference counts numba keeps with atomic
+operations.
+
 ``state[j]``: 0 basic, 1 at its lower bound, 2 at its upper bound, 3 at an artificial
 lower bound (``ub - big``, when ``lb = -inf``), 4 at an artificial upper bound
 (``lb + big``, when ``ub = +inf``).
@@ -152,7 +156,7 @@ def _factor(A, basis, m, Binv):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _duals(A, c, Binv, basis, state, d, m, N, y):  # pragma: no cover - compiled
     """Reduced costs ``d = c - A' B^{-T} c_B`` (zero on basic columns); ``y`` is scratch."""
     for i in range(m):
@@ -172,7 +176,7 @@ def _duals(A, c, Binv, basis, state, d, m, N, y):  # pragma: no cover - compiled
             d[j] = s
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _nonbasic_value(j, state, lb, ub, big):  # pragma: no cover - compiled
     s = state[j]
     if s == 1:
@@ -184,7 +188,7 @@ def _nonbasic_value(j, state, lb, ub, big):  # pragma: no cover - compiled
     return lb[j] + big
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N, r):  # pragma: no cover - compiled
     """Nonbasic values from their states, then ``x_B = B^{-1} (b - A_N x_N)`` (``r`` scratch)."""
     for i in range(m):
@@ -203,7 +207,7 @@ def _primal(A, b, x, Binv, basis, state, lb, ub, big, m, N, r):  # pragma: no co
         x[basis[k]] = s
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _assign(state, d, lb, ub, N, dfix):  # pragma: no cover - compiled
     """Put each nonbasic variable at the bound its reduced cost asks for."""
     for j in range(N):
@@ -224,7 +228,7 @@ def _assign(state, d, lb, ub, N, dfix):  # pragma: no cover - compiled
             state[j] = 2 if hi else 1
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _dd(j, state, d):  # pragma: no cover - compiled
     """Reduced cost of nonbasic ``j`` signed to be >= 0 when dual feasible, clipped at 0."""
     s = state[j]
@@ -232,7 +236,7 @@ def _dd(j, state, d):  # pragma: no cover - compiled
     return v if v > 0.0 else 0.0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _cold(basis, state, cold, m, N):  # pragma: no cover - compiled
     for j in range(N):
         state[j] = 1
@@ -630,7 +634,7 @@ def chain(F0, I0, F1, I1, F2, I2, S, w, out):  # pragma: no cover - compiled
     return 2, st, iters, e
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def row_duals(F, iw, y):  # pragma: no cover - compiled
     """Dual values ``y = B^{-T} c_B`` of the rows at the basis left in ``F``/``iw``."""
     m = iw[0]
@@ -646,30 +650,80 @@ def row_duals(F, iw, y):  # pragma: no cover - compiled
                 y[i] += cb * F[o_binv + k * m + i]
 
 
-@njit(cache=True, nogil=True)
-def chain_batch(
-    F0, iw0, F1, iw1, F2, iw2, S, W, out, phase, status, iters, errors, duals
-):  # pragma: no cover - compiled
-    """:func:`chain` for each row of ``W`` in turn (each warm-started by the previous).
+@njit(cache=True, nogil=True, inline="always")
+def warm_optimal(F, iw, dfix):  # pragma: no cover - compiled
+    """:func:`simplex` when the warm basis is optimal for the new ``b``: True if it was.
 
-    ``duals[k]`` gets the row duals of problem 1 at its optimum (zero when problem 0
-    was feasible): a direction separating the demand from what ``A0`` can make.
+    The steps :func:`simplex` takes when no pivot is needed, in its order and with its
+    arithmetic (``dfix``: its ``1e-12 * max(1, max |c|)``): the states from the
+    reduced costs, the basic values, no bound violated, then the objective and the
+    status; ``F``/``iw`` end as :func:`simplex` leaves them. False (nothing decided)
+    without a valid warm basis, with a variable at an artificial bound or when a basic
+    value violates a bound: then :func:`simplex` is called and repeats these steps
+    (they are idempotent) before it pivots.
     """
-    m0 = iw0[0]
-    for k in range(W.shape[0]):
-        ph, st, it, e = chain(F0, iw0, F1, iw1, F2, iw2, S, W[k], out[k])
-        phase[k] = ph
-        status[k] = st
-        iters[k] = it
-        errors[k] = e
-        if ph != 0 and e == e:
-            row_duals(F1, iw1, duals[k])
-        else:
-            for i in range(m0):
-                duals[k, i] = 0.0
+    if iw[3] == 0 or iw[6] == 0:
+        return False
+    m = iw[0]
+    N = iw[1]
+    ptol = F[0]
+    o_c = HF
+    o_lb = o_c + N
+    o_ub = o_lb + N
+    o_b = o_ub + N
+    o_x = o_b + m
+    o_binv = o_x + N
+    o_d = o_binv + m * m
+    o_a = o_d + N
+    o_r = o_a + m * N + N + 3 * m
+    c = F[o_c:o_lb]
+    lb = F[o_lb:o_ub]
+    ub = F[o_ub:o_b]
+    x = F[o_x:o_binv]
+    d = F[o_d:o_a]
+    basis = iw[HI : HI + m]
+    state = iw[HI + m : HI + m + N]
+    _assign(state, d, lb, ub, N, dfix)
+    for j in range(N):
+        if state[j] >= 3:
+            return False
+    _primal(
+        F[o_a : o_a + m * N].reshape((m, N)),
+        F[o_b:o_x],
+        x,
+        F[o_binv:o_d].reshape((m, m)),
+        basis,
+        state,
+        lb,
+        ub,
+        1.0,  # the artificial bounds' distance: unused, no variable is at one
+        m,
+        N,
+        F[o_r : o_r + m],
+    )
+    for k in range(m):
+        j = basis[k]
+        if x[j] < lb[j] - ptol or x[j] > ub[j] + ptol:
+            return False
+    obj = 0.0
+    for j in range(N):
+        obj += c[j] * x[j]
+    F[2] = obj
+    iw[4] = OPTIMAL
+    iw[5] = 0
+    return True
 
 
 @njit(cache=True, nogil=True)
+def _dfix(F, iw):  # pragma: no cover - compiled
+    """:func:`simplex`'s ``dfix`` of the problem in ``F``/``iw`` (its costs do not change)."""
+    cmax = 1.0
+    for j in range(iw[1]):
+        cmax = max(cmax, abs(F[HF + j]))
+    return 1e-12 * cmax
+
+
+@njit(cache=True, nogil=True, inline="always")
 def meets(x, w, C):  # pragma: no cover - compiled
     """``lo <= x <= hi`` and ``max_i |(D x - w)_i| <= tol``, with ``C`` = lo | hi | D | tol.
 
@@ -691,7 +745,7 @@ def meets(x, w, C):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def separated(y, w, C, n):  # pragma: no cover - compiled
     """``y.w > h(y) = sum_j max(p_j lo_j, p_j hi_j)``, ``p = y D``, by ``cert * size``.
 
@@ -718,7 +772,7 @@ def separated(y, w, C, n):  # pragma: no cover - compiled
     return margin > cert * size, margin
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def l1_certificate(x, y, w, C, n, margin, R):  # pragma: no cover - compiled
     """The saturated answer's certificate: ``R[3]`` bound, ``R[4]`` error; True when near.
 
@@ -825,6 +879,63 @@ def chain_packed(FB, IB, w, out):  # pragma: no cover - compiled
         FB[f[4] : f[5]],
         FB[f[5] : f[6]],
     )
+
+
+@njit(cache=True, nogil=True)
+def chain_packed_batch(FB, IB, W, out, verdicts, iters, results):  # pragma: no cover - compiled
+    """:func:`chain_packed` for each row of ``W`` in turn (each warm-started by the previous).
+
+    Row ``k``: the answer in ``out[k]``, ``verdicts[k]`` and ``iters[k]`` as
+    :func:`chain_packed` returns them and ``results[k]`` its ``R`` (phase, status,
+    ``e*``, bound, error). A row after one that needed no pivot first tries
+    :func:`warm_optimal` on problem 0; the answers, the verdicts and the state left are
+    those of :func:`chain_packed` called row by row.
+    """
+    f = IB[4:11]
+    F0 = FB[f[0] : f[1]]
+    I0 = IB[IB[0] : IB[1]]
+    F1 = FB[f[1] : f[2]]
+    I1 = IB[IB[1] : IB[2]]
+    F2 = FB[f[2] : f[3]]
+    I2 = IB[IB[2] : IB[3]]
+    S = FB[f[3] : f[4]]
+    C = FB[f[4] : f[5]]
+    R = FB[f[5] : f[6]]
+    m0 = I0[0]
+    n = out.shape[1]
+    o_b0 = HF + 3 * I0[1]
+    o_x0 = o_b0 + m0
+    dfix0 = _dfix(F0, I0)
+    still = False  # the previous row needed no pivot
+    for k in range(W.shape[0]):
+        w = W[k]
+        x = out[k]
+        if still:
+            for i in range(m0):
+                F0[o_b0 + i] = S[i] * w[i]
+            if warm_optimal(F0, I0, dfix0):
+                for j in range(n):
+                    x[j] = F0[o_x0 + j] * S[m0 + j]
+                R[0] = 0.0
+                R[1] = OPTIMAL
+                R[2] = 0.0
+                R[3] = np.nan
+                R[4] = np.nan
+                if meets(x, w, C):
+                    _at_fixed(x, C, m0)  # as chain_checked does
+                    verdicts[k] = 1
+                else:
+                    verdicts[k] = 0
+                iters[k] = 0
+                for i in range(5):
+                    results[k, i] = R[i]
+                continue
+        v, it = chain_checked(F0, I0, F1, I1, F2, I2, S, w, x, C, R)
+        verdicts[k] = v
+        iters[k] = it
+        for i in range(5):
+            results[k, i] = R[i]
+        still = R[0] == 0.0 and R[1] == OPTIMAL and it == 0
 
 
 @njit(cache=True, nogil=True)
