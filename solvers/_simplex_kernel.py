@@ -863,22 +863,50 @@ def chain_packed(FB, IB, w, out):  # pragma: no cover - compiled
     """:func:`chain_checked` on problems packed in two arrays: one call, four arguments.
 
     ``IB[:3]`` start the three problems' ``iw`` in ``IB`` (``IB[3]`` ends the last);
-    ``IB[4:11]`` start ``F0, F1, F2, S, C, R`` in ``FB`` and end ``R``.
+    ``IB[4:11]`` start ``F0, F1, F2, S, C, R`` in ``FB`` and end ``R``. ``R[5]`` is 1
+    after a call that needed no pivot: the next one first tries :func:`warm_optimal`
+    on problem 0, as :func:`chain_packed_batch` does row after row (the answer, the
+    verdict and the state left are those of :func:`chain_checked`).
     """
     f = IB[4:11]
-    return chain_checked(
-        FB[f[0] : f[1]],
-        IB[IB[0] : IB[1]],
+    F0 = FB[f[0] : f[1]]
+    I0 = IB[IB[0] : IB[1]]
+    S = FB[f[3] : f[4]]
+    C = FB[f[4] : f[5]]
+    R = FB[f[5] : f[6]]
+    if R[5] == 1.0:
+        m0 = I0[0]
+        o_b0 = HF + 3 * I0[1]
+        for i in range(m0):
+            F0[o_b0 + i] = S[i] * w[i]
+        if warm_optimal(F0, I0, _dfix(F0, I0)):
+            o_x0 = o_b0 + m0
+            for j in range(out.shape[0]):
+                out[j] = F0[o_x0 + j] * S[m0 + j]
+            R[0] = 0.0
+            R[1] = OPTIMAL
+            R[2] = 0.0
+            R[3] = np.nan
+            R[4] = np.nan
+            if not meets(out, w, C):
+                return 0, 0
+            _at_fixed(out, C, m0)
+            return 1, 0
+    v, it = chain_checked(
+        F0,
+        I0,
         FB[f[1] : f[2]],
         IB[IB[1] : IB[2]],
         FB[f[2] : f[3]],
         IB[IB[2] : IB[3]],
-        FB[f[3] : f[4]],
+        S,
         w,
         out,
-        FB[f[4] : f[5]],
-        FB[f[5] : f[6]],
+        C,
+        R,
     )
+    R[5] = 1.0 if R[0] == 0.0 and R[1] == OPTIMAL and it == 0 else 0.0
+    return v, it
 
 
 @njit(cache=True, nogil=True)
