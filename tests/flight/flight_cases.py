@@ -134,14 +134,17 @@ def answer_problems(cfg, a, f_min, f_max) -> list[str]:
 def compare(fa, lp, W, kinds=None, limits=None, every: int = 25) -> tuple[list[str], int]:
     """Allocate every row with both; each mismatch as a line. ``limits(i)`` every ``every`` rows.
 
-    Returns the mismatches and the number of rows whose thrusts are bit-identical. With a
-    rate limit, a row whose thrusts differ (equal fuel, another vertex: the library's
-    HiGHS fallback does not break ties as the simplex does) hands the library's command
-    to the C code as its previous one, so the next windows are the same.
+    Returns the mismatches and the number of rows whose thrusts are the library's vertex
+    (every thrust within 1e-9 of the largest rated thrust: the same vertex, computed
+    along another path of pivots). With a rate limit, a row whose thrusts differ in any
+    bit (round-off, or another vertex at equal fuel: the library's HiGHS fallback does
+    not break ties as the simplex does) hands the library's command to the C code as
+    its previous one, so the next windows are the same.
     """
     cfg = fa.config
     floor = 1e-15 * float(cfg.f_max.sum())
-    problems, identical = [], 0
+    problems, same_vertex = [], 0
+    vertex_tol = 1e-9 * float(cfg.f_max.max())
     for i, w in enumerate(W):
         if limits is not None and i % every == 0:
             lo, hi = limits(i)
@@ -154,10 +157,10 @@ def compare(fa, lp, W, kinds=None, limits=None, every: int = 25) -> tuple[list[s
             problems.append(f"{where}: C {a.status.value}, library {b.status.value}: {b.message}")
             continue
         same = bool(np.array_equal(a.thrusts, b.thrusts))
-        identical += same
+        same_vertex += bool(np.abs(a.thrusts - b.thrusts).max() <= vertex_tol)
         if not same and fa.options["max_rate"] is not None and b.valid:
             fa.set_previous(b.thrusts)
         if a.valid and abs(a.fuel - b.fuel) > max(1e-12 * abs(b.fuel), floor):
             problems.append(f"{where}: fuel C {a.fuel!r}, library {b.fuel!r}")
         problems += [f"{where}: {p}" for p in answer_problems(cfg, a, fa.f_min, fa.f_max)]
-    return problems, identical
+    return problems, same_vertex

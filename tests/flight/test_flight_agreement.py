@@ -34,10 +34,10 @@ def test_the_layout_limits_agree_on_every_row(config):
     rng = np.random.default_rng(config.n)
     W, kinds = demands(config, ROWS, rng)
     fa, lp = FlightAllocator(config), ta.allocator("lp", config)
-    problems, identical = compare(fa, lp, W, kinds)
+    problems, same_vertex = compare(fa, lp, W, kinds)
     assert not problems, _report(problems)
-    # the port is step for step: the thrusts are the library's to the bit on nearly all
-    assert identical >= 0.99 * len(W)
+    # the same method from a start of the start table: the library's vertex on nearly all
+    assert same_vertex >= 0.99 * len(W)
     assert {"optimal", "saturated"} <= {fa.allocate(w).status.value for w in W[:50]}
 
 
@@ -74,11 +74,11 @@ def test_a_rate_limit_agrees_on_every_row(config):
     for i in range(ROWS):
         F = np.clip(F + rng.normal(0, 0.01, config.n) * config.f_max, 0, config.f_max)
         W[i] = config.D @ F * (rng.uniform(1.5, 4) if rng.random() < 0.05 else 1.0)
-    problems, identical = compare(
+    problems, same_vertex = compare(
         fa, lp, W, limits=lambda _i: random_limits(config, rng), every=200
     )
     assert not problems, _report(problems)
-    assert identical >= 0.99 * len(W)
+    assert same_vertex >= 0.99 * len(W)
     # the window moved the limits in force off the limits set
     assert not np.array_equal(fa.f_max, fa.limits[1])
     assert np.array_equal(fa.f_max, lp.f_max) and np.array_equal(fa.f_min, lp.f_min)

@@ -67,6 +67,7 @@ def state_type(n: int) -> type[ctypes.Structure]:
     fields += [(name, _D * n) for name in ("f_min_set", "f_max_set", "f_min", "f_max")]
     fields += [(name, _D * n) for name in ("lo", "hi", "prev")]
     fields += [("has_prev", _I), ("bounds_set", _I), ("iterations", _I), ("budget", _I)]
+    fields += [("use_table", _I)]
     fields += [("error", _D)]
     fields += [("alpha", _D * (cols + 1))]
     fields += [(name, _D * cols) for name in ("t_lo", "t_hi", "a_abs")]

@@ -34,6 +34,7 @@ from thrustalloc.allocators.verdict import CERT_RTOL, WRENCH_RTOL, wrench_scale
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.diagnostics import resolve_length
 from thrustalloc.errors import ConfigError, OptionError
+from thrustalloc.flight.starts import start_tables
 from thrustalloc.solvers.dualsimplex_ import independent_columns
 
 __all__ = ["ITERATION_BOUND", "FlightData", "flight_data", "valid_prefix"]
@@ -63,10 +64,14 @@ class FlightData:
     arrays : dict of str to ndarray
         Named float arrays (``D``, the three LPs' matrices ``R0``..``R2`` row by row with
         each row padded with zeros to an even width, ``C0``..``C2``,
-        ``RS``, ``CS``, ``WV``, ``F_MIN``, ``F_MAX``, ``RATED``, ``SLACK`` and, with a
-        rate limit, ``STEP``).
+        ``RS``, ``CS``, ``WV``, ``F_MIN``, ``F_MAX``, ``RATED``, ``SLACK``, ``SB0``..``SB2`` (the start
+        tables' ``B^-1``) and, with a rate limit, ``STEP``).
     cold : tuple of ndarray
         The crash bases of the three LPs.
+    tables : dict of str to ndarray
+        The int arrays of the three LPs' start-basis tables
+        (:func:`~thrustalloc.flight.starts.start_tables`; their ``B^-1`` are ``SB0``..``SB2`` in
+        ``arrays``).
     scalars : dict of str to float
         ``HUGE``, ``WRENCH_TOL``, ``TIGHT_TOL``, ``F_REF``, ``LENGTH`` and the
         library's ``ERROR_RTOL``, ``ERROR_ATOL``, ``CERT_RTOL``, ``LIMIT_RTOL``,
@@ -77,6 +82,7 @@ class FlightData:
     options: dict[str, Any]
     arrays: dict[str, FloatArray]
     cold: tuple[NDArray[np.int64], ...]
+    tables: dict[str, NDArray[np.int64]]
     scalars: dict[str, float]
 
     @property
@@ -227,6 +233,16 @@ def flight_data(
         "RATED": config.f_max * (1 + LIMIT_RTOL),
         "SLACK": LIMIT_RTOL * config.f_max,
     }
+    lb = np.array(config.f_min) / f_scale
+    lbs = [np.concatenate([lb, np.zeros(k)]) for k in (0, 12, 13)]
+    ubs = [np.concatenate([np.ones(n), np.full(k, np.inf)]) for k in (0, 12, 13)]
+    tables = {}
+    starts = start_tables([M, A1, A2], [cost, c1, c2], lbs, ubs, ERROR_RTOL, ERROR_ATOL)
+    for k, t in enumerate(starts):
+        if not len(t["START_LIST"]):
+            continue  # no table for this LP
+        arrays[f"SB{k}"] = t.pop("SB")
+        tables.update({f"{name}{k}": v for name, v in t.items()})
     rate = rate_limit(config, max_rate, dt, "lp")[0]
     if rate is not None:
         arrays["STEP"] = np.array(rate.step, dtype=float)
@@ -244,7 +260,7 @@ def flight_data(
         "FAR_FACTOR": FAR_FACTOR,
     }
     options = {k: alloc.options[k] for k in ("weights", "length", "max_rate", "dt")}
-    return FlightData(config, options, arrays, cold, scalars)
+    return FlightData(config, options, arrays, cold, tables, scalars)
 
 
 # ---------------------------------------------------------------------- C text

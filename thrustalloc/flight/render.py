@@ -66,6 +66,8 @@ def data_source(data: FlightData) -> str:
     """The ``static const`` data block of the C file (and its digest line)."""
     parts = [_block(k, v) for k, v in data.arrays.items()]
     parts += [_block(f"COLD{k}", c, "int", 8) for k, c in enumerate(data.cold)]
+    # C has no empty arrays: an empty list gets one unused 0 (its offsets say empty)
+    parts += [_block(k, v if len(v) else [0], "int", 8) for k, v in data.tables.items()]
     s = data.scalars
     defines = [
         f"#define TIGHT_TOL {c_double(s['TIGHT_TOL'])}",
@@ -87,8 +89,11 @@ def package_version() -> str:
         return "unknown"
 
 
-def simplex_source(k: int, m: int, cost: FloatArray) -> str:
+def simplex_source(k: int, m: int, cost: FloatArray, table: bool = False) -> str:
     """The simplex of LP ``k`` (``m`` rows, costs ``cost``) with its sizes as constants.
+
+    With ``table``, the LP's start-basis table is tested on a start its previous
+    basis does not settle (``start_pickk``; the data block holds the table).
 
     Examples
     --------
@@ -100,12 +105,22 @@ def simplex_source(k: int, m: int, cost: FloatArray) -> str:
     alpha = "0.0"
     for i in range(m):
         alpha = f"({alpha} + rho[{i}] * KR[{i} * KNP + j])"
+    ksum = "0.0"
+    for i in range(m):
+        ksum = f"({ksum} + E({i}))"
+    ksubs = "(c)"
+    for i in range(m):
+        ksubs = f"({ksubs} - E({i}))"
     fields = {
+        "@KSUM@": ksum,
+        "@KSUBS@": ksubs,
+        "@KFOR@": "; ".join(f"E({i})" for i in range(m)),
         "@k@": k,
         "@KM@": m,
         "@KN@": n,
         "@KNP@": n + n % 2,
         "@KCMAX@": c_double(cmax),
+        "@KSTART@": int(table),
         "@ALPHA@": alpha[1:-1],
     }
     text = template("simplex.c.in")
@@ -172,7 +187,10 @@ def render(data: FlightData, prefix: str, version: str | None = None) -> tuple[s
         f"#define WRENCH_TOL {prefix.upper()}_WRENCH_TOL\n\n"
         f"typedef {prefix}_lp LP;\ntypedef {prefix}_state WORK;\n\n"
     )
-    copies = [simplex_source(k, m, data.arrays[f"C{k}"]) for k, m in enumerate((6, 6, 7))]
+    copies = [
+        simplex_source(k, m, data.arrays[f"C{k}"], f"SB{k}" in data.arrays)
+        for k, m in enumerate((6, 6, 7))
+    ]
     parts = [intro + block, template("kernel.c.in"), *copies, template("allocator.c.in")]
     source = "\n".join(parts)
     out = []
