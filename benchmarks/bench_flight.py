@@ -19,17 +19,20 @@ most pivots in one call against the header's bound, and the slowest call re-time
 its own saved state (least of 200 runs, so the machine's other load does not count), and
 ``--sanitized-calls`` calls of the same fuzz under ``-fsanitize=address,undefined``.
 Last, ``sizeof(prefix_state)`` and the ``-Os`` object size (``size``: text holds the
-code and the ``static const`` layout data).
+code and the ``static const`` layout data, the start-basis tables among it).
 
 Targets: paper16 trajectory <= 1 us a call, random <= 2 us; 64 thrusters <= 4x paper16.
 
-Run: ``python benchmarks/bench_flight.py [--calls 1000000] [--quick]``.
+Run: ``python benchmarks/bench_flight.py [--calls 1000000] [--quick] [--write-docs]``.
+``--write-docs`` writes the run's tables into ``docs/guide/flight.md`` (between the
+marks of its "Footprint and speed" section).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -42,11 +45,37 @@ import thrustalloc as ta
 from thrustalloc.flight.compiler import STRICT_FLAGS, compile_c, require_compiler
 from thrustalloc.flight.fuzz import run_fuzz
 from thrustalloc.flight.generate import flight_data
-from thrustalloc.flight.render import render
+from thrustalloc.flight.render import int_kind, render
 from thrustalloc.spanning import positive_span_lp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _pages import markdown_table, write_between
 from bench_allocators import median_us, random_stream, raw_daqp, trajectory_stream
+
+PAGE = Path(__file__).resolve().parents[1] / "docs" / "guide" / "flight.md"
+MARK_BEGIN = "<!-- speed tables: benchmarks/bench_flight.py --write-docs -->"
+MARK_END = "<!-- end of the speed tables -->"
+SPEED = (
+    ("n", "thrusters"),
+    ("state", "`sizeof(NAME_state)`, B"),
+    ("os", "object `-Os`, B"),
+    ("o2", "object `-O2`, B"),
+    ("tables", "start tables, B"),
+    ("trajectory", "trajectory, µs a call"),
+    ("random", "random, µs a call"),
+    ("pivots", "random, pivots a call"),
+    ("lp", "the library's `allocate()`, random, µs"),
+)
+WORST = (
+    ("n", "thrusters"),
+    ("max_pivots", "most pivots in a call"),
+    ("bound", "bound"),
+    ("worst_us", "slowest call, re-timed, µs"),
+    ("failed_finite", "failed on a finite demand"),
+    ("bad", "bad answers"),
+    ("san_reports", "sanitizer reports"),
+    ("san_bad", "bad answers, sanitized"),
+)
 
 HARNESS = r"""
 #define _POSIX_C_SOURCE 199309L
@@ -144,9 +173,17 @@ def controllable_layout(n: int, seed: int) -> ta.ThrusterConfig:
             return cfg
 
 
+def table_bytes(data) -> int:
+    """Bytes of the start-basis tables in the C data (B^-1 doubles and their int lists)."""
+    size = {"unsigned char": 1, "short": 2, "int": 4}
+    floats = sum(8 * len(v) for k, v in data.arrays.items() if k.startswith("SB"))
+    return floats + sum(size[int_kind(v)] * max(1, len(v)) for v in data.tables.values())
+
+
 def build(config: ta.ThrusterConfig, folder: Path) -> tuple[Path, dict[str, int]]:
-    """The timing program of ``config`` and the -Os size of the allocator's object."""
-    header, source = render(flight_data(config), "bench")
+    """The timing program of ``config`` and the object sizes (and the tables' bytes)."""
+    data = flight_data(config)
+    header, source = render(data, "bench")
     (folder / "bench.h").write_text(header)
     (folder / "bench.c").write_text(source)
     (folder / "harness.c").write_text(HARNESS)
@@ -157,8 +194,9 @@ def build(config: ta.ThrusterConfig, folder: Path) -> tuple[Path, dict[str, int]
         obj = folder / f"bench{opt}.o"
         compile_c([folder / "bench.c"], obj, (*STRICT_FLAGS, opt, "-c"))
         out = subprocess.run(["size", str(obj)], capture_output=True, text=True, check=True)
-        text, data, bss = (int(v) for v in out.stdout.splitlines()[1].split()[:3])
-        sizes[opt] = text + data + bss
+        text, rw, bss = (int(v) for v in out.stdout.splitlines()[1].split()[:3])
+        sizes[opt] = text + rw + bss
+    sizes["tables"] = table_bytes(data)
     return program, sizes
 
 
@@ -179,12 +217,16 @@ def main() -> None:
     p.add_argument("--fuzz-calls", type=int, default=1_000_000)
     p.add_argument("--sanitized-calls", type=int, default=1_000_000)
     p.add_argument("--quick", action="store_true", help="10^5 calls, smaller fuzz runs")
+    p.add_argument("--write-docs", action="store_true", help="the tables into flight.md")
     args = p.parse_args()
+    load_before = os.getloadavg()[0]
     if args.quick:
         args.calls, args.fuzz_calls, args.sanitized_calls = 100_000, 100_000, 20_000
     cc = require_compiler()
     version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
-    print(f"C compiler: {cc} ({version.splitlines()[0]}); {args.calls} calls per stream")
+    compiler = version.splitlines()[0]
+    print(f"C compiler: {cc} ({compiler}); {args.calls} calls per stream")
+    print(f"load average {load_before:.2f} on {os.cpu_count()} cores")
     layouts = {
         16: ta.load_config("paper16"),
         28: controllable_layout(28, 28),
@@ -255,10 +297,96 @@ def main() -> None:
             f"{f['failed_finite']:9.0f} {f['bad']:4.0f} {san.returncode:13d} {reports:7d} "
             f"{s.get('bad', -1):4.0f}"
         )
-    print("\nfootprint: sizeof(prefix_state) and object size (text + data + bss), bytes")
-    print(f"{'n':>3s} {'state':>7s} {'-Os':>7s} {'-O2':>7s}")
+    print(
+        "\nfootprint: sizeof(prefix_state), object size (text + data + bss) and the start "
+        "tables' share of it (their static const data), bytes"
+    )
+    print(f"{'n':>3s} {'state':>7s} {'-Os':>7s} {'-O2':>7s} {'tables':>7s}")
     for n, (c, _py, _dq, sizes, *_f) in rows.items():
-        print(f"{n:3d} {c['random']['state_bytes']:7d} {sizes['-Os']:7d} {sizes['-O2']:7d}")
+        print(
+            f"{n:3d} {c['random']['state_bytes']:7d} {sizes['-Os']:7d} {sizes['-O2']:7d} "
+            f"{sizes['tables']:7d}"
+        )
+    load_after = os.getloadavg()[0]
+    print(f"load average after: {load_after:.2f}")
+    if args.write_docs:
+        conditions = {
+            "calls": args.calls,
+            "repeat": args.repeat,
+            "fuzz": args.fuzz_calls,
+            "sanitized": args.sanitized_calls,
+            "compiler": compiler,
+            "cores": os.cpu_count(),
+            "load": (load_before, load_after),
+        }
+        write_between(PAGE, MARK_BEGIN, MARK_END, page_text(rows, conditions))
+        print(f"wrote the tables into {PAGE}")
+
+
+def _cell(key: str, value: object) -> str:
+    if isinstance(value, float):
+        return f"{value:.3f}" if value < 10 else f"{value:.1f}"
+    return f"{value:,}" if isinstance(value, int) else str(value)
+
+
+def page_text(rows: dict, cond: dict) -> str:
+    """What flight.md shows of a run: its conditions, the speed and worst-case tables."""
+    speed, worst = [], []
+    for n, (c, py, _dq, sizes, fuzz, san) in rows.items():
+        speed.append(
+            {
+                "n": "16 (paper16)" if n == 16 else str(n),
+                "state": c["random"]["state_bytes"],
+                "os": sizes["-Os"],
+                "o2": sizes["-O2"],
+                "tables": sizes["tables"],
+                "trajectory": c["trajectory"]["cpu_ns"] / 1e3,
+                "random": c["random"]["cpu_ns"] / 1e3,
+                "pivots": c["random"]["pivots"],
+                "lp": py["random"],
+            }
+        )
+        f, s = fuzz.counts, san.counts
+        reports = san.stderr.count("runtime error") + san.stderr.count("ERROR: AddressSanitizer")
+        worst.append(
+            {
+                "n": str(n),
+                "max_pivots": int(f["max_iterations"]),
+                "bound": int(f["bound"]),
+                "worst_us": f["worst_ns"] / 1e3,
+                "failed_finite": int(f["failed_finite"]),
+                "bad": int(f["bad"]),
+                "san_reports": reports,
+                "san_bad": int(s.get("bad", -1)),
+            }
+        )
+    p16, p64 = rows[16][0], rows[max(rows)][0]
+    ratio = {s: p64[s]["cpu_ns"] / p16[s]["cpu_ns"] for s in ("trajectory", "random")}
+    head = (
+        f"{cond['calls']:,} calls a stream, best of {cond['repeat']} passes in process CPU "
+        f"time; {cond['compiler']}, `-O2`; {cond['cores']} cores shared with other work, "
+        f"load average {cond['load'][0]:.1f} before and {cond['load'][1]:.1f} after the run."
+    )
+    targets = (
+        f"Against the targets: paper16 trajectory {speed[0]['trajectory']:.3f} µs (at most "
+        f"1), random {speed[0]['random']:.2f} µs (at most 2); {max(rows)} thrusters "
+        f"{ratio['trajectory']:.2f}x (trajectory) and {ratio['random']:.2f}x (random) "
+        "paper16 (at most 4x)."
+    )
+    fuzzed = (
+        f"Worst case over {cond['fuzz']:,} fuzzed calls (every kind of demand under random "
+        f"limits), and the same fuzz under `-fsanitize=address,undefined` "
+        f"({cond['sanitized']:,} calls a layout):"
+    )
+    return "\n\n".join(
+        [
+            head,
+            markdown_table(SPEED, speed, _cell),
+            targets,
+            fuzzed,
+            markdown_table(WORST, worst, _cell),
+        ]
+    )
 
 
 if __name__ == "__main__":

@@ -61,6 +61,7 @@ def state_type(n: int) -> type[ctypes.Structure]:
             ("valid", _I),
             ("duals", _I),
             ("since", _I),
+            ("picked", _I),
         ]
 
     fields: list[tuple[str, Any]] = [("lp", Lp * 3)]

@@ -63,15 +63,15 @@ class FlightData:
         ``dt``), as the library's allocator stores them.
     arrays : dict of str to ndarray
         Named float arrays (``D``, the three LPs' matrices ``R0``..``R2`` row by row with
-        each row padded with zeros to an even width, ``C0``..``C2``,
-        ``RS``, ``CS``, ``WV``, ``F_MIN``, ``F_MAX``, ``RATED``, ``SLACK``, ``SB0``..``SB2`` (the start
-        tables' ``B^-1``) and, with a rate limit, ``STEP``).
+        each row padded with zeros to an even width, ``C0``..``C2``, ``RS``, ``CS``,
+        ``WV``, ``F_MIN``, ``F_MAX``, ``RATED``, ``SLACK``, ``SB0`` and ``SB1`` (the
+        start tables' ``B^-1``) and, with a rate limit, ``STEP``).
     cold : tuple of ndarray
         The crash bases of the three LPs.
     tables : dict of str to ndarray
-        The int arrays of the three LPs' start-basis tables
-        (:func:`~thrustalloc.flight.starts.start_tables`; their ``B^-1`` are ``SB0``..``SB2`` in
-        ``arrays``).
+        The int arrays of the start-basis tables of the LPs that have one
+        (:func:`~thrustalloc.flight.starts.start_tables`), named with the LP's number;
+        their ``B^-1`` are ``SB0``, ``SB1`` in ``arrays``.
     scalars : dict of str to float
         ``HUGE``, ``WRENCH_TOL``, ``TIGHT_TOL``, ``F_REF``, ``LENGTH`` and the
         library's ``ERROR_RTOL``, ``ERROR_ATOL``, ``CERT_RTOL``, ``LIMIT_RTOL``,

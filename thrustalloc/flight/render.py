@@ -16,7 +16,15 @@ import numpy as np
 
 from thrustalloc.flight.generate import ITERATION_BOUND, FlightData, FloatArray, valid_prefix
 
-__all__ = ["c_double", "data_source", "package_version", "render", "simplex_source", "template"]
+__all__ = [
+    "c_double",
+    "data_source",
+    "int_kind",
+    "package_version",
+    "render",
+    "simplex_source",
+    "template",
+]
 
 
 def c_double(v: float) -> str:
@@ -46,6 +54,20 @@ def _block(name: str, values: Any, kind: str = "double", per_line: int = 4) -> s
     return f"static const {kind} {name}[{len(items)}] = {{\n{body}\n}};\n"
 
 
+def int_kind(values: Any) -> str:
+    """The smallest C type that holds every value (``unsigned char``, ``short`` or ``int``).
+
+    The values are offsets and column numbers, never negative.
+
+    Examples
+    --------
+    >>> int_kind([0, 255]), int_kind([256]), int_kind([40000])
+    ('unsigned char', 'short', 'int')
+    """
+    top = max([0, *(int(v) for v in values)])
+    return "unsigned char" if top < 256 else ("short" if top < 32768 else "int")
+
+
 def template(name: str) -> str:
     """The text of ``templates/name`` (a file of this package)."""
     return resources.files("thrustalloc.flight").joinpath("templates", name).read_text()
@@ -67,7 +89,7 @@ def data_source(data: FlightData) -> str:
     parts = [_block(k, v) for k, v in data.arrays.items()]
     parts += [_block(f"COLD{k}", c, "int", 8) for k, c in enumerate(data.cold)]
     # C has no empty arrays: an empty list gets one unused 0 (its offsets say empty)
-    parts += [_block(k, v if len(v) else [0], "int", 8) for k, v in data.tables.items()]
+    parts += [_block(k, v if len(v) else [0], int_kind(v), 8) for k, v in data.tables.items()]
     s = data.scalars
     defines = [
         f"#define TIGHT_TOL {c_double(s['TIGHT_TOL'])}",

@@ -165,6 +165,6 @@ def start_tables(
         if lps[0].solve(b)[0] != "infeasible":
             continue
         status, e = lps[1].solve(b)
-        if status == "optimal":
+        if status == "optimal" and START_PER_PATTERN[2] > 0:
             lps[2].solve(np.append(b, e * (1 + error_rtol) + error_atol))
     return [_tables_of(s.found, s.counts, per) for s, per in zip(lps, START_PER_PATTERN)]
