@@ -62,6 +62,7 @@ def state_type(n: int) -> type[ctypes.Structure]:
             ("duals", _I),
             ("since", _I),
             ("picked", _I),
+            ("entry", _I),
         ]
 
     fields: list[tuple[str, Any]] = [("lp", Lp * 3)]
