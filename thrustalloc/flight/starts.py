@@ -25,10 +25,13 @@ __all__ = ["START_PER_PATTERN", "START_SAMPLES", "START_SEED", "orthant", "start
 
 #: Demands the exact LP is solved for, to find its optimal bases.
 START_SAMPLES = 4000
-#: Most bases listed for one sign pattern of the demand, in each of the three LPs. LP 2
-#: has none: its least fuel at the least error is flat to the solvers' tolerances, so
-#: another path of pivots may end elsewhere within them (fuel apart by 1e-11).
-START_PER_PATTERN = (8, 1, 0)
+#: Most bases listed for one sign pattern of the demand, in each of the three LPs. Only
+#: the exact LP has a table: its least fuel is one vertex (the tie-broken weights), so
+#: any path of pivots ends on it. The least error and the least fuel at that error keep
+#: the library's path: LP 2's optimum is flat to the solvers' tolerances and follows
+#: e* (LP 1's) to round-off, so another path in either ends elsewhere within them (fuel
+#: apart by up to 1e-11 relative, measured on 10^4 demands a layout).
+START_PER_PATTERN = (8, 0, 0)
 #: Seed of the demands drawn.
 START_SEED = 20120926
 
@@ -162,7 +165,7 @@ def start_tables(
     for _ in range(START_SAMPLES):
         u = lo + rng.uniform(0.0, 1.0, n) * (hi - lo)
         b = A[0] @ u * np.exp(rng.uniform(np.log(0.05), np.log(10.0)))
-        if lps[0].solve(b)[0] != "infeasible":
+        if lps[0].solve(b)[0] != "infeasible" or START_PER_PATTERN[1] == 0:
             continue
         status, e = lps[1].solve(b)
         if status == "optimal" and START_PER_PATTERN[2] > 0:
