@@ -16,7 +16,7 @@ from scipy.optimize import linprog
 
 from thrustalloc.flight import FlightAllocator
 from thrustalloc.flight.generate import flight_data
-from thrustalloc.flight.starts import orthant
+from thrustalloc.flight.starts import START_PER_PATTERN, START_SAMPLES, orthant
 
 pytestmark = needs_cc
 
@@ -75,3 +75,15 @@ def test_a_demand_of_a_listed_basis_is_settled_with_no_pivot(name):
             assert np.abs(a.thrusts - u * cfg.f_max).max() <= 1e-9 * cfg.f_max.max()
             checked += 1
     assert checked >= 20
+
+
+def test_the_page_states_the_table_the_generator_makes():
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[2] / "docs" / "guide" / "flight.md").read_text()
+    assert f"for {START_SAMPLES:,} demands drawn" in page
+    assert f"the {START_PER_PATTERN[0]} bases most often optimal there" in page
+    assert (
+        START_PER_PATTERN[1:] == (0, 0)
+        and "The two\nelastic LPs (out of reach) have no table" in page
+    )
