@@ -4,9 +4,11 @@
 ``AllocationBatch`` of arrays. The answers are those of ``k`` calls of
 ``allocate()`` in turn (same thrusts, statuses and fuel; an allocator with a warm
 start carries it from one row to the next, as in a loop), computed without a Python
-loop per wrench where the allocator offers it: the ``lp`` allocator runs its compiled
-kernel over the rows, ``pinv`` and ``nullspace`` are vectorised numpy, ``qp`` runs its
-solver over the rows with the per-row Python work taken out. Any other allocator is
+loop per wrench where the allocator offers it: the ``lp`` allocator runs the compiled
+call of ``allocate()`` (solve and checks) over the rows in one compiled loop,
+``pinv`` and ``nullspace`` are BLAS products with the verdict's row tests in one
+compiled pass, ``qp`` runs its solver over the rows with the per-row Python work
+taken out. Any other allocator is
 served by a loop over its own per-call method, with the same result type (the batch
 driver is :mod:`thrustalloc.allocators.rows`).
 """
@@ -304,8 +306,9 @@ def check_wrenches(wrenches: ArrayLike) -> FloatArray:
             raise DemandError(f"wrenches: {expected}, found shape {wrenches.shape}")
         if wrenches.dtype.kind in "fiu":
             with np.errstate(over="ignore"):  # a long double beyond float64 becomes inf
-                w = np.array(wrenches, dtype=np.float64)
-            bad = ~np.isfinite(w).all(axis=1)
+                w = np.array(wrenches, dtype=np.float64, order="C")  # rows, as the loops read
+                total = w.sum()  # not finite when an entry is not (or the sum overflows)
+            bad = ~np.isfinite(w).all(axis=1) if not np.isfinite(total) else np.zeros(0, bool)
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
                 raise DemandError(
