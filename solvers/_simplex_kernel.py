@@ -804,7 +804,8 @@ def chain_checked(F0, I0, F1, I1, F2, I2, S, w, out, C, R):  # pragma: no cover 
     """:func:`chain`, then the acceptance tests: returns ``(verdict, iterations)``.
 
     ``R`` gets ``phase, status, e*, bound, error``. ``verdict`` 1: a phase-0 answer
-    passes :func:`meets`; 2: a phase-2 answer lies within ``lo, hi``, misses ``w``
+    passes :func:`meets` (then variables with ``f_min = f_max`` are put at that value
+    exactly, as for verdict 2); 2: a phase-2 answer lies within ``lo, hi``, misses ``w``
     (not :func:`meets`), problem 1's row duals, scaled by the row scales, separate
     ``w`` from what ``f_min <= x <= f_max`` make (:func:`separated`) and the answer's
     weighted L1 error is within the tolerance of the bound they give
@@ -819,7 +820,10 @@ def chain_checked(F0, I0, F1, I1, F2, I2, S, w, out, C, R):  # pragma: no cover 
     if st != OPTIMAL:
         return 0, it
     if ph == 0:
-        return (1 if meets(out, w, C) else 0), it
+        if not meets(out, w, C):
+            return 0, it
+        _at_fixed(out, C, w.shape[0])
+        return 1, it
     n = out.shape[0]
     for j in range(n):
         if not (C[j] <= out[j] and out[j] <= C[n + j]):
@@ -834,7 +838,24 @@ def chain_checked(F0, I0, F1, I1, F2, I2, S, w, out, C, R):  # pragma: no cover 
     ok, margin = separated(y, w, C, n)
     if not ok:
         return 0, it
-    return (2 if l1_certificate(out, y, w, C, n, margin, R) else 3), it
+    if not l1_certificate(out, y, w, C, n, margin, R):
+        return 3, it
+    _at_fixed(out, C, m0)
+    return 2, it
+
+
+@njit(cache=True, nogil=True)
+def _at_fixed(out, C, m):  # pragma: no cover - compiled
+    """Put each variable whose check bounds are equal (``f_min = f_max``) at that value.
+
+    For an answer inside ``lo, hi``: those variables are then within round-off of it.
+    """
+    n = out.shape[0]
+    o_f = 2 * n + m * n + 1
+    for j in range(n):
+        v = C[o_f + j]
+        if v == C[o_f + n + j]:
+            out[j] = v
 
 
 @njit(cache=True, nogil=True)
@@ -842,22 +863,50 @@ def chain_packed(FB, IB, w, out):  # pragma: no cover - compiled
     """:func:`chain_checked` on problems packed in two arrays: one call, four arguments.
 
     ``IB[:3]`` start the three problems' ``iw`` in ``IB`` (``IB[3]`` ends the last);
-    ``IB[4:11]`` start ``F0, F1, F2, S, C, R`` in ``FB`` and end ``R``.
+    ``IB[4:11]`` start ``F0, F1, F2, S, C, R`` in ``FB`` and end ``R``. ``R[5]`` is 1
+    after a call that needed no pivot: the next one first tries :func:`warm_optimal`
+    on problem 0, as :func:`chain_packed_batch` does row after row (the answer, the
+    verdict and the state left are those of :func:`chain_checked`).
     """
     f = IB[4:11]
-    return chain_checked(
-        FB[f[0] : f[1]],
-        IB[IB[0] : IB[1]],
+    F0 = FB[f[0] : f[1]]
+    I0 = IB[IB[0] : IB[1]]
+    S = FB[f[3] : f[4]]
+    C = FB[f[4] : f[5]]
+    R = FB[f[5] : f[6]]
+    if R[5] == 1.0:
+        m0 = I0[0]
+        o_b0 = HF + 3 * I0[1]
+        for i in range(m0):
+            F0[o_b0 + i] = S[i] * w[i]
+        if warm_optimal(F0, I0, _dfix(F0, I0)):
+            o_x0 = o_b0 + m0
+            for j in range(out.shape[0]):
+                out[j] = F0[o_x0 + j] * S[m0 + j]
+            R[0] = 0.0
+            R[1] = OPTIMAL
+            R[2] = 0.0
+            R[3] = np.nan
+            R[4] = np.nan
+            if not meets(out, w, C):
+                return 0, 0
+            _at_fixed(out, C, m0)
+            return 1, 0
+    v, it = chain_checked(
+        F0,
+        I0,
         FB[f[1] : f[2]],
         IB[IB[1] : IB[2]],
         FB[f[2] : f[3]],
         IB[IB[2] : IB[3]],
-        FB[f[3] : f[4]],
+        S,
         w,
         out,
-        FB[f[4] : f[5]],
-        FB[f[5] : f[6]],
+        C,
+        R,
     )
+    R[5] = 1.0 if R[0] == 0.0 and R[1] == OPTIMAL and it == 0 else 0.0
+    return v, it
 
 
 @njit(cache=True, nogil=True)
@@ -900,7 +949,11 @@ def chain_packed_batch(FB, IB, W, out, verdicts, iters, results):  # pragma: no 
                 R[2] = 0.0
                 R[3] = np.nan
                 R[4] = np.nan
-                verdicts[k] = 1 if meets(x, w, C) else 0
+                if meets(x, w, C):
+                    _at_fixed(x, C, m0)  # as chain_checked does
+                    verdicts[k] = 1
+                else:
+                    verdicts[k] = 0
                 iters[k] = 0
                 for i in range(5):
                     results[k, i] = R[i]
@@ -911,3 +964,31 @@ def chain_packed_batch(FB, IB, W, out, verdicts, iters, results):  # pragma: no 
         for i in range(5):
             results[k, i] = R[i]
         still = R[0] == 0.0 and R[1] == OPTIMAL and it == 0
+
+
+@njit(cache=True, nogil=True)
+def chain_bounds(FB, IB, f_min, f_max, lo, hi):  # pragma: no cover - compiled
+    """New bounds of the packed problems of :func:`chain_packed` and of their check.
+
+    The first ``n = len(f_min)`` variables of the three problems get the bounds
+    ``f_min / cs`` and ``f_max / cs`` (``cs``: the column scales in ``S``); the check
+    (``C``) gets ``lo, hi`` (its band) and ``f_min, f_max`` (the bounds of ``h``).
+    """
+    f = IB[4:11]
+    n = f_min.shape[0]
+    m0 = IB[IB[0]]
+    o_cs = f[3] + m0
+    for k in range(3):
+        N = IB[IB[k] + 1]
+        o_lb = f[k] + HF + N
+        o_ub = o_lb + N
+        for j in range(n):
+            FB[o_lb + j] = f_min[j] / FB[o_cs + j]
+            FB[o_ub + j] = f_max[j] / FB[o_cs + j]
+    o_c = f[4]
+    o_f = o_c + 2 * n + m0 * n + 1
+    for j in range(n):
+        FB[o_c + j] = lo[j]
+        FB[o_c + n + j] = hi[j]
+        FB[o_f + j] = f_min[j]
+        FB[o_f + n + j] = f_max[j]

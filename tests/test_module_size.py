@@ -22,6 +22,7 @@ KERNELS = {
     "solvers/_polish_kernel.py",
     "solvers/_simplex_kernel.py",
     "thrustalloc/_span_kernel.py",
+    "thrustalloc/allocators/_limits_kernel.py",
     "thrustalloc/allocators/_qp_kernel.py",
     "thrustalloc/allocators/_rows_kernel.py",
 }

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from thrustalloc.allocation import limit_band, limit_violations
+from thrustalloc.allocation import LIMIT_RTOL, limit_band, limit_violations
 from thrustalloc.config import ThrusterConfig
 
 __all__ = ["CERT_RTOL", "WRENCH_RTOL", "Check", "Verdict", "wrench_scale"]
@@ -126,7 +126,8 @@ class Verdict:
         self.D = np.array(config.D)
         self.f_min = f_min
         self.f_max = f_max
-        self.lo, self.hi = limit_band(config.f_max, f_min, f_max)
+        self._slack = LIMIT_RTOL * config.f_max  # of the band, kept for with_limits
+        self.lo, self.hi = limit_band(config.f_max, f_min, f_max, self._slack)
         self.wv = np.ones(6) if row_weights is None else np.asarray(row_weights, float)
         self.wv2 = self.wv**2
         self.scale = wrench_scale(config)
@@ -188,14 +189,13 @@ class Verdict:
     def with_limits(self, f_min: FloatArray, f_max: FloatArray) -> Verdict:
         """The same verdict for other limits (what depends on the layout is kept).
 
-        Cheap: the band of thrusts within limits; the rows that depend on the limits
-        are computed when a certificate first needs them.
+        Cheap: the band of thrusts within limits; the limit rows come when first read.
         """
         new = object.__new__(Verdict)
         d = self.__dict__.copy()
-        for key in _ROWS.intersection(d):
+        for key in _ROWS if "reach" in d else ():  # the limit rows, set together
             del d[key]
-        lo, hi = limit_band(self.config.f_max, f_min, f_max)
+        lo, hi = limit_band(self.config.f_max, f_min, f_max, self._slack)
         d.update(f_min=f_min, f_max=f_max, lo=lo, hi=hi)
         new.__dict__ = d
         return new
