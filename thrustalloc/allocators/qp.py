@@ -11,10 +11,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import Status
+from thrustalloc.allocators._qp_call import BoxCall
 from thrustalloc.allocators._solved import SolvedAllocator, Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
 from thrustalloc.allocators.batch import BatchRows
-from thrustalloc.allocators.certificate import SATURATED_RTOL, not_nearest, qp_slack
+from thrustalloc.allocators.certificate import SATURATED_RTOL, qp_slack
 from thrustalloc.allocators.limits import rate_limit
 from thrustalloc.allocators.options import caller_stacklevel
 from thrustalloc.allocators.products import rows_times
@@ -38,7 +39,7 @@ BOXQP_MAX_THRUSTERS = 24
 
 
 @register
-class QpAllocator(SolvedAllocator):
+class QpAllocator(BoxCall, SolvedAllocator):
     r"""Thrusts within limits whose wrench is nearest the demand, in least squares.
 
     .. math::
@@ -317,26 +318,15 @@ class QpAllocator(SolvedAllocator):
         The cost, the box QP (its answer proven by its KKT check), ``Verdict.met`` on
         the thrusts and, on a miss, the certificate ``certify`` gives a saturated
         answer (its residual direction separating the demand, then the gap);
-        anything else goes through the chain.
+        anything else goes through the chain. ``allocate()`` makes the call itself
+        once armed (``BoxCall``).
         """
-        R = self._R
+        self._arm()
         try:
-            code = self._call(self._K, self._F, self._I, wrench, self._OR)
+            verdict, its = self._hot_call(wrench, self._out)
         except Exception:  # a backend's own error: the chain takes it
             return self._through_chain(wrench, False)
-        its = int(R[3])
-        if code == 1:
-            return self._out, _OPTIMAL, its, "", self._backend0, ""
-        if code < 0 or self.saturation != "nearest":  # unproven, or the policy answers
-            return self._through_chain(wrench, False)
-        if code == 2:
-            self._cert = (float(R[0]), float(R[1]))
-            message = f"demand outside the attainable set: weighted wrench error {R[2]:.6g} N"
-            return self._out, Status.SATURATED, its, message, self._backend0, ""
-        if code == 3:  # not the nearest answer: the next backend
-            why = not_nearest(float(R[2]), float(R[0]))
-            return self._through_chain(wrench, False, (None, False, its, why))
-        return self._through_chain(wrench, False, (self._out, False, its, ""))
+        return self._after_hot(wrench, verdict, its)
 
     def _solve_stage(
         self, stage: Stage, wrench: NDArray[np.float64]
