@@ -51,6 +51,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "thrustalloc.sweep_tables",
             "thrustalloc._span_kernel",
             "thrustalloc.local_cluster",
+            "thrustalloc.forks",
             "thrustalloc.schedulers",
             "thrustalloc.progress",
             "thrustalloc.parallel",

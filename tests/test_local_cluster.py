@@ -1,7 +1,6 @@
 """Local Dask workers start warm, single-threaded, without the profiler or the trim threshold."""
 
 import json
-import multiprocessing
 import subprocess
 import sys
 
@@ -9,21 +8,46 @@ import pytest
 
 pytest.importorskip("distributed", reason="the dask extra is not installed")
 
-# Run in a fresh interpreter, so that its forkserver is the one the cluster starts.
+# Run in a fresh interpreter, so that the workers are forked from it (Linux) or from the
+# forkserver it starts (elsewhere).
 SCRIPT = r"""
 import json, os, sys
 from distributed import Client
+from thrustalloc.forks import can_fork
 from thrustalloc.local_cluster import start_local_cluster
+
+if can_fork():  # what is loaded here comes with the fork: a kernel, loaded once here
+    import numpy as np
+    from thrustalloc.files import load_config
+    from thrustalloc.spanning import subset_positive_span
+    subset_positive_span(load_config("paper16"), np.arange(8)[None, :])
+
+def blas_threads():
+    import ctypes
+    from thrustalloc.forks import _BLAS_SETTERS, _loaded_libraries
+    found = []
+    for path in _loaded_libraries(("blas",)):
+        lib = ctypes.CDLL(path)
+        for name in _BLAS_SETTERS:
+            getter = getattr(lib, name.replace("set_num", "get_num"), None)
+            if getter is not None:
+                found.append(getter())
+                break
+    return found
 
 def state():
     import dask, psutil
+    kernel = sys.modules.get("thrustalloc._span_kernel")
     return {
         "modules": sorted(m for m in ("numba", "thrustalloc.warm", "thrustalloc.sim._kernel",
                                       "thrustalloc._span_kernel") if m in sys.modules),
+        "loaded": bool(kernel and kernel.positively_spanning.signatures),
         "omp": os.environ.get("OMP_NUM_THREADS"),
         "openblas": os.environ.get("OPENBLAS_NUM_THREADS"),
+        "blas": blas_threads(),
         "trim": os.environ.get("MALLOC_TRIM_THRESHOLD_"),
         "profile": dask.config.get("distributed.worker.profile.enabled"),
+        "gil": dask.config.get("distributed.admin.system-monitor.gil.enabled"),
         "parent": psutil.Process().ppid(),
     }
 
@@ -32,14 +56,12 @@ with Client(cluster) as client:
     threads = [w["nthreads"] for w in client.scheduler_info()["workers"].values()]
     states = list(client.run(state).values())
 cluster.close()
-print(json.dumps({"threads": threads, "states": states, "me": os.getpid()}))
+print(json.dumps({"threads": threads, "states": states, "me": os.getpid(),
+                  "fork": can_fork(), "here": blas_threads()}))
 """
 
 
-@pytest.mark.skipif(
-    "forkserver" not in multiprocessing.get_all_start_methods(), reason="no forkserver here"
-)
-def test_workers_are_forked_warm_and_single_threaded():
+def test_workers_start_warm_and_single_threaded():
     out = subprocess.run(
         [sys.executable, "-c", SCRIPT], capture_output=True, text=True, check=True, timeout=300
     )
@@ -47,13 +69,19 @@ def test_workers_are_forked_warm_and_single_threaded():
     assert got["threads"] == [1, 1]
     assert len(got["states"]) == 2
     for state in got["states"]:
-        # before any chunk ran: numba and both kernels came with the fork
-        assert state["modules"] == [
-            "numba", "thrustalloc._span_kernel", "thrustalloc.sim._kernel", "thrustalloc.warm",
-        ]  # fmt: skip
         assert state["omp"] == state["openblas"] == "1"
-        assert state["trim"] is None and state["profile"] is False
-        assert state["parent"] != got["me"]  # forked by the forkserver, not spawned here
+        assert state["blas"] and set(state["blas"]) == {1}  # the library's own count
+        assert state["trim"] is None and state["profile"] is False and state["gil"] is False
+        if got["fork"]:  # forked from the script, with the kernel it had loaded
+            assert state["parent"] == got["me"]
+            assert "numba" in state["modules"] and state["loaded"]
+            assert "thrustalloc.warm" not in state["modules"]  # nothing loaded for nothing
+        else:  # forked by the forkserver: numba and both kernels came with the fork
+            assert state["parent"] != got["me"]
+            assert state["modules"] == [
+                "numba", "thrustalloc._span_kernel", "thrustalloc.sim._kernel",
+                "thrustalloc.warm",
+            ]  # fmt: skip
 
 
 def test_warm_loads_every_kernel_in_a_fresh_process():

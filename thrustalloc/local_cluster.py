@@ -4,23 +4,28 @@
 ``dask.distributed.LocalCluster`` of this machine. :func:`start_local_cluster` starts
 it the way that measured fastest on 2 cores (``python benchmarks/bench_campaign.py``):
 
-* **Workers forked from a warm server.** Started the default way (``spawn``), each
-  worker is a fresh interpreter that imports Dask, numpy and thrustalloc and loads
-  numba's compiled kernels before its first chunk: 2-3 s of CPU per worker on the
-  very cores that should be working, and as long again to stop. Here the workers are
+* **Workers forked from this process** (Linux). Started the default way (``spawn``),
+  each worker is a fresh interpreter that imports Dask, numpy and thrustalloc and
+  loads numba's compiled kernels before its first chunk: 2-3 s of CPU per worker on
+  the very cores that should be working. Forked, a worker has all this process has
+  loaded (kernels included) in a few milliseconds, and a cluster is up in a fraction
+  of a second; :mod:`thrustalloc.forks` makes each fork wait for a moment when no
+  other thread is loading a kernel or importing a module. Elsewhere the workers are
   forked from a ``forkserver`` process (started once per Python process) that has
-  imported :data:`PRELOAD` first, :mod:`thrustalloc.warm` among them, which loads
-  the kernels: a worker starts in a fraction of a second with all of it in memory.
-  Where the forkserver already runs without them (it was started by other code
-  first), workers still work and load the kernels on first use.
+  imported :data:`PRELOAD` first, :mod:`thrustalloc.warm` among them, which loads the
+  kernels; where that forkserver already runs without them (it was started by other
+  code first), workers still work and load the kernels on first use.
 * **One thread per worker, one BLAS thread.** Every worker is a single-threaded
   process (a chunk is Python and small arrays: threads would only fight over the
   GIL) and runs with ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` and
-  ``MKL_NUM_THREADS`` at 1 (Dask's own default), so two workers never ask for more
-  than the two cores. numba's threads are not used (no kernel is ``parallel``).
-* **No statistical profiler.** A Dask worker samples the stack of every thread every
-  10 ms for its dashboard; there is no dashboard here, and the sampling holds the GIL
-  that the chunk needs.
+  ``MKL_NUM_THREADS`` at 1 (Dask's own default; a forked worker's BLAS, loaded here
+  already, is set to one thread by :func:`~thrustalloc.forks.one_blas_thread`), so
+  two workers never ask for more than the two cores. numba's threads are not used
+  (no kernel is ``parallel``).
+* **No statistical profiler, no GIL monitor.** A Dask worker samples the stack of
+  every thread every 10 ms for its dashboard, and measures the GIL's contention by
+  taking it every millisecond; there is no dashboard here, and both take the GIL that
+  the chunk needs.
 * **Dask's malloc trim threshold unset.** Dask sets ``MALLOC_TRIM_THRESHOLD_`` for its
   workers, which fixes glibc's mmap threshold: every large numpy temporary is then
   mapped and unmapped afresh, which makes array-heavy chunks 2-3x slower than
@@ -42,6 +47,8 @@ import threading
 from collections.abc import Callable, Generator, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor, wait
 from typing import Any
+
+from thrustalloc.forks import can_fork, safe_forks
 
 __all__ = ["PRELOAD", "ClusterStart", "run_while_starting", "start_local_cluster"]
 
@@ -66,8 +73,24 @@ def _forkserver_preload() -> bool:
     return True
 
 
+def _before_forking() -> None:
+    """Do here, once, what each forked worker would do at its start (0.1-0.2 s each).
+
+    Dask's worker reseeds numpy's random generator (importing ``numpy.random``) and
+    sends the versions of its packages (read from their metadata, then cached) to the
+    scheduler; the workers inherit both from this process.
+    """
+    import numpy.random  # noqa: F401
+    from distributed.versions import get_versions
+
+    get_versions()
+
+
 def start_local_cluster(workers: int) -> Any:
     """Start a ``LocalCluster`` of ``workers`` single-threaded worker processes.
+
+    On Linux the workers are forked from this process (:mod:`thrustalloc.forks`),
+    elsewhere from a forkserver that has imported :data:`PRELOAD`.
 
     Parameters
     ----------
@@ -91,10 +114,14 @@ def start_local_cluster(workers: int) -> Any:
     settings: dict[str, Any] = {
         "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
         "distributed.worker.profile.enabled": False,
+        "distributed.admin.system-monitor.gil.enabled": False,
     }
-    if _forkserver_preload():
+    if can_fork():
+        settings["distributed.worker.multiprocessing-method"] = "fork"
+        _before_forking()
+    elif _forkserver_preload():
         settings["distributed.worker.multiprocessing-method"] = "forkserver"
-    with dask.config.set(settings):
+    with dask.config.set(settings), safe_forks():
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=1,

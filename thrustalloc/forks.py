@@ -1,0 +1,181 @@
+"""Worker processes forked from this process, at a moment when forking is safe.
+
+A local Dask cluster (:mod:`thrustalloc.local_cluster`) starts its workers by forking
+this process on Linux: a fork copies what is loaded (numpy, Dask, thrustalloc, numba's
+compiled kernels) in a few milliseconds, where a fresh interpreter takes seconds to
+import it all. A fork copies only the thread that forks, though, and any lock another
+thread held at that instant stays held in the child for ever. Meanwhile the chunks of
+work run here (:func:`~thrustalloc.local_cluster.run_while_starting`), on another
+thread, and they may be loading a kernel or importing a module. So while
+:func:`safe_forks` is active, a fork of this process first waits (at most
+:data:`QUIET_TIMEOUT` seconds) until
+
+* no thread holds numba's compiler lock (held while a kernel is compiled or loaded
+  from numba's cache), and
+* no other thread is importing a module (each import holds a lock of its own);
+
+it holds both locks across the fork, and releases them in both processes after it.
+
+The child also gets one BLAS thread (:func:`one_blas_thread`): OpenBLAS keeps the
+thread count it read at start-up, and two workers with two BLAS threads each would ask
+for four cores of two.
+"""
+
+from __future__ import annotations
+
+import _imp
+import contextlib
+import ctypes
+import os
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from importlib import _bootstrap  # type: ignore[attr-defined]
+from typing import Any
+
+__all__ = ["QUIET_TIMEOUT", "can_fork", "one_blas_thread", "safe_forks"]
+
+#: Seconds a fork waits at most for the other threads to leave numba and imports alone.
+QUIET_TIMEOUT = 10.0
+
+# Set-thread-count entry points of the BLAS libraries numpy and scipy load.
+_BLAS_SETTERS = (
+    "scipy_openblas_set_num_threads64_",
+    "scipy_openblas_set_num_threads",
+    "openblas_set_num_threads64_",
+    "openblas_set_num_threads",
+    "MKL_Set_Num_Threads",
+)
+
+_state: dict[str, Any] = {"active": 0, "registered": False, "held": []}
+_lock = threading.Lock()
+
+
+def can_fork() -> bool:
+    """Whether workers are forked from this process (Linux: glibc, no macOS frameworks).
+
+    Examples
+    --------
+    >>> import sys
+    >>> can_fork() == sys.platform.startswith("linux")
+    True
+    """
+    return sys.platform.startswith("linux") and hasattr(os, "register_at_fork")
+
+
+def one_blas_thread() -> int:
+    """Set every BLAS library loaded in this process to one thread; return how many.
+
+    Examples
+    --------
+    >>> import numpy  # loads its BLAS
+    >>> one_blas_thread() >= 0
+    True
+    """
+    count = 0
+    for path in _loaded_libraries(("blas", "mkl_rt")):
+        try:
+            lib = ctypes.CDLL(path)  # already loaded: the same handle
+        except OSError:
+            continue
+        for name in _BLAS_SETTERS:
+            setter = getattr(lib, name, None)
+            if setter is not None:
+                setter(1)
+                count += 1
+                break
+    return count
+
+
+def _loaded_libraries(keys: tuple[str, ...]) -> list[str]:
+    """Paths of the shared libraries mapped in this process whose names hold a key."""
+    try:
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as maps:
+            paths = {line.split()[-1] for line in maps if ".so" in line}
+    except OSError:
+        return []
+    return sorted(p for p in paths if any(k in os.path.basename(p).lower() for k in keys))
+
+
+@contextlib.contextmanager
+def safe_forks() -> Iterator[None]:
+    """While active, a fork of this process waits for a quiet moment (module docstring).
+
+    Examples
+    --------
+    >>> import os
+    >>> with safe_forks():  # forks made here, by any thread, are guarded
+    ...     pass
+    """
+    if not can_fork():
+        yield
+        return
+    with _lock:
+        if not _state["registered"]:
+            os.register_at_fork(
+                before=_before_fork, after_in_parent=_release, after_in_child=_in_child
+            )
+            _state["registered"] = True
+        _state["active"] += 1
+    try:
+        yield
+    finally:
+        with _lock:
+            _state["active"] -= 1
+
+
+def _compiler_lock() -> Any:
+    """The compiler lock of numba, when numba is loaded (None otherwise)."""
+    module = sys.modules.get("numba.core.compiler_lock")
+    return None if module is None else module.global_compiler_lock
+
+
+def _other_imports() -> bool:
+    """Whether a thread other than this one is importing a module now."""
+    me = threading.get_ident()
+    for ref in list(getattr(_bootstrap, "_module_locks", {}).values()):
+        lock = ref()
+        owner = getattr(lock, "owner", None)
+        if owner not in (None, 0, me):
+            return True
+    return False
+
+
+def _before_fork() -> None:
+    """Take numba's compiler lock and the import lock at a moment no other thread imports."""
+    if not _state["active"]:
+        return
+    deadline = time.monotonic() + QUIET_TIMEOUT
+    while True:
+        compiler = _compiler_lock()
+        if compiler is not None:
+            compiler.acquire()
+        _imp.acquire_lock()
+        if not _other_imports() or time.monotonic() > deadline:
+            _state["held"] = [compiler]
+            return
+        _imp.release_lock()
+        if compiler is not None:
+            compiler.release()
+        time.sleep(0.001)
+
+
+def _release() -> None:
+    """Release what :func:`_before_fork` took (in the parent, and in the child)."""
+    if not _state["held"]:
+        return
+    (compiler,) = _state["held"]
+    _state["held"] = []
+    _imp.release_lock()
+    if compiler is not None:
+        compiler.release()
+
+
+def _in_child() -> None:
+    """In a worker just forked: release the locks, one BLAS thread."""
+    if not _state["held"]:
+        return
+    _release()
+    _state["active"] = 0  # the worker forks nothing of its own under this guard
+    one_blas_thread()
