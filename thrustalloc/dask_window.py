@@ -12,7 +12,45 @@ from collections import deque
 from collections.abc import Callable, Iterator
 from typing import Any
 
-__all__ = ["submit_windowed"]
+__all__ = ["SharedContext", "submit_windowed"]
+
+
+class SharedContext:
+    """A map's context, scattered once to every worker and kept for the next map.
+
+    Successive maps of one :class:`~thrustalloc.parallel.ChunkRunner` often share
+    their context (a sweep's tables, for each subset size): it is sent once, and
+    released when another context comes, on :meth:`release` or when a map fails.
+
+    Examples
+    --------
+    >>> shared = SharedContext()
+    >>> shared.args(None, None)  # no context: no leading argument
+    ()
+    >>> shared.release()
+    """
+
+    def __init__(self) -> None:
+        self._context: Any = None
+        self._args: tuple[Any, ...] = ()
+
+    def args(self, client: Any, context: Any) -> tuple[Any, ...]:
+        """The leading arguments of a map with this context: its future(s) on ``client``."""
+        if context is None:
+            return ()
+        if self._context is not context or not self._args:
+            self.release()
+            # a tuple or list is scattered item by item (a list of futures)
+            self._args = (client.scatter(context, broadcast=True, hash=False),)
+            self._context = context
+        return self._args
+
+    def release(self) -> None:
+        """Release the context on the cluster."""
+        for arg in self._args:
+            for future in arg if isinstance(arg, (list, tuple)) else [arg]:
+                future.release()
+        self._context, self._args = None, ()
 
 
 def submit_windowed(

@@ -39,7 +39,7 @@ from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
-from thrustalloc.dask_window import submit_windowed
+from thrustalloc.dask_window import SharedContext, submit_windowed
 from thrustalloc.errors import SchedulerError
 from thrustalloc.interrupts import quiet_dask_cancel_race, sigint_blocked, sigint_held
 from thrustalloc.progress import PROGRESS_DELAY, progress_bar
@@ -91,6 +91,7 @@ class ChunkRunner:
         self._cluster: Any = None
         self._own_client = False
         self._starting: Any = None  # a local cluster starting in the background
+        self._shared = SharedContext()  # the last map's context, on every worker
 
     # ----------------------------------------------------------------- lifecycle
     def __enter__(self) -> ChunkRunner:
@@ -169,6 +170,8 @@ class ChunkRunner:
         so no worker of a local cluster outlives the runner.
         """
         with sigint_held():
+            with contextlib.suppress(Exception):  # a client that went away has released it
+                self._shared.release()
             if self._own_client and self._client is not None:
                 self._client.close()
             if self._cluster is None and self._starting is not None:  # never used: let it start
@@ -267,11 +270,7 @@ class ChunkRunner:
                 return
         self.start()
         client = self._client
-        args: tuple[Any, ...] = ()
-        if context is not None:
-            args = (client.scatter(context, broadcast=True, hash=False),)
-        # a tuple or list is scattered item by item (futures inside it)
-        scattered = [f for a in args for f in (a if isinstance(a, (list, tuple)) else [a])]
+        args = self._shared.args(client, context)
         try:
             yield from submit_windowed(
                 client,
@@ -285,9 +284,9 @@ class ChunkRunner:
                 ordered,
                 exhausted=exhausted,
             )
-        finally:  # nothing of this map stays on the cluster (Ctrl-C included)
-            for future in scattered:
-                future.release()
+        except BaseException:  # nothing of this map stays on the cluster (Ctrl-C included)
+            self._shared.release()
+            raise
 
 
 def imap_chunks(
