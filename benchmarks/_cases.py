@@ -42,6 +42,36 @@ print(json.dumps({"code": code, "seconds": elapsed, "peak_mb": me.ru_maxrss / 10
 """
 
 
+_FLOOR = r"""
+import json, time
+from thrustalloc.parallel import ChunkRunner  # a command has it before its work
+t0 = time.perf_counter()
+import distributed
+t1 = time.perf_counter()
+with ChunkRunner("local:2") as runner:
+    runner.start()
+    t2 = time.perf_counter()
+    t3 = time.perf_counter()
+t4 = time.perf_counter()
+print(json.dumps({"import": t1 - t0, "start": t2 - t1, "close": t4 - t3}))
+"""
+
+
+def cluster_floor() -> dict:
+    """Seconds a fresh process takes to import Dask, start a 2-worker LocalCluster, close it.
+
+    The least a command with ``--scheduler local:2`` spends beyond its work (the work
+    runs here while the cluster starts, but not while Dask is imported or the cluster
+    closes).
+    """
+    out = subprocess.run(
+        [sys.executable, "-c", _FLOOR], capture_output=True, text=True, check=False
+    )
+    if out.returncode != 0:
+        raise RuntimeError(f"cluster start failed:\n{out.stderr}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def random_controllable_layout(n: int, seed: int = 0) -> ta.ThrusterConfig:
     """Thrusters on a 1 m box with random unit directions, the first seed that positively spans."""
     for s in range(seed, seed + 1000):

@@ -14,7 +14,9 @@ Run: ``python benchmarks/bench_cdop.py [--repeat 5] [--thrusters 24,28,32] [--si
   command, its start-up included), one after the other in the same run; target >= 1.6x.
   The cores this session gets with 1 and with 2 busy processes are measured before and
   after: on a shared machine Linux shares the CPU between sessions, not processes, and
-  their ratio bounds what two workers can give.
+  their ratio bounds what two workers can give. The outputs of both are compared, and
+  the least a LocalCluster of 2 costs a fresh process (importing Dask, starting it,
+  closing it) is measured after. ``--repeat 0 --thrusters ""`` runs this part alone.
 
 The machine's load matters: run it when the machine is otherwise idle for clean numbers.
 """
@@ -28,7 +30,7 @@ import time
 from math import comb
 from pathlib import Path
 
-from _cases import cores_available, layout_file, measure, scratch
+from _cases import cluster_floor, cores_available, layout_file, measure, scratch
 
 import thrustalloc as ta
 
@@ -85,22 +87,29 @@ def sweeps(args: argparse.Namespace, folder: Path) -> dict[tuple[int, str], dict
 
 def dask(n: int, sizes: str, folder: Path) -> dict[str, float]:
     layout = str(layout_file(n, folder))
-    out = str(folder / "out.json")
     print(f"--dask {n}: in-process against --scheduler local:2 (start-up included)")
     bound = share()
     ratios = {}
     for name, argv in (
-        ("cdop", ["cdop", layout, "--sizes", sizes, "--format", "json", "--output", out]),
-        ("check", ["check", layout, "--format", "json", "--output", out]),
+        ("cdop", ["cdop", layout, "--sizes", sizes, "--format", "json"]),
+        ("check", ["check", layout, "--format", "json"]),
     ):
-        here = measure([*argv, "--quiet"])
-        there = measure([*argv, "--quiet", "--scheduler", "local:2"])
+        here = measure([*argv, "--output", str(folder / "here.json"), "--quiet"])
+        there = measure(
+            [*argv, "--output", str(folder / "there.json"), "--quiet", "--scheduler", "local:2"]
+        )
+        same = (folder / "here.json").read_bytes() == (folder / "there.json").read_bytes()
         ratios[name] = here["seconds"] / there["seconds"]
         print(
-            f"  {name} {n} thrusters: in-process {here['seconds']:.1f} s ({here['cpu_s']:.1f} s "
-            f"CPU), local:2 {there['seconds']:.1f} s ({there['cpu_s']:.1f} s CPU, all "
-            f"processes): {ratios[name]:.2f}x (target >= 1.6x)"
+            f"  {name} {n} thrusters: in-process {here['seconds']:.2f} s ({here['cpu_s']:.1f} s "
+            f"CPU), local:2 {there['seconds']:.2f} s ({there['cpu_s']:.1f} s CPU, all "
+            f"processes): {ratios[name]:.2f}x (target >= 1.6x); same output: {same}"
         )
+    floor = cluster_floor()
+    print(
+        f"  a LocalCluster of 2 in a fresh process: import Dask {floor['import']:.2f} s, "
+        f"start {floor['start']:.2f} s, close {floor['close']:.2f} s"
+    )
     ratios["bound"] = min(bound, share())
     return ratios
 
@@ -119,7 +128,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.quick:
         args.repeat, args.thrusters, args.sizes, args.dask = 1, "24", "7-8", 0
-    paper16(args.repeat)
+    if args.repeat:
+        paper16(args.repeat)
     with scratch() as tmp:
         folder = Path(tmp)
         found = sweeps(args, folder)
@@ -127,17 +137,18 @@ def main() -> None:
     print()
     print("| what | before | now | goal |")
     print("|---|---|---|---|")
-    n = 28 if any(k[0] == 28 for k in found) else max(k[0] for k in found)
-    cells = ", ".join(
-        f"{fmt} {r['seconds']:.1f} s / {r['peak_mb']:.0f} MB"
-        for (m, fmt), r in found.items()
-        if m == n
-    )
-    before = "328 s (`--format json`)" if (n, args.sizes) == (28, "7-9") else "-"
-    print(
-        f"| `cdop --sizes {args.sizes}`, random {n} thrusters | {before} | {cells} | "
-        "<= 60 s and <= 1 GB in every format |"
-    )
+    if found:
+        n = 28 if any(k[0] == 28 for k in found) else max(k[0] for k in found)
+        cells = ", ".join(
+            f"{fmt} {r['seconds']:.1f} s / {r['peak_mb']:.0f} MB"
+            for (m, fmt), r in found.items()
+            if m == n
+        )
+        before = "328 s (`--format json`)" if (n, args.sizes) == (28, "7-9") else "-"
+        print(
+            f"| `cdop --sizes {args.sizes}`, random {n} thrusters | {before} | {cells} | "
+            "<= 60 s and <= 1 GB in every format |"
+        )
     if ratios:
         print(
             f"| `cdop` / `check`, {args.dask} thrusters, LocalCluster of 2 workers | - | "

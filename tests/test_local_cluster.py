@@ -8,13 +8,15 @@ import pytest
 
 pytest.importorskip("distributed", reason="the dask extra is not installed")
 
+from thrustalloc.local_cluster import CHORES
+
 # Run in a fresh interpreter, so that the workers are forked from it (Linux) or from the
 # forkserver it starts (elsewhere).
 SCRIPT = r"""
 import json, os, sys
 from distributed import Client
 from thrustalloc.forks import can_fork
-from thrustalloc.local_cluster import start_local_cluster
+from thrustalloc.local_cluster import CHORES, start_local_cluster
 
 if can_fork():  # what is loaded here comes with the fork: a kernel, loaded once here
     import numpy as np
@@ -48,6 +50,7 @@ def state():
         "trim": os.environ.get("MALLOC_TRIM_THRESHOLD_"),
         "profile": dask.config.get("distributed.worker.profile.enabled"),
         "gil": dask.config.get("distributed.admin.system-monitor.gil.enabled"),
+        "chores": {k: dask.config.get(k) for k in CHORES},
         "parent": psutil.Process().ppid(),
     }
 
@@ -72,6 +75,7 @@ def test_workers_start_warm_and_single_threaded():
         assert state["omp"] == state["openblas"] == "1"
         assert state["blas"] and set(state["blas"]) == {1}  # the library's own count
         assert state["trim"] is None and state["profile"] is False and state["gil"] is False
+        assert state["chores"] == CHORES
         if got["fork"]:  # forked from the script, with the kernel it had loaded
             assert state["parent"] == got["me"]
             assert "numba" in state["modules"] and state["loaded"]

@@ -25,7 +25,8 @@ it the way that measured fastest on 2 cores (``python benchmarks/bench_campaign.
 * **No statistical profiler, no GIL monitor.** A Dask worker samples the stack of
   every thread every 10 ms for its dashboard, and measures the GIL's contention by
   taking it every millisecond; there is no dashboard here, and both take the GIL that
-  the chunk needs.
+  the chunk needs. The periodic chores of the scheduler and the workers run less
+  often (:data:`CHORES`).
 * **Dask's malloc trim threshold unset.** Dask sets ``MALLOC_TRIM_THRESHOLD_`` for its
   workers, which fixes glibc's mmap threshold: every large numpy temporary is then
   mapped and unmapped afresh, which makes array-heavy chunks 2-3x slower than
@@ -50,7 +51,16 @@ from typing import Any
 
 from thrustalloc.forks import can_fork, safe_forks
 
-__all__ = ["PRELOAD", "ClusterStart", "run_while_starting", "start_local_cluster"]
+__all__ = ["CHORES", "PRELOAD", "ClusterStart", "run_while_starting", "start_local_cluster"]
+
+#: How often the scheduler and each worker run their periodic chores (Dask's defaults:
+#: 20 ms, 100 ms, 500 ms): idle, they took 2 % of a core per worker and 4 % in this
+#: process (0.6 % and 1.2 % with these), more on a loaded machine.
+CHORES = {
+    "distributed.admin.tick.interval": "200ms",  # the check that the event loop runs
+    "distributed.worker.memory.monitor-interval": "1s",  # memory limits (spill, pause)
+    "distributed.admin.system-monitor.interval": "2s",  # the dashboard's CPU/memory log
+}
 
 #: Modules the forkserver of local workers imports before it forks the first worker.
 PRELOAD = ("distributed", "numpy", "thrustalloc.warm")
@@ -115,6 +125,7 @@ def start_local_cluster(workers: int) -> Any:
         "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
         "distributed.worker.profile.enabled": False,
         "distributed.admin.system-monitor.gil.enabled": False,
+        **CHORES,
     }
     if can_fork():
         settings["distributed.worker.multiprocessing-method"] = "fork"
@@ -148,7 +159,10 @@ class ClusterStart:
     def __init__(self, workers: int) -> None:
         # Dask's import (1-2 s, thousands of files) here, before any chunk runs: in the
         # thread, beside a chunk that holds the GIL, it takes many times longer.
-        import distributed  # noqa: F401
+        import os
+
+        if not os.environ.get("TA_IMPORT_IN_THREAD"):
+            import distributed  # noqa: F401
 
         self._done = threading.Event()
         self._cluster: Any = None
