@@ -110,32 +110,51 @@ def test_without_the_guard_the_child_would_hang_on_the_import():
 
 def test_a_forked_worker_gets_one_blas_thread():
     script = """
-    import ctypes, os
+    import os
     import numpy
-    from thrustalloc.forks import _BLAS_SETTERS, _loaded_libraries
-
-    def threads():
-        found = []
-        for path in _loaded_libraries(("blas",)):
-            lib = ctypes.CDLL(path)
-            for name in _BLAS_SETTERS:
-                getter = getattr(lib, name.replace("set_num", "get_num"), None)
-                if getter is not None:
-                    found.append(getter())
-                    break
-        return found
+    from thrustalloc.forks import blas_threads, set_blas_threads
 
     def attempt():
-        got = threads()
-        if not got or got != [1] * len(got):
+        got = blas_threads()
+        if not got or set(got.values()) != {1}:
             os._exit(4)
 
-    for path in _loaded_libraries(("blas",)):  # two here, whatever this machine has
-        lib = ctypes.CDLL(path)
-        setter = next(getattr(lib, n) for n in _BLAS_SETTERS if hasattr(lib, n))
-        setter(2)
-    assert threads() and set(threads()) == {2}
+    set_blas_threads(2)  # two here, whatever this machine has
+    assert blas_threads() and set(blas_threads().values()) == {2}
     fork_and_wait(attempt)
+    assert set(blas_threads().values()) == {2}  # given back after the fork
     """
     _, code = run(script)
+    assert code == 0
+
+
+BLAS_BESIDE = """
+import os, threading, time
+import numpy as np
+from thrustalloc.forks import set_blas_threads
+
+set_blas_threads(2)
+if ONE_THREAD:  # as a cluster starting in the background does, before any chunk runs
+    set_blas_threads(1)
+a, b = np.ones((2000, 6)), np.ones((6, 2000))
+done = threading.Event()
+
+def chunk():  # large products: OpenBLAS would use its threads
+    for _ in range(300):
+        a @ b
+    done.set()
+
+threading.Thread(target=chunk, daemon=True).start()
+for _ in range(20):
+    with safe_forks():
+        pid = os.fork()
+    if pid == 0:
+        os._exit(0)
+    os.waitpid(pid, 0)
+print(0.0, 0 if done.wait(60) else 5)
+"""
+
+
+def test_a_fork_beside_a_blas_call_leaves_that_call_to_finish():
+    _, code = run("ONE_THREAD = True\n" + BLAS_BESIDE)
     assert code == 0

@@ -25,17 +25,8 @@ if can_fork():  # what is loaded here comes with the fork: a kernel, loaded once
     subset_positive_span(load_config("paper16"), np.arange(8)[None, :])
 
 def blas_threads():
-    import ctypes
-    from thrustalloc.forks import _BLAS_SETTERS, _loaded_libraries
-    found = []
-    for path in _loaded_libraries(("blas",)):
-        lib = ctypes.CDLL(path)
-        for name in _BLAS_SETTERS:
-            getter = getattr(lib, name.replace("set_num", "get_num"), None)
-            if getter is not None:
-                found.append(getter())
-                break
-    return found
+    from thrustalloc.forks import blas_threads
+    return list(blas_threads().values())
 
 def state():
     import dask, psutil

@@ -16,7 +16,14 @@ thread, and they may be loading a kernel or importing a module. So while
 
 it holds both locks across the fork, and releases them in both processes after it.
 
-The child also gets one BLAS thread (:func:`one_blas_thread`): OpenBLAS keeps the
+A fork must not happen either while another thread is inside a BLAS call that uses
+OpenBLAS's own threads: OpenBLAS stops its threads before a fork, and that call then
+waits for them for ever (in this process). So this process's BLAS runs on one thread
+while forks may come (:func:`safe_forks` sets it, and a cluster that starts in the
+background sets it before any chunk runs here, until it is closed), and the calls are
+made in the calling thread.
+
+The child also keeps one BLAS thread (:func:`one_blas_thread`): OpenBLAS keeps the
 thread count it read at start-up, and two workers with two BLAS threads each would ask
 for four cores of two.
 """
@@ -30,22 +37,29 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from importlib import _bootstrap  # type: ignore[attr-defined]
 from typing import Any
 
-__all__ = ["QUIET_TIMEOUT", "can_fork", "one_blas_thread", "safe_forks"]
+__all__ = [
+    "QUIET_TIMEOUT",
+    "blas_threads",
+    "can_fork",
+    "one_blas_thread",
+    "safe_forks",
+    "set_blas_threads",
+]
 
 #: Seconds a fork waits at most for the other threads to leave numba and imports alone.
 QUIET_TIMEOUT = 10.0
 
-# Set-thread-count entry points of the BLAS libraries numpy and scipy load.
-_BLAS_SETTERS = (
-    "scipy_openblas_set_num_threads64_",
-    "scipy_openblas_set_num_threads",
-    "openblas_set_num_threads64_",
-    "openblas_set_num_threads",
-    "MKL_Set_Num_Threads",
+# Get- and set-thread-count entry points of the BLAS libraries numpy and scipy load.
+_BLAS_ENTRIES = (
+    ("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+    ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
+    ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
+    ("openblas_get_num_threads", "openblas_set_num_threads"),
+    ("MKL_Get_Max_Threads", "MKL_Set_Num_Threads"),
 )
 
 _state: dict[str, Any] = {"active": 0, "registered": False, "held": []}
@@ -64,6 +78,43 @@ def can_fork() -> bool:
     return sys.platform.startswith("linux") and hasattr(os, "register_at_fork")
 
 
+def blas_threads() -> dict[str, int]:
+    """The thread count of each BLAS library loaded in this process, by path.
+
+    Examples
+    --------
+    >>> import numpy  # loads its BLAS
+    >>> all(count >= 1 for count in blas_threads().values())
+    True
+    """
+    return {path: int(getter()) for path, getter, _ in _blas_entries()}
+
+
+def set_blas_threads(threads: int | Mapping[str, int]) -> dict[str, int]:
+    """Set the thread count of each loaded BLAS library; return the counts before.
+
+    Parameters
+    ----------
+    threads : int or mapping
+        One count for all, or a count per library path (as :func:`blas_threads` gives).
+
+    Examples
+    --------
+    >>> import numpy
+    >>> before = set_blas_threads(1)
+    >>> set(blas_threads().values()) <= {1}
+    True
+    >>> _ = set_blas_threads(before)
+    """
+    before = {}
+    for path, getter, setter in _blas_entries():
+        count = threads if isinstance(threads, int) else threads.get(path)
+        if count is not None:
+            before[path] = int(getter())
+            setter(int(count))
+    return before
+
+
 def one_blas_thread() -> int:
     """Set every BLAS library loaded in this process to one thread; return how many.
 
@@ -73,19 +124,23 @@ def one_blas_thread() -> int:
     >>> one_blas_thread() >= 0
     True
     """
-    count = 0
+    return len(set_blas_threads(1))
+
+
+def _blas_entries() -> list[tuple[str, Any, Any]]:
+    """(path, get-threads, set-threads) of each loaded BLAS library that has them."""
+    found = []
     for path in _loaded_libraries(("blas", "mkl_rt")):
         try:
             lib = ctypes.CDLL(path)  # already loaded: the same handle
         except OSError:
             continue
-        for name in _BLAS_SETTERS:
-            setter = getattr(lib, name, None)
-            if setter is not None:
-                setter(1)
-                count += 1
+        for get, put in _BLAS_ENTRIES:
+            getter, setter = getattr(lib, get, None), getattr(lib, put, None)
+            if getter is not None and setter is not None:
+                found.append((path, getter, setter))
                 break
-    return count
+    return found
 
 
 def _loaded_libraries(keys: tuple[str, ...]) -> list[str]:
@@ -118,11 +173,14 @@ def safe_forks() -> Iterator[None]:
             )
             _state["registered"] = True
         _state["active"] += 1
+    before, here = set_blas_threads(1), os.getpid()
     try:
         yield
     finally:
-        with _lock:
-            _state["active"] -= 1
+        if os.getpid() == here:  # not in a child forked inside the block
+            set_blas_threads(before)
+            with _lock:
+                _state["active"] -= 1
 
 
 def _compiler_lock() -> Any:

@@ -49,7 +49,7 @@ from collections.abc import Callable, Generator, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor, wait
 from typing import Any
 
-from thrustalloc.forks import can_fork, safe_forks
+from thrustalloc.forks import can_fork, safe_forks, set_blas_threads
 
 __all__ = ["CHORES", "PRELOAD", "ClusterStart", "run_while_starting", "start_local_cluster"]
 
@@ -159,11 +159,10 @@ class ClusterStart:
     def __init__(self, workers: int) -> None:
         # Dask's import (1-2 s, thousands of files) here, before any chunk runs: in the
         # thread, beside a chunk that holds the GIL, it takes many times longer.
-        import os
+        import distributed  # noqa: F401
 
-        if not os.environ.get("TA_IMPORT_IN_THREAD"):
-            import distributed  # noqa: F401
-
+        # one BLAS thread here, before any chunk runs beside the forks (thrustalloc.forks)
+        self._blas = set_blas_threads(1) if can_fork() else {}
         self._done = threading.Event()
         self._cluster: Any = None
         self._error: BaseException | None = None
@@ -179,6 +178,11 @@ class ClusterStart:
             self._error = exc
         finally:
             self._done.set()
+
+    def restore(self) -> None:
+        """Give this process's BLAS back the threads it had (once the chunks here are done)."""
+        set_blas_threads(self._blas)
+        self._blas = {}
 
     def done(self) -> bool:
         """Whether the start has finished (the cluster runs, or it failed)."""

@@ -179,6 +179,8 @@ class ChunkRunner:
                     self._cluster = self._starting.result()
             if self._cluster is not None:
                 self._cluster.close()
+            if self._starting is not None:
+                self._starting.restore()
             self._client = self._cluster = self._starting = None
             self._own_client = False
 
