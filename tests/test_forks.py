@@ -158,3 +158,34 @@ print(0.0, 0 if done.wait(60) else 5)
 def test_a_fork_beside_a_blas_call_leaves_that_call_to_finish():
     _, code = run("ONE_THREAD = True\n" + BLAS_BESIDE)
     assert code == 0
+
+
+LOGGING_BESIDE = """
+import logging, os, sys, threading
+log = logging.getLogger("beside")
+handler = logging.StreamHandler(sys.stderr)
+log.addHandler(handler)
+log.setLevel(logging.INFO)
+stop = threading.Event()
+
+def chatter():  # as Dask's event loop logs while a worker is forked
+    while not stop.is_set():
+        log.info("x" * 2000)
+
+threading.Thread(target=chatter, daemon=True).start()
+codes = []
+for _ in range(30):
+    with safe_forks():
+        pid = os.fork()
+    if pid == 0:
+        in_child(lambda: log.info("child"))
+    _, status = os.waitpid(pid, 0)
+    codes.append(os.waitstatus_to_exitcode(status))
+stop.set()
+print(0.0, max(codes))
+"""
+
+
+def test_a_fork_beside_a_logging_thread_leaves_the_child_its_log():
+    _, code = run(LOGGING_BESIDE)
+    assert code == 0

@@ -132,6 +132,35 @@ def test_local_cluster_gives_the_in_process_answers_in_order(local_runner):
         local_runner.map(boom, range(6))
 
 
+def test_a_context_is_sent_once_for_the_maps_that_share_it(local_runner):
+    client = local_runner._client
+    sent = []
+    scatter = client.scatter
+
+    def counted(data, **kwargs):
+        sent.append(data)
+        return scatter(data, **kwargs)
+
+    client.scatter = counted
+    try:
+        table = np.arange(1000)
+        for k in (1, 2, 3):  # three maps, one table: sent once
+            assert (
+                local_runner.map(scaled, [[k]], context=table)[0][0].tolist()
+                == (k * table).tolist()
+            )
+        assert len(sent) == 1
+        assert local_runner.map(scaled, [[1]], context=2) == [[2]]  # another: sent
+        assert local_runner.map(scaled, [[1]], context=table)[0][0].tolist() == table.tolist()
+        assert len(sent) == 3
+        assert local_runner._shared._args  # kept for the next map
+        with pytest.raises(ValueError, match="chunk 3"):  # a map that fails releases it
+            local_runner.map(boom, range(6))
+        assert local_runner._shared._args == ()
+    finally:
+        client.scatter = scatter
+
+
 def test_a_running_cluster_by_address(local_runner):
     address = local_runner._client.scheduler.address
     assert map_chunks(square_sum, [[1, 2], [3]], scheduler=address) == [5, 9]

@@ -13,6 +13,8 @@ thread, and they may be loading a kernel or importing a module. So while
 * no thread holds numba's compiler lock (held while a kernel is compiled or loaded
   from numba's cache), and
 * no other thread is importing a module (each import holds a lock of its own);
+* no logging handler is writing (Dask logs to standard error from its event loop, and
+  a child that inherits the stream's lock held hangs on its first line of log);
 
 it holds both locks across the fork, and releases them in both processes after it.
 
@@ -33,6 +35,7 @@ from __future__ import annotations
 import _imp
 import contextlib
 import ctypes
+import logging
 import os
 import sys
 import threading
@@ -200,10 +203,26 @@ def _other_imports() -> bool:
     return False
 
 
+def _log_handlers() -> list[Any]:
+    """The logging handlers of this process (their locks are held while they write)."""
+    return [h for ref in list(logging._handlerList) if (h := ref()) is not None]
+
+
 def _before_fork() -> None:
-    """Take numba's compiler lock and the import lock at a moment no other thread imports."""
+    """Take numba's compiler lock and the import lock at a moment no other thread imports.
+
+    Also every logging handler's lock: a handler writing to standard error (Dask logs
+    from its event loop) holds the stream's own lock, which no fork may copy held.
+    """
     if not _state["active"]:
         return
+    handlers = _log_handlers()
+    for handler in handlers:
+        handler.acquire()
+    _state["handlers"] = handlers
+    for stream in (sys.stderr, sys.stdout):
+        with contextlib.suppress(Exception):
+            stream.flush()
     deadline = time.monotonic() + QUIET_TIMEOUT
     while True:
         compiler = _compiler_lock()
@@ -228,12 +247,15 @@ def _release() -> None:
     _imp.release_lock()
     if compiler is not None:
         compiler.release()
+    for handler in _state.pop("handlers", ()):
+        handler.release()
 
 
 def _in_child() -> None:
     """In a worker just forked: release the locks, one BLAS thread."""
     if not _state["held"]:
         return
+    _state.pop("handlers", None)  # logging gives the child new handler locks itself
     _release()
     _state["active"] = 0  # the worker forks nothing of its own under this guard
     one_blas_thread()
