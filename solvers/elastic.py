@@ -9,7 +9,10 @@ names). :func:`elastic_chain` builds one where the problems allow it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -103,11 +106,14 @@ class ElasticChain:
         (eF, eI), (neF, neI), (aeF, aeI) = (p.kernel_arrays for p in parts)  # rehomed
         self._args = (eF, eI, neF, neI, aeF, aeI, self._S)
         self._chain = kernel.chain
-        self._chain_batch = kernel.chain_batch
         self._chain_packed = kernel.chain_packed
+        self._chain_bounds = kernel.chain_bounds
+        self._chain_packed_batch = kernel.chain_packed_batch
         self._check: FloatArray | None = None
         for w in _warm_demands(e.m):  # compiles or loads the chain now, for both array kinds
             self.solve(w)
+        ro, rw = _warm_demands(self.n)  # and the bounds' call (read-only limits, band)
+        self._chain_bounds(self._FB.copy(), self._IB, ro, ro, rw, rw)
 
     def solve(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float]:
         """Solve for ``b = rs * w``.
@@ -181,11 +187,23 @@ class ElasticChain:
         c[k : k + n] = f_min
         c[k + n : k + 2 * n] = f_max
 
+    def set_bounds(
+        self, f_min: FloatArray, f_max: FloatArray, lo: FloatArray, hi: FloatArray
+    ) -> None:
+        """New bounds of the three problems and of the tests of :meth:`set_check`, in one call.
+
+        The first ``n`` variables get ``f_min / cs`` and ``f_max / cs``: the same as
+        ``set_bounds`` on each problem (their other bounds unchanged) and
+        :meth:`set_check_bounds` with ``lo, hi, f_min, f_max`` (after :meth:`set_check`).
+        """
+        self._chain_bounds(self._FB, self._IB, f_min, f_max, lo, hi)
+
     def solve_checked(self, w: FloatArray) -> tuple[FloatArray, int, int, int, float, int]:
         """:meth:`solve` and the tests of :meth:`set_check`, in one compiled call.
 
         Returns the values of :meth:`solve` and ``verdict``: 1 when phase 0 answered
-        and passes the met test, 2 when phase 2 answered within ``lo, hi``, the demand
+        and passes the met test (variables with ``f_min = f_max`` in the tests are then
+        at that value exactly, as for 2), 2 when phase 2 answered within ``lo, hi``, the demand
         is certified out of reach and the answer is nearest to the tolerance, 3 when
         all but the last hold, else 0. :attr:`certificate` then holds the bound and
         the error of :meth:`set_check`'s nearest test.
@@ -201,6 +219,62 @@ class ElasticChain:
         The hot path's form: phase, status and ``e*`` are in :attr:`results`.
         """
         return self._chain_packed(self._FB, self._IB, w, out)
+
+    def hot_call(self) -> Callable[[FloatArray, FloatArray], tuple[int, int]]:
+        """:meth:`call` by its cheapest entry: ``f(w, out)`` for a read-only float64 ``w``.
+
+        The compiled version for those argument types, called past numba's dispatcher
+        (which types every argument again on each call: a quarter of a microsecond);
+        the dispatcher itself when that version is not compiled yet. Only for a
+        read-only C-contiguous float64 ``w`` of shape (m,) and ``out`` of shape (n,).
+        """
+        w = _warm_demands(self.parts[0].m)[1]
+        return self._entry(self._chain_packed, w, np.empty(self.n))
+
+    def bounds_call(self) -> Callable[[FloatArray, FloatArray, FloatArray, FloatArray], None]:
+        """:meth:`set_bounds` by its cheapest entry, as :meth:`hot_call` gives :meth:`call`.
+
+        ``f(f_min, f_max, lo, hi)``: only for C-contiguous float64 arrays of shape (n,),
+        ``f_min`` and ``f_max`` read-only, ``lo`` and ``hi`` writable.
+        """
+        ro, rw = _warm_demands(self.n)
+        return self._entry(self._chain_bounds, ro, ro, rw, rw)
+
+    def _entry(self, kernel: Any, *args: Any) -> Callable[..., Any]:
+        """``kernel`` bound to the packed problems, compiled for ``args``' types: its entry.
+
+        Numba's dispatcher itself when that version is not compiled yet.
+        """
+        from numba import typeof
+
+        sig = tuple(typeof(a) for a in (self._FB, self._IB, *args))
+        compiled = kernel.overloads.get(sig)
+        return partial(kernel if compiled is None else compiled.entry_point, self._FB, self._IB)
+
+    def call_many(self, W: FloatArray) -> tuple[FloatArray, np.ndarray, np.ndarray, FloatArray]:
+        """:meth:`call` for each row of ``W`` (k, m), in order, in one compiled loop.
+
+        Returns ``(out, verdicts, iterations, results)``: row ``k`` of each is what
+        :meth:`call` gives for ``W[k]`` after the calls for the rows before it (the
+        answer, the verdict, the pivots, and ``results[k]`` = phase, status, ``e*``
+        and the :attr:`certificate` bound and error, NaN where not checked).
+        """
+        k = W.shape[0]
+        out = np.empty((k, self.n))
+        verdicts = np.empty(k, dtype=np.int64)
+        iters = np.empty(k, dtype=np.int64)
+        results = np.empty((k, 5))
+        with compile_notice("simplex-batch-checked", _KERNEL, "the LP batch loop", 4):
+            self._chain_packed_batch(
+                self._FB,
+                self._IB,
+                np.ascontiguousarray(W, dtype=float),
+                out,
+                verdicts,
+                iters,
+                results,
+            )
+        return out, verdicts, iters, results
 
     def nearest_duals(self) -> tuple[FloatArray]:
         """The row duals of ``nearest`` at its last basis, times ``rs``: ``(y,)``.
@@ -226,37 +300,6 @@ class ElasticChain:
     def certificate(self) -> tuple[float, float]:
         """``(bound, error)`` of the last checked solve (NaN unless phase 2 was checked)."""
         return float(self._R[3]), float(self._R[4])
-
-    def solve_many(
-        self, W: FloatArray
-    ) -> tuple[FloatArray, np.ndarray, np.ndarray, np.ndarray, FloatArray, FloatArray]:
-        """:meth:`solve` for each row of ``W`` (k, m), in order, in one compiled loop.
-
-        Returns the same five values as :meth:`solve`, one row (or entry) per row of
-        ``W`` (the answers are those of ``k`` calls of :meth:`solve` in turn), and the
-        row duals ``y`` (k, m) of ``nearest`` at its optimum where ``exact`` was
-        infeasible (zero elsewhere): ``(rs * y) . w`` exceeds what ``A x`` can make
-        in that direction by ``e*``, a certificate the caller can check on its own.
-        """
-        k = W.shape[0]
-        out = np.empty((k, self.n))
-        phase = np.empty(k, dtype=np.int64)
-        status = np.empty(k, dtype=np.int64)
-        iters = np.empty(k, dtype=np.int64)
-        errors = np.empty(k)
-        duals = np.empty((k, self.parts[0].m))
-        with compile_notice("simplex-batch", _KERNEL, "the LP batch loop", 4):
-            self._chain_batch(
-                *self._args,
-                np.ascontiguousarray(W, dtype=float),
-                out,
-                phase,
-                status,
-                iters,
-                errors,
-                duals,
-            )
-        return out, phase, status, iters, errors, duals
 
 
 def elastic_chain(

@@ -10,14 +10,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from thrustalloc.allocation import Status
+from thrustalloc.allocators._lp_call import ON_THE_BOUNDARY, ChainCall
+from thrustalloc.allocators._lp_call import TIGHT_RESIDUAL as TIGHT_RESIDUAL  # lp's own constant
 from thrustalloc.allocators._solved import SolvedAllocator, Stage, as_weights
 from thrustalloc.allocators.base import Answer, register
 from thrustalloc.allocators.batch import BatchRows
-from thrustalloc.allocators.certificate import SATURATED_RTOL, not_nearest
 from thrustalloc.allocators.limits import rate_limit
-from thrustalloc.allocators.rows import scaled_rows
+from thrustalloc.allocators.rows import checked_rows, huge_rows, scaled_rows
 from thrustalloc.allocators.saturation import check_policy, lp_problems, lp_saturated
-from thrustalloc.allocators.verdict import CERT_RTOL
 from thrustalloc.config import ThrusterConfig
 from thrustalloc.solvers import LP, Prepared, SolverStatus, get_backend
 from thrustalloc.solvers.dualsimplex_ import elastic_chain
@@ -26,15 +26,6 @@ __all__ = ["LpAllocator"]
 
 _OPTIMAL = Status.OPTIMAL
 
-#: The compiled path takes a least-fuel vertex as exact when it meets the demand to this
-#: fraction of the verdict's tolerance; otherwise the basis is ill-conditioned and the
-#: next backend of the chain answers.
-TIGHT_RESIDUAL = 1e-4
-ILL_CONDITIONED = "ill-conditioned basis: wrench residual above round-off"
-ON_THE_BOUNDARY = (
-    "on the attainable boundary: the least wrench error is round-off, so the least fuel "
-    "is that of the exact LP"
-)
 
 #: Slack on the minimum wrench error when fuel is then minimised at that error:
 #: ``e <= e* (1 + ERROR_RTOL) + ERROR_ATOL * f_ref`` (solver tolerances are ~1e-9). The
@@ -56,7 +47,7 @@ def _last_duals(chain: Any) -> Any:
 
 
 @register
-class LpAllocator(SolvedAllocator):
+class LpAllocator(ChainCall, SolvedAllocator):
     r"""Least fuel that delivers the demand, within the thrust limits.
 
     .. math::
@@ -165,6 +156,10 @@ class LpAllocator(SolvedAllocator):
             self._install_check()
             for w in (np.zeros(6), self._config.check_wrench(np.zeros(6))):
                 self._chain0.call(w, self._out)  # compiles or loads it now, as allocate() does
+            self._hot_call = self._chain0.hot_call()
+            self._bounds_call = self._chain0.bounds_call()
+            self._hot_out, self._hot_backend = self._out, self._backend0
+            self._arm()
         for stage in self._stages:  # the nearest-wrench LP's duals, for the certificate
             chain = self._elastic.get(stage.backend)
             stage.duals = self._highs_duals if chain is None else _last_duals(chain)
@@ -212,21 +207,6 @@ class LpAllocator(SolvedAllocator):
         policy = lp_problems(self.saturation, backend, M, cost, lb_u, ub_u, settings)
         return (exact, nearest, fuel, *policy)
 
-    def _install_check(self) -> None:
-        """Give the compiled chain the verdict's own tests (limits in force, tolerances)."""
-        v = self._verdict
-        if self._checked is not None:  # new limits: the bounds alone, in place
-            self._chain0.set_check_bounds(v.lo, v.hi, v.f_min, v.f_max)
-            self._checked = v
-            return
-        # the compiled met test is held to a tighter residual than the verdict: an exact
-        # vertex meets the demand to round-off, and a basis that misses it by more is
-        # ill-conditioned (its fuel can lie below the true least fuel): HiGHS answers then
-        tight = v.tol * TIGHT_RESIDUAL
-        near = (SATURATED_RTOL, SATURATED_RTOL * self._f_ref)  # the certificate's tolerance
-        self._chain0.set_check(v.lo, v.hi, v.D, tight, v.f_min, v.f_max, CERT_RTOL, self._wv, near)
-        self._checked = v
-
     def _allocate(self, wrench: NDArray[np.float64]) -> Answer:
         chain = self._chain0
         if self._stages[0].bounds != self._bounds_version:  # new limits: to the problems
@@ -239,31 +219,12 @@ class LpAllocator(SolvedAllocator):
             # anything else goes through the chain
             if self._checked is not self._verdict:  # the limits changed
                 self._install_check()
-            out = self._out
+            self._arm()
             try:
-                verdict, its = chain.call(wrench, out)
+                verdict, its = chain.call(wrench, self._out)
             except Exception:  # a backend's own error: the chain takes it
                 return self._through_chain(wrench, False)
-            if verdict == 1:
-                return out, _OPTIMAL, its, "", self._backend0, ""
-            if self.saturation != "nearest":  # out of reach: the policy, phase by phase
-                return self._through_chain(wrench, False)
-            phase, code, e_star = chain.results
-            if verdict >= 2:  # in limits, missed, certified out of reach
-                bound, error = chain.certificate
-                if verdict == 3:  # but not the nearest answer: the next backend
-                    why = f"{self._backend0}: {not_nearest(error, bound)}"
-                    return self._through_chain(wrench, False, (None, False, its, why))
-                self._cert = (bound, error - bound)
-                message = f"demand outside the attainable set: {self._error_note(e_star)}"
-                return out, Status.SATURATED, its, message, self._backend0, ""
-            if code != 0:  # not settled by the kernel: the chain, phase by phase
-                return self._through_chain(wrench, False)
-            if self._verdict.met(out, wrench):  # met, but not as an exact vertex is
-                why = ILL_CONDITIONED if phase == 0 else ON_THE_BOUNDARY
-                return self._through_chain(wrench, False, (None, phase == 0, its, why))
-            note = "" if phase == 0 else self._error_note(e_star)
-            return self._through_chain(wrench, False, (out, phase == 0, its, note))
+            return self._after_hot(wrench, verdict, its)
         return super()._allocate(wrench)
 
     def _solve_stage(
@@ -351,45 +312,25 @@ class LpAllocator(SolvedAllocator):
 
     def _allocate_batch(self, wrenches: NDArray[np.float64]) -> BatchRows:
         stage = self._stages[0]
-        chain = self._elastic.get(stage.backend)
+        chain = self._chain0
         if self.saturation != "nearest" or chain is None:
             # the policies are solved phase by phase; a backend without the compiled
             # chain answers row by row
             return super()._allocate_batch(wrenches)
-        size = np.abs(wrenches).max(axis=1, initial=0.0)  # once, for every use below
-        big = size > self._huge
-        T = scaled_rows(wrenches, self._huge, size)
+        big = huge_rows(wrenches, self._huge)
+        T = scaled_rows(wrenches, self._huge) if big.any() else wrenches
         # a huge demand starts from the crash bases, as in allocate(): the rows are run
         # in segments that each begin at one
         huge = set(np.flatnonzero(big).tolist())
         cuts = [0, *sorted(i for i in huge if i > 0), len(T)]
-        parts = []
         if stage.bounds != self._bounds_version:  # new limits: to the problems
             self._synced(stage)
+        if self._checked is not self._verdict:  # and to the compiled tests
+            self._install_check()
+        parts = []
         for a, b in pairwise(cuts):
             if a in huge:
                 stage.reset()
-            parts.append(chain.solve_many(T[a:b]))
-        if len(parts) == 1:
-            thrusts, phase, code, iters, errors, duals = parts[0]
-        else:
-            thrusts, phase, code, iters, errors, duals = (
-                np.concatenate([p[i] for p in parts]) for i in range(6)
-            )
-        # the verdict's row tests once, on the rows as solved (a huge row is answered
-        # again by the per-call path); the compiled path's residual tests read them
-        checked = self._verdict.met_rows(thrusts, T)
-        settled = code == 0
-        with np.errstate(all="ignore"):
-            err = np.abs(checked[2]).max(axis=0)
-        tol = self._verdict.tol
-        # an exact vertex to round-off; a saturated answer that does miss the demand
-        settled &= np.where(phase == 0, err <= tol * TIGHT_RESIDUAL, err > tol)
-        return self._solved_rows(
-            wrenches,
-            (thrusts, phase == 0, settled, iters),
-            lambda i: self._error_note(float(errors[i])),
-            duals * self._row_scale,  # separating directions in wrench units
-            checked,
-            big,
-        )
+            parts.append(chain.call_many(T[a:b]))  # allocate()'s compiled call, row by row
+        first = parts[0] if len(parts) == 1 else [np.concatenate(p) for p in zip(*parts)]
+        return checked_rows(wrenches, first, big, self._error_note, self._answer_rows)

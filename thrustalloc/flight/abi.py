@@ -61,12 +61,15 @@ def state_type(n: int) -> type[ctypes.Structure]:
             ("valid", _I),
             ("duals", _I),
             ("since", _I),
+            ("picked", _I),
+            ("entry", _I),
         ]
 
     fields: list[tuple[str, Any]] = [("lp", Lp * 3)]
     fields += [(name, _D * n) for name in ("f_min_set", "f_max_set", "f_min", "f_max")]
     fields += [(name, _D * n) for name in ("lo", "hi", "prev")]
     fields += [("has_prev", _I), ("bounds_set", _I), ("iterations", _I), ("budget", _I)]
+    fields += [("use_table", _I)]
     fields += [("error", _D)]
     fields += [("alpha", _D * (cols + 1))]
     fields += [(name, _D * cols) for name in ("t_lo", "t_hi", "a_abs")]
