@@ -1,6 +1,7 @@
 """Local Dask workers start warm, single-threaded, without the profiler or the trim threshold."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -8,17 +9,17 @@ import pytest
 
 pytest.importorskip("distributed", reason="the dask extra is not installed")
 
-from thrustalloc.local_cluster import CHORES
+from thrustalloc.forks import can_fork
+from thrustalloc.local_cluster import CHORES, FORK_VARIABLE
 
-# Run in a fresh interpreter, so that the workers are forked from it (Linux) or from the
-# forkserver it starts (elsewhere).
+# Run in a fresh interpreter, so that the workers are forked from the forkserver it starts
+# or, asked for, from it (Linux).
 SCRIPT = r"""
 import json, os, sys
 from distributed import Client
-from thrustalloc.forks import can_fork
-from thrustalloc.local_cluster import CHORES, start_local_cluster
+from thrustalloc.local_cluster import CHORES, fork_workers, start_local_cluster
 
-if can_fork():  # what is loaded here comes with the fork: a kernel, loaded once here
+if fork_workers():  # what is loaded here comes with the fork: a kernel, loaded once here
     import numpy as np
     from thrustalloc.files import load_config
     from thrustalloc.spanning import subset_positive_span
@@ -51,15 +52,23 @@ with Client(cluster) as client:
     states = list(client.run(state).values())
 cluster.close()
 print(json.dumps({"threads": threads, "states": states, "me": os.getpid(),
-                  "fork": can_fork(), "here": blas_threads()}))
+                  "fork": fork_workers(), "here": blas_threads()}))
 """
 
 
-def test_workers_start_warm_and_single_threaded():
+@pytest.mark.parametrize("fork", ["", "1"], ids=["forkserver", "forked-here"])
+def test_workers_start_warm_and_single_threaded(fork):
+    env = {**os.environ, FORK_VARIABLE: fork}
     out = subprocess.run(
-        [sys.executable, "-c", SCRIPT], capture_output=True, text=True, check=True, timeout=300
+        [sys.executable, "-c", SCRIPT],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+        env=env,
     )
     got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["fork"] == (fork == "1" and can_fork())
     assert got["threads"] == [1, 1]
     assert len(got["states"]) == 2
     for state in got["states"]:

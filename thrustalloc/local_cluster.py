@@ -4,22 +4,27 @@
 ``dask.distributed.LocalCluster`` of this machine. :func:`start_local_cluster` starts
 it the way that measured fastest on 2 cores (``python benchmarks/bench_campaign.py``):
 
-* **Workers forked from this process** (Linux). Started the default way (``spawn``),
+* **Workers forked from a warm forkserver.** Started the default way (``spawn``),
   each worker is a fresh interpreter that imports Dask, numpy and thrustalloc and
   loads numba's compiled kernels before its first chunk: 2-3 s of CPU per worker on
-  the very cores that should be working. Forked, a worker has all this process has
-  loaded (kernels included) in a few milliseconds, and a cluster is up in a fraction
-  of a second; :mod:`thrustalloc.forks` makes each fork wait for a moment when no
-  other thread is loading a kernel or importing a module. Elsewhere the workers are
-  forked from a ``forkserver`` process (started once per Python process) that has
+  the very cores that should be working. Here the workers are forked from a
+  ``forkserver`` process (started once per Python process, single-threaded) that has
   imported :data:`PRELOAD` first, :mod:`thrustalloc.warm` among them, which loads the
   kernels; where that forkserver already runs without them (it was started by other
   code first), workers still work and load the kernels on first use.
+* **Or forked from this process, on request** (Linux, ``THRUSTALLOC_FORK_WORKERS=1``,
+  :func:`fork_workers`). A worker then has all this process has loaded, kernels
+  included, in a few milliseconds, and a cluster is up in 0.3-0.5 s instead of
+  1.5-3 s; :mod:`thrustalloc.forks` makes each fork wait for a moment when no other
+  thread is loading a kernel, importing a module or logging. It is not the default:
+  a fork copies only the forking thread, and a lock that another thread holds at
+  that moment and that nothing releases (a direct write to a stream, a progress bar,
+  a user's own thread) leaves the worker waiting for ever.
 * **One thread per worker, one BLAS thread.** Every worker is a single-threaded
   process (a chunk is Python and small arrays: threads would only fight over the
   GIL) and runs with ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` and
   ``MKL_NUM_THREADS`` at 1 (Dask's own default; a forked worker's BLAS, loaded here
-  already, is set to one thread by :func:`~thrustalloc.forks.one_blas_thread`), so
+  already, is set to one thread by :func:`~thrustalloc.forks.set_blas_threads`), so
   two workers never ask for more than the two cores. numba's threads are not used
   (no kernel is ``parallel``).
 * **No statistical profiler, no GIL monitor.** A Dask worker samples the stack of
@@ -44,6 +49,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import os
 import threading
 from collections.abc import Callable, Generator, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor, wait
@@ -51,7 +57,15 @@ from typing import Any
 
 from thrustalloc.forks import can_fork, safe_forks, set_blas_threads
 
-__all__ = ["CHORES", "PRELOAD", "ClusterStart", "run_while_starting", "start_local_cluster"]
+__all__ = [
+    "CHORES",
+    "FORK_VARIABLE",
+    "PRELOAD",
+    "ClusterStart",
+    "fork_workers",
+    "run_while_starting",
+    "start_local_cluster",
+]
 
 #: How often the scheduler and each worker run their periodic chores (Dask's defaults:
 #: 20 ms, 100 ms, 500 ms): idle, they took 2 % of a core per worker and 4 % in this
@@ -64,6 +78,24 @@ CHORES = {
 
 #: Modules the forkserver of local workers imports before it forks the first worker.
 PRELOAD = ("distributed", "numpy", "thrustalloc.warm")
+
+
+#: The environment variable that asks for workers forked from this process.
+FORK_VARIABLE = "THRUSTALLOC_FORK_WORKERS"
+
+
+def fork_workers() -> bool:
+    """Whether local workers are forked from this process rather than from a forkserver.
+
+    Only on Linux, and only when :data:`FORK_VARIABLE` is ``1``.
+
+    Examples
+    --------
+    >>> import os
+    >>> fork_workers() == (can_fork() and os.environ.get(FORK_VARIABLE) == "1")
+    True
+    """
+    return can_fork() and os.environ.get(FORK_VARIABLE) == "1"
 
 
 def _forkserver_preload() -> bool:
@@ -99,8 +131,8 @@ def _before_forking() -> None:
 def start_local_cluster(workers: int) -> Any:
     """Start a ``LocalCluster`` of ``workers`` single-threaded worker processes.
 
-    On Linux the workers are forked from this process (:mod:`thrustalloc.forks`),
-    elsewhere from a forkserver that has imported :data:`PRELOAD`.
+    The workers are forked from a forkserver that has imported :data:`PRELOAD`, or
+    from this process when :func:`fork_workers` says so (:mod:`thrustalloc.forks`).
 
     Parameters
     ----------
@@ -127,7 +159,7 @@ def start_local_cluster(workers: int) -> Any:
         "distributed.admin.system-monitor.gil.enabled": False,
         **CHORES,
     }
-    if can_fork():
+    if fork_workers():
         settings["distributed.worker.multiprocessing-method"] = "fork"
         _before_forking()
     elif _forkserver_preload():
@@ -162,7 +194,7 @@ class ClusterStart:
         import distributed  # noqa: F401
 
         # one BLAS thread here, before any chunk runs beside the forks (thrustalloc.forks)
-        self._blas = set_blas_threads(1) if can_fork() else {}
+        self._blas = set_blas_threads(1) if fork_workers() else {}
         self._done = threading.Event()
         self._cluster: Any = None
         self._error: BaseException | None = None
