@@ -47,6 +47,42 @@ from thrustalloc.allocators import get_allocator_class
 from thrustalloc.solvers import get_backend
 from thrustalloc.spanning import positive_span_lp
 
+#: The issue's table, measured at 7f9eb66 on a quiet 2-core machine: the "before" column.
+BEFORE = {
+    "lp, trajectory / random stream": "1.29x / 1.71x raw daqp",
+    "lp saturated vs attainable": "2.03x",
+    "lp 28 / 64 thrusters vs paper16, build": "1.01x / 1.41x, 6 ms",
+    "qp, trajectory / random stream": "3.88x raw daqp",
+    "plain cvxpy vs lp": "91.7x",
+    "batch lp trajectory / 20 % out of reach": "277k/s / 182k/s",
+    "batch qp / nullspace": "110k/s / 3.34M/s",
+    "set_limits + allocate vs allocate": "3.85x",
+}
+GOALS = {
+    "lp, trajectory / random stream": "<= 0.5x / <= 1.0x",
+    "lp saturated vs attainable": "<= 3x",
+    "lp 28 / 64 thrusters vs paper16, build": "<= 2x / <= 4x, <= 0.5 s",
+    "qp, trajectory / random stream": "<= 1.3x",
+    "plain cvxpy vs lp": ">= 100x",
+    "batch lp trajectory / 20 % out of reach": ">= 1M/s / >= 300k/s",
+    "batch qp / nullspace": ">= 200k/s / >= 5M/s",
+    "set_limits + allocate vs allocate": "<= 2x",
+}
+#: This run's figures for the summary, filled in by the sections that ran.
+NOW: dict[str, str] = {}
+
+
+def rate(x: float) -> str:
+    """Allocations per second, short (``964k/s``, ``4.33M/s``)."""
+    return f"{x / 1e6:.2f}M/s" if x >= 1e6 else f"{x / 1e3:.0f}k/s"
+
+
+def summary_table() -> None:
+    """The issue's table with this run's column: what, before, now, goal (Markdown)."""
+    print("\n| what | before (7f9eb66) | now | goal |\n|---|---|---|---|")
+    for what, before in BEFORE.items():
+        print(f"| {what} | {before} | {NOW.get(what, 'not run')} | {GOALS[what]} |")
+
 
 def random_stream(config: ta.ThrusterConfig, calls: int, seed: int = 0) -> np.ndarray:
     """Independent demands, 80 % attainable and 20 % out of reach."""
@@ -202,8 +238,17 @@ def backend_table(args: argparse.Namespace, config: ta.ThrusterConfig, ref: dict
             f"{name:5s}  {label:46s} {t['random']:9.1f} {t['random'] / ref['random']:7.2f} "
             f"{t['trajectory']:11.1f} {t['trajectory'] / ref['trajectory']:7.2f}"
         )
+    qp = next(t for n, lab, t in rows if n == "qp" and "(default)" in lab)
+    NOW["qp, trajectory / random stream"] = (
+        f"{qp['trajectory'] / ref['trajectory']:.2f}x / "
+        f"{qp['random'] / ref['random']:.2f}x raw daqp"
+    )
     if cvx:
         lp = next(t for n, lab, t in rows if n == "lp" and "(default)" in lab)
+        NOW["plain cvxpy vs lp"] = (
+            f"{cvx['random'] / lp['random']:.0f}x (random) / "
+            f"{cvx['trajectory'] / lp['trajectory']:.0f}x (trajectory)"
+        )
         print(
             f"lp default vs the fastest plain-cvxpy LP: {cvx['random'] / lp['random']:.0f}x "
             f"(random) / {cvx['trajectory'] / lp['trajectory']:.0f}x (trajectory) faster"
@@ -224,11 +269,14 @@ def size_table(args: argparse.Namespace, paper16_lp: dict) -> None:
         f"{'x p16':>6s} {'daqp rand':>9s} {'lp rand':>8s} {'x daqp':>6s} {'x p16':>6s} "
         f"{'qp rand':>8s} {'x daqp':>6s}"
     )
+    worst: dict[int, float] = {}
+    builds = []
     for n in sizes:
         cfg = controllable_layout(n, seed=n)
         t0 = time.perf_counter()
         lp = ta.allocator("lp", cfg)
         build = time.perf_counter() - t0
+        builds.append(build)
         qp = ta.allocator("qp", cfg)
         daqp = raw_daqp(cfg)
         traj, rand = trajectory_stream(cfg, calls), random_stream(cfg, calls)
@@ -238,10 +286,16 @@ def size_table(args: argparse.Namespace, paper16_lp: dict) -> None:
             median_us(lp.allocate, rand, args.repeat),
         )
         q_r = median_us(qp.allocate, rand, args.repeat)
+        worst[n] = max(l_t / paper16_lp["trajectory"], l_r / paper16_lp["random"])
         print(
             f"{n:3d} {build:10.3f} {d_t:9.1f} {l_t:8.1f} {l_t / d_t:6.2f} "
             f"{l_t / paper16_lp['trajectory']:6.2f} {d_r:9.1f} {l_r:8.1f} {l_r / d_r:6.2f} "
             f"{l_r / paper16_lp['random']:6.2f} {q_r:8.1f} {q_r / d_r:6.2f}"
+        )
+    if 28 in worst and 64 in worst:
+        NOW["lp 28 / 64 thrusters vs paper16, build"] = (
+            f"{worst[28]:.2f}x / {worst[64]:.2f}x (the slower stream), "
+            f"{max(builds) * 1e3:.0f} ms at most"
         )
 
 
@@ -257,6 +311,8 @@ def saturated_table(args: argparse.Namespace, config: ta.ThrusterConfig, ref: di
         a = median_us(alloc.allocate, att, args.repeat)
         s_ = median_us(alloc.allocate, sat, args.repeat)
         print(f"{name:4s} {a:11.1f} {s_:10.1f} {s_ / a:9.2f} {s_ / ref['trajectory']:7.2f}")
+        if name == "lp":
+            NOW["lp saturated vs attainable"] = f"{s_ / a:.2f}x"
     lp = ta.allocator("lp", config)
     out = rnd[np.linalg.norm(rnd, axis=1) > np.median(np.linalg.norm(rnd, axis=1)) * 3]
     if len(out) > 20:
@@ -274,6 +330,7 @@ def limits_table(args: argparse.Namespace, config: ta.ThrusterConfig, ref: dict)
     names = config.names
     print(f"\nset_limits + allocate() per call ({args.config}, microseconds, trajectory)")
     print(f"{'':34s} {'allocate':>9s} {'set+alloc':>10s} {'now':>6s} {'goal':>6s}")
+    ratios: dict[str, list[float]] = {}
     for name in ("lp", "qp"):
         plain = ta.allocator(name, config)
         alone = median_us(plain.allocate, traj, args.repeat)
@@ -295,7 +352,15 @@ def limits_table(args: argparse.Namespace, config: ta.ThrusterConfig, ref: dict)
                 return alloc.allocate(w)
 
             t = median_us(step, traj, args.repeat)
+            ratios.setdefault(name, []).append(t / alone)
             print(f"{name:4s} {label:29s} {alone:9.1f} {t:10.1f} {t / alone:5.2f}x {'<= 2x':>6s}")
+    _record_limits(ratios)
+
+
+def _record_limits(ratios: dict[str, list[float]]) -> None:
+    NOW["set_limits + allocate vs allocate"] = ", ".join(
+        f"{name} {min(r):.2f}-{max(r):.2f}x" for name, r in ratios.items()
+    )
 
 
 def batch_equal(name: str, config: ta.ThrusterConfig, W: np.ndarray) -> int:
@@ -331,6 +396,7 @@ def batch_table(args: argparse.Namespace, config: ta.ThrusterConfig) -> None:
     }
     print(f"\nallocate_batch throughput ({args.config}, {k} wrenches, allocations per second)")
     print(f"{'':10s} {'stream':24s} {'now':>12s} {'goal':>12s} {'rows != allocate()':>19s}")
+    rates: dict[tuple[str, str], float] = {}
     for name in ("lp", "qp", "pinv", "nullspace"):
         alloc = ta.allocator(name, config)
         alloc.allocate_batch(streams["20 % out of reach"][:50])  # compiles the batch loop
@@ -341,11 +407,21 @@ def batch_table(args: argparse.Namespace, config: ta.ThrusterConfig) -> None:
                 alloc.allocate_batch(W)
                 best = min(best, time.perf_counter() - t0)
             goal = goals.get((name, label))
+            rates[name, label] = k / best
             differ = batch_equal(name, config, W[:2000])
             print(
                 f"{name:10s} {label:24s} {k / best:12,.0f} "
                 f"{'' if goal is None else f'>= {goal:,.0f}':>12s} {differ:>11d} of 2000"
             )
+    _record_batches(rates)
+
+
+def _record_batches(rates: dict[tuple[str, str], float]) -> None:
+    t, out = "attainable (trajectory)", "20 % out of reach"
+    NOW["batch lp trajectory / 20 % out of reach"] = (
+        f"{rate(rates['lp', t])} / {rate(rates['lp', out])}"
+    )
+    NOW["batch qp / nullspace"] = f"{rate(rates['qp', t])} / {rate(rates['nullspace', t])}"
 
 
 def main() -> None:
@@ -399,6 +475,10 @@ def main() -> None:
         f"({lp16['random'] / ref['random']:.2f}x), {lp16['trajectory']:.1f} us "
         f"({lp16['trajectory'] / ref['trajectory']:.2f}x)"
     )
+    NOW["lp, trajectory / random stream"] = (
+        f"{lp16['trajectory'] / ref['trajectory']:.2f}x / {lp16['random'] / ref['random']:.2f}x "
+        "raw daqp"
+    )
     only = set(args.only.split(","))
     if "backends" in only:
         backend_table(args, config, ref)
@@ -410,6 +490,7 @@ def main() -> None:
         limits_table(args, config, ref)
     if "batch" in only:
         batch_table(args, config)
+    summary_table()
 
 
 if __name__ == "__main__":
