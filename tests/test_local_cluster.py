@@ -1,7 +1,7 @@
 """Local Dask workers start warm, single-threaded, without the profiler or the trim threshold."""
 
 import json
-import multiprocessing
+import os
 import subprocess
 import sys
 
@@ -9,21 +9,40 @@ import pytest
 
 pytest.importorskip("distributed", reason="the dask extra is not installed")
 
-# Run in a fresh interpreter, so that its forkserver is the one the cluster starts.
+from thrustalloc.forks import can_fork
+from thrustalloc.local_cluster import CHORES, FORK_VARIABLE
+
+# Run in a fresh interpreter, so that the workers are forked from the forkserver it starts
+# or, asked for, from it (Linux).
 SCRIPT = r"""
 import json, os, sys
 from distributed import Client
-from thrustalloc.local_cluster import start_local_cluster
+from thrustalloc.local_cluster import CHORES, fork_workers, start_local_cluster
+
+if fork_workers():  # what is loaded here comes with the fork: a kernel, loaded once here
+    import numpy as np
+    from thrustalloc.files import load_config
+    from thrustalloc.spanning import subset_positive_span
+    subset_positive_span(load_config("paper16"), np.arange(8)[None, :])
+
+def blas_threads():
+    from thrustalloc.forks import blas_threads
+    return list(blas_threads().values())
 
 def state():
     import dask, psutil
+    kernel = sys.modules.get("thrustalloc._span_kernel")
     return {
         "modules": sorted(m for m in ("numba", "thrustalloc.warm", "thrustalloc.sim._kernel",
                                       "thrustalloc._span_kernel") if m in sys.modules),
+        "loaded": bool(kernel and kernel.positively_spanning.signatures),
         "omp": os.environ.get("OMP_NUM_THREADS"),
         "openblas": os.environ.get("OPENBLAS_NUM_THREADS"),
+        "blas": blas_threads(),
         "trim": os.environ.get("MALLOC_TRIM_THRESHOLD_"),
         "profile": dask.config.get("distributed.worker.profile.enabled"),
+        "gil": dask.config.get("distributed.admin.system-monitor.gil.enabled"),
+        "chores": {k: dask.config.get(k) for k in CHORES},
         "parent": psutil.Process().ppid(),
     }
 
@@ -32,28 +51,41 @@ with Client(cluster) as client:
     threads = [w["nthreads"] for w in client.scheduler_info()["workers"].values()]
     states = list(client.run(state).values())
 cluster.close()
-print(json.dumps({"threads": threads, "states": states, "me": os.getpid()}))
+print(json.dumps({"threads": threads, "states": states, "me": os.getpid(),
+                  "fork": fork_workers(), "here": blas_threads()}))
 """
 
 
-@pytest.mark.skipif(
-    "forkserver" not in multiprocessing.get_all_start_methods(), reason="no forkserver here"
-)
-def test_workers_are_forked_warm_and_single_threaded():
+@pytest.mark.parametrize("fork", ["", "1"], ids=["forkserver", "forked-here"])
+def test_workers_start_warm_and_single_threaded(fork):
+    env = {**os.environ, FORK_VARIABLE: fork}
     out = subprocess.run(
-        [sys.executable, "-c", SCRIPT], capture_output=True, text=True, check=True, timeout=300
+        [sys.executable, "-c", SCRIPT],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+        env=env,
     )
     got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["fork"] == (fork == "1" and can_fork())
     assert got["threads"] == [1, 1]
     assert len(got["states"]) == 2
     for state in got["states"]:
-        # before any chunk ran: numba and both kernels came with the fork
-        assert state["modules"] == [
-            "numba", "thrustalloc._span_kernel", "thrustalloc.sim._kernel", "thrustalloc.warm",
-        ]  # fmt: skip
         assert state["omp"] == state["openblas"] == "1"
-        assert state["trim"] is None and state["profile"] is False
-        assert state["parent"] != got["me"]  # forked by the forkserver, not spawned here
+        assert state["blas"] and set(state["blas"]) == {1}  # the library's own count
+        assert state["trim"] is None and state["profile"] is False and state["gil"] is False
+        assert state["chores"] == CHORES
+        if got["fork"]:  # forked from the script, with the kernel it had loaded
+            assert state["parent"] == got["me"]
+            assert "numba" in state["modules"] and state["loaded"]
+            assert "thrustalloc.warm" not in state["modules"]  # nothing loaded for nothing
+        else:  # forked by the forkserver: numba and both kernels came with the fork
+            assert state["parent"] != got["me"]
+            assert state["modules"] == [
+                "numba", "thrustalloc._span_kernel", "thrustalloc.sim._kernel",
+                "thrustalloc.warm",
+            ]  # fmt: skip
 
 
 def test_warm_loads_every_kernel_in_a_fresh_process():
