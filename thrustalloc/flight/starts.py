@@ -14,7 +14,9 @@ starts from the one nearest to primal feasible (an optimal one when there is one
 
 from __future__ import annotations
 
-from collections import Counter
+import hashlib
+import threading
+from collections import Counter, OrderedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,6 +39,12 @@ START_SEED = 20120926
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+
+#: Layouts whose tables this process keeps (a copy, pickle or rebuild of a
+#: FlightAllocator then costs no new solves: 4000 of them take 1-2 s).
+CACHED_LAYOUTS = 16
+_cache: OrderedDict[bytes, list[dict[str, np.ndarray]]] = OrderedDict()
+_cache_lock = threading.Lock()
 
 
 def orthant(b: FloatArray) -> int:
@@ -158,6 +166,34 @@ def start_tables(
     >>> len(t["START_AT0"]), t["START_BASIS0"].size == 6 * len(t["START_UPAT0"][:-1])
     (65, True)
     """
+    digest = hashlib.sha256(repr((error_rtol, error_atol)).encode())
+    for arrays in (A, cost, lb, ub):
+        for a in arrays:
+            digest.update(repr(a.shape).encode())
+            digest.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    key = digest.digest()
+    with _cache_lock:
+        tables = _cache.get(key)
+        if tables is not None:
+            _cache.move_to_end(key)
+    if tables is None:
+        tables = _solved_tables(A, cost, lb, ub, error_rtol, error_atol)
+        with _cache_lock:
+            _cache[key] = tables
+            while len(_cache) > CACHED_LAYOUTS:
+                _cache.popitem(last=False)
+    return [{name: v.copy() for name, v in t.items()} for t in tables]
+
+
+def _solved_tables(
+    A: list[FloatArray],
+    cost: list[FloatArray],
+    lb: list[FloatArray],
+    ub: list[FloatArray],
+    error_rtol: float,
+    error_atol: float,
+) -> list[dict[str, np.ndarray]]:
+    """:func:`start_tables` computed: the simplex solves and the bases they end on."""
     n = len(cost[0])
     rng = np.random.default_rng(START_SEED)
     lps = [_Solver(*parts) for parts in zip(A, cost, lb, ub)]
