@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import hashlib
+import math
 import textwrap
 from importlib import metadata, resources
 from typing import Any
@@ -35,12 +36,10 @@ def c_double(v: float) -> str:
     >>> c_double(0.1), c_double(2.0), c_double(float("inf"))
     ('0.10000000000000001', '2.0', 'INFINITY')
     """
-    if np.isposinf(v):
-        return "INFINITY"
-    if np.isneginf(v):
-        return "-INFINITY"
-    if not np.isfinite(v):
-        raise ValueError("NaN has no place in the flight data")
+    if not math.isfinite(v):
+        if math.isnan(v):
+            raise ValueError("NaN has no place in the flight data")
+        return "INFINITY" if v > 0 else "-INFINITY"
     text = f"{v:.17g}"
     return text if any(ch in text for ch in ".en") else text + ".0"
 
