@@ -47,6 +47,7 @@ Dask is imported only when a cluster is started.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing
 import os
@@ -159,12 +160,14 @@ def start_local_cluster(workers: int) -> Any:
         "distributed.admin.system-monitor.gil.enabled": False,
         **CHORES,
     }
-    if fork_workers():
+    forking = fork_workers()
+    if forking:
         settings["distributed.worker.multiprocessing-method"] = "fork"
         _before_forking()
     elif _forkserver_preload():
         settings["distributed.worker.multiprocessing-method"] = "forkserver"
-    with dask.config.set(settings), safe_forks():
+    # the guard only where this process forks (a forkserver is spawned, not forked)
+    with dask.config.set(settings), safe_forks() if forking else contextlib.nullcontext():
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
